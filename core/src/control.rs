@@ -1,0 +1,1 @@
+//! Camera-frame controllers (Appendix "Previous Works").

@@ -1,0 +1,149 @@
+//! Filter settings: the configuration (which states are tracked), the motion
+//! model's spreads and the observation models' gains and gates, all in SI.
+
+use crate::kinematics::MAX_JOINTS;
+use crate::Real;
+use heapless::Vec;
+
+/// The most readings one robot gives: its serial joints plus a jaw.
+pub const MAX_READINGS: usize = MAX_JOINTS + 1;
+
+/// The paper's particle filter configurations (Experiments, "particle filter configurations").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Lumped Error only: 6 states, joint errors taken as zero (eq:simplification).
+    Lumped,
+    /// Lumped Error and the errors of the observable joints n_b+1..n_j (jaw included).
+    LumpedJoints,
+    /// n_b = 0: the base-to-camera (or base-to-base) error and every joint
+    /// error, the camera arm's too when the camera is on an arm.
+    AllUnknowns,
+}
+
+/// Per-reading lists (one entry per reading of the robot, jaw last).
+pub type PerReading<T> = Vec<T, MAX_READINGS>;
+
+/// Every setting of the filter. Angles in rad, lengths in m, pixels in px.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config<T> {
+    /// Which states are tracked.
+    pub mode: Mode,
+    /// Re-sample when the effective sample size falls below this fraction of N.
+    pub resample_threshold: T,
+    /// Initial standard deviations of the Lumped Error `[w; b]` (eq:lumped_error_prediction).
+    pub lumped_init_std: [T; 6],
+    /// Per-frame random-walk standard deviations of `[w; b]`.
+    pub lumped_walk_std: [T; 6],
+    /// Half-widths of the uniform initial joint errors, per tool reading (eq:pf_joint_motion_model).
+    pub joint_init_halfwidth: PerReading<T>,
+    /// Per-frame random-walk standard deviations of the joint errors, per tool reading.
+    pub joint_walk_std: PerReading<T>,
+    /// As `joint_init_halfwidth`, per camera-arm reading (All Unknowns on an arm).
+    pub camera_joint_init_halfwidth: PerReading<T>,
+    /// As `joint_walk_std`, per camera-arm reading.
+    pub camera_joint_walk_std: PerReading<T>,
+    /// Point cost gain gamma_m (1/px^2).
+    pub point_gamma: T,
+    /// Point association gate C^m_max.
+    pub point_max_cost: T,
+    /// Edge cost gain on rho, gamma_rho (1/px).
+    pub edge_gamma_rho: T,
+    /// Edge cost gain on phi, gamma_phi (1/rad).
+    pub edge_gamma_phi: T,
+    /// Edge association gate C^l_max.
+    pub edge_max_cost: T,
+    /// Keypoint gain gamma (1/px) of eq:pf_observation_model_markers_DNN.
+    pub keypoint_gamma: T,
+    /// Clip of a keypoint's cost `gamma |m - m^|` (see `observation::keypoints`).
+    pub keypoint_max_cost: T,
+    /// Frames in a row with detections but no association before the tracker
+    /// reports the tool as lost.
+    pub lost_after: u16,
+}
+
+/// Why a configuration was rejected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConfigError {
+    /// A value is NaN, infinite or negative (gains and gates must be positive).
+    Invalid,
+    /// A per-reading list's length differs from the robot's reading count.
+    WrongLength,
+}
+
+impl<T: Real> Config<T> {
+    /// The da Vinci settings of Table "Parameters used for particle filter to
+    /// track da Vinci tools", converted to SI here, once. Readings chosen:
+    /// - the table's `diag(...)` entries are standard deviations (rad, mm),
+    ///   and `Sigma_0 = 10 Sigma_t` scales those standard deviations;
+    /// - `Sigma_w,t`'s third entry, printed `005`, is 0.005 like its neighbours;
+    /// - the insertion entries (2 mm half-width, 1 mm walk) are the prismatic
+    ///   joint's, in m.
+    ///
+    /// Per-reading lists are for the PSM with its jaw (7 readings) and the ECM (4).
+    pub fn paper_dvrk(mode: Mode) -> Self {
+        let mm = 1e-3;
+        let list = |v: &[f64]| v.iter().map(|&x| T::of(x)).collect::<PerReading<T>>();
+        let walk = [0.005, 0.005, 0.005, 0.25 * mm, 0.25 * mm, 0.25 * mm];
+        Self {
+            mode,
+            resample_threshold: T::of(0.5),
+            lumped_init_std: walk.map(|x| T::of(10.0 * x)),
+            lumped_walk_std: walk.map(T::of),
+            joint_init_halfwidth: list(&[0.004, 0.004, 2.0 * mm, 0.004, 0.004, 0.004, 0.01]),
+            joint_walk_std: list(&[0.0025, 0.0025, 1.0 * mm, 0.0025, 0.0025, 0.0025, 0.005]),
+            camera_joint_init_halfwidth: list(&[0.004, 0.004, 2.0 * mm, 0.004]),
+            camera_joint_walk_std: list(&[0.01, 0.01, 2.5 * mm, 0.01]),
+            point_gamma: T::of(0.15),
+            point_max_cost: T::of(25.0 * 0.15),
+            edge_gamma_rho: T::of(0.1),
+            edge_gamma_phi: T::of(40.0),
+            edge_max_cost: T::of(0.1 * 40.0 + 25.0 * 0.1),
+            keypoint_gamma: T::of(5.0),
+            keypoint_max_cost: T::of(50.0),
+            lost_after: 15,
+        }
+    }
+
+    /// Checks values and list lengths against the robot and camera arm.
+    pub fn validate(&self, tool_readings: usize, camera_readings: usize) -> Result<(), ConfigError> {
+        let nonneg = |x: &T| x.is_finite() && *x >= T::zero();
+        let pos = |x: T| x.is_finite() && x > T::zero();
+        let lists_ok = self.lumped_init_std.iter().all(nonneg)
+            && self.lumped_walk_std.iter().all(nonneg)
+            && self.joint_init_halfwidth.iter().all(nonneg)
+            && self.joint_walk_std.iter().all(nonneg)
+            && self.camera_joint_init_halfwidth.iter().all(nonneg)
+            && self.camera_joint_walk_std.iter().all(nonneg);
+        let scalars_ok = [
+            self.point_gamma,
+            self.point_max_cost,
+            self.edge_gamma_rho,
+            self.edge_gamma_phi,
+            self.edge_max_cost,
+            self.keypoint_gamma,
+            self.keypoint_max_cost,
+        ]
+        .into_iter()
+        .all(pos)
+            && pos(self.resample_threshold)
+            && self.resample_threshold <= T::one();
+        if !(lists_ok && scalars_ok) {
+            return Err(ConfigError::Invalid);
+        }
+        let tool_needed = self.mode != Mode::Lumped;
+        if tool_needed
+            && (self.joint_init_halfwidth.len() != tool_readings
+                || self.joint_walk_std.len() != tool_readings)
+        {
+            return Err(ConfigError::WrongLength);
+        }
+        let cam_needed = self.mode == Mode::AllUnknowns && camera_readings > 0;
+        if cam_needed
+            && (self.camera_joint_init_halfwidth.len() != camera_readings
+                || self.camera_joint_walk_std.len() != camera_readings)
+        {
+            return Err(ConfigError::WrongLength);
+        }
+        Ok(())
+    }
+}

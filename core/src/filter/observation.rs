@@ -1,0 +1,235 @@
+//! Observation models (eq:pf_observation_model_markers and its edge twin,
+//! eq:pf_observation_model_markers_DNN), as log-likelihoods.
+//!
+//! Each returns `ln P` up to a constant shared by all particles. The sums of
+//! clipped Gaussians are evaluated relative to their largest term, so nothing
+//! underflows even in f32; the filter adds these logs to log-weights.
+
+use crate::camera::HoughLine;
+use crate::Real;
+
+/// Result of one association.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Association<T> {
+    /// `ln P` of the observation model (up to a constant).
+    pub log_likelihood: T,
+    /// `|A|`: the number of associated pairs.
+    pub associated: usize,
+}
+
+/// Greedy association in cost order (the paper's matching): repeatedly take
+/// the cheapest remaining (detection, model) pair with cost at most `max_cost`,
+/// then drop that detection and that model feature. `model[i] = None` marks a
+/// model feature with no image (behind the camera). Calls `on_pair(cost)` per pair.
+///
+/// Scans the pairs afresh each round instead of sorting a cost matrix: with
+/// at most a few dozen of each this is cheaper and needs no scratch memory.
+fn greedy<D, M, T: Real>(
+    detections: &[D],
+    model: &[Option<M>],
+    cost: impl Fn(&D, &M) -> T,
+    max_cost: T,
+    mut on_pair: impl FnMut(T),
+) -> usize {
+    // Bit sets of taken indices; capacities are checked by the caller (<= 64).
+    let (mut det_taken, mut mod_taken) = (0u64, 0u64);
+    let mut count = 0;
+    loop {
+        let mut best: Option<(usize, usize, T)> = None;
+        for (k, d) in detections.iter().enumerate() {
+            if det_taken & (1 << k) != 0 {
+                continue;
+            }
+            for (i, m) in model.iter().enumerate() {
+                let Some(m) = m else { continue };
+                if mod_taken & (1 << i) != 0 {
+                    continue;
+                }
+                let c = cost(d, m);
+                if c <= max_cost && best.is_none_or(|(_, _, b)| c < b) {
+                    best = Some((k, i, c));
+                }
+            }
+        }
+        let Some((k, i, c)) = best else { return count };
+        det_taken |= 1 << k;
+        mod_taken |= 1 << i;
+        count += 1;
+        on_pair(c);
+    }
+}
+
+/// `ln( (n - |A|) e^{-C_max} + sum_{A} e^{-C} )`, evaluated from the smallest cost.
+fn clipped_gaussian_sum<T: Real>(n_model: usize, costs: &[T], max_cost: T) -> T {
+    let cmin = costs.iter().copied().fold(max_cost, |a, b| if b < a { b } else { a });
+    let floor = T::of((n_model - costs.len()) as f64) * (cmin - max_cost).exp();
+    let sum = costs.iter().fold(floor, |s, &c| s + (cmin - c).exp());
+    sum.ln() - cmin
+}
+
+/// Cost of a detected point against a projected one: `gamma |m - m^|^2`.
+#[inline]
+pub fn point_cost<T: Real>(gamma: T, m: &[T; 2], p: &[T; 2]) -> T {
+    let (du, dv) = (m[0] - p[0], m[1] - p[1]);
+    gamma * (du * du + dv * dv)
+}
+
+/// Cost of a detected line against a projected one:
+/// `gamma_rho |rho - rho^| + gamma_phi |phi - phi^|`, minimised over the two
+/// names of the projected line, `(rho^, phi^)` and `(-rho^, phi^ -+ pi)`. Both
+/// lines have `phi` in `[0, pi)`, so the second name is `pi - |dphi|` away:
+/// the cost is continuous where `phi` wraps at 0 / pi.
+#[inline]
+pub fn edge_cost<T: Real>(gamma_rho: T, gamma_phi: T, m: &HoughLine<T>, p: &HoughLine<T>) -> T {
+    let dphi = (m.phi - p.phi).abs();
+    let same = gamma_rho * (m.rho - p.rho).abs() + gamma_phi * dphi;
+    let flipped = gamma_rho * (m.rho + p.rho).abs() + gamma_phi * (T::pi() - dphi);
+    if flipped < same {
+        flipped
+    } else {
+        same
+    }
+}
+
+/// Unlabelled points (eq:pf_observation_model_markers) for one camera.
+///
+/// `projected[i]` is model point i's pixel, or `None` if it has none; the
+/// floor counts all `projected.len()` model points (the paper's n_m).
+/// At most 64 detections and 64 model points.
+pub fn points<T: Real>(
+    gamma: T,
+    max_cost: T,
+    detections: &[[T; 2]],
+    projected: &[Option<[T; 2]>],
+) -> Association<T> {
+    let mut costs = [T::zero(); 64];
+    let mut n = 0;
+    let associated = greedy(
+        detections,
+        projected,
+        |d, p| point_cost(gamma, d, p),
+        max_cost,
+        |c| {
+            costs[n] = c;
+            n += 1;
+        },
+    );
+    Association { log_likelihood: clipped_gaussian_sum(projected.len(), &costs[..n], max_cost), associated }
+}
+
+/// Cylinder edges for one camera: the edge twin of eq:pf_observation_model_markers,
+/// with [`edge_cost`]; the floor counts all model edges (n_l).
+pub fn edges<T: Real>(
+    gamma_rho: T,
+    gamma_phi: T,
+    max_cost: T,
+    detections: &[HoughLine<T>],
+    projected: &[Option<HoughLine<T>>],
+) -> Association<T> {
+    let mut costs = [T::zero(); 64];
+    let mut n = 0;
+    let associated = greedy(
+        detections,
+        projected,
+        |d, p| edge_cost(gamma_rho, gamma_phi, d, p),
+        max_cost,
+        |c| {
+            costs[n] = c;
+            n += 1;
+        },
+    );
+    Association { log_likelihood: clipped_gaussian_sum(projected.len(), &costs[..n], max_cost), associated }
+}
+
+/// Labelled keypoints (eq:pf_observation_model_markers_DNN) for one camera:
+/// `ln sum_k eta_k exp(-gamma |m_k - m^_k|)` over detections whose id has a
+/// projection. Each term's exponent is clipped at `max_cost` (and a keypoint
+/// with no image counts as clipped), so a particle far off keeps a finite,
+/// lowest likelihood instead of `-inf`. `pairs` yields
+/// `(detected pixel, confidence, projected pixel or None)`.
+pub fn keypoints<T: Real>(
+    gamma: T,
+    max_cost: T,
+    pairs: impl Iterator<Item = ([T; 2], T, Option<[T; 2]>)> + Clone,
+) -> Association<T> {
+    let cost = |m: &[T; 2], p: Option<[T; 2]>| match p {
+        Some(p) => {
+            let c = gamma * point_cost(T::one(), m, &p).sqrt();
+            if c < max_cost {
+                c
+            } else {
+                max_cost
+            }
+        }
+        None => max_cost,
+    };
+    let cmin = pairs.clone().fold(max_cost, |a, (m, _, p)| {
+        let c = cost(&m, p);
+        if c < a {
+            c
+        } else {
+            a
+        }
+    });
+    let mut associated = 0;
+    let mut sum = T::zero();
+    for (m, eta, p) in pairs {
+        if p.is_some() {
+            associated += 1;
+        }
+        sum += eta * (cmin - cost(&m, p)).exp();
+    }
+    Association { log_likelihood: sum.ln() - cmin, associated }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn greedy_takes_cheapest_first_and_gates() {
+        // Detection 0 is 1 px from model 0 and 2 px from model 1; detection 1
+        // is 1.5 px from model 1. A false detection far away is gated out.
+        let dets = [[10.0, 10.0], [12.5, 10.0], [100.0, 100.0]];
+        let model = [Some([11.0, 10.0]), Some([14.0, 10.0]), None];
+        let a = points(1.0, 4.0, &dets, &model);
+        assert_eq!(a.associated, 2);
+        // Independent value: n_m = 3, A = {(0,0): 1, (1,1): 2.25}.
+        let expect = ((-1.0f64).exp() + (-2.25f64).exp() + 1.0 * (-4.0f64).exp()).ln();
+        assert!((a.log_likelihood - expect).abs() < 1e-12);
+    }
+
+    #[test]
+    fn no_underflow_in_f32() {
+        // Costs near the gate of 700 would underflow exp() in f32 (e^-700 = 0).
+        let dets = [[0.0f32, 0.0]];
+        let model = [Some([26.0f32, 0.0])];
+        let a = points(1.0, 700.0, &dets, &model);
+        assert!(a.log_likelihood.is_finite());
+        assert!((a.log_likelihood + 676.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn edge_cost_is_continuous_across_the_wrap() {
+        let pi = core::f64::consts::PI;
+        // The same physical line named just below pi and just above 0.
+        let a = HoughLine { rho: 50.0, phi: pi - 1e-4 };
+        let b = HoughLine::normalized(50.0, pi + 1e-4);
+        assert!(b.phi < 1e-3 && b.rho < 0.0);
+        let c = edge_cost(0.1, 40.0, &a, &b);
+        assert!(c < 40.0 * 3e-4, "cost {c}");
+        assert_eq!(edge_cost(0.1, 40.0, &a, &b), edge_cost(0.1, 40.0, &b, &a));
+    }
+
+    #[test]
+    fn keypoints_weight_by_confidence() {
+        let near = ([0.0, 0.0], 0.9, Some([1.0, 0.0]));
+        let far = ([0.0, 0.0], 0.1, Some([50.0, 0.0]));
+        let a = keypoints(1.0, 100.0, [near, far].into_iter());
+        let expect = (0.9 * (-1.0f64).exp() + 0.1 * (-50.0f64).exp()).ln();
+        assert!((a.log_likelihood - expect).abs() < 1e-12);
+        let missing: ([f64; 2], f64, Option<[f64; 2]>) = ([0.0, 0.0], 1.0, None);
+        let b = keypoints(1.0, 100.0, [missing].into_iter());
+        assert!((b.log_likelihood + 100.0).abs() < 1e-12);
+    }
+}

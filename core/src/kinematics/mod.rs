@@ -1,0 +1,145 @@
+//! Robot kinematics: the [`Kinematics`] trait the tracker works through, and
+//! [`DhChain`], a fixed-capacity modified Denavit-Hartenberg implementation
+//! with the semantics of FORMATS.md "Robot description".
+//!
+//! Frames are numbered as in the paper: frame 0 is the base and frame `k` is
+//! the frame after joint `k`, so `joint_transform(i, q)` is
+//! `T_{i+1}^{i}(q)` with 0-based `i`.
+
+mod dh;
+
+pub use dh::{DhChain, DhJoint, DhError, MAX_JOINTS};
+
+use crate::se3::Pose;
+use crate::Real;
+
+/// How a joint's reading enters its transform.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    /// The reading is an angle about the joint's z axis (rad).
+    Revolute,
+    /// The reading is a displacement along the joint's z axis (m).
+    Prismatic,
+}
+
+/// A rigid body of the robot that features can sit on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Link {
+    /// Frame `k` of the serial chain: 0 is the base, `k` the frame after joint `k`.
+    Frame(u8),
+    /// A branch after the last serial frame, driven by the readings after the
+    /// serial joints: for a symmetric gripper 0 is `jaw_left`, 1 `jaw_right`.
+    Branch(u8),
+}
+
+impl Link {
+    /// The left jaw of a symmetric gripper.
+    pub const JAW_LEFT: Link = Link::Branch(0);
+    /// The right jaw of a symmetric gripper.
+    pub const JAW_RIGHT: Link = Link::Branch(1);
+}
+
+/// A serial robot as the tracker sees it.
+///
+/// Implement the four required methods for your own robot; the chain
+/// products and the error split of Claim 1 are provided. Readings are in
+/// chain order: one per serial joint, then the branch readings (e.g. the jaw).
+pub trait Kinematics<T: Real> {
+    /// Number of serial joints `n_j` (DH rows).
+    fn joint_count(&self) -> usize;
+
+    /// What kind joint `i` (0-based) is.
+    fn joint_kind(&self, i: usize) -> JointKind;
+
+    /// The transform of joint `i` (0-based) for reading `q`: frame `i` from frame `i+1`.
+    fn joint_transform(&self, i: usize, q: T) -> Pose<T>;
+
+    /// Number of readings: the serial joints plus the branch readings.
+    fn reading_count(&self) -> usize;
+
+    /// Number of branch links after the last serial frame.
+    fn branch_count(&self) -> usize {
+        0
+    }
+
+    /// Last serial frame from branch `b`, for the branch readings (the readings
+    /// after the serial joints). Only called with `b < branch_count()`.
+    fn branch_transform(&self, _b: usize, _branch_readings: &[T]) -> Pose<T> {
+        Pose::identity()
+    }
+
+    /// The end-effector frame in the last serial frame.
+    fn end_effector_offset(&self) -> Pose<T> {
+        Pose::identity()
+    }
+
+    /// `T_i(w)` of the proof of Claim 1: the transform with
+    /// `joint_transform(i, w + p) = error_transform(i, w) * joint_transform(i, p)`
+    /// for every `p` (eq:start_of_error_extraction .. eq:end_of_error_extraction).
+    ///
+    /// The default derives it from `joint_transform` at `p = 0`, which is exact
+    /// for any joint that has the split property; [`DhChain`] uses the closed form.
+    fn error_transform(&self, i: usize, w: T) -> Pose<T> {
+        self.joint_transform(i, w) * self.joint_transform(i, T::zero()).inverse()
+    }
+
+    /// Frame `from` from frame `to` (`from <= to <= joint_count()`), the
+    /// product of joint transforms `from+1 ..= to` for the given readings.
+    fn chain(&self, from: usize, to: usize, readings: &[T]) -> Pose<T> {
+        let mut p = Pose::identity();
+        for i in from..to {
+            p *= self.joint_transform(i, readings[i]);
+        }
+        p
+    }
+
+    /// Frame `from` from `link`, or `None` if the link is not part of this
+    /// robot or lies before `from` in the chain.
+    fn link_pose(&self, from: usize, link: Link, readings: &[T]) -> Option<Pose<T>> {
+        let n = self.joint_count();
+        match link {
+            Link::Frame(k) => {
+                let k = k as usize;
+                (from <= k && k <= n).then(|| self.chain(from, k, readings))
+            }
+            Link::Branch(b) => {
+                let b = b as usize;
+                (from <= n && b < self.branch_count()).then(|| {
+                    self.chain(from, n, readings) * self.branch_transform(b, &readings[n..])
+                })
+            }
+        }
+    }
+
+    /// Frame `from` from the end effector.
+    fn end_effector_pose(&self, from: usize, readings: &[T]) -> Pose<T> {
+        self.chain(from, self.joint_count(), readings) * self.end_effector_offset()
+    }
+}
+
+impl<T: Real, K: Kinematics<T> + ?Sized> Kinematics<T> for &K {
+    fn joint_count(&self) -> usize {
+        (**self).joint_count()
+    }
+    fn joint_kind(&self, i: usize) -> JointKind {
+        (**self).joint_kind(i)
+    }
+    fn joint_transform(&self, i: usize, q: T) -> Pose<T> {
+        (**self).joint_transform(i, q)
+    }
+    fn reading_count(&self) -> usize {
+        (**self).reading_count()
+    }
+    fn branch_count(&self) -> usize {
+        (**self).branch_count()
+    }
+    fn branch_transform(&self, b: usize, r: &[T]) -> Pose<T> {
+        (**self).branch_transform(b, r)
+    }
+    fn end_effector_offset(&self) -> Pose<T> {
+        (**self).end_effector_offset()
+    }
+    fn error_transform(&self, i: usize, w: T) -> Pose<T> {
+        (**self).error_transform(i, w)
+    }
+}

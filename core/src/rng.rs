@@ -1,0 +1,65 @@
+//! Samples from the distributions the filter needs, drawn from a
+//! caller-provided [`rand_core::Rng`], so a seed reproduces a run bit for bit.
+
+use crate::Real;
+use rand_core::Rng;
+
+/// A uniform sample in (0, 1).
+#[inline]
+pub fn unit<T: Real, R: Rng + ?Sized>(rng: &mut R) -> T {
+    T::unit_open(rng.next_u64())
+}
+
+/// A uniform sample in (-halfwidth, halfwidth) (eq:pf_joint_motion_model, initialisation).
+#[inline]
+pub fn uniform_symmetric<T: Real, R: Rng + ?Sized>(rng: &mut R, halfwidth: T) -> T {
+    let u: T = unit(rng);
+    (u + u - T::one()) * halfwidth
+}
+
+/// A standard normal sample (Box-Muller; one of the pair is discarded so the
+/// number of draws per sample is fixed, which keeps runs reproducible when a
+/// caller changes the order of calls).
+#[inline]
+pub fn standard_normal<T: Real, R: Rng + ?Sized>(rng: &mut R) -> T {
+    let u1: T = unit(rng);
+    let u2: T = unit(rng);
+    let r = (-(T::one() + T::one()) * u1.ln()).sqrt();
+    r * (T::two_pi() * u2).cos()
+}
+
+/// A normal sample with the given mean and standard deviation.
+#[inline]
+pub fn normal<T: Real, R: Rng + ?Sized>(rng: &mut R, mean: T, std: T) -> T {
+    mean + std * standard_normal::<T, R>(rng)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_core::SeedableRng;
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    #[test]
+    fn normal_has_unit_variance_and_zero_mean() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
+        let n = 200_000;
+        let (mut s, mut s2) = (0.0f64, 0.0f64);
+        for _ in 0..n {
+            let x: f64 = standard_normal(&mut rng);
+            s += x;
+            s2 += x * x;
+        }
+        let mean = s / n as f64;
+        let var = s2 / n as f64 - mean * mean;
+        // Standard errors: 1/sqrt(n) = 0.0022 for the mean, sqrt(2/n) = 0.0032 for the variance.
+        assert!(mean.abs() < 0.01, "mean {mean}");
+        assert!((var - 1.0).abs() < 0.015, "var {var}");
+    }
+
+    #[test]
+    fn unit_is_open_interval() {
+        assert!(f32::unit_open(0) > 0.0 && f32::unit_open(u64::MAX) < 1.0);
+        assert!(f64::unit_open(0) > 0.0 && f64::unit_open(u64::MAX) < 1.0);
+    }
+}

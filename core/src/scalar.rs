@@ -1,0 +1,65 @@
+//! The floating-point types the library runs in: `f32` and `f64`.
+//!
+//! Everything is generic over [`Real`], so the same filter runs in `f64` on a
+//! host and in `f32` on a Cortex-M4F/M7 with a single-precision FPU.
+
+use nalgebra::RealField;
+
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for f32 {}
+    impl Sealed for f64 {}
+}
+
+/// A real scalar the library computes in (`f32` or `f64`).
+///
+/// Sealed: the random-number and tolerance helpers below are defined for the
+/// two IEEE types only.
+pub trait Real: RealField + Copy + sealed::Sealed {
+    /// Machine epsilon of the type.
+    const EPSILON: Self;
+    /// Converts an `f64` constant (parameters, tolerances) into this type.
+    fn of(x: f64) -> Self;
+    /// Converts to `f64` (for reports and comparisons).
+    fn to_f64(self) -> f64;
+    /// A uniform sample in the open interval (0, 1) from 64 random bits.
+    ///
+    /// Uses only as many bits as the mantissa holds so the result is never 0
+    /// (Box-Muller takes its logarithm) and never 1.
+    fn unit_open(bits: u64) -> Self;
+}
+
+impl Real for f32 {
+    const EPSILON: f32 = f32::EPSILON;
+    #[inline]
+    fn of(x: f64) -> f32 {
+        x as f32
+    }
+    #[inline]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    #[inline]
+    fn unit_open(bits: u64) -> f32 {
+        // 23 random bits, centred in their cell: (k + 0.5) / 2^23.
+        let k = (bits >> 41) as u32;
+        (k as f32 + 0.5) * (1.0 / 8_388_608.0)
+    }
+}
+
+impl Real for f64 {
+    const EPSILON: f64 = f64::EPSILON;
+    #[inline]
+    fn of(x: f64) -> f64 {
+        x
+    }
+    #[inline]
+    fn to_f64(self) -> f64 {
+        self
+    }
+    #[inline]
+    fn unit_open(bits: u64) -> f64 {
+        let k = bits >> 12; // 52 bits
+        (k as f64 + 0.5) * (1.0 / 4_503_599_627_370_496.0)
+    }
+}
