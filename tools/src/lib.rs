@@ -1,1 +1,5 @@
-//! Host tools.
+//! Host tools for `lumped`: the FORMATS.md file formats, the replay of a
+//! recorded sequence, and the `lumped` command-line program.
+
+pub mod format;
+pub mod replay;

@@ -42,6 +42,9 @@ pub struct Config<T> {
     pub camera_joint_init_halfwidth: PerReading<T>,
     /// As `joint_walk_std`, per camera-arm reading.
     pub camera_joint_walk_std: PerReading<T>,
+    /// Standard deviation of the white noise on each camera-arm reading
+    /// (eq:simulated_joint_noise_2), or empty for none; see `Tracker::predict`.
+    pub camera_joint_noise_std: PerReading<T>,
     /// Point cost gain gamma_m (1/px^2).
     pub point_gamma: T,
     /// Point association gate C^m_max.
@@ -59,6 +62,18 @@ pub struct Config<T> {
     /// Frames in a row with detections but no association before the tracker
     /// reports the tool as lost.
     pub lost_after: u16,
+    /// Most update stages per frame (progressive correction). 1 is the
+    /// paper's single update; more lets a frame whose likelihood is much
+    /// narrower than the prediction be applied in parts, re-sampling between
+    /// them, instead of collapsing onto a handful of particles.
+    pub max_stages: usize,
+    /// Motion-model step between update stages, as a fraction of the walk.
+    pub stage_jitter: T,
+    /// Candidates per particle slot on the first frame after
+    /// (re-)initialisation (see `Tracker::weigh`); 1 is the plain filter.
+    pub init_tries: usize,
+    /// Candidates per particle slot on later frames.
+    pub step_tries: usize,
 }
 
 /// Why a configuration was rejected.
@@ -93,6 +108,8 @@ impl<T: Real> Config<T> {
             joint_walk_std: list(&[0.0025, 0.0025, 1.0 * mm, 0.0025, 0.0025, 0.0025, 0.005]),
             camera_joint_init_halfwidth: list(&[0.004, 0.004, 2.0 * mm, 0.004]),
             camera_joint_walk_std: list(&[0.01, 0.01, 2.5 * mm, 0.01]),
+            // sigma_{c,l} of Table "Parameters used for simulated experiments".
+            camera_joint_noise_std: list(&[0.0075, 0.0075, 0.75 * mm, 0.0075]),
             point_gamma: T::of(0.15),
             point_max_cost: T::of(25.0 * 0.15),
             edge_gamma_rho: T::of(0.1),
@@ -101,6 +118,10 @@ impl<T: Real> Config<T> {
             keypoint_gamma: T::of(5.0),
             keypoint_max_cost: T::of(50.0),
             lost_after: 15,
+            max_stages: 4,
+            stage_jitter: T::of(0.5),
+            init_tries: 8,
+            step_tries: 1,
         }
     }
 
@@ -113,7 +134,8 @@ impl<T: Real> Config<T> {
             && self.joint_init_halfwidth.iter().all(nonneg)
             && self.joint_walk_std.iter().all(nonneg)
             && self.camera_joint_init_halfwidth.iter().all(nonneg)
-            && self.camera_joint_walk_std.iter().all(nonneg);
+            && self.camera_joint_walk_std.iter().all(nonneg)
+            && self.camera_joint_noise_std.iter().all(nonneg);
         let scalars_ok = [
             self.point_gamma,
             self.point_max_cost,
@@ -126,7 +148,12 @@ impl<T: Real> Config<T> {
         .into_iter()
         .all(pos)
             && pos(self.resample_threshold)
-            && self.resample_threshold <= T::one();
+            && self.resample_threshold <= T::one()
+            && self.stage_jitter.is_finite()
+            && self.stage_jitter >= T::zero()
+            && self.max_stages >= 1
+            && self.init_tries >= 1
+            && self.step_tries >= 1;
         if !(lists_ok && scalars_ok) {
             return Err(ConfigError::Invalid);
         }
@@ -137,10 +164,15 @@ impl<T: Real> Config<T> {
         {
             return Err(ConfigError::WrongLength);
         }
-        let cam_needed = self.mode == Mode::AllUnknowns && camera_readings > 0;
-        if cam_needed
-            && (self.camera_joint_init_halfwidth.len() != camera_readings
-                || self.camera_joint_walk_std.len() != camera_readings)
+        // On an arm every mode uses the camera-arm walk (see `Tracker::predict`).
+        let cam_needed = camera_readings > 0;
+        let noise_ok = self.camera_joint_noise_std.is_empty()
+            || self.camera_joint_noise_std.len() == camera_readings
+            || camera_readings == 0;
+        if !noise_ok
+            || cam_needed
+                && (self.camera_joint_init_halfwidth.len() != camera_readings
+                    || self.camera_joint_walk_std.len() != camera_readings)
         {
             return Err(ConfigError::WrongLength);
         }

@@ -1,0 +1,168 @@
+//! The filter's inputs and outputs: the scene, one frame of input, errors,
+//! diagnostics and the estimate.
+
+use super::config::ConfigError;
+use crate::camera::Rig;
+use crate::features::{FeatureError, ToolModel};
+use crate::lumped::Mount;
+use crate::Real;
+
+/// The most detections of one kind one camera may report in a frame.
+pub const MAX_DETECTIONS: usize = 32;
+
+/// What the tracker looks at: the robot, its features, the cameras and where
+/// they are mounted, and n_b (joints 1..n_b never appear in the images).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene<T: Real, K> {
+    /// The tracked robot's kinematics.
+    pub robot: K,
+    /// Its features.
+    pub model: ToolModel<T>,
+    /// The calibrated cameras.
+    pub rig: Rig<T>,
+    /// Stationary camera or camera on an arm.
+    pub mount: Mount<T, K>,
+    /// The paper's n_b.
+    pub n_b: usize,
+}
+
+/// A labelled keypoint detection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeypointDetection<T> {
+    /// The label, matched against [`crate::features::Keypoint::id`].
+    pub id: u32,
+    /// Pixel `[u, v]`.
+    pub uv: [T; 2],
+    /// Detector confidence eta in [0, 1].
+    pub confidence: T,
+}
+
+/// One camera's detections in a frame; any list may be empty.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraObservations<'a, T> {
+    /// Unassociated point detections `[u, v]` (may include false ones).
+    pub points: &'a [[T; 2]],
+    /// Hough lines `[rho, phi]` (any `phi`; folded into `[0, pi)`).
+    pub edges: &'a [[T; 2]],
+    /// Labelled keypoints.
+    pub keypoints: &'a [KeypointDetection<T>],
+}
+
+impl<T> Default for CameraObservations<'_, T> {
+    fn default() -> Self {
+        Self { points: &[], edges: &[], keypoints: &[] }
+    }
+}
+
+/// One frame of input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame<'a, T> {
+    /// The tool's readings q~ (jaw last).
+    pub joints: &'a [T],
+    /// The camera arm's readings (empty for a stationary camera).
+    pub camera_joints: &'a [T],
+    /// Detections per camera, in rig order; fewer lists than cameras means
+    /// the rest saw nothing.
+    pub cameras: &'a [CameraObservations<'a, T>],
+}
+
+/// Why a tracker could not be set up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetupError {
+    /// The rig has no camera.
+    NoCameras,
+    /// n_b exceeds the robot's joint count.
+    NbOutOfRange,
+    /// A feature sits on a link before frame n_b, which the Lumped Error cannot place.
+    FeatureBeforeNb,
+    /// A feature names a link the robot does not have.
+    Feature(FeatureError),
+    /// The configuration is invalid.
+    Config(ConfigError),
+    /// The configuration tracks more joint errors than the state capacity `S`.
+    StateCapacity,
+    /// The robot has more readings than [`super::MAX_READINGS`].
+    TooManyReadings,
+    /// The particle count is 0 or above the capacity `N`.
+    ParticleCount,
+}
+
+/// Why a frame was refused. A refused frame leaves the tracker untouched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepError {
+    /// `joints` does not have one entry per tool reading.
+    WrongReadingCount,
+    /// `camera_joints` does not have one entry per camera-arm reading.
+    WrongCameraReadingCount,
+    /// A reading or detection is NaN or infinite.
+    NotFinite,
+    /// More observation lists than cameras.
+    TooManyCameras,
+    /// More than [`MAX_DETECTIONS`] detections of one kind in one camera.
+    TooManyDetections,
+    /// A keypoint confidence is outside [0, 1].
+    InvalidConfidence,
+}
+
+/// What happened in one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Diagnostics<T> {
+    /// Effective sample size after the update, before any re-sampling.
+    pub effective_particles: T,
+    /// `ln` of the weighted mean likelihood of the frame (relative: the
+    /// observation models are unnormalised). 0 when nothing was observed.
+    pub log_likelihood: T,
+    /// Points associated by the best particle, over all cameras.
+    pub points_associated: u16,
+    /// Edges associated by the best particle.
+    pub edges_associated: u16,
+    /// Keypoints with a projection for the best particle.
+    pub keypoints_used: u16,
+    /// Whether the particles were re-sampled.
+    pub resampled: bool,
+    /// Update stages used (1: the frame was applied at once; 0: no update).
+    pub stages: u8,
+    /// Whether any feature updated the weights (false: predicted only).
+    pub updated: bool,
+    /// Detections skipped: points/keypoints outside the image, unknown keypoint ids.
+    pub skipped_detections: u16,
+    /// Whether the tool is reported lost (see [`super::Config::lost_after`]).
+    pub lost: bool,
+}
+
+impl<T: Real> Diagnostics<T> {
+    pub(super) fn empty(skipped: u16) -> Self {
+        Self {
+            effective_particles: T::zero(),
+            log_likelihood: T::zero(),
+            points_associated: 0,
+            edges_associated: 0,
+            keypoints_used: 0,
+            resampled: false,
+            stages: 0,
+            updated: false,
+            skipped_detections: skipped,
+            lost: false,
+        }
+    }
+}
+
+/// The tracked estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate<T, const S: usize> {
+    /// Lumped Error `[w; b]` (axis-angle rad, translation m); under All
+    /// Unknowns the base-to-camera (or base-to-base) error.
+    pub lumped: [T; 6],
+    /// Tracked joint errors: the tool's tracked readings, then the camera
+    /// arm's; only the first `error_count` are meaningful.
+    pub errors: [T; S],
+    /// How many entries of `errors` are tracked.
+    pub error_count: usize,
+}
+
+impl<T: Real, const S: usize> Estimate<T, S> {
+    /// The tracked joint errors.
+    pub fn joint_errors(&self) -> &[T] {
+        &self.errors[..self.error_count]
+    }
+}

@@ -1,0 +1,574 @@
+//! FORMATS.md version 1: robot descriptions, sequences and estimates, and
+//! their conversion into the core library's types.
+//!
+//! Parsing is strict about what it reads (types, lengths, rigid matrices,
+//! known joint types) and lenient about what it does not know (extra fields
+//! are ignored, so files from newer writers still load). Every error names
+//! the line and the field.
+
+use lumped::features::{Cylinder, Keypoint, PointFeature, ToolModel};
+use lumped::filter::PerReading;
+use lumped::lumped::{CameraArm, Mount};
+use lumped::nalgebra::Vector3;
+use lumped::se3::pose_from_rows;
+use lumped::{Camera, Config, DhChain, DhJoint, Intrinsics, JointKind, Link, Mode, Pose, Real, Rig, Scene};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// A row-major 4x4 matrix as written in the files.
+pub type Rows = [[f64; 4]; 4];
+
+/// An error in an input file: where, which field, what.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FormatError {
+    /// 1-based line (for single JSON documents, 0).
+    pub line: usize,
+    /// The field's path, e.g. `robot.joints[2].type`.
+    pub field: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl fmt::Display for FormatError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.line > 0 {
+            write!(f, "line {}: ", self.line)?;
+        }
+        if self.field.is_empty() || self.field == "." {
+            write!(f, "{}", self.message)
+        } else {
+            write!(f, "field `{}`: {}", self.field, self.message)
+        }
+    }
+}
+
+impl std::error::Error for FormatError {}
+
+fn err(line: usize, field: impl Into<String>, message: impl Into<String>) -> FormatError {
+    FormatError { line, field: field.into(), message: message.into() }
+}
+
+/// Parses one JSON value with the field path in errors.
+pub fn parse_json<'de, D: Deserialize<'de>>(text: &'de str, line: usize) -> Result<D, FormatError> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let field = e.path().to_string();
+        let inner = e.into_inner();
+        // serde_json appends " at line L column C" of the JSON text; keep the
+        // message, the path already says where.
+        let msg = inner.to_string();
+        let msg = msg.split(" at line ").next().unwrap_or(&msg).to_string();
+        err(line, field, msg)
+    })
+}
+
+/// A link reference: an index or a jaw name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum LinkRef {
+    /// Frame k (0 is the base).
+    Index(u8),
+    /// `"jaw_left"` or `"jaw_right"`.
+    Name(String),
+}
+
+/// One modified-DH row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointRow {
+    /// Joint name.
+    #[serde(default)]
+    pub name: String,
+    /// `"revolute"` or `"prismatic"`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Twist (rad).
+    pub alpha: f64,
+    /// Length (m).
+    pub a: f64,
+    /// Fixed angle (rad).
+    #[serde(default)]
+    pub theta: f64,
+    /// Fixed offset (m).
+    pub d: f64,
+    /// Offset added to the reading.
+    #[serde(default)]
+    pub offset: f64,
+}
+
+/// The optional gripper.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Gripper {
+    /// `"symmetric_jaw"`.
+    #[serde(rename = "type")]
+    pub kind: String,
+}
+
+/// The optional end-effector offset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EndEffector {
+    /// End effector in the last DH frame.
+    pub offset: Rows,
+}
+
+/// A point feature.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PointDesc {
+    /// Name.
+    #[serde(default)]
+    pub name: String,
+    /// Link.
+    pub link: LinkRef,
+    /// Position in the link frame (m).
+    pub position: [f64; 3],
+}
+
+/// A cylinder feature.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CylinderDesc {
+    /// Name.
+    #[serde(default)]
+    pub name: String,
+    /// Link.
+    pub link: LinkRef,
+    /// Axis point (m).
+    pub point: [f64; 3],
+    /// Axis direction.
+    pub direction: [f64; 3],
+    /// Radius (m).
+    pub radius: f64,
+}
+
+/// A labelled keypoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KeypointDesc {
+    /// Label.
+    pub id: u32,
+    /// Link.
+    pub link: LinkRef,
+    /// Position (m).
+    pub position: [f64; 3],
+}
+
+/// A robot description (FORMATS.md "Robot description").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotDescription {
+    /// Name.
+    #[serde(default)]
+    pub name: String,
+    /// DH rows in chain order.
+    pub joints: Vec<JointRow>,
+    /// Optional gripper.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gripper: Option<Gripper>,
+    /// Optional end-effector offset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end_effector: Option<EndEffector>,
+    /// Point features.
+    #[serde(default)]
+    pub points: Vec<PointDesc>,
+    /// Cylinders.
+    #[serde(default)]
+    pub cylinders: Vec<CylinderDesc>,
+    /// Keypoints.
+    #[serde(default)]
+    pub keypoints: Vec<KeypointDesc>,
+}
+
+impl RobotDescription {
+    /// Number of readings (DH joints, plus one for a jaw).
+    pub fn reading_count(&self) -> usize {
+        self.joints.len() + usize::from(self.gripper.is_some())
+    }
+
+    /// The kinematic chain. `at` prefixes field names (e.g. `robot`).
+    pub fn chain<T: Real>(&self, line: usize, at: &str) -> Result<DhChain<T>, FormatError> {
+        let mut rows = Vec::new();
+        for (i, j) in self.joints.iter().enumerate() {
+            let kind = match j.kind.as_str() {
+                "revolute" => JointKind::Revolute,
+                "prismatic" => JointKind::Prismatic,
+                other => {
+                    return Err(err(
+                        line,
+                        format!("{at}.joints[{i}].type"),
+                        format!("unknown joint type {other:?} (revolute or prismatic)"),
+                    ))
+                }
+            };
+            rows.push(DhJoint {
+                kind,
+                alpha: T::of(j.alpha),
+                a: T::of(j.a),
+                theta: T::of(j.theta),
+                d: T::of(j.d),
+                offset: T::of(j.offset),
+            });
+        }
+        let mut chain = DhChain::new(&rows).map_err(|e| err(line, format!("{at}.joints"), format!("{e:?}")))?;
+        if let Some(g) = &self.gripper {
+            if g.kind != "symmetric_jaw" {
+                return Err(err(line, format!("{at}.gripper.type"), format!("unknown gripper {:?}", g.kind)));
+            }
+            chain = chain.with_symmetric_jaw();
+        }
+        if let Some(ee) = &self.end_effector {
+            chain = chain.with_end_effector(pose::<T>(&ee.offset, line, &format!("{at}.end_effector.offset"))?);
+        }
+        Ok(chain)
+    }
+
+    /// The features.
+    pub fn model<T: Real>(&self, line: usize, at: &str) -> Result<ToolModel<T>, FormatError> {
+        let v = |p: &[f64; 3]| Vector3::new(T::of(p[0]), T::of(p[1]), T::of(p[2]));
+        let mut m = ToolModel::new();
+        for (i, p) in self.points.iter().enumerate() {
+            let field = format!("{at}.points[{i}]");
+            let link = link(&p.link, line, &field)?;
+            m.add_point(PointFeature { link, position: v(&p.position) })
+                .map_err(|e| err(line, &field, format!("{e:?}")))?;
+        }
+        for (i, c) in self.cylinders.iter().enumerate() {
+            let field = format!("{at}.cylinders[{i}]");
+            let link = link(&c.link, line, &field)?;
+            m.add_cylinder(Cylinder {
+                link,
+                point: v(&c.point),
+                direction: v(&c.direction),
+                radius: T::of(c.radius),
+            })
+            .map_err(|e| err(line, &field, format!("{e:?}")))?;
+        }
+        for (i, k) in self.keypoints.iter().enumerate() {
+            let field = format!("{at}.keypoints[{i}]");
+            let link = link(&k.link, line, &field)?;
+            m.add_keypoint(Keypoint { id: k.id, link, position: v(&k.position) })
+                .map_err(|e| err(line, &field, format!("{e:?}")))?;
+        }
+        Ok(m)
+    }
+}
+
+fn link(l: &LinkRef, line: usize, field: &str) -> Result<Link, FormatError> {
+    match l {
+        LinkRef::Index(k) => Ok(Link::Frame(*k)),
+        LinkRef::Name(n) if n == "jaw_left" => Ok(Link::JAW_LEFT),
+        LinkRef::Name(n) if n == "jaw_right" => Ok(Link::JAW_RIGHT),
+        LinkRef::Name(n) => Err(err(line, format!("{field}.link"), format!("unknown link {n:?}"))),
+    }
+}
+
+/// A rigid transform from file rows, or an error naming the field.
+pub fn pose<T: Real>(m: &Rows, line: usize, field: &str) -> Result<Pose<T>, FormatError> {
+    let rows = m.map(|r| r.map(T::of));
+    pose_from_rows(&rows).map_err(|e| err(line, field, format!("not a rigid transform ({e:?})")))
+}
+
+/// A camera in a sequence header.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CameraDesc {
+    /// Name.
+    #[serde(default)]
+    pub name: String,
+    /// Width (px).
+    pub width: f64,
+    /// Height (px).
+    pub height: f64,
+    /// Focal length u (px).
+    pub fx: f64,
+    /// Focal length v (px).
+    pub fy: f64,
+    /// Principal point u.
+    pub cx: f64,
+    /// Principal point v.
+    pub cy: f64,
+    /// Camera from rig.
+    pub camera_from_rig: Rows,
+}
+
+/// The camera arm of an eye-in-hand sequence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CameraArmDesc {
+    /// The arm.
+    pub robot: RobotDescription,
+    /// Camera from the arm's last frame, T^c_{c_n}.
+    pub camera_from_last_link: Rows,
+}
+
+/// Suggested filter settings (all optional).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[allow(missing_docs)]
+pub struct FilterDesc {
+    pub particles: Option<usize>,
+    pub resample_threshold: Option<f64>,
+    pub lumped_init_std: Option<[f64; 6]>,
+    pub lumped_walk_std: Option<[f64; 6]>,
+    pub joint_init_halfwidth: Option<Vec<f64>>,
+    pub joint_walk_std: Option<Vec<f64>>,
+    pub camera_joint_init_halfwidth: Option<Vec<f64>>,
+    pub camera_joint_walk_std: Option<Vec<f64>>,
+    /// Extension (optional): white noise on each camera-arm reading.
+    pub camera_joint_noise_std: Option<Vec<f64>>,
+    pub point_gamma: Option<f64>,
+    pub point_max_cost: Option<f64>,
+    pub edge_gamma_rho: Option<f64>,
+    pub edge_gamma_phi: Option<f64>,
+    pub edge_max_cost: Option<f64>,
+    pub keypoint_gamma: Option<f64>,
+    pub keypoint_max_cost: Option<f64>,
+}
+
+/// A sequence header (line 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// `"lumped-sequence"`.
+    pub format: String,
+    /// 1.
+    pub version: u32,
+    /// The tracked robot.
+    pub robot: RobotDescription,
+    /// Joints 1..n_b never appear in the images.
+    pub n_b: usize,
+    /// Calibrated cameras.
+    pub cameras: Vec<CameraDesc>,
+    /// Stationary camera: T^c_{b-}.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_from_base: Option<Rows>,
+    /// Eye-in-hand: the camera arm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_arm: Option<CameraArmDesc>,
+    /// Eye-in-hand: T^{c_b}_{b-}.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_base_from_base: Option<Rows>,
+    /// Suggested settings.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub filter: Option<FilterDesc>,
+}
+
+/// One keypoint detection.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KeypointDet {
+    /// Label.
+    pub id: u32,
+    /// Pixel u.
+    pub u: f64,
+    /// Pixel v.
+    pub v: f64,
+    /// Confidence in [0, 1].
+    pub confidence: f64,
+}
+
+/// Ground truth of a simulated frame.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    /// True end effector in the rig camera frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_from_end_effector: Option<Rows>,
+    /// True joint values.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints: Option<Vec<f64>>,
+    /// True camera-arm joint values.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_joints: Option<Vec<f64>>,
+    /// True Lumped Error `[w; b]` for the header's n_b.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lumped: Option<[f64; 6]>,
+}
+
+/// One frame line.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FrameDesc {
+    /// Time (s).
+    pub t: f64,
+    /// Readings q~ (jaw last).
+    pub joints: Vec<f64>,
+    /// Camera-arm readings.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub camera_joints: Vec<f64>,
+    /// Point detections per camera.
+    #[serde(default)]
+    pub points: Vec<Vec<[f64; 2]>>,
+    /// Hough lines per camera.
+    #[serde(default)]
+    pub edges: Vec<Vec<[f64; 2]>>,
+    /// Keypoints per camera.
+    #[serde(default)]
+    pub keypoints: Vec<Vec<KeypointDet>>,
+    /// Ground truth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub truth: Option<Truth>,
+}
+
+/// A whole sequence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sequence {
+    /// Line 1.
+    pub header: Header,
+    /// Lines 2.., in order.
+    pub frames: Vec<FrameDesc>,
+}
+
+impl Sequence {
+    /// Parses JSON Lines text. Blank lines are skipped (their number still counts).
+    pub fn parse(text: &str) -> Result<Self, FormatError> {
+        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let (i, first) = lines.next().ok_or_else(|| err(1, "", "empty file: no header line"))?;
+        let header: Header = parse_json(first, i + 1)?;
+        if header.format != "lumped-sequence" {
+            return Err(err(i + 1, "format", format!("expected \"lumped-sequence\", found {:?}", header.format)));
+        }
+        if header.version != 1 {
+            return Err(err(i + 1, "version", format!("version {} is not supported (1 is)", header.version)));
+        }
+        let mut frames = Vec::new();
+        for (i, l) in lines {
+            let f: FrameDesc = parse_json(l, i + 1)?;
+            frames.push((i + 1, f));
+        }
+        let seq = Self { header, frames: frames.iter().map(|(_, f)| f.clone()).collect() };
+        seq.check(&frames)?;
+        Ok(seq)
+    }
+
+    /// Reads and parses a file.
+    pub fn load(path: &std::path::Path) -> Result<Self, FormatError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| err(0, "", format!("cannot read {}: {e}", path.display())))?;
+        Self::parse(&text)
+    }
+
+    /// Structural checks that need header and frames together.
+    fn check(&self, frames: &[(usize, FrameDesc)]) -> Result<(), FormatError> {
+        let h = &self.header;
+        let line = 1;
+        if h.cameras.is_empty() {
+            return Err(err(line, "cameras", "at least one camera is needed"));
+        }
+        if h.n_b > h.robot.joints.len() {
+            return Err(err(line, "n_b", format!("n_b = {} exceeds the robot's {} joints", h.n_b, h.robot.joints.len())));
+        }
+        match (&h.camera_from_base, &h.camera_arm, &h.camera_base_from_base) {
+            (Some(_), None, None) | (None, Some(_), Some(_)) => {}
+            _ => {
+                return Err(err(
+                    line,
+                    "camera_from_base",
+                    "give either camera_from_base (stationary) or camera_arm with camera_base_from_base (eye-in-hand)",
+                ))
+            }
+        }
+        let n = h.robot.reading_count();
+        let nc = h.camera_arm.as_ref().map_or(0, |a| a.robot.reading_count());
+        let cams = h.cameras.len();
+        for (line, f) in frames {
+            if f.joints.len() != n {
+                return Err(err(*line, "joints", format!("{} readings, the robot has {n}", f.joints.len())));
+            }
+            if f.camera_joints.len() != nc {
+                return Err(err(*line, "camera_joints", format!("{} readings, the camera arm has {nc}", f.camera_joints.len())));
+            }
+            for (name, len) in [("points", f.points.len()), ("edges", f.edges.len()), ("keypoints", f.keypoints.len())] {
+                if len > cams {
+                    return Err(err(*line, name, format!("{len} lists for {cams} cameras")));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The core library's scene, in `T`.
+    pub fn scene<T: Real>(&self) -> Result<Scene<T, DhChain<T>>, FormatError> {
+        let h = &self.header;
+        let robot = h.robot.chain::<T>(1, "robot")?;
+        let model = h.robot.model::<T>(1, "robot")?;
+        let mut rig = Rig::new();
+        for (i, c) in h.cameras.iter().enumerate() {
+            let field = format!("cameras[{i}]");
+            let camera = Camera {
+                intrinsics: Intrinsics {
+                    width: T::of(c.width),
+                    height: T::of(c.height),
+                    fx: T::of(c.fx),
+                    fy: T::of(c.fy),
+                    cx: T::of(c.cx),
+                    cy: T::of(c.cy),
+                },
+                camera_from_rig: pose(&c.camera_from_rig, 1, &format!("{field}.camera_from_rig"))?,
+            };
+            rig.add(camera).map_err(|e| err(1, &field, format!("{e:?}")))?;
+        }
+        let mount = match (&h.camera_from_base, &h.camera_arm, &h.camera_base_from_base) {
+            (Some(m), _, _) => Mount::Stationary { camera_from_base: pose(m, 1, "camera_from_base")? },
+            (None, Some(a), Some(b)) => Mount::OnArm(CameraArm {
+                arm: a.robot.chain::<T>(1, "camera_arm.robot")?,
+                camera_from_last_link: pose(&a.camera_from_last_link, 1, "camera_arm.camera_from_last_link")?,
+                camera_base_from_base: pose(b, 1, "camera_base_from_base")?,
+            }),
+            _ => return Err(err(1, "camera_from_base", "no camera mount")),
+        };
+        Ok(Scene { robot, model, rig, mount, n_b: h.n_b })
+    }
+
+    /// The filter configuration: the header's `filter` block over the
+    /// paper's da Vinci settings ([`Config::paper_dvrk`]).
+    pub fn config<T: Real>(&self, mode: Mode) -> Result<Config<T>, FormatError> {
+        let mut c = Config::<T>::paper_dvrk(mode);
+        let h = &self.header;
+        let f = h.filter.clone().unwrap_or_default();
+        let list = |v: &[f64]| v.iter().map(|&x| T::of(x)).collect::<PerReading<T>>();
+        let set = |dst: &mut T, v: Option<f64>| {
+            if let Some(v) = v {
+                *dst = T::of(v);
+            }
+        };
+        set(&mut c.resample_threshold, f.resample_threshold);
+        if let Some(v) = f.lumped_init_std {
+            c.lumped_init_std = v.map(T::of);
+        }
+        if let Some(v) = f.lumped_walk_std {
+            c.lumped_walk_std = v.map(T::of);
+        }
+        let n = h.robot.reading_count();
+        let nc = h.camera_arm.as_ref().map_or(0, |a| a.robot.reading_count());
+        for (name, src, dst, len) in [
+            ("joint_init_halfwidth", &f.joint_init_halfwidth, &mut c.joint_init_halfwidth, n),
+            ("joint_walk_std", &f.joint_walk_std, &mut c.joint_walk_std, n),
+            ("camera_joint_init_halfwidth", &f.camera_joint_init_halfwidth, &mut c.camera_joint_init_halfwidth, nc),
+            ("camera_joint_walk_std", &f.camera_joint_walk_std, &mut c.camera_joint_walk_std, nc),
+            ("camera_joint_noise_std", &f.camera_joint_noise_std, &mut c.camera_joint_noise_std, nc),
+        ] {
+            // Camera-arm lists in a stationary header do not apply: ignore them.
+            if let Some(v) = src.as_ref().filter(|_| len > 0) {
+                if v.len() != len {
+                    return Err(err(1, format!("filter.{name}"), format!("{} entries, need {len}", v.len())));
+                }
+                *dst = list(v);
+            }
+        }
+        set(&mut c.point_gamma, f.point_gamma);
+        set(&mut c.point_max_cost, f.point_max_cost);
+        set(&mut c.edge_gamma_rho, f.edge_gamma_rho);
+        set(&mut c.edge_gamma_phi, f.edge_gamma_phi);
+        set(&mut c.edge_max_cost, f.edge_max_cost);
+        set(&mut c.keypoint_gamma, f.keypoint_gamma);
+        set(&mut c.keypoint_max_cost, f.keypoint_max_cost);
+        c.validate(n, nc).map_err(|e| err(1, "filter", format!("{e:?}: every per-joint list must have one entry per reading")))?;
+        Ok(c)
+    }
+}
+
+/// One line of a replay's output (FORMATS.md "Estimates").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimateLine {
+    /// The frame's time.
+    pub t: f64,
+    /// Tracked end effector in the rig camera frame.
+    pub camera_from_end_effector: Rows,
+    /// Tracked Lumped Error `[w; b]`.
+    pub lumped: [f64; 6],
+    /// Tracked joint errors in the mode's order.
+    pub joint_errors: Vec<f64>,
+    /// Effective sample size after the update.
+    pub effective_particles: f64,
+    /// Time in predict + update (us).
+    pub step_us: f64,
+}

@@ -1,0 +1,202 @@
+//! Replaying a sequence through the tracker (`lumped replay`).
+
+use crate::format::{EstimateLine, FormatError, FrameDesc, Sequence};
+use lumped::filter::{CameraObservations, Diagnostics, Frame, KeypointDetection, StepError};
+use lumped::se3::rows_from_pose;
+use lumped::{DhChain, Mode, Real, Tracker};
+use rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use std::time::Instant;
+
+/// Room for tracked joint errors on the host: a 7-reading tool and a
+/// 4-joint camera arm under All Unknowns need 11, plus 4 for the camera
+/// readings' white noise.
+pub const HOST_STATE: usize = 16;
+
+/// Particle capacities compiled for the host; a run uses the smallest that
+/// holds the requested count (the tracker runs any count up to its capacity).
+pub const HOST_CAPACITIES: [usize; 3] = [256, 1024, 8192];
+
+/// Replay settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// The configuration.
+    pub mode: Mode,
+    /// Particle count; `None`: the header's suggestion, else 1000.
+    pub particles: Option<usize>,
+    /// RNG seed.
+    pub seed: u64,
+    /// Run in f32 instead of f64.
+    pub single_precision: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self { mode: Mode::Lumped, particles: None, seed: 0, single_precision: false }
+    }
+}
+
+/// What a replay produced.
+#[derive(Debug, Clone)]
+pub struct Replay {
+    /// One estimate per frame.
+    pub estimates: Vec<EstimateLine>,
+    /// Per-frame diagnostics (`None` for a refused frame).
+    pub diagnostics: Vec<Option<Diagnostics<f64>>>,
+    /// Frames the tracker refused, by index, with the reason.
+    pub refused: Vec<(usize, StepError)>,
+}
+
+/// Why a replay could not run.
+#[derive(Debug)]
+pub enum ReplayError {
+    /// The sequence does not describe a usable scene.
+    Format(FormatError),
+    /// The tracker rejected the scene or settings.
+    Setup(lumped::filter::SetupError),
+    /// More particles than the largest host capacity.
+    TooManyParticles(usize),
+}
+
+impl std::fmt::Display for ReplayError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ReplayError::Format(e) => write!(f, "{e}"),
+            ReplayError::Setup(e) => write!(f, "the tracker rejected the scene: {e:?}"),
+            ReplayError::TooManyParticles(n) => {
+                write!(f, "{n} particles requested; at most {} are compiled in", HOST_CAPACITIES[2])
+            }
+        }
+    }
+}
+
+impl std::error::Error for ReplayError {}
+
+impl From<FormatError> for ReplayError {
+    fn from(e: FormatError) -> Self {
+        ReplayError::Format(e)
+    }
+}
+
+/// Runs a sequence. Large trackers live on a worker thread with a big
+/// stack, since a tracker is one plain value.
+pub fn replay(seq: &Sequence, opts: Options) -> Result<Replay, ReplayError> {
+    let n = opts
+        .particles
+        .or(seq.header.filter.as_ref().and_then(|f| f.particles))
+        .unwrap_or(1000);
+    std::thread::scope(|s| {
+        std::thread::Builder::new()
+            .stack_size(64 << 20)
+            .spawn_scoped(s, || match (opts.single_precision, n) {
+                (_, 0) => Err(ReplayError::Setup(lumped::filter::SetupError::ParticleCount)),
+                (false, n) if n <= HOST_CAPACITIES[0] => run::<f64, 256>(seq, opts, n),
+                (false, n) if n <= HOST_CAPACITIES[1] => run::<f64, 1024>(seq, opts, n),
+                (false, n) if n <= HOST_CAPACITIES[2] => run::<f64, 8192>(seq, opts, n),
+                (true, n) if n <= HOST_CAPACITIES[0] => run::<f32, 256>(seq, opts, n),
+                (true, n) if n <= HOST_CAPACITIES[1] => run::<f32, 1024>(seq, opts, n),
+                (true, n) if n <= HOST_CAPACITIES[2] => run::<f32, 8192>(seq, opts, n),
+                (_, n) => Err(ReplayError::TooManyParticles(n)),
+            })
+            .expect("spawn replay thread")
+            .join()
+            .expect("replay thread panicked")
+    })
+}
+
+/// Owned per-frame detections converted to `T`.
+struct Detections<T> {
+    points: Vec<Vec<[T; 2]>>,
+    edges: Vec<Vec<[T; 2]>>,
+    keypoints: Vec<Vec<KeypointDetection<T>>>,
+}
+
+impl<T: Real> Detections<T> {
+    fn of(f: &FrameDesc, cameras: usize) -> Self {
+        let pair = |p: &[f64; 2]| [T::of(p[0]), T::of(p[1])];
+        let per = |v: &Vec<Vec<[f64; 2]>>| {
+            (0..cameras).map(|c| v.get(c).map_or(Vec::new(), |l| l.iter().map(pair).collect())).collect()
+        };
+        let keypoints = (0..cameras)
+            .map(|c| {
+                f.keypoints.get(c).map_or(Vec::new(), |l| {
+                    l.iter()
+                        .map(|k| KeypointDetection {
+                            id: k.id,
+                            uv: [T::of(k.u), T::of(k.v)],
+                            confidence: T::of(k.confidence),
+                        })
+                        .collect()
+                })
+            })
+            .collect();
+        Self { points: per(&f.points), edges: per(&f.edges), keypoints }
+    }
+
+    fn observations(&self) -> Vec<CameraObservations<'_, T>> {
+        (0..self.points.len())
+            .map(|c| CameraObservations {
+                points: &self.points[c],
+                edges: &self.edges[c],
+                keypoints: &self.keypoints[c],
+            })
+            .collect()
+    }
+}
+
+fn to64<T: Real>(x: T) -> f64 {
+    x.to_f64()
+}
+
+fn run<T: Real, const N: usize>(seq: &Sequence, opts: Options, n: usize) -> Result<Replay, ReplayError> {
+    let scene = seq.scene::<T>()?;
+    let config = seq.config::<T>(opts.mode)?;
+    let cameras = seq.header.cameras.len();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(opts.seed);
+    let mut tracker = Box::new(
+        Tracker::<T, DhChain<T>, N, HOST_STATE>::with_particles(scene, config, n, &mut rng)
+            .map_err(ReplayError::Setup)?,
+    );
+    let mut out = Replay { estimates: Vec::new(), diagnostics: Vec::new(), refused: Vec::new() };
+    for (i, f) in seq.frames.iter().enumerate() {
+        let joints: Vec<T> = f.joints.iter().map(|&x| T::of(x)).collect();
+        let camera_joints: Vec<T> = f.camera_joints.iter().map(|&x| T::of(x)).collect();
+        let det = Detections::<T>::of(f, cameras);
+        let obs = det.observations();
+        let frame = Frame { joints: &joints, camera_joints: &camera_joints, cameras: &obs };
+        let start = Instant::now();
+        let result = tracker.step(&frame, &mut rng);
+        let step_us = start.elapsed().as_secs_f64() * 1e6;
+        let diag = match result {
+            Ok(d) => Some(Diagnostics {
+                effective_particles: to64(d.effective_particles),
+                log_likelihood: to64(d.log_likelihood),
+                points_associated: d.points_associated,
+                edges_associated: d.edges_associated,
+                keypoints_used: d.keypoints_used,
+                resampled: d.resampled,
+                stages: d.stages,
+                updated: d.updated,
+                skipped_detections: d.skipped_detections,
+                lost: d.lost,
+            }),
+            Err(e) => {
+                out.refused.push((i, e));
+                None
+            }
+        };
+        let est = tracker.estimate();
+        let pose = tracker.camera_from_end_effector();
+        let rows = pose.map(|p| rows_from_pose(&p).map(|r| r.map(to64)));
+        out.estimates.push(EstimateLine {
+            t: f.t,
+            camera_from_end_effector: rows.unwrap_or([[f64::NAN; 4]; 4]),
+            lumped: est.lumped.map(to64),
+            joint_errors: est.joint_errors().iter().map(|&x| to64(x)).collect(),
+            effective_particles: diag.map_or(f64::NAN, |d| d.effective_particles),
+            step_us,
+        });
+        out.diagnostics.push(diag);
+    }
+    Ok(out)
+}
