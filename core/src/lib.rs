@@ -33,6 +33,9 @@
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
+// `!(x > y)` is deliberate throughout: it is also true when x is NaN, which
+// is how degenerate input is caught before it reaches the filter state.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod camera;
 pub mod control;

@@ -150,7 +150,7 @@ mod tests {
     #[test]
     fn exp_matches_rodrigues_matrix() {
         // Independent construction: R = I + sin t K + (1 - cos t) K^2.
-        for (i, t) in [1e-9f64, 1e-5, 0.3, 2.0, 3.14].iter().enumerate() {
+        for (i, t) in [1e-9f64, 1e-5, 0.3, 2.0, 3.1].iter().enumerate() {
             let a = axis(i);
             let k = a.cross_matrix();
             let r = Matrix3::identity() + k * t.sin() + k * k * (1.0 - t.cos());

@@ -315,6 +315,14 @@ pub struct FilterDesc {
     pub edge_max_cost: Option<f64>,
     pub keypoint_gamma: Option<f64>,
     pub keypoint_max_cost: Option<f64>,
+    /// Extension (optional): see `lumped::Config::max_stages`.
+    pub max_stages: Option<usize>,
+    /// Extension (optional): see `lumped::Config::stage_jitter`.
+    pub stage_jitter: Option<f64>,
+    /// Extension (optional): see `lumped::Config::init_tries`.
+    pub init_tries: Option<usize>,
+    /// Extension (optional): see `lumped::Config::step_tries`.
+    pub step_tries: Option<usize>,
 }
 
 /// A sequence header (line 1).
@@ -538,6 +546,11 @@ impl Sequence {
         ] {
             // Camera-arm lists in a stationary header do not apply: ignore them.
             if let Some(v) = src.as_ref().filter(|_| len > 0) {
+                if v.is_empty() && name == "camera_joint_noise_std" {
+                    // An empty list turns the camera-reading noise model off.
+                    dst.clear();
+                    continue;
+                }
                 if v.len() != len {
                     return Err(err(1, format!("filter.{name}"), format!("{} entries, need {len}", v.len())));
                 }
@@ -551,6 +564,10 @@ impl Sequence {
         set(&mut c.edge_max_cost, f.edge_max_cost);
         set(&mut c.keypoint_gamma, f.keypoint_gamma);
         set(&mut c.keypoint_max_cost, f.keypoint_max_cost);
+        set(&mut c.stage_jitter, f.stage_jitter);
+        c.max_stages = f.max_stages.unwrap_or(c.max_stages);
+        c.init_tries = f.init_tries.unwrap_or(c.init_tries);
+        c.step_tries = f.step_tries.unwrap_or(c.step_tries);
         c.validate(n, nc).map_err(|e| err(1, "filter", format!("{e:?}: every per-joint list must have one entry per reading")))?;
         Ok(c)
     }

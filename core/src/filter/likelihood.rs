@@ -152,14 +152,17 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         };
         let camera_from_base = if l.camera_count > 0 {
             let mut qc: PerReading<T> = frame.camera_joints.iter().copied().collect();
-            for j in 0..l.camera_count {
-                qc[j] += s.errors[l.tool_count + j];
+            let mut offsets = [T::zero(); crate::filter::MAX_READINGS];
+            self.camera_offsets(s, &mut offsets[..qc.len()]);
+            for (q, o) in qc.iter_mut().zip(offsets.iter()) {
+                *q += *o;
             }
             self.scene.mount.camera_from_base(&qc)
         } else {
             d.camera_from_base
         };
-        let rig_from_nb = camera_from_base * pose_from_vector(&s.lumped) * d.fk_nb;
+        let lumped = self.effective_lumped(s, frame.camera_joints);
+        let rig_from_nb = camera_from_base * pose_from_vector(&lumped) * d.fk_nb;
         let mut score = self.score(&rig_from_nb, feats, d);
         if !score.log_likelihood.is_finite() {
             // Cannot happen with finite inputs; never let it poison the weights.

@@ -76,8 +76,13 @@ struct State<T, const S: usize> {
 enum Proposal<T> {
     /// The current state, then fresh draws from the initial distribution.
     Initial,
-    /// Motion-model steps from the current state, walks scaled by the value.
-    Step(T),
+    /// A frame's motion step. With camera-reading noise the tries share one
+    /// walk and differ in the noise (so a slot's weight estimates the
+    /// likelihood of its slow state with the noise averaged out); without,
+    /// each try is a walk of its own.
+    Frame,
+    /// A jitter between update stages: a walk scaled by the value, noise kept.
+    Jitter(T),
 }
 
 /// The Lumped Error tracker with capacity for `N` particles and `S` joint errors.
@@ -143,7 +148,13 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             log_w: [zero; N],
             log_l: [zero; N],
             ancestor: [0; N],
-            estimate: Estimate { lumped: [zero; 6], errors: [zero; S], error_count: 0 },
+            estimate: Estimate {
+                lumped: [zero; 6],
+                errors: [zero; S],
+                error_count: 0,
+                best_lumped: [zero; 6],
+                best_errors: [zero; S],
+            },
             fresh: true,
             lost_frames: 0,
             last_joints: Vec::new(),
@@ -249,9 +260,9 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         } else if !self.fresh {
             // Nothing to weigh by: predict only. (A fresh tracker keeps its
             // initial draw for the first frame that shows the tool.)
-            let ctx = self.motion_context(frame);
             for p in 0..self.n {
-                let s = self.draw_step(&self.states[p], &ctx, T::one(), rng);
+                let mut s = self.draw_walk(&self.states[p], T::one(), rng);
+                self.draw_noise(&mut s, rng);
                 self.states[p] = s;
             }
         }
@@ -290,18 +301,26 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         tries: usize,
         rng: &mut R,
     ) -> Score<T> {
-        let ctx = self.motion_context(frame);
         let ln_tries = T::of(tries as f64).ln();
         let mut best: Option<(T, Score<T>)> = None;
         for p in 0..self.n {
             let base = self.states[p];
             let mut kept = (base, None);
             let mut lse = T::zero();
+            let mut walked = base;
             for k in 0..tries {
                 let cand = match proposal {
                     Proposal::Initial if k == 0 => base,
                     Proposal::Initial => self.draw_initial(rng),
-                    Proposal::Step(scale) => self.draw_step(&base, &ctx, scale, rng),
+                    Proposal::Frame => {
+                        if k == 0 || !self.has_camera_noise() {
+                            walked = self.draw_walk(&base, T::one(), rng);
+                        }
+                        let mut c = walked;
+                        self.draw_noise(&mut c, rng);
+                        c
+                    }
+                    Proposal::Jitter(scale) => self.draw_walk(&base, scale, rng),
                 };
                 let s = self.evaluate_state(&cand, frame, data);
                 lse = if k == 0 { s.log_likelihood } else { log_add_exp(lse, s.log_likelihood) };
@@ -355,7 +374,7 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let (first, tries) = if self.fresh {
             (Proposal::Initial, self.config.init_tries)
         } else {
-            (Proposal::Step(T::one()), self.config.step_tries)
+            (Proposal::Frame, self.config.step_tries)
         };
         self.fresh = false;
         let target = self.config.resample_threshold * T::of(self.n as f64);
@@ -393,7 +412,7 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             let (sum, _) = resample::normalize(&mut self.log_w[..self.n]).unwrap_or((n, n));
             self.resample(sum, rng);
             diag.resampled = true;
-            best = self.weigh(frame, data, Proposal::Step(self.config.stage_jitter), 1, rng);
+            best = self.weigh(frame, data, Proposal::Jitter(self.config.stage_jitter), 1, rng);
             stage += 1;
         }
         diag.points_associated = best.points;
@@ -416,6 +435,16 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         }
     }
 
+    /// A state's joint errors as reported: tool errors, then camera-arm
+    /// errors with the reading noise included.
+    fn reported_errors(&self, s: &State<T, S>) -> [T; S] {
+        let l = self.layout;
+        let mut e = [T::zero(); S];
+        e[..l.tool_count].copy_from_slice(&s.errors[..l.tool_count]);
+        self.camera_offsets(s, &mut e[l.tool_count..l.tool_count + l.camera_count]);
+        e
+    }
+
     /// Weighted means; the rotation by the Karcher mean (see `estimate`).
     fn compute_estimate(&mut self) {
         let log_w = &self.log_w[..self.n];
@@ -426,20 +455,32 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let k = self.layout.tool_count + self.layout.camera_count;
         let mut lumped = [T::zero(); 6];
         let mut errors = [T::zero(); S];
+        let q = &self.last_camera_joints;
         for (i, s) in self.states[..self.n].iter().enumerate() {
             let wi = w(i);
+            let eff = self.effective_lumped(s, q);
             for j in 3..6 {
-                lumped[j] += wi * s.lumped[j];
+                lumped[j] += wi * eff[j];
             }
+            let e = self.reported_errors(s);
             for j in 0..k {
-                errors[j] += wi * s.errors[j];
+                errors[j] += wi * e[j];
             }
         }
-        let states = &self.states;
-        let axis = |i: usize| Vector3::new(states[i].lumped[0], states[i].lumped[1], states[i].lumped[2]);
+        let axis = |i: usize| {
+            let eff = self.effective_lumped(&self.states[i], q);
+            Vector3::new(eff[0], eff[1], eff[2])
+        };
         let r = estimate::rotation_mean(self.n, axis, w, axis(best));
         lumped[..3].copy_from_slice(so3_log(&r).as_slice());
-        self.estimate = Estimate { lumped, errors, error_count: k };
+        let best_errors = self.reported_errors(&self.states[best]);
+        self.estimate = Estimate {
+            lumped,
+            errors,
+            error_count: k,
+            best_lumped: self.effective_lumped(&self.states[best], q),
+            best_errors,
+        };
     }
 
     /// The observation log-likelihood a frame gives one hypothesis: a

@@ -10,9 +10,8 @@ use crate::Real;
 pub fn normalize<T: Real>(log_w: &mut [T]) -> Option<(T, T)> {
     let mut max = T::min_value().unwrap_or(-T::one() / T::EPSILON);
     for &l in log_w.iter() {
-        if l != l {
-            return None;
-        }
+        // NaN is the one value not comparable with itself.
+        l.partial_cmp(&l)?;
         if l > max {
             max = l;
         }

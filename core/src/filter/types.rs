@@ -158,6 +158,10 @@ pub struct Estimate<T, const S: usize> {
     pub errors: [T; S],
     /// How many entries of `errors` are tracked.
     pub error_count: usize,
+    /// The particle with the highest weight: its Lumped Error.
+    pub best_lumped: [T; 6],
+    /// The particle with the highest weight: its tracked joint errors.
+    pub best_errors: [T; S],
 }
 
 impl<T: Real, const S: usize> Estimate<T, S> {

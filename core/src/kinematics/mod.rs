@@ -87,8 +87,8 @@ pub trait Kinematics<T: Real> {
     /// product of joint transforms `from+1 ..= to` for the given readings.
     fn chain(&self, from: usize, to: usize, readings: &[T]) -> Pose<T> {
         let mut p = Pose::identity();
-        for i in from..to {
-            p *= self.joint_transform(i, readings[i]);
+        for (i, q) in readings.iter().enumerate().take(to).skip(from) {
+            p *= self.joint_transform(i, *q);
         }
         p
     }
