@@ -65,3 +65,34 @@ pub fn median(mut v: Vec<f64>) -> f64 {
         0.5 * (v[n / 2 - 1] + v[n / 2])
     }
 }
+
+/// The frames the convergence criterion looks at.
+pub const CONVERGED: std::ops::Range<usize> = 100..140;
+
+/// Median end-effector (position m, orientation rad) errors over `frames`
+/// of a list of estimated poses against the sequence's truth.
+pub fn converged_error(seq: &Sequence, estimates: &[Pose<f64>], frames: std::ops::Range<usize>) -> (f64, f64) {
+    let (mut dt, mut dr) = (Vec::new(), Vec::new());
+    for i in frames {
+        let t = rows(seq.frames[i].truth.as_ref().unwrap().camera_from_end_effector.as_ref().unwrap());
+        let (a, b) = pose_error(&t, &estimates[i]);
+        dt.push(a);
+        dr.push(b);
+    }
+    (median(dt), median(dr))
+}
+
+/// The end-effector poses a replay wrote.
+pub fn replay_poses(r: &lumped_tools::replay::Replay) -> Vec<Pose<f64>> {
+    r.estimates.iter().map(|e| rows(&e.camera_from_end_effector)).collect()
+}
+
+/// Calibration only: the header calibration and the raw readings.
+pub fn calibration_only(seq: &Sequence) -> Vec<Pose<f64>> {
+    use lumped::kinematics::Kinematics;
+    let scene = seq.scene::<f64>().unwrap();
+    seq.frames
+        .iter()
+        .map(|f| scene.mount.camera_from_base(&f.camera_joints) * scene.robot.end_effector_pose(0, &f.joints))
+        .collect()
+}

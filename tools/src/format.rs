@@ -323,6 +323,8 @@ pub struct FilterDesc {
     pub init_tries: Option<usize>,
     /// Extension (optional): see `lumped::Config::step_tries`.
     pub step_tries: Option<usize>,
+    /// Extension (optional): see `lumped::Config::noise_search`.
+    pub noise_search: Option<usize>,
 }
 
 /// A sequence header (line 1).
@@ -568,6 +570,7 @@ impl Sequence {
         c.max_stages = f.max_stages.unwrap_or(c.max_stages);
         c.init_tries = f.init_tries.unwrap_or(c.init_tries);
         c.step_tries = f.step_tries.unwrap_or(c.step_tries);
+        c.noise_search = f.noise_search.unwrap_or(c.noise_search);
         c.validate(n, nc).map_err(|e| err(1, "filter", format!("{e:?}: every per-joint list must have one entry per reading")))?;
         Ok(c)
     }

@@ -74,6 +74,9 @@ pub struct Config<T> {
     pub init_tries: usize,
     /// Candidates per particle slot on later frames.
     pub step_tries: usize,
+    /// Draws per round when fitting the camera-reading noise to a frame
+    /// (see `Tracker::noise_proposal`); 0 draws the noise from its prior.
+    pub noise_search: usize,
 }
 
 /// Why a configuration was rejected.
@@ -122,6 +125,7 @@ impl<T: Real> Config<T> {
             stage_jitter: T::of(0.5),
             init_tries: 8,
             step_tries: 1,
+            noise_search: 64,
         }
     }
 

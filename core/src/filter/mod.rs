@@ -260,9 +260,11 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         } else if !self.fresh {
             // Nothing to weigh by: predict only. (A fresh tracker keeps its
             // initial draw for the first frame that shows the tool.)
+            let m = self.scene.robot.chain(0, self.layout.n_b, frame.joints);
+            let prior = self.noise_prior();
             for p in 0..self.n {
-                let mut s = self.draw_walk(&self.states[p], T::one(), rng);
-                self.draw_noise(&mut s, rng);
+                let mut s = self.draw_walk(&self.states[p], &m, T::one(), rng);
+                self.draw_noise(&mut s, &prior, rng);
                 self.states[p] = s;
             }
         }
@@ -302,6 +304,13 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         rng: &mut R,
     ) -> Score<T> {
         let ln_tries = T::of(tries as f64).ln();
+        let noise = if proposal == Proposal::Frame && self.has_camera_noise() {
+            let best = (0..self.n).fold(0, |b, i| if self.log_w[i] > self.log_w[b] { i } else { b });
+            let reference = self.states[best];
+            self.noise_proposal(&reference, frame, data, rng)
+        } else {
+            self.noise_prior()
+        };
         let mut best: Option<(T, Score<T>)> = None;
         for p in 0..self.n {
             let base = self.states[p];
@@ -309,23 +318,25 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             let mut lse = T::zero();
             let mut walked = base;
             for k in 0..tries {
+                let mut log_ratio = T::zero();
                 let cand = match proposal {
                     Proposal::Initial if k == 0 => base,
                     Proposal::Initial => self.draw_initial(rng),
                     Proposal::Frame => {
                         if k == 0 || !self.has_camera_noise() {
-                            walked = self.draw_walk(&base, T::one(), rng);
+                            walked = self.draw_walk(&base, &data.fk_nb, T::one(), rng);
                         }
                         let mut c = walked;
-                        self.draw_noise(&mut c, rng);
+                        log_ratio = self.draw_noise(&mut c, &noise, rng);
                         c
                     }
-                    Proposal::Jitter(scale) => self.draw_walk(&base, scale, rng),
+                    Proposal::Jitter(scale) => self.draw_walk(&base, &data.fk_nb, scale, rng),
                 };
                 let s = self.evaluate_state(&cand, frame, data);
-                lse = if k == 0 { s.log_likelihood } else { log_add_exp(lse, s.log_likelihood) };
-                // Keep candidate k with probability L_k / sum_{j<=k} L_j.
-                if k == 0 || rng::unit::<T, R>(rng) < (s.log_likelihood - lse).exp() {
+                let lw = s.log_likelihood + log_ratio;
+                lse = if k == 0 { lw } else { log_add_exp(lse, lw) };
+                // Keep candidate k with probability w_k / sum_{j<=k} w_j.
+                if k == 0 || rng::unit::<T, R>(rng) < (lw - lse).exp() {
                     kept = (cand, Some(s));
                 }
             }

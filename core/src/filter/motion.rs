@@ -15,8 +15,24 @@
 //! readings q~ with noise n is `C(q~ + n) = C(q~) G(q~, n)` with
 //! `G = (T^{c_b}_{b-})^-1 FK_c(q~) FK_c(q~ + n)^-1 T^{c_b}_{b-}`, so the
 //! Lumped Error of the frame is `T_L = G(q~_t, n_t) T_slow` ([`Tracker::effective_lumped`]).
+//!
+//! ## Where the noise is applied
+//! The state is the paper's left Lumped Error T_L at the base
+//! (eq:final_estimation_equation), and so is its initial spread (a
+//! calibration error turns the whole robot about its base). Its random walk,
+//! though, is drawn at frame n_b (the right placement, eq:right_handed_lumped_error):
+//! `T_L <- T_L M exp(xi) M^-1` with `M = FK_{n_b}(q~)` of the frame and
+//! `xi ~ N(0, diag(std^2))`. The two charts describe the same transform;
+//! they differ in what a random step does. At the base a rotation step of
+//! 0.003 rad swings the tool, 0.1 m away, by 0.3 mm, so a particle can only
+//! turn the tool by drawing a matching translation too, and orientation
+//! diffuses slowly along a narrow ridge of the likelihood. At frame n_b,
+//! next to the tool, rotation and translation steps act independently in
+//! the image. Under All Unknowns n_b = 0 and the charts coincide.
 
-use super::config::PerReading;
+use super::config::{PerReading, MAX_READINGS};
+use super::likelihood::FrameData;
+use super::types::Frame;
 use super::{State, Tracker};
 use crate::kinematics::Kinematics;
 use crate::lumped::{CameraArm, Mount};
@@ -24,6 +40,13 @@ use crate::rng;
 use crate::se3::{pose_from_vector, vector_from_pose, Pose};
 use crate::Real;
 use rand_core::Rng;
+
+/// A Gaussian for the camera-reading noise, per camera-arm reading.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct NoiseProposal<T> {
+    mean: [T; MAX_READINGS],
+    std: [T; MAX_READINGS],
+}
 
 impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N, S> {
     /// A state drawn from the initial distribution: Lumped Error
@@ -47,14 +70,24 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
 
     /// A Wiener-process step of every slowly moving state, each standard
     /// deviation times `scale` (1 for a frame; [`super::Config::stage_jitter`]
-    /// between update stages). The camera-reading noise is left as it is.
-    pub(super) fn draw_walk<R: Rng + ?Sized>(&self, s: &State<T, S>, scale: T, rng: &mut R) -> State<T, S> {
+    /// between update stages); the Lumped Error's at frame n_b, `m` being the
+    /// frame's `FK_{n_b}(q~)`. The camera-reading noise is left as it is.
+    pub(super) fn draw_walk<R: Rng + ?Sized>(
+        &self,
+        s: &State<T, S>,
+        m: &Pose<T>,
+        scale: T,
+        rng: &mut R,
+    ) -> State<T, S> {
         let c = &self.config;
         let l = self.layout;
         let mut out = *s;
-        for (k, x) in out.lumped.iter_mut().enumerate() {
-            *x = rng::normal(rng, *x, c.lumped_walk_std[k] * scale);
+        let mut xi = [T::zero(); 6];
+        for (k, x) in xi.iter_mut().enumerate() {
+            *x = rng::normal(rng, T::zero(), c.lumped_walk_std[k] * scale);
         }
+        let step = m * pose_from_vector(&xi) * m.inverse();
+        out.lumped = vector_from_pose(&(pose_from_vector(&s.lumped) * step));
         for j in 0..l.tool_count {
             out.errors[j] = rng::normal(rng, s.errors[j], c.joint_walk_std[l.n_b + j] * scale);
         }
@@ -70,13 +103,103 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         self.layout.noise_count > 0
     }
 
-    /// Replaces the camera-reading noise with a fresh draw.
-    pub(super) fn draw_noise<R: Rng + ?Sized>(&self, s: &mut State<T, S>, rng: &mut R) {
+    /// The prior of the camera-reading noise, `N(0, diag(camera_joint_noise_std^2))`.
+    pub(super) fn noise_prior(&self) -> NoiseProposal<T> {
+        let mut q = NoiseProposal { mean: [T::zero(); MAX_READINGS], std: [T::zero(); MAX_READINGS] };
+        for j in 0..self.layout.noise_count {
+            q.std[j] = self.config.camera_joint_noise_std[j];
+        }
+        q
+    }
+
+    /// Replaces the camera-reading noise with a draw from `q` and returns the
+    /// importance ratio `ln p(n) - ln q(n)` against the prior, which the
+    /// caller adds to the candidate's log-likelihood (0 when `q` is the prior).
+    pub(super) fn draw_noise<R: Rng + ?Sized>(
+        &self,
+        s: &mut State<T, S>,
+        q: &NoiseProposal<T>,
+        rng: &mut R,
+    ) -> T {
         let l = self.layout;
         let at = l.tool_count + l.camera_count;
+        let half = T::of(0.5);
+        let mut log_ratio = T::zero();
         for j in 0..l.noise_count {
-            s.errors[at + j] = rng::normal(rng, T::zero(), self.config.camera_joint_noise_std[j]);
+            let n = rng::normal(rng, q.mean[j], q.std[j]);
+            s.errors[at + j] = n;
+            let prior = self.config.camera_joint_noise_std[j];
+            if q.std[j] != prior || q.mean[j] != T::zero() {
+                let zp = n / prior;
+                let zq = (n - q.mean[j]) / q.std[j];
+                log_ratio += half * (zq * zq - zp * zp) + (q.std[j] / prior).ln();
+            }
         }
+        log_ratio
+    }
+
+    /// A proposal for this frame's camera-reading noise, fitted to the frame.
+    ///
+    /// The noise is one physical camera shake shared by every particle, and
+    /// the frame pins it down far more tightly than its prior: drawing it from
+    /// the prior wastes most particles. So, with the best particle's slow
+    /// state held fixed, two rounds of `noise_search` draws (from the prior,
+    /// then from the fitted Gaussian) weighted by likelihood (and prior over
+    /// proposal) give a mean and spread; the particles then draw from that
+    /// Gaussian, widened by half and kept between 0.2 and 1 prior standard
+    /// deviation, with [`Self::draw_noise`]'s importance ratio keeping the
+    /// weights exact.
+    pub(super) fn noise_proposal<R: Rng + ?Sized>(
+        &self,
+        reference: &State<T, S>,
+        frame: &Frame<'_, T>,
+        data: &FrameData<T>,
+        rng: &mut R,
+    ) -> NoiseProposal<T> {
+        let l = self.layout;
+        let k = self.config.noise_search;
+        let mut q = self.noise_prior();
+        if k == 0 || l.noise_count == 0 {
+            return q;
+        }
+        let at = l.tool_count + l.camera_count;
+        for _round in 0..2 {
+            let mut max = T::zero();
+            let mut sum_w = T::zero();
+            let mut mean = [T::zero(); MAX_READINGS];
+            let mut second = [T::zero(); MAX_READINGS];
+            for i in 0..k {
+                let mut c = *reference;
+                let lr = self.draw_noise(&mut c, &q, rng);
+                let ll = self.evaluate_state(&c, frame, data).log_likelihood + lr;
+                // Running weighted moments with a moving log-scale.
+                if i == 0 || ll > max {
+                    let shrink = if i == 0 { T::zero() } else { (max - ll).exp() };
+                    sum_w *= shrink;
+                    for j in 0..l.noise_count {
+                        mean[j] *= shrink;
+                        second[j] *= shrink;
+                    }
+                    max = ll;
+                }
+                let w = (ll - max).exp();
+                sum_w += w;
+                for j in 0..l.noise_count {
+                    let n = c.errors[at + j];
+                    mean[j] += w * n;
+                    second[j] += w * n * n;
+                }
+            }
+            for j in 0..l.noise_count {
+                let prior = self.config.camera_joint_noise_std[j];
+                let m = mean[j] / sum_w;
+                let var = second[j] / sum_w - m * m;
+                let sd = if var > T::zero() { var.sqrt() } else { T::zero() } * T::of(1.5);
+                q.mean[j] = m;
+                q.std[j] = sd.max(prior * T::of(0.2)).min(prior);
+            }
+        }
+        q
     }
 
     /// The state's offsets to the camera-arm readings: tracked errors plus noise.

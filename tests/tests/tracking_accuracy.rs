@@ -1,0 +1,61 @@
+//! The filter on the sample sequences (an independent simulator's data,
+//! with ground truth): the issue's convergence criteria.
+
+use lumped::Mode;
+use lumped_tests::{calibration_only, converged_error, replay_poses, sequence, CONVERGED, SEQUENCES};
+use lumped_tools::replay::{replay, Options};
+
+const MODES: [Mode; 3] = [Mode::Lumped, Mode::LumpedJoints, Mode::AllUnknowns];
+
+fn run(stem: &str, mode: Mode, seed: u64, particles: Option<usize>) -> (f64, f64) {
+    let seq = sequence(stem);
+    let r = replay(&seq, Options { mode, particles, seed, single_precision: false }).unwrap();
+    assert!(r.refused.is_empty(), "{stem}: frames refused: {:?}", r.refused);
+    converged_error(&seq, &replay_poses(&r), CONVERGED)
+}
+
+#[test]
+fn every_configuration_beats_calibration_only_on_every_sequence() {
+    for stem in SEQUENCES {
+        let seq = sequence(stem);
+        let (cal_t, cal_r) = converged_error(&seq, &calibration_only(&seq), CONVERGED);
+        // The scenes' calibration and joint errors put the tool millimetres
+        // and degrees away; tracking must remove most of that.
+        assert!(cal_t > 3e-3 && cal_r > 0.05, "{stem}: calibration-only {cal_t} m {cal_r} rad");
+        for mode in MODES {
+            let (t, r) = run(stem, mode, 0, None);
+            eprintln!("{stem} {mode:?}: {:.2} mm {:.2} deg (calibration only {:.2} mm {:.2} deg)", t * 1e3, r.to_degrees(), cal_t * 1e3, cal_r.to_degrees());
+            assert!(t < cal_t / 3.0, "{stem} {mode:?}: {t} m vs calibration-only {cal_t} m");
+            assert!(r < cal_r / 3.0, "{stem} {mode:?}: {r} rad vs calibration-only {cal_r} rad");
+        }
+    }
+}
+
+/// Median over seeds of the converged errors, in mm and degrees.
+fn over_seeds(stem: &str, mode: Mode, seeds: std::ops::Range<u64>, particles: Option<usize>) -> (f64, f64) {
+    let (mut ts, mut rs) = (Vec::new(), Vec::new());
+    for seed in seeds {
+        let (t, r) = run(stem, mode, seed, particles);
+        ts.push(t * 1e3);
+        rs.push(r.to_degrees());
+    }
+    eprintln!("{stem} {mode:?} {particles:?}: mm {ts:.2?} deg {rs:.2?}");
+    (lumped_tests::median(ts), lumped_tests::median(rs))
+}
+
+#[test]
+fn lumped_and_observable_joints_reach_the_stationary_target() {
+    // Issue: under 1.0 mm and 1.0 degree on psm_stationary_seed1, with the
+    // header's settings and 1000 particles; median over three seeds.
+    let (t, r) = over_seeds("psm_stationary_seed1", Mode::LumpedJoints, 0..3, None);
+    assert!(t < 1.0 && r < 1.0, "{t} mm {r} deg");
+}
+
+#[test]
+fn lumped_and_observable_joints_reach_the_eye_in_hand_target() {
+    // Issue: under 1.5 mm and 1.5 degrees on psm_eye_in_hand_seed1. With the
+    // header's settings this needs 4000 particles (1000 reach about 2 degrees,
+    // see the README); median over four seeds.
+    let (t, r) = over_seeds("psm_eye_in_hand_seed1", Mode::LumpedJoints, 0..4, Some(4000));
+    assert!(t < 1.5 && r < 1.5, "{t} mm {r} deg");
+}
