@@ -45,9 +45,9 @@ pub fn chain(d: &RobotDescription) -> DhChain<f64> {
     d.chain(0, "robot").unwrap()
 }
 
-/// A pose from file rows.
+/// A pose from file rows (or from an f32 run's rows, rigid to f32 precision).
 pub fn rows(m: &[[f64; 4]; 4]) -> Pose<f64> {
-    pose(m, 0, "test").unwrap()
+    pose(m, 0, "test").unwrap_or_else(|_| pose::<f32>(m, 0, "test").unwrap().cast::<f64>())
 }
 
 /// The paper's end-effector errors: `(|b - b^| in m, |log(R R^-1)| in rad)`.

@@ -1,0 +1,239 @@
+//! Determinism, precision and bad input: the filter's guarantees beyond accuracy.
+
+use lumped::filter::{CameraObservations, Frame, KeypointDetection, StepError};
+use lumped::{DhChain, Mode, Real, Tracker};
+use lumped_tests::{converged_error, replay_poses, sequence, CONVERGED};
+use lumped_tools::format::{FrameDesc, Sequence};
+use lumped_tools::replay::{replay, Options};
+use rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+type Small<T> = Tracker<T, DhChain<T>, 64, 16>;
+
+fn tracker<T: Real>(seq: &Sequence, mode: Mode, seed: u64) -> (Box<Small<T>>, Xoshiro256PlusPlus) {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let t = Small::<T>::new(seq.scene().unwrap(), seq.config(mode).unwrap(), &mut rng).unwrap();
+    (Box::new(t), rng)
+}
+
+/// Owned detections of one frame in `T`.
+struct Owned<T> {
+    joints: Vec<T>,
+    camera_joints: Vec<T>,
+    points: Vec<Vec<[T; 2]>>,
+    edges: Vec<Vec<[T; 2]>>,
+}
+
+impl<T: Real> Owned<T> {
+    fn of(f: &FrameDesc) -> Self {
+        let c = |v: &Vec<Vec<[f64; 2]>>| v.iter().map(|l| l.iter().map(|p| [T::of(p[0]), T::of(p[1])]).collect()).collect();
+        Self {
+            joints: f.joints.iter().map(|&x| T::of(x)).collect(),
+            camera_joints: f.camera_joints.iter().map(|&x| T::of(x)).collect(),
+            points: c(&f.points),
+            edges: c(&f.edges),
+        }
+    }
+    fn obs(&self) -> Vec<CameraObservations<'_, T>> {
+        (0..self.points.len())
+            .map(|c| CameraObservations { points: &self.points[c], edges: &self.edges[c], keypoints: &[] })
+            .collect()
+    }
+}
+
+#[test]
+fn the_same_seed_gives_bit_identical_estimates() {
+    let seq = sequence("psm_eye_in_hand_seed1");
+    for mode in [Mode::Lumped, Mode::AllUnknowns] {
+        let opts = Options { mode, particles: Some(300), seed: 42, single_precision: false };
+        let a = replay(&seq, opts).unwrap();
+        let b = replay(&seq, opts).unwrap();
+        for (x, y) in a.estimates.iter().zip(&b.estimates) {
+            let bits = |e: &lumped_tools::format::EstimateLine| {
+                let mut v: Vec<u64> = e.lumped.iter().chain(e.joint_errors.iter()).map(|x| x.to_bits()).collect();
+                v.extend(e.camera_from_end_effector.iter().flatten().map(|x| x.to_bits()));
+                v.push(e.effective_particles.to_bits());
+                v
+            };
+            assert_eq!(bits(x), bits(y));
+        }
+        let c = replay(&seq, Options { seed: 43, ..opts }).unwrap();
+        assert_ne!(a.estimates[50].lumped, c.estimates[50].lumped, "another seed, another run");
+    }
+}
+
+#[test]
+fn f32_and_f64_agree() {
+    let seq = sequence("psm_stationary_seed1");
+    // The same hypothesis scores the same in both precisions.
+    let (t64, _) = tracker::<f64>(&seq, Mode::LumpedJoints, 1);
+    let (t32, _) = tracker::<f32>(&seq, Mode::LumpedJoints, 1);
+    for f in seq.frames.iter().step_by(10) {
+        let tr = f.truth.as_ref().unwrap();
+        let q = tr.joints.as_ref().unwrap();
+        let lumped = tr.lumped.unwrap();
+        let e: Vec<f64> = (4..7).map(|j| q[j] - f.joints[j]).collect();
+        let d64 = Owned::<f64>::of(f);
+        let d32 = Owned::<f32>::of(f);
+        let (o64, o32) = (d64.obs(), d32.obs());
+        let fr64 = Frame { joints: &d64.joints, camera_joints: &d64.camera_joints, cameras: &o64 };
+        let fr32 = Frame { joints: &d32.joints, camera_joints: &d32.camera_joints, cameras: &o32 };
+        let a = t64.log_likelihood_of(&fr64, &lumped, &e).unwrap();
+        let b = t32.log_likelihood_of(&fr32, &lumped.map(|x| x as f32), &e.iter().map(|&x| x as f32).collect::<Vec<_>>()).unwrap();
+        assert!((a - b as f64).abs() < 2e-3 * (1.0 + a.abs()), "{a} vs {b}");
+    }
+    // Whole runs in f32 converge like f64 runs and to the same poses.
+    let run = |single| replay(&seq, Options { mode: Mode::Lumped, particles: None, seed: 3, single_precision: single }).unwrap();
+    let (r64, r32) = (run(false), run(true));
+    let (p64, p32) = (replay_poses(&r64), replay_poses(&r32));
+    let (t, r) = converged_error(&seq, &p32, CONVERGED);
+    assert!(t < 1e-3 && r < 1.5f64.to_radians(), "f32: {t} m {r} rad");
+    let (mut dt, mut dr) = (Vec::new(), Vec::new());
+    for i in CONVERGED {
+        let (a, b) = lumped_tests::pose_error(&p64[i], &p32[i]);
+        dt.push(a);
+        dr.push(b);
+    }
+    let (dt, dr) = (lumped_tests::median(dt), lumped_tests::median(dr));
+    assert!(dt < 0.5e-3 && dr < 1f64.to_radians(), "f32 vs f64: {dt} m {dr} rad");
+}
+
+#[test]
+fn a_million_f32_steps_stay_finite() {
+    let seq = sequence("psm_stationary_seed1");
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+    let mut c = seq.config::<f32>(Mode::LumpedJoints).unwrap();
+    c.max_stages = 1;
+    let mut t = Tracker::<f32, DhChain<f32>, 2, 4>::new(seq.scene().unwrap(), c, &mut rng).unwrap();
+    let frames: Vec<Owned<f32>> = seq.frames.iter().take(20).map(Owned::of).collect();
+    for i in 0..1_000_000usize {
+        let d = &frames[i % frames.len()];
+        let obs = d.obs();
+        // Every third frame sees nothing: prediction only, the walk keeps going.
+        let cams = if i % 3 == 0 { &obs[..0] } else { &obs[..] };
+        let diag = t.step(&Frame { joints: &d.joints, camera_joints: &d.camera_joints, cameras: cams }, &mut rng).unwrap();
+        assert!(diag.effective_particles.is_finite() && diag.log_likelihood.is_finite(), "step {i}");
+        if i % 100_000 == 0 || i == 999_999 {
+            let e = t.estimate();
+            assert!(e.lumped.iter().chain(e.joint_errors()).all(|x| x.is_finite()), "step {i}: {e:?}");
+            let p = t.camera_from_end_effector().unwrap();
+            assert!(p.translation.vector.iter().all(|x| x.is_finite()));
+        }
+    }
+}
+
+#[test]
+fn bad_frames_are_refused_and_leave_the_tracker_untouched() {
+    let seq = sequence("psm_stationary_seed1");
+    let (mut t, mut rng) = tracker::<f64>(&seq, Mode::LumpedJoints, 9);
+    let good = Owned::<f64>::of(&seq.frames[0]);
+    let obs = good.obs();
+    t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &obs }, &mut rng).unwrap();
+    let before = t.clone();
+    let check = |t: &Small<f64>, r: Result<_, StepError>, want: StepError| {
+        assert_eq!(r.map(|_| ()), Err(want));
+        assert!(*t == *before, "{want:?} changed the tracker");
+    };
+    let mut nan = good.joints.clone();
+    nan[3] = f64::NAN;
+    let r = t.step(&Frame { joints: &nan, camera_joints: &[], cameras: &obs }, &mut rng);
+    check(&t, r, StepError::NotFinite);
+    let r = t.step(&Frame { joints: &good.joints[..6], camera_joints: &[], cameras: &obs }, &mut rng);
+    check(&t, r, StepError::WrongReadingCount);
+    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[0.0], cameras: &obs }, &mut rng);
+    check(&t, r, StepError::WrongCameraReadingCount);
+    let many = vec![[100.0, 100.0]; 33];
+    let crowd = [CameraObservations { points: &many, ..Default::default() }];
+    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &crowd }, &mut rng);
+    check(&t, r, StepError::TooManyDetections);
+    let inf = [[f64::INFINITY, 3.0]];
+    let bad_edge = [CameraObservations { edges: &inf, ..Default::default() }];
+    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &bad_edge }, &mut rng);
+    check(&t, r, StepError::NotFinite);
+    let kp = [KeypointDetection { id: 0, uv: [10.0, 10.0], confidence: 1.5 }];
+    let bad_kp = [CameraObservations { keypoints: &kp, ..Default::default() }];
+    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &bad_kp }, &mut rng);
+    check(&t, r, StepError::InvalidConfidence);
+    let three = [obs[0], obs[1], obs[0]];
+    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &three }, &mut rng);
+    check(&t, r, StepError::TooManyCameras);
+
+    // An empty frame is not an error: it predicts and carries on.
+    let d = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &[] }, &mut rng).unwrap();
+    assert!(!d.updated && d.stages == 0);
+    // Detections outside the image are skipped and counted, the rest used.
+    let mut pts = good.points[0].clone();
+    pts.push([-5.0, 10.0]);
+    pts.push([10.0, 900.0]);
+    let mixed = [CameraObservations { points: &pts, edges: &good.edges[0], keypoints: &[] }];
+    let d = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &mixed }, &mut rng).unwrap();
+    assert_eq!(d.skipped_detections, 2);
+    assert!(d.updated && d.points_associated > 0);
+}
+
+#[test]
+fn tracking_survives_bad_frames_in_a_sequence() {
+    // Every seventh frame is corrupted (NaN reading, or 40 detections in a
+    // camera); the replay refuses exactly those and still converges.
+    let mut seq = sequence("psm_stationary_seed1");
+    for (i, f) in seq.frames.iter_mut().enumerate() {
+        if i % 7 == 3 {
+            if i % 2 == 0 {
+                f.joints[1] = f64::NAN;
+            } else {
+                f.points[0] = vec![[200.0, 200.0]; 40];
+            }
+        }
+    }
+    let r = replay(&seq, Options { mode: Mode::LumpedJoints, ..Default::default() }).unwrap();
+    let refused: Vec<usize> = r.refused.iter().map(|(i, _)| *i).collect();
+    let want: Vec<usize> = (0..seq.frames.len()).filter(|i| i % 7 == 3).collect();
+    assert_eq!(refused, want);
+    let (t, rot) = converged_error(&seq, &replay_poses(&r), CONVERGED);
+    assert!(t < 1e-3 && rot < 1.5f64.to_radians(), "{t} m {rot} rad");
+}
+
+#[test]
+fn a_lost_tool_is_reported_and_reinitialisation_recovers() {
+    let seq = sequence("psm_stationary_seed1");
+    let (mut t, mut rng) = tracker::<f64>(&seq, Mode::Lumped, 4);
+    let lost_after = t.config().lost_after as usize;
+    // Detections far from where the tool can be (a corner of the image).
+    let decoys = [[2.0, 2.0], [5.0, 3.0], [3.0, 7.0]];
+    let far = [CameraObservations { points: &decoys, ..Default::default() }];
+    let joints = &seq.frames[0].joints;
+    let mut lost_at = None;
+    for i in 0..lost_after + 5 {
+        let d = t.step(&Frame { joints, camera_joints: &[], cameras: &far }, &mut rng).unwrap();
+        assert_eq!(d.points_associated, 0);
+        if d.lost && lost_at.is_none() {
+            lost_at = Some(i + 1);
+        }
+    }
+    assert_eq!(lost_at, Some(lost_after));
+    assert!(t.is_lost());
+    t.reinitialize(&mut rng);
+    assert!(!t.is_lost());
+    // Real frames afterwards track again.
+    for f in seq.frames.iter().take(30) {
+        let d = Owned::<f64>::of(f);
+        let o = d.obs();
+        let diag = t.step(&Frame { joints: &d.joints, camera_joints: &[], cameras: &o }, &mut rng).unwrap();
+        assert!(!diag.lost);
+    }
+}
+
+#[test]
+fn non_rigid_calibration_is_rejected_with_its_field() {
+    let path = lumped_tests::data_dir().join("sequences/psm_stationary_seed1.jsonl");
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut h: serde_json::Value = serde_json::from_str(&lines[0]).unwrap();
+    h["camera_from_base"][0][0] = serde_json::json!(1.5);
+    lines[0] = h.to_string();
+    let seq = Sequence::parse(&lines.join("\n")).unwrap();
+    let e = seq.scene::<f64>().unwrap_err();
+    assert_eq!(e.line, 1);
+    assert_eq!(e.field, "camera_from_base");
+    assert!(e.message.contains("rigid"), "{e}");
+}
