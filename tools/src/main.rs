@@ -8,8 +8,11 @@ use std::process::ExitCode;
 
 const USAGE: &str = "usage:
   lumped replay SEQUENCE.jsonl [--mode lumped|lumped-joints|all-unknowns] [--particles N] [--seed S] [--f32]
-
-Reads a FORMATS.md sequence and writes one estimate per frame (JSON Lines) to standard output.";
+      Reads a FORMATS.md sequence and writes one estimate per frame (JSON Lines) to standard output.
+  lumped evaluate [SEQUENCE.jsonl ...] [--seeds K] [--particles N]
+      Compares calibration only and the paper's three configurations on sequences with
+      ground truth (default: the sample sequences in $LUMPED_DATA or ../shared/data):
+      median end-effector error over frames 100-139, per seed.";
 
 fn parse_mode(s: &str) -> Option<Mode> {
     match s {
@@ -65,10 +68,62 @@ fn cmd_replay(args: &[String]) -> Result<(), String> {
     w.flush().map_err(|e| e.to_string())
 }
 
+fn default_sequences() -> Vec<std::path::PathBuf> {
+    let dir = std::env::var("LUMPED_DATA").map(std::path::PathBuf::from).unwrap_or_else(|_| {
+        let d = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+        d.canonicalize().unwrap_or(d)
+    });
+    let mut v: Vec<_> = std::fs::read_dir(dir.join("sequences"))
+        .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "jsonl")).collect())
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+fn cmd_evaluate(args: &[String]) -> Result<(), String> {
+    let mut paths = Vec::new();
+    let (mut seeds, mut particles) = (3u64, None);
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--seeds" => {
+                let v = it.next().ok_or("--seeds needs a value")?;
+                seeds = v.parse().ok().filter(|&k| k > 0).ok_or(format!("--seeds takes a positive whole number, not {v:?}"))?;
+            }
+            "--particles" => {
+                let v = it.next().ok_or("--particles needs a value")?;
+                particles = Some(v.parse().ok().filter(|&k: &usize| k > 0).ok_or(format!("--particles takes a positive whole number, not {v:?}"))?);
+            }
+            s if s.starts_with("--") => return Err(format!("unknown option {s}\n{USAGE}")),
+            s => paths.push(std::path::PathBuf::from(s)),
+        }
+    }
+    if paths.is_empty() {
+        paths = default_sequences();
+        if paths.is_empty() {
+            return Err("no sequences given and none found in $LUMPED_DATA or ../shared/data/sequences".into());
+        }
+    }
+    let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" ");
+    for path in paths {
+        let seq = Sequence::load(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let rows = lumped_tools::evaluate::compare(&seq, 0..seeds, particles).map_err(|e| format!("{}: {e}", path.display()))?;
+        println!("\n{} (n_b = {}, median over frames 100-139; one value per seed)\n", path.display(), seq.header.n_b);
+        println!("| configuration | position error (mm) | orientation error (deg) | time per frame (ms) |");
+        println!("|---|---|---|---|");
+        for r in rows {
+            let ms = if r.step_us > 0.0 { format!("{:.1}", r.step_us / 1e3) } else { "-".into() };
+            println!("| {} | {} | {} | {} |", r.name, fmt(&r.position_mm), fmt(&r.orientation_deg), ms);
+        }
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("replay") => cmd_replay(&args[1..]),
+        Some("evaluate") => cmd_evaluate(&args[1..]),
         Some("-h" | "--help" | "help") => {
             println!("{USAGE}");
             Ok(())

@@ -3,12 +3,13 @@
 //! the models in [`super::observation`].
 
 use super::types::{Frame, StepError, MAX_DETECTIONS};
+use super::motion::NoiseFrame;
 use super::{observation, State, Tracker};
 use crate::camera::{HoughLine, MAX_CAMERAS};
 use crate::features::{MAX_CYLINDERS, MAX_KEYPOINTS, MAX_POINTS};
 use crate::filter::config::PerReading;
 use crate::kinematics::{Kinematics, Link, MAX_JOINTS};
-use crate::se3::{pose_from_vector, Pose};
+use crate::se3::Pose;
 use crate::Real;
 use heapless::Vec;
 use nalgebra::{Point3, Vector3};
@@ -27,6 +28,8 @@ pub(super) struct FrameData<T: Real> {
     pub keypoints: [Vec<(u8, [T; 2], T), MAX_DETECTIONS>; MAX_CAMERAS],
     /// Features in frame n_b when they are the same for every particle.
     pub features: Option<FeaturesNb<T>>,
+    /// The camera arm's part of the camera-noise model.
+    pub noise: Option<NoiseFrame<T>>,
     pub skipped: u16,
     /// Whether anything in the frame can update the weights.
     pub any: bool,
@@ -82,6 +85,7 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             edges: Default::default(),
             keypoints: Default::default(),
             features: None,
+            noise: self.noise_frame(frame.camera_joints),
             skipped: 0,
             any: false,
         };
@@ -161,8 +165,8 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         } else {
             d.camera_from_base
         };
-        let lumped = self.effective_lumped(s, frame.camera_joints);
-        let rig_from_nb = camera_from_base * pose_from_vector(&lumped) * d.fk_nb;
+        let lumped = self.effective_lumped(s, d.noise.as_ref());
+        let rig_from_nb = camera_from_base * lumped * d.fk_nb;
         let mut score = self.score(&rig_from_nb, feats, d);
         if !score.log_likelihood.is_finite() {
             // Cannot happen with finite inputs; never let it poison the weights.

@@ -466,10 +466,12 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let k = self.layout.tool_count + self.layout.camera_count;
         let mut lumped = [T::zero(); 6];
         let mut errors = [T::zero(); S];
-        let q = &self.last_camera_joints;
+        let nf = self.noise_frame(&self.last_camera_joints);
+        let nf = nf.as_ref();
+        let effective = |s: &State<T, S>| crate::se3::vector_from_pose(&self.effective_lumped(s, nf));
         for (i, s) in self.states[..self.n].iter().enumerate() {
             let wi = w(i);
-            let eff = self.effective_lumped(s, q);
+            let eff = effective(s);
             for j in 3..6 {
                 lumped[j] += wi * eff[j];
             }
@@ -479,7 +481,7 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             }
         }
         let axis = |i: usize| {
-            let eff = self.effective_lumped(&self.states[i], q);
+            let eff = effective(&self.states[i]);
             Vector3::new(eff[0], eff[1], eff[2])
         };
         let r = estimate::rotation_mean(self.n, axis, w, axis(best));
@@ -489,7 +491,7 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             lumped,
             errors,
             error_count: k,
-            best_lumped: self.effective_lumped(&self.states[best], q),
+            best_lumped: effective(&self.states[best]),
             best_errors,
         };
     }

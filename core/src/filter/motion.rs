@@ -14,7 +14,7 @@
 //! (eq:explicit_endoscope_lumped_error): the calibrated camera pose at
 //! readings q~ with noise n is `C(q~ + n) = C(q~) G(q~, n)` with
 //! `G = (T^{c_b}_{b-})^-1 FK_c(q~) FK_c(q~ + n)^-1 T^{c_b}_{b-}`, so the
-//! Lumped Error of the frame is `T_L = G(q~_t, n_t) T_slow` ([`Tracker::effective_lumped`]).
+//! Lumped Error of the frame is `T_L = G(q~_t, n_t) T_slow` (`Tracker::effective_lumped`).
 //!
 //! ## Where the noise is applied
 //! The state is the paper's left Lumped Error T_L at the base
@@ -35,7 +35,7 @@ use super::likelihood::FrameData;
 use super::types::Frame;
 use super::{State, Tracker};
 use crate::kinematics::Kinematics;
-use crate::lumped::{CameraArm, Mount};
+use crate::lumped::Mount;
 use crate::rng;
 use crate::se3::{pose_from_vector, vector_from_pose, Pose};
 use crate::Real;
@@ -216,28 +216,41 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         }
     }
 
-    /// The Lumped Error a state has at camera-arm readings `camera_joints`:
-    /// `G(q~, n) T_slow` in the Lumped Error modes with camera-reading noise
-    /// (see the module documentation), else the state's own.
-    pub(super) fn effective_lumped(&self, s: &State<T, S>, camera_joints: &[T]) -> [T; 6] {
+    /// The camera arm's part of `G` for this frame's readings, computed once
+    /// per frame; `None` unless the Lumped Error modes carry camera noise.
+    pub(super) fn noise_frame(&self, camera_joints: &[T]) -> Option<NoiseFrame<T>> {
         let l = self.layout;
         match &self.scene.mount {
             Mount::OnArm(a) if l.noise_count > 0 && l.camera_count == 0 && camera_joints.len() == l.noise_count => {
-                let n = &s.errors[l.tool_count..l.tool_count + l.noise_count];
-                vector_from_pose(&(g(a, camera_joints, n) * pose_from_vector(&s.lumped)))
+                let b = a.camera_base_from_base;
+                Some(NoiseFrame {
+                    q: camera_joints.iter().copied().collect(),
+                    b_inv_fk: b.inverse() * a.arm.chain(0, a.arm.joint_count(), camera_joints),
+                    b,
+                })
             }
-            _ => s.lumped,
+            _ => None,
         }
+    }
+
+    /// The Lumped Error a state has in the frame `nf` describes:
+    /// `G(q~, n) T_slow` (see the module documentation), else the state's own.
+    pub(super) fn effective_lumped(&self, s: &State<T, S>, nf: Option<&NoiseFrame<T>>) -> Pose<T> {
+        let slow = pose_from_vector(&s.lumped);
+        let Some(nf) = nf else { return slow };
+        let Mount::OnArm(a) = &self.scene.mount else { return slow };
+        let l = self.layout;
+        let mut qn = nf.q.clone();
+        for (x, d) in qn.iter_mut().zip(&s.errors[l.tool_count..l.tool_count + l.noise_count]) {
+            *x += *d;
+        }
+        nf.b_inv_fk * a.arm.chain(0, a.arm.joint_count(), &qn).inverse() * nf.b * slow
     }
 }
 
-/// `G(q, n) = (T^{c_b}_{b-})^-1 FK_c(q) FK_c(q + n)^-1 T^{c_b}_{b-}`.
-fn g<T: Real, K: Kinematics<T>>(arm: &CameraArm<T, K>, q: &[T], n: &[T]) -> Pose<T> {
-    let k = &arm.arm;
-    let mut qn: PerReading<T> = q.iter().copied().collect();
-    for (x, d) in qn.iter_mut().zip(n) {
-        *x += *d;
-    }
-    let b = arm.camera_base_from_base;
-    b.inverse() * k.chain(0, k.joint_count(), q) * k.chain(0, k.joint_count(), &qn).inverse() * b
+/// Per-frame part of `G(q, n) = (T^{c_b}_{b-})^-1 FK_c(q) FK_c(q + n)^-1 T^{c_b}_{b-}`.
+pub(super) struct NoiseFrame<T: Real> {
+    q: PerReading<T>,
+    b_inv_fk: Pose<T>,
+    b: Pose<T>,
 }
