@@ -29,6 +29,71 @@
 //!
 //! Everything is generic over [`Real`] (`f32`, `f64`) and takes randomness
 //! from a caller-provided [`rand_core::Rng`], so a seed reproduces a run.
+//!
+//! ## Example
+//! A two-joint arm whose second link carries three markers, seen by a
+//! stereo pair; the tracker corrects a 5 mm calibration error.
+//! ```
+//! use lumped::nalgebra::{Point3, Vector3};
+//! use lumped::{Camera, CameraObservations, Config, DhChain, DhJoint, Frame, Intrinsics,
+//!              JointKind, Link, Mode, Mount, PointFeature, Pose, Rig, Scene, ToolModel, Tracker};
+//!
+//! # struct Lcg(u64);
+//! # impl rand_core::TryRng for Lcg {
+//! #     type Error = core::convert::Infallible;
+//! #     fn try_next_u32(&mut self) -> Result<u32, Self::Error> { Ok((self.try_next_u64()? >> 32) as u32) }
+//! #     fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
+//! #         self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+//! #         Ok(self.0)
+//! #     }
+//! #     fn try_fill_bytes(&mut self, d: &mut [u8]) -> Result<(), Self::Error> {
+//! #         for b in d { *b = self.try_next_u64()? as u8 } Ok(())
+//! #     }
+//! # }
+//! # let mut rng = Lcg(7); // any rand_core RNG, e.g. rand_xoshiro
+//! let row = |alpha, a, d| DhJoint { kind: JointKind::Revolute, alpha, a, theta: 0.0, d, offset: 0.0 };
+//! let robot = DhChain::<f64>::new(&[row(0.0, 0.0, 0.0), row(1.5708, 0.05, 0.0)]).unwrap();
+//! let mut model = ToolModel::new();
+//! for p in [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.01, 0.01, 0.005]] {
+//!     model.add_point(PointFeature { link: Link::Frame(2), position: Vector3::from(p) }).unwrap();
+//! }
+//! let mut rig = Rig::new();
+//! let k = Intrinsics { width: 640.0, height: 480.0, fx: 500.0, fy: 500.0, cx: 320.0, cy: 240.0 };
+//! let right = Pose::translation(-0.02, 0.0, 0.0);
+//! rig.add(Camera { intrinsics: k, camera_from_rig: Pose::identity() }).unwrap();
+//! rig.add(Camera { intrinsics: k, camera_from_rig: right }).unwrap();
+//! // The camera 0.2 m in front of the arm; the calibration is 5 mm off.
+//! let truth = Pose::translation(-0.05, 0.0, 0.2);
+//! let calibration = Pose::translation(-0.045, 0.0, 0.2);
+//! let scene = Scene { robot: robot.clone(), model, rig, mount: Mount::Stationary { camera_from_base: calibration }, n_b: 1 };
+//! let mut config = Config::paper_dvrk(Mode::Lumped);
+//! config.lumped_init_std = [0.02, 0.02, 0.02, 0.005, 0.005, 0.005];
+//! let mut tracker = Tracker::<f64, DhChain<f64>, 500, 0>::new(scene, config, &mut rng).unwrap();
+//! for t in 0..30 {
+//!     let q = [0.1 * (t as f64 * 0.1).sin(), 0.3];
+//!     // What the camera detects: the markers through the true calibration.
+//!     use lumped::Kinematics;
+//!     let link = robot.link_pose(0, Link::Frame(2), &q).unwrap();
+//!     let seen = |cam: Pose<f64>| -> Vec<[f64; 2]> {
+//!         [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.01, 0.01, 0.005]]
+//!             .iter()
+//!             .map(|p| k.project(&(cam * truth * link * Point3::from(*p))).unwrap())
+//!             .collect()
+//!     };
+//!     let (left_pts, right_pts) = (seen(Pose::identity()), seen(right));
+//!     let cams = [
+//!         CameraObservations { points: &left_pts, ..Default::default() },
+//!         CameraObservations { points: &right_pts, ..Default::default() },
+//!     ];
+//!     tracker.step(&Frame { joints: &q, camera_joints: &[], cameras: &cams }, &mut rng).unwrap();
+//! }
+//! let q = [0.1 * (2.9f64).sin(), 0.3];
+//! use lumped::Kinematics;
+//! let true_ee = truth * robot.end_effector_pose(0, &q);
+//! let tracked = tracker.camera_from_end_effector().unwrap();
+//! let error = (true_ee.translation.vector - tracked.translation.vector).norm();
+//! assert!(error < 1e-3, "{error}"); // calibration alone is 5 mm off
+//! ```
 
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
