@@ -84,3 +84,56 @@ fn baxter_and_ecm_load_with_published_lengths() {
     let tip = ke.chain(0, 4, &[0.0; 4]);
     assert!((tip.translation.vector.norm() - 0.0007).abs() < 1e-12);
 }
+
+/// A robot a user writes against the trait: the PSM's rows as the paper's
+/// explicit T_x and T_z matrices, with the provided `error_transform`.
+struct MatrixPsm {
+    rows: Vec<(bool, f64, f64, f64, f64)>, // (prismatic, alpha, a, d, offset)
+}
+
+impl Kinematics<f64> for MatrixPsm {
+    fn joint_count(&self) -> usize {
+        self.rows.len()
+    }
+    fn joint_kind(&self, i: usize) -> lumped::JointKind {
+        if self.rows[i].0 { lumped::JointKind::Prismatic } else { lumped::JointKind::Revolute }
+    }
+    fn joint_transform(&self, i: usize, q: f64) -> lumped::Pose<f64> {
+        use lumped::nalgebra::Matrix4;
+        let (prismatic, alpha, a, d, offset) = self.rows[i];
+        let (theta, d) = if prismatic { (0.0, d + offset + q) } else { (offset + q, d) };
+        let (ca, sa, ct, st) = (alpha.cos(), alpha.sin(), theta.cos(), theta.sin());
+        #[rustfmt::skip]
+        let tx = Matrix4::new(1.0, 0.0, 0.0, a,  0.0, ca, -sa, 0.0,  0.0, sa, ca, 0.0,  0.0, 0.0, 0.0, 1.0);
+        #[rustfmt::skip]
+        let tz = Matrix4::new(ct, -st, 0.0, 0.0,  st, ct, 0.0, 0.0,  0.0, 0.0, 1.0, d,  0.0, 0.0, 0.0, 1.0);
+        let m = tx * tz;
+        let rows = [0, 1, 2, 3].map(|r| [0, 1, 2, 3].map(|c| m[(r, c)]));
+        lumped::se3::pose_from_rows(&rows).unwrap()
+    }
+    fn reading_count(&self) -> usize {
+        self.rows.len()
+    }
+}
+
+#[test]
+fn a_user_robot_through_the_trait_matches_the_dh_table() {
+    let (desc, _) = robot("psm_large_needle_driver");
+    let k = chain(&desc);
+    let user = MatrixPsm {
+        rows: desc.joints.iter().map(|j| (j.kind == "prismatic", j.alpha, j.a, j.d, j.offset)).collect(),
+    };
+    for q in [[0.0; 6], [0.1, -0.2, 0.15, 0.3, -0.4, 0.5], [-0.7, 0.4, 0.05, 2.0, 1.0, -1.2]] {
+        let a = k.chain(0, 6, &q).to_homogeneous();
+        let b = user.chain(0, 6, &q).to_homogeneous();
+        assert!((a - b).abs().max() < 1e-12);
+        // The provided error_transform has the split property of Claim 1's proof.
+        for (i, &qi) in q.iter().enumerate() {
+            let lhs = user.joint_transform(i, qi + 0.03);
+            let rhs = user.error_transform(i, 0.03) * user.joint_transform(i, qi);
+            assert!((lhs.to_homogeneous() - rhs.to_homogeneous()).abs().max() < 1e-12, "joint {i}");
+            let closed = k.error_transform(i, 0.03).to_homogeneous();
+            assert!((closed - user.error_transform(i, 0.03).to_homogeneous()).abs().max() < 1e-12);
+        }
+    }
+}

@@ -67,6 +67,23 @@ fn clipped_gaussian_sum<T: Real>(n_model: usize, costs: &[T], max_cost: T) -> T 
     sum.ln() - cmin
 }
 
+/// Greedy association, then the clipped Gaussian sum with the
+/// `(n - |A|)` floor, n being all model features (with or without an image).
+fn clipped_association<D, M, T: Real>(
+    detections: &[D],
+    projected: &[Option<M>],
+    cost: impl Fn(&D, &M) -> T,
+    max_cost: T,
+) -> Association<T> {
+    let mut costs = [T::zero(); 64];
+    let mut n = 0;
+    let associated = greedy(detections, projected, cost, max_cost, |c| {
+        costs[n] = c;
+        n += 1;
+    });
+    Association { log_likelihood: clipped_gaussian_sum(projected.len(), &costs[..n], max_cost), associated }
+}
+
 /// Cost of a detected point against a projected one: `gamma |m - m^|^2`.
 #[inline]
 pub fn point_cost<T: Real>(gamma: T, m: &[T; 2], p: &[T; 2]) -> T {
@@ -102,19 +119,7 @@ pub fn points<T: Real>(
     detections: &[[T; 2]],
     projected: &[Option<[T; 2]>],
 ) -> Association<T> {
-    let mut costs = [T::zero(); 64];
-    let mut n = 0;
-    let associated = greedy(
-        detections,
-        projected,
-        |d, p| point_cost(gamma, d, p),
-        max_cost,
-        |c| {
-            costs[n] = c;
-            n += 1;
-        },
-    );
-    Association { log_likelihood: clipped_gaussian_sum(projected.len(), &costs[..n], max_cost), associated }
+    clipped_association(detections, projected, |d, p| point_cost(gamma, d, p), max_cost)
 }
 
 /// Cylinder edges for one camera: the edge twin of eq:pf_observation_model_markers,
@@ -126,19 +131,7 @@ pub fn edges<T: Real>(
     detections: &[HoughLine<T>],
     projected: &[Option<HoughLine<T>>],
 ) -> Association<T> {
-    let mut costs = [T::zero(); 64];
-    let mut n = 0;
-    let associated = greedy(
-        detections,
-        projected,
-        |d, p| edge_cost(gamma_rho, gamma_phi, d, p),
-        max_cost,
-        |c| {
-            costs[n] = c;
-            n += 1;
-        },
-    );
-    Association { log_likelihood: clipped_gaussian_sum(projected.len(), &costs[..n], max_cost), associated }
+    clipped_association(detections, projected, |d, p| edge_cost(gamma_rho, gamma_phi, d, p), max_cost)
 }
 
 /// Labelled keypoints (eq:pf_observation_model_markers_DNN) for one camera:

@@ -1,0 +1,62 @@
+//! Labelled keypoints weighted by confidence (eq:pf_observation_model_markers_DNN):
+//! detections synthesised from a sample sequence's true poses.
+
+use lumped::features::Keypoint;
+use lumped::filter::{CameraObservations, Frame, KeypointDetection};
+use lumped::kinematics::Kinematics;
+use lumped::nalgebra::Point3;
+use lumped::{DhChain, Mode, Tracker};
+use lumped_tests::{calibration_only, converged_error, rows, sequence, CONVERGED};
+use rand_core::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+#[test]
+fn keypoints_with_confidences_track_the_tool() {
+    let seq = sequence("psm_stationary_seed1");
+    let mut scene = seq.scene::<f64>().unwrap();
+    // The markers become labelled keypoints (a keypoint network's output).
+    let markers: Vec<_> = scene.model.points.iter().copied().collect();
+    scene.model.points.clear();
+    scene.model.cylinders.clear();
+    for (i, m) in markers.iter().enumerate() {
+        scene.model.add_keypoint(Keypoint { id: 10 + i as u32, link: m.link, position: m.position }).unwrap();
+    }
+    let mut config = seq.config::<f64>(Mode::LumpedJoints).unwrap();
+    config.keypoint_gamma = 1.0; // 1/px: a detector with about 1 px spread
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+    let mut noise = Xoshiro256PlusPlus::seed_from_u64(99);
+    let mut tracker = Box::new(Tracker::<f64, DhChain<f64>, 1000, 8>::new(scene.clone(), config, &mut rng).unwrap());
+    let mut poses = Vec::new();
+    let unit = |r: &mut Xoshiro256PlusPlus| (r.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+    for f in &seq.frames {
+        let t = f.truth.as_ref().unwrap();
+        let q = t.joints.as_ref().unwrap();
+        let rig_from_base = rows(t.camera_from_end_effector.as_ref().unwrap()) * scene.robot.end_effector_pose(0, q).inverse();
+        let mut per_cam = Vec::new();
+        for cam in scene.rig.cameras() {
+            let mut dets = Vec::new();
+            for (i, m) in markers.iter().enumerate() {
+                let p = cam.camera_from_rig * rig_from_base * scene.robot.link_pose(0, m.link, q).unwrap() * Point3::from(m.position);
+                let uv = cam.intrinsics.project(&p).unwrap();
+                let id = 10 + i as u32;
+                if unit(&mut noise) < 0.15 {
+                    // A confident-looking miss: the detector put the label far away, with low confidence.
+                    dets.push(KeypointDetection { id, uv: [unit(&mut noise) * 540.0, unit(&mut noise) * 432.0], confidence: 0.05 });
+                } else {
+                    let jitter = [unit(&mut noise) - 0.5, unit(&mut noise) - 0.5];
+                    dets.push(KeypointDetection { id, uv: [uv[0] + jitter[0], uv[1] + jitter[1]], confidence: 0.6 + 0.4 * unit(&mut noise) });
+                }
+            }
+            // An id the model does not have is skipped and counted.
+            dets.push(KeypointDetection { id: 999, uv: [100.0, 100.0], confidence: 1.0 });
+            per_cam.push(dets);
+        }
+        let obs: Vec<_> = per_cam.iter().map(|k| CameraObservations { keypoints: k, ..Default::default() }).collect();
+        let d = tracker.step(&Frame { joints: &f.joints, camera_joints: &[], cameras: &obs }, &mut rng).unwrap();
+        assert!(d.skipped_detections >= 2 && d.keypoints_used > 0);
+        poses.push(tracker.camera_from_end_effector().unwrap());
+    }
+    let (t, r) = converged_error(&seq, &poses, CONVERGED);
+    let (ct, cr) = converged_error(&seq, &calibration_only(&seq), CONVERGED);
+    assert!(t < 0.5e-3 && r < 1f64.to_radians(), "{t} m {r} rad (calibration only {ct} m {cr} rad)");
+}
