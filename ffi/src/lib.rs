@@ -1,22 +1,388 @@
-//! C ABI over the `lumped` tracker.
+//! C ABI of the `lumped` tracker.
 //!
-//! Only the version call exists so far; the tracker API arrives with the C
-//! ABI issue (see the README's roadmap).
+//! A thin adapter: every export goes through [`guard`], which checks the
+//! handle, each pointer and each length, converts, calls the core and maps
+//! failures to a [`LumpedStatus`]; nothing unwinds into C. Outputs are written
+//! only on success. C always passes `double`s and row-major 4x4 matrices
+//! (`double[16]`); the tracker computes in [`Scalar`].
+//!
+//! Memory: `lumped_tracker_size()` / `_align()` and `lumped_tracker_init()`
+//! put a tracker in memory the caller owns (no allocator needed); hosted
+//! builds (feature `std`) also have `lumped_tracker_new()` / `_free()`, trackers
+//! from FORMATS.md JSON, and sequence files.
+//!
+//! Threads: a tracker is not thread-safe; use each from one thread at a time.
+//! Different trackers are independent.
+#![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
-/// The library version as a NUL-terminated string owned by the library
-/// (static; never free it).
+mod convert;
+#[cfg(feature = "std")]
+mod hosted;
+mod types;
+
+pub use types::*;
+
+use convert::{config_from_c, frame_from_c, rows16, scene_from_c, Detections};
+use core::ffi::c_char;
+use lumped::control::{orientation_target, position_step};
+use lumped::nalgebra::{Point3, Rotation3, UnitQuaternion};
+use lumped::{DhChain, Real, Tracker};
+use rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// The scalar the tracker computes in: `f64`, or `f32` with feature `single`
+/// (not yet offered; the C side always uses `double`).
+pub type Scalar = f64;
+
+/// The tracker behind a `LumpedTracker*`.
+type Core = Tracker<Scalar, DhChain<Scalar>, LUMPED_MAX_PARTICLES, LUMPED_MAX_STATE>;
+
+/// Tells a live handle from garbage or a freed one.
+const MAGIC: u64 = 0x4c55_4d50_4544_0001;
+
+/// An opaque tracker. Create it with `lumped_tracker_init` (caller memory) or
+/// `lumped_tracker_new` (heap, hosted builds).
+pub struct LumpedTracker {
+    magic: u64,
+    tracker: Core,
+    rng: Xoshiro256PlusPlus,
+}
+
+/// Runs `f`, turning errors, and on hosted builds panics, into a status.
+fn guard(f: impl FnOnce() -> Result<(), LumpedStatus>) -> LumpedStatus {
+    #[cfg(feature = "std")]
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or(Err(LumpedStatus::Panic));
+    #[cfg(not(feature = "std"))]
+    let r = f();
+    match r {
+        Ok(()) => LumpedStatus::Ok,
+        Err(s) => s,
+    }
+}
+
+/// A checked `&mut LumpedTracker` from C.
+fn handle<'a>(t: *mut LumpedTracker) -> Result<&'a mut LumpedTracker, LumpedStatus> {
+    if t.is_null() {
+        return Err(LumpedStatus::NullPointer);
+    }
+    if !t.is_aligned() {
+        return Err(LumpedStatus::Misaligned);
+    }
+    // SAFETY: non-null and aligned; the C contract is that `t` came from
+    // init/new and is used from one thread. The magic number catches
+    // pointers that never were or no longer are trackers.
+    let h = unsafe { &mut *t };
+    if h.magic != MAGIC {
+        return Err(LumpedStatus::InvalidHandle);
+    }
+    Ok(h)
+}
+
+/// A checked `&mut T` output from C.
+fn out<'a, T>(p: *mut T) -> Result<&'a mut T, LumpedStatus> {
+    if p.is_null() {
+        return Err(LumpedStatus::NullPointer);
+    }
+    if !p.is_aligned() {
+        return Err(LumpedStatus::Misaligned);
+    }
+    // SAFETY: non-null, aligned; C promises it points to a writable T.
+    Ok(unsafe { &mut *p })
+}
+
+/// A checked `&T` input from C.
+fn input<'a, T>(p: *const T) -> Result<&'a T, LumpedStatus> {
+    if p.is_null() {
+        return Err(LumpedStatus::NullPointer);
+    }
+    if !p.is_aligned() {
+        return Err(LumpedStatus::Misaligned);
+    }
+    // SAFETY: non-null, aligned; C promises it points to a readable T.
+    Ok(unsafe { &*p })
+}
+
+/// A checked slice from a C pointer and length; NULL is fine for length 0.
+fn slice<'a, T>(p: *const T, len: usize) -> Result<&'a [T], LumpedStatus> {
+    if len == 0 {
+        return Ok(&[]);
+    }
+    if p.is_null() {
+        return Err(LumpedStatus::NullPointer);
+    }
+    if !p.is_aligned() {
+        return Err(LumpedStatus::Misaligned);
+    }
+    if len > isize::MAX as usize / core::mem::size_of::<T>().max(1) {
+        return Err(LumpedStatus::InvalidLength);
+    }
+    // SAFETY: non-null, aligned, length bounded; C promises `len` readable elements.
+    Ok(unsafe { core::slice::from_raw_parts(p, len) })
+}
+
+/// The library version, e.g. `"0.1.0"`: a static NUL-terminated string; do not free it.
 #[no_mangle]
-pub extern "C" fn lumped_version() -> *const core::ffi::c_char {
+pub extern "C" fn lumped_version() -> *const c_char {
     concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr().cast()
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn version_matches_the_package() {
-        // SAFETY: lumped_version returns a pointer to a static NUL-terminated string.
-        let s = unsafe { core::ffi::CStr::from_ptr(super::lumped_version()) };
-        assert_eq!(s.to_str().unwrap(), env!("CARGO_PKG_VERSION"));
-    }
+/// A static NUL-terminated English message for a status code; unknown codes
+/// get "unknown status". Never NULL; do not free it.
+#[no_mangle]
+pub extern "C" fn lumped_status_message(status: i32) -> *const c_char {
+    let m: &'static str = match LumpedStatus::from_code(status) {
+        Some(s) => s.message(),
+        None => "unknown status\0",
+    };
+    m.as_ptr().cast()
+}
+
+/// Fills `out` with the paper's da Vinci settings (`lumped::Config::paper_dvrk`)
+/// for a PSM with jaw (7 readings) and an ECM (4): edit it before creating a
+/// tracker. `mode` is a `LumpedMode` value.
+#[no_mangle]
+pub extern "C" fn lumped_config_default(mode: i32, out_config: *mut LumpedConfig) -> LumpedStatus {
+    guard(|| {
+        let m = convert::mode(mode)?;
+        let o = out(out_config)?;
+        *o = LumpedConfig::from_core(&lumped::Config::paper_dvrk(m));
+        Ok(())
+    })
+}
+
+/// Bytes a tracker needs in caller memory.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_size() -> usize {
+    core::mem::size_of::<LumpedTracker>()
+}
+
+/// Alignment a tracker needs in caller memory.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_align() -> usize {
+    core::mem::align_of::<LumpedTracker>()
+}
+
+/// Builds the tracker and its RNG from C descriptions.
+fn build(setup: *const LumpedSetup, config: *const LumpedConfig) -> Result<LumpedTracker, LumpedStatus> {
+    let s = input(setup)?;
+    let c = input(config)?;
+    let scene = scene_from_c(s)?;
+    let (core_config, particles, seed) = config_from_c(c)?;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let tracker = Core::with_particles(scene, core_config, particles, &mut rng).map_err(convert::setup_status)?;
+    Ok(LumpedTracker { magic: MAGIC, tracker, rng })
+}
+
+/// Creates a tracker in caller memory `mem` of `len` bytes (at least
+/// `lumped_tracker_size()`, aligned to `lumped_tracker_align()`) and sets
+/// `*out_tracker` to it. The memory stays the caller's: no free is needed;
+/// to end a tracker just stop using it (or reuse the memory). On failure
+/// `*out_tracker` is not written.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_init(
+    mem: *mut core::ffi::c_void,
+    len: usize,
+    setup: *const LumpedSetup,
+    config: *const LumpedConfig,
+    out_tracker: *mut *mut LumpedTracker,
+) -> LumpedStatus {
+    guard(|| {
+        let o = out(out_tracker)?;
+        if mem.is_null() {
+            return Err(LumpedStatus::NullPointer);
+        }
+        if len < lumped_tracker_size() {
+            return Err(LumpedStatus::BufferTooSmall);
+        }
+        if !mem.cast::<LumpedTracker>().is_aligned() {
+            return Err(LumpedStatus::Misaligned);
+        }
+        let t = build(setup, config)?;
+        let p = mem.cast::<LumpedTracker>();
+        // SAFETY: `mem` is non-null, aligned and large enough (checked above);
+        // the caller hands it over for the tracker's lifetime.
+        unsafe { p.write(t) };
+        *o = p;
+        Ok(())
+    })
+}
+
+/// Feeds one frame: joint readings and each camera's detections; writes the
+/// step's diagnostics to `out_diagnostics` (may be NULL). A refused frame
+/// (any status but `LUMPED_STATUS_OK`) leaves the tracker as it was.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_step(
+    tracker: *mut LumpedTracker,
+    frame: *const LumpedFrame,
+    out_diagnostics: *mut LumpedDiagnostics,
+) -> LumpedStatus {
+    guard(|| {
+        let h = handle(tracker)?;
+        let f = input(frame)?;
+        let diag_out = if out_diagnostics.is_null() { None } else { Some(out(out_diagnostics)?) };
+        let mut det = Detections::new();
+        let (joints, camera_joints) = frame_from_c(f, &mut det)?;
+        let obs = det.observations();
+        let core_frame = lumped::Frame { joints: &joints, camera_joints: &camera_joints, cameras: &obs };
+        let d = h.tracker.step(&core_frame, &mut h.rng).map_err(convert::step_status)?;
+        if let Some(o) = diag_out {
+            *o = LumpedDiagnostics::from_core(&d);
+        }
+        Ok(())
+    })
+}
+
+/// Writes the tracked Lumped Error `[wx, wy, wz, bx, by, bz]` (axis-angle in
+/// rad, translation in m) to `out_lumped[6]`.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_lumped_error(tracker: *mut LumpedTracker, out_lumped: *mut f64) -> LumpedStatus {
+    guard(|| {
+        let h = handle(tracker)?;
+        let o = out(out_lumped.cast::<[f64; 6]>())?;
+        *o = h.tracker.estimate().lumped.map(Real::to_f64);
+        Ok(())
+    })
+}
+
+/// Writes the tracked joint errors (the mode's order: tracked tool readings,
+/// then camera-arm readings) to `out_errors[0..capacity]` and their number
+/// to `*out_count`. `LUMPED_STATUS_BUFFER_TOO_SMALL` (nothing written but the
+/// count) when `capacity` is less. `out_errors` may be NULL when `capacity` is 0.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_joint_errors(
+    tracker: *mut LumpedTracker,
+    out_errors: *mut f64,
+    capacity: usize,
+    out_count: *mut usize,
+) -> LumpedStatus {
+    guard(|| {
+        let h = handle(tracker)?;
+        let count = out(out_count)?;
+        let e = h.tracker.estimate().joint_errors();
+        *count = e.len();
+        if capacity < e.len() {
+            return Err(LumpedStatus::BufferTooSmall);
+        }
+        if !e.is_empty() {
+            let dst = out(out_errors.cast::<f64>())?;
+            // SAFETY: `out_errors` is non-null, aligned, with `capacity >= e.len()` elements.
+            let dst = unsafe { core::slice::from_raw_parts_mut(dst as *mut f64, e.len()) };
+            for (d, s) in dst.iter_mut().zip(e) {
+                *d = s.to_f64();
+            }
+        }
+        Ok(())
+    })
+}
+
+/// Writes the corrected end-effector pose in the (rig) camera frame for the
+/// last frame's readings, row-major, to `out_pose[16]`.
+/// `LUMPED_STATUS_NO_FRAME_YET` before the first accepted frame.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_camera_from_end_effector(tracker: *mut LumpedTracker, out_pose: *mut f64) -> LumpedStatus {
+    guard(|| {
+        let h = handle(tracker)?;
+        let o = out(out_pose.cast::<[f64; 16]>())?;
+        let p = h.tracker.camera_from_end_effector().ok_or(LumpedStatus::NoFrameYet)?;
+        *o = rows16(&p);
+        Ok(())
+    })
+}
+
+/// Writes the corrected pose of link `link` (k >= 0: frame k; `LUMPED_LINK_JAW_LEFT`,
+/// `LUMPED_LINK_JAW_RIGHT`) in the camera frame to `out_pose[16]`.
+/// `LUMPED_STATUS_INVALID_ARGUMENT` for a link before frame n_b or not on the robot.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_camera_from_link(tracker: *mut LumpedTracker, link: i32, out_pose: *mut f64) -> LumpedStatus {
+    guard(|| {
+        let h = handle(tracker)?;
+        let o = out(out_pose.cast::<[f64; 16]>())?;
+        let l = convert::link(link)?;
+        if h.tracker.camera_from_end_effector().is_none() {
+            return Err(LumpedStatus::NoFrameYet);
+        }
+        let p = h.tracker.camera_from_link(l).ok_or(LumpedStatus::InvalidArgument)?;
+        *o = rows16(&p);
+        Ok(())
+    })
+}
+
+/// Writes the step's estimate quality and the loss flag: `*out_lost` is 1
+/// when the tracker reports the tool lost, else 0.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_is_lost(tracker: *mut LumpedTracker, out_lost: *mut i32) -> LumpedStatus {
+    guard(|| {
+        let h = handle(tracker)?;
+        *out(out_lost)? = i32::from(h.tracker.is_lost());
+        Ok(())
+    })
+}
+
+/// Draws fresh particles from the initial distribution (after the tool was
+/// lost, say); the scene and settings stay.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_reinitialize(tracker: *mut LumpedTracker) -> LumpedStatus {
+    guard(|| {
+        let h = handle(tracker)?;
+        h.tracker.reinitialize(&mut h.rng);
+        Ok(())
+    })
+}
+
+/// The position controller (eq:position_controller_error, eq:position_controller):
+/// from a camera-frame goal `goal[3]` and the end-effector position
+/// `end_effector[3]` that forward kinematics of the raw readings gives in the
+/// robot base, writes the next end-effector target in the base, at most
+/// `max_step` m away, to `out_target[3]`, and the remaining distance to `*out_error`.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_position_step(
+    tracker: *mut LumpedTracker,
+    goal: *const f64,
+    end_effector: *const f64,
+    max_step: f64,
+    out_target: *mut f64,
+    out_error: *mut f64,
+) -> LumpedStatus {
+    guard(|| {
+        let h = handle(tracker)?;
+        let g = input(goal.cast::<[f64; 3]>())?;
+        let e = input(end_effector.cast::<[f64; 3]>())?;
+        let ot = out(out_target.cast::<[f64; 3]>())?;
+        let oe = out(out_error)?;
+        let base = h.tracker.camera_from_virtual_base().ok_or(LumpedStatus::NoFrameYet)?;
+        let s = position_step(&base, &Point3::from(*g), &Point3::from(*e), max_step).map_err(|_| LumpedStatus::InvalidArgument)?;
+        *ot = [s.target.x, s.target.y, s.target.z];
+        *oe = s.error;
+        Ok(())
+    })
+}
+
+/// The orientation controller: from a camera-frame goal rotation
+/// `goal_rotation[9]` (row-major 3x3), writes the end-effector rotation to
+/// command in the robot base, `(R^c_{b-} R_L)^-1 R^c_g`, to `out_rotation[9]`.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_orientation_target(
+    tracker: *mut LumpedTracker,
+    goal_rotation: *const f64,
+    out_rotation: *mut f64,
+) -> LumpedStatus {
+    guard(|| {
+        let h = handle(tracker)?;
+        let g = input(goal_rotation.cast::<[f64; 9]>())?;
+        let o = out(out_rotation.cast::<[f64; 9]>())?;
+        let base = h.tracker.camera_from_virtual_base().ok_or(LumpedStatus::NoFrameYet)?;
+        let mut m = [[0.0; 4]; 4];
+        for r in 0..3 {
+            m[r][..3].copy_from_slice(&g[3 * r..3 * r + 3]);
+        }
+        m[3][3] = 1.0;
+        let goal = lumped::se3::pose_from_rows(&m).map_err(|_| LumpedStatus::NotRigid)?;
+        let q: UnitQuaternion<f64> = orientation_target(&base, &goal.rotation);
+        let r: Rotation3<f64> = q.to_rotation_matrix();
+        for (i, x) in o.iter_mut().enumerate() {
+            *x = r[(i / 3, i % 3)];
+        }
+        Ok(())
+    })
 }

@@ -1,0 +1,62 @@
+// The C++ wrapper (include/lumped.hpp) on a recorded sequence: tracks it and
+// prints the final error against ground truth, "converged <mm> <deg>" as
+// the median over frames 100-139.
+//
+//   track_sequence_cpp SEQUENCE.jsonl [PARTICLES]
+#include "lumped.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+namespace {
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    const size_t n = v.size();
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    if (argc < 2) {
+        std::fprintf(stderr, "usage: %s SEQUENCE.jsonl [PARTICLES]\n", argv[0]);
+        return 2;
+    }
+    try {
+        lumped::Sequence seq(argv[1]);
+        const auto particles = argc > 2 ? static_cast<uint32_t>(std::strtoul(argv[2], nullptr, 10)) : 0u;
+        lumped::Tracker tracker = seq.tracker(lumped::Mode::LumpedJoints, particles, 2);
+        std::vector<double> mm, deg;
+        for (size_t i = 0; i < seq.size(); ++i) {
+            const auto item = seq.at(i);
+            tracker.step(item.frame);
+            const lumped::Pose p = tracker.camera_from_end_effector();
+            if (!item.has_truth || i < 100 || i >= 140) continue;
+            const lumped::Pose& t = item.truth;
+            mm.push_back(1e3 * std::hypot(t[3] - p[3], t[7] - p[7], t[11] - p[11]));
+            double tr = 0.0;
+            for (int k = 0; k < 3; ++k)
+                for (int j = 0; j < 3; ++j) tr += t[4 * k + j] * p[4 * k + j];
+            deg.push_back(std::acos(std::clamp(0.5 * (tr - 1.0), -1.0, 1.0)) * 180.0 / M_PI);
+        }
+        const auto e = tracker.joint_errors();
+        std::printf("observable joint errors:");
+        for (double x : e) std::printf(" %.5f", x);
+        std::printf("\n");
+        if (!mm.empty()) std::printf("converged %.4f %.4f\n", median(mm), median(deg));
+        // Misuse surfaces as an exception carrying the status.
+        try {
+            tracker.camera_from_link(-9);
+            return 1;
+        } catch (const lumped::Error& err) {
+            if (err.status() != LUMPED_STATUS_INVALID_ARGUMENT) return 1;
+        }
+    } catch (const lumped::Error& err) {
+        std::fprintf(stderr, "%s\n", err.what());
+        return 1;
+    }
+    return 0;
+}

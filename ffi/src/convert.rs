@@ -1,0 +1,262 @@
+//! Checked conversions from the C structs into the core's types.
+
+use crate::types::*;
+use crate::{input, slice, Scalar};
+use heapless::Vec;
+use lumped::camera::{Camera, Intrinsics, Rig, MAX_CAMERAS};
+use lumped::features::{Cylinder, Keypoint, PointFeature, ToolModel};
+use lumped::filter::{CameraObservations, KeypointDetection, PerReading, SetupError, StepError, MAX_DETECTIONS};
+use lumped::lumped::{CameraArm, Mount};
+use lumped::nalgebra::Vector3;
+use lumped::se3::{pose_from_rows, rows_from_pose};
+use lumped::{Config, DhChain, DhJoint, JointKind, Link, Mode, Pose, Real, Scene};
+
+pub(crate) fn mode(m: i32) -> Result<Mode, LumpedStatus> {
+    match m {
+        x if x == LumpedMode::Lumped as i32 => Ok(Mode::Lumped),
+        x if x == LumpedMode::LumpedJoints as i32 => Ok(Mode::LumpedJoints),
+        x if x == LumpedMode::AllUnknowns as i32 => Ok(Mode::AllUnknowns),
+        _ => Err(LumpedStatus::InvalidArgument),
+    }
+}
+
+pub(crate) fn link(l: i32) -> Result<Link, LumpedStatus> {
+    match l {
+        LUMPED_LINK_JAW_LEFT => Ok(Link::JAW_LEFT),
+        LUMPED_LINK_JAW_RIGHT => Ok(Link::JAW_RIGHT),
+        k if (0..=LUMPED_MAX_JOINTS as i32).contains(&k) => Ok(Link::Frame(k as u8)),
+        _ => Err(LumpedStatus::InvalidArgument),
+    }
+}
+
+fn finite(v: &[f64]) -> Result<(), LumpedStatus> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(LumpedStatus::NotFinite)
+    }
+}
+
+/// A rigid transform from a row-major `double[16]`.
+fn pose16(p: *const f64) -> Result<Pose<Scalar>, LumpedStatus> {
+    let m = input(p.cast::<[f64; 16]>())?;
+    finite(m)?;
+    let rows = [0, 1, 2, 3].map(|r| [0, 1, 2, 3].map(|c| Scalar::of(m[4 * r + c])));
+    pose_from_rows(&rows).map_err(|_| LumpedStatus::NotRigid)
+}
+
+/// Row-major `double[16]` of a pose.
+pub(crate) fn rows16(p: &Pose<Scalar>) -> [f64; 16] {
+    let r = rows_from_pose(p);
+    let mut o = [0.0; 16];
+    for (i, x) in o.iter_mut().enumerate() {
+        *x = r[i / 4][i % 4].to_f64();
+    }
+    o
+}
+
+fn chain(r: &LumpedRobot) -> Result<DhChain<Scalar>, LumpedStatus> {
+    let rows = slice(r.rows, r.row_count)?;
+    if rows.len() > LUMPED_MAX_JOINTS {
+        return Err(LumpedStatus::InvalidLength);
+    }
+    let mut dh: Vec<DhJoint<Scalar>, LUMPED_MAX_JOINTS> = Vec::new();
+    for row in rows {
+        finite(&[row.alpha, row.a, row.theta, row.d, row.offset])?;
+        let kind = match row.kind {
+            x if x == LumpedJointKind::Revolute as i32 => JointKind::Revolute,
+            x if x == LumpedJointKind::Prismatic as i32 => JointKind::Prismatic,
+            _ => return Err(LumpedStatus::InvalidArgument),
+        };
+        let j = DhJoint { kind, alpha: row.alpha, a: row.a, theta: row.theta, d: row.d, offset: row.offset };
+        dh.push(j).map_err(|_| LumpedStatus::InvalidLength)?;
+    }
+    let mut c = DhChain::new(&dh).map_err(|_| LumpedStatus::InvalidArgument)?;
+    match r.symmetric_jaw {
+        0 => {}
+        1 => c = c.with_symmetric_jaw(),
+        _ => return Err(LumpedStatus::InvalidArgument),
+    }
+    if !r.end_effector.is_null() {
+        c = c.with_end_effector(pose16(r.end_effector)?);
+    }
+    Ok(c)
+}
+
+fn model(r: &LumpedRobot) -> Result<ToolModel<Scalar>, LumpedStatus> {
+    let mut m = ToolModel::new();
+    let v3 = |p: &[f64; 3]| -> Result<Vector3<Scalar>, LumpedStatus> {
+        finite(p)?;
+        Ok(Vector3::new(p[0], p[1], p[2]))
+    };
+    let full = |_| LumpedStatus::InvalidLength;
+    for p in slice(r.points, r.point_count)? {
+        m.add_point(PointFeature { link: link(p.link)?, position: v3(&p.position)? }).map_err(full)?;
+    }
+    for c in slice(r.cylinders, r.cylinder_count)? {
+        finite(&[c.radius])?;
+        let cyl = Cylinder { link: link(c.link)?, point: v3(&c.point)?, direction: v3(&c.direction)?, radius: c.radius };
+        m.add_cylinder(cyl).map_err(|e| match e {
+            lumped::features::FeatureError::Full => LumpedStatus::InvalidLength,
+            _ => LumpedStatus::InvalidArgument,
+        })?;
+    }
+    for k in slice(r.keypoints, r.keypoint_count)? {
+        m.add_keypoint(Keypoint { id: k.id, link: link(k.link)?, position: v3(&k.position)? }).map_err(|e| match e {
+            lumped::features::FeatureError::Full => LumpedStatus::InvalidLength,
+            _ => LumpedStatus::InvalidArgument,
+        })?;
+    }
+    Ok(m)
+}
+
+pub(crate) fn scene_from_c(s: &LumpedSetup) -> Result<Scene<Scalar, DhChain<Scalar>>, LumpedStatus> {
+    let robot = chain(&s.robot)?;
+    let model = model(&s.robot)?;
+    let cams = slice(s.cameras, s.camera_count)?;
+    if cams.is_empty() || cams.len() > MAX_CAMERAS {
+        return Err(LumpedStatus::InvalidLength);
+    }
+    let mut rig = Rig::new();
+    for c in cams {
+        finite(&[c.width, c.height, c.fx, c.fy, c.cx, c.cy])?;
+        let intrinsics = Intrinsics { width: c.width, height: c.height, fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy };
+        let camera = Camera { intrinsics, camera_from_rig: pose16(c.camera_from_rig.as_ptr())? };
+        rig.add(camera).map_err(|_| LumpedStatus::InvalidArgument)?;
+    }
+    let mount = match (s.camera_from_base.is_null(), s.camera_arm.is_null()) {
+        (false, true) => Mount::Stationary { camera_from_base: pose16(s.camera_from_base)? },
+        (true, false) => Mount::OnArm(CameraArm {
+            arm: chain(input(s.camera_arm)?)?,
+            camera_from_last_link: pose16(s.camera_from_last_link)?,
+            camera_base_from_base: pose16(s.camera_base_from_base)?,
+        }),
+        // Both or neither: say which is missing.
+        (true, true) => return Err(LumpedStatus::NullPointer),
+        (false, false) => return Err(LumpedStatus::InvalidArgument),
+    };
+    Ok(Scene { robot, model, rig, mount, n_b: s.n_b })
+}
+
+pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, u64), LumpedStatus> {
+    let list = |v: &[f64; LUMPED_MAX_READINGS], n: u32| -> Result<PerReading<Scalar>, LumpedStatus> {
+        let n = n as usize;
+        if n > LUMPED_MAX_READINGS {
+            return Err(LumpedStatus::InvalidLength);
+        }
+        finite(&v[..n])?;
+        Ok(v[..n].iter().copied().collect())
+    };
+    let scalars = [
+        c.resample_threshold, c.point_gamma, c.point_max_cost, c.edge_gamma_rho, c.edge_gamma_phi,
+        c.edge_max_cost, c.keypoint_gamma, c.keypoint_max_cost, c.stage_jitter,
+    ];
+    finite(&scalars)?;
+    finite(&c.lumped_init_std)?;
+    finite(&c.lumped_walk_std)?;
+    let mut noise = list(&c.camera_joint_noise_std, c.camera_joint_count)?;
+    if noise.iter().all(|x| *x == 0.0) {
+        noise.clear();
+    }
+    let config = Config {
+        mode: mode(c.mode)?,
+        resample_threshold: c.resample_threshold,
+        lumped_init_std: c.lumped_init_std,
+        lumped_walk_std: c.lumped_walk_std,
+        joint_init_halfwidth: list(&c.joint_init_halfwidth, c.joint_count)?,
+        joint_walk_std: list(&c.joint_walk_std, c.joint_count)?,
+        camera_joint_init_halfwidth: list(&c.camera_joint_init_halfwidth, c.camera_joint_count)?,
+        camera_joint_walk_std: list(&c.camera_joint_walk_std, c.camera_joint_count)?,
+        camera_joint_noise_std: noise,
+        point_gamma: c.point_gamma,
+        point_max_cost: c.point_max_cost,
+        edge_gamma_rho: c.edge_gamma_rho,
+        edge_gamma_phi: c.edge_gamma_phi,
+        edge_max_cost: c.edge_max_cost,
+        keypoint_gamma: c.keypoint_gamma,
+        keypoint_max_cost: c.keypoint_max_cost,
+        lost_after: u16::try_from(c.lost_after).map_err(|_| LumpedStatus::InvalidArgument)?,
+        max_stages: c.max_stages as usize,
+        stage_jitter: c.stage_jitter,
+        init_tries: c.init_tries as usize,
+        step_tries: c.step_tries as usize,
+        noise_search: c.noise_search as usize,
+    };
+    let particles = c.particles as usize;
+    if particles == 0 || particles > LUMPED_MAX_PARTICLES {
+        return Err(LumpedStatus::InvalidArgument);
+    }
+    Ok((config, particles, c.seed))
+}
+
+pub(crate) fn setup_status(e: SetupError) -> LumpedStatus {
+    match e {
+        SetupError::Config(_) | SetupError::ParticleCount => LumpedStatus::InvalidArgument,
+        SetupError::StateCapacity | SetupError::TooManyReadings => LumpedStatus::InvalidLength,
+        _ => LumpedStatus::Setup,
+    }
+}
+
+pub(crate) fn step_status(e: StepError) -> LumpedStatus {
+    match e {
+        StepError::WrongReadingCount | StepError::WrongCameraReadingCount | StepError::TooManyCameras => {
+            LumpedStatus::InvalidLength
+        }
+        StepError::NotFinite => LumpedStatus::NotFinite,
+        StepError::TooManyDetections => LumpedStatus::TooManyDetections,
+        StepError::InvalidConfidence => LumpedStatus::InvalidConfidence,
+    }
+}
+
+/// A frame's detections copied out of C memory, in fixed capacity.
+pub(crate) struct Detections {
+    points: [Vec<[Scalar; 2], MAX_DETECTIONS>; MAX_CAMERAS],
+    edges: [Vec<[Scalar; 2], MAX_DETECTIONS>; MAX_CAMERAS],
+    keypoints: [Vec<KeypointDetection<Scalar>, MAX_DETECTIONS>; MAX_CAMERAS],
+    cameras: usize,
+}
+
+impl Detections {
+    pub(crate) fn new() -> Self {
+        Self { points: Default::default(), edges: Default::default(), keypoints: Default::default(), cameras: 0 }
+    }
+
+    pub(crate) fn observations(&self) -> Vec<CameraObservations<'_, Scalar>, MAX_CAMERAS> {
+        (0..self.cameras)
+            .map(|c| CameraObservations { points: &self.points[c], edges: &self.edges[c], keypoints: &self.keypoints[c] })
+            .collect()
+    }
+}
+
+/// Checks and copies a frame; returns the readings.
+pub(crate) fn frame_from_c(
+    f: &LumpedFrame,
+    d: &mut Detections,
+) -> Result<(PerReading<Scalar>, PerReading<Scalar>), LumpedStatus> {
+    let j = slice(f.joints, f.joint_count)?;
+    let cj = slice(f.camera_joints, f.camera_joint_count)?;
+    if j.len() > LUMPED_MAX_READINGS || cj.len() > LUMPED_MAX_READINGS {
+        return Err(LumpedStatus::InvalidLength);
+    }
+    let cams = slice(f.cameras, f.camera_count)?;
+    if cams.len() > MAX_CAMERAS {
+        return Err(LumpedStatus::InvalidLength);
+    }
+    for (c, cam) in cams.iter().enumerate() {
+        if cam.point_count > MAX_DETECTIONS || cam.edge_count > MAX_DETECTIONS || cam.keypoint_count > MAX_DETECTIONS {
+            return Err(LumpedStatus::TooManyDetections);
+        }
+        let pts = slice(cam.points, 2 * cam.point_count)?;
+        let edges = slice(cam.edges, 2 * cam.edge_count)?;
+        let kps = slice(cam.keypoints, cam.keypoint_count)?;
+        // Capacities equal the checked counts: the pushes cannot fail.
+        d.points[c] = pts.chunks_exact(2).map(|p| [Scalar::of(p[0]), Scalar::of(p[1])]).collect();
+        d.edges[c] = edges.chunks_exact(2).map(|p| [Scalar::of(p[0]), Scalar::of(p[1])]).collect();
+        d.keypoints[c] = kps
+            .iter()
+            .map(|k| KeypointDetection { id: k.id, uv: [Scalar::of(k.u), Scalar::of(k.v)], confidence: Scalar::of(k.confidence) })
+            .collect();
+    }
+    d.cameras = cams.len();
+    Ok((j.iter().map(|&x| Scalar::of(x)).collect(), cj.iter().map(|&x| Scalar::of(x)).collect()))
+}

@@ -1,0 +1,260 @@
+//! Hosted builds only: trackers on the heap, trackers from FORMATS.md JSON,
+//! and recorded sequence files for C replays.
+
+use crate::types::*;
+use crate::{build, guard, handle, out, slice, Core, LumpedTracker, MAGIC};
+use core::ffi::c_char;
+use lumped::Mode;
+use lumped_tools::format::Sequence;
+use rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// Creates a tracker on the heap; free it with `lumped_tracker_free`.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_new(
+    setup: *const LumpedSetup,
+    config: *const LumpedConfig,
+    out_tracker: *mut *mut LumpedTracker,
+) -> LumpedStatus {
+    guard(|| {
+        let o = out(out_tracker)?;
+        let t = Box::new(build(setup, config)?);
+        *o = Box::into_raw(t);
+        Ok(())
+    })
+}
+
+/// Frees a tracker made by `lumped_tracker_new` or `lumped_tracker_new_from_json`.
+/// NULL is fine; a pointer that is not a live heap tracker is left alone.
+/// Never pass a tracker from `lumped_tracker_init` (its memory is the caller's).
+#[no_mangle]
+pub extern "C" fn lumped_tracker_free(tracker: *mut LumpedTracker) {
+    let _ = guard(|| {
+        if tracker.is_null() {
+            return Ok(());
+        }
+        let h = handle(tracker)?;
+        h.magic = 0;
+        // SAFETY: a live handle from `Box::into_raw` (the C contract); the
+        // magic is cleared first so a second free is refused by `handle`.
+        drop(unsafe { Box::from_raw(tracker) });
+        Ok(())
+    });
+}
+
+fn tracker_from_sequence(
+    seq: &Sequence,
+    mode: i32,
+    particles: u32,
+    seed: u64,
+) -> Result<Box<LumpedTracker>, LumpedStatus> {
+    let m: Mode = crate::convert::mode(mode)?;
+    let scene = seq.scene::<f64>().map_err(|_| LumpedStatus::Parse)?;
+    let config = seq.config::<f64>(m).map_err(|_| LumpedStatus::Parse)?;
+    let n = match particles {
+        0 => seq.header.filter.as_ref().and_then(|f| f.particles).unwrap_or(1000),
+        n => n as usize,
+    };
+    if n > LUMPED_MAX_PARTICLES {
+        return Err(LumpedStatus::InvalidArgument);
+    }
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let tracker = Core::with_particles(scene, config, n, &mut rng).map_err(crate::convert::setup_status)?;
+    Ok(Box::new(LumpedTracker { magic: MAGIC, tracker, rng }))
+}
+
+/// Creates a heap tracker from a FORMATS.md sequence header (the JSON object
+/// of a sequence's first line: robot, cameras, mount, optional `filter`
+/// settings), `len` bytes of UTF-8 at `header_json` (no NUL needed).
+/// `mode` is a `LumpedMode`; `particles` 0 takes the header's suggestion
+/// (else 1000). `LUMPED_STATUS_PARSE` for text that is not such a header.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_new_from_json(
+    header_json: *const c_char,
+    len: usize,
+    mode: i32,
+    particles: u32,
+    seed: u64,
+    out_tracker: *mut *mut LumpedTracker,
+) -> LumpedStatus {
+    guard(|| {
+        let o = out(out_tracker)?;
+        let bytes = slice(header_json.cast::<u8>(), len)?;
+        let text = core::str::from_utf8(bytes).map_err(|_| LumpedStatus::Parse)?;
+        let seq = Sequence::parse(text).map_err(|_| LumpedStatus::Parse)?;
+        *o = Box::into_raw(tracker_from_sequence(&seq, mode, particles, seed)?);
+        Ok(())
+    })
+}
+
+/// One frame of a sequence, owned so that `LumpedFrame` can point into it.
+struct OwnedFrame {
+    t: f64,
+    joints: Vec<f64>,
+    camera_joints: Vec<f64>,
+    points: Vec<Vec<f64>>,
+    edges: Vec<Vec<f64>>,
+    keypoints: Vec<Vec<LumpedKeypointDetection>>,
+    cameras: Vec<LumpedCameraFrame>,
+    truth: Option<[f64; 16]>,
+}
+
+/// A recorded FORMATS.md sequence, read by `lumped_sequence_open`.
+pub struct LumpedSequence {
+    magic: u64,
+    seq: Sequence,
+    frames: Vec<OwnedFrame>,
+}
+
+const SEQUENCE_MAGIC: u64 = 0x4c55_4d50_5345_5101;
+
+fn sequence<'a>(s: *mut LumpedSequence) -> Result<&'a mut LumpedSequence, LumpedStatus> {
+    let h = out(s)?;
+    if h.magic != SEQUENCE_MAGIC {
+        return Err(LumpedStatus::InvalidHandle);
+    }
+    Ok(h)
+}
+
+/// Opens and checks a sequence file (`path` NUL-terminated). Free it with
+/// `lumped_sequence_free`. `LUMPED_STATUS_PARSE` for a missing or bad file;
+/// `lumped replay` prints the line and field.
+#[no_mangle]
+pub extern "C" fn lumped_sequence_open(path: *const c_char, out_sequence: *mut *mut LumpedSequence) -> LumpedStatus {
+    guard(|| {
+        let o = out(out_sequence)?;
+        if path.is_null() {
+            return Err(LumpedStatus::NullPointer);
+        }
+        // SAFETY: non-null; C promises a NUL-terminated string.
+        let p = unsafe { core::ffi::CStr::from_ptr(path) };
+        let p = p.to_str().map_err(|_| LumpedStatus::Parse)?;
+        let seq = Sequence::load(std::path::Path::new(p)).map_err(|_| LumpedStatus::Parse)?;
+        let cams = seq.header.cameras.len();
+        let frames = seq
+            .frames
+            .iter()
+            .map(|f| {
+                let flat = |v: &Vec<Vec<[f64; 2]>>, c: usize| v.get(c).map_or(Vec::new(), |l| l.iter().flatten().copied().collect());
+                let mut o = OwnedFrame {
+                    t: f.t,
+                    joints: f.joints.clone(),
+                    camera_joints: f.camera_joints.clone(),
+                    points: (0..cams).map(|c| flat(&f.points, c)).collect(),
+                    edges: (0..cams).map(|c| flat(&f.edges, c)).collect(),
+                    keypoints: (0..cams)
+                        .map(|c| {
+                            f.keypoints.get(c).map_or(Vec::new(), |l| {
+                                l.iter().map(|k| LumpedKeypointDetection { id: k.id, u: k.u, v: k.v, confidence: k.confidence }).collect()
+                            })
+                        })
+                        .collect(),
+                    cameras: Vec::new(),
+                    truth: f.truth.as_ref().and_then(|t| t.camera_from_end_effector).map(|m| {
+                        let mut r = [0.0; 16];
+                        for (i, x) in r.iter_mut().enumerate() {
+                            *x = m[i / 4][i % 4];
+                        }
+                        r
+                    }),
+                };
+                // Pointers into the vectors' heap buffers, which stay put when `o` moves.
+                o.cameras = (0..cams)
+                    .map(|c| LumpedCameraFrame {
+                        points: o.points[c].as_ptr(),
+                        point_count: o.points[c].len() / 2,
+                        edges: o.edges[c].as_ptr(),
+                        edge_count: o.edges[c].len() / 2,
+                        keypoints: o.keypoints[c].as_ptr(),
+                        keypoint_count: o.keypoints[c].len(),
+                    })
+                    .collect();
+                o
+            })
+            .collect();
+        *o = Box::into_raw(Box::new(LumpedSequence { magic: SEQUENCE_MAGIC, seq, frames }));
+        Ok(())
+    })
+}
+
+/// Writes the number of frames to `*out_count`.
+#[no_mangle]
+pub extern "C" fn lumped_sequence_frame_count(s: *mut LumpedSequence, out_count: *mut usize) -> LumpedStatus {
+    guard(|| {
+        let h = sequence(s)?;
+        *out(out_count)? = h.frames.len();
+        Ok(())
+    })
+}
+
+/// Writes frame `index` to `*out_frame` (its pointers stay valid until the
+/// sequence is freed), its time to `*out_time` and, when the file has ground
+/// truth, the true camera-from-end-effector pose to `out_truth[16]` with
+/// `*out_has_truth` = 1 (else 0). `out_time`, `out_truth` and
+/// `out_has_truth` may be NULL. `LUMPED_STATUS_INVALID_ARGUMENT` for an index past the end.
+#[no_mangle]
+pub extern "C" fn lumped_sequence_frame(
+    s: *mut LumpedSequence,
+    index: usize,
+    out_frame: *mut LumpedFrame,
+    out_time: *mut f64,
+    out_truth: *mut f64,
+    out_has_truth: *mut i32,
+) -> LumpedStatus {
+    guard(|| {
+        let h = sequence(s)?;
+        let f = h.frames.get(index).ok_or(LumpedStatus::InvalidArgument)?;
+        let of = out(out_frame)?;
+        *of = LumpedFrame {
+            joints: f.joints.as_ptr(),
+            joint_count: f.joints.len(),
+            camera_joints: f.camera_joints.as_ptr(),
+            camera_joint_count: f.camera_joints.len(),
+            cameras: f.cameras.as_ptr(),
+            camera_count: f.cameras.len(),
+        };
+        if !out_time.is_null() {
+            *out(out_time)? = f.t;
+        }
+        if !out_has_truth.is_null() {
+            *out(out_has_truth)? = i32::from(f.truth.is_some());
+        }
+        if let (Some(t), false) = (f.truth, out_truth.is_null()) {
+            *out(out_truth.cast::<[f64; 16]>())? = t;
+        }
+        Ok(())
+    })
+}
+
+/// Creates a heap tracker for this sequence's scene and header settings
+/// (see `lumped_tracker_new_from_json` for `mode`, `particles`, `seed`).
+#[no_mangle]
+pub extern "C" fn lumped_sequence_new_tracker(
+    s: *mut LumpedSequence,
+    mode: i32,
+    particles: u32,
+    seed: u64,
+    out_tracker: *mut *mut LumpedTracker,
+) -> LumpedStatus {
+    guard(|| {
+        let h = sequence(s)?;
+        let o = out(out_tracker)?;
+        *o = Box::into_raw(tracker_from_sequence(&h.seq, mode, particles, seed)?);
+        Ok(())
+    })
+}
+
+/// Frees a sequence; NULL is fine. Frames taken from it become invalid.
+#[no_mangle]
+pub extern "C" fn lumped_sequence_free(s: *mut LumpedSequence) {
+    let _ = guard(|| {
+        if s.is_null() {
+            return Ok(());
+        }
+        let h = sequence(s)?;
+        h.magic = 0;
+        // SAFETY: a live handle from `Box::into_raw` in `lumped_sequence_open`.
+        drop(unsafe { Box::from_raw(s) });
+        Ok(())
+    });
+}

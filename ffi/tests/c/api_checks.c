@@ -1,0 +1,235 @@
+/* Calls the C ABI the wrong way on purpose: NULLs, wrong lengths, NaN,
+ * unknown codes, bad memory; checks each documented status and that the
+ * tracker still works afterwards. Run by ffi/tests/c_clients.rs.
+ *
+ *   api_checks SEQUENCE.jsonl */
+#include "lumped.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static int passed = 0, failed = 0;
+
+#define EXPECT(cond)                                                        \
+    do {                                                                    \
+        if (cond) {                                                         \
+            passed++;                                                       \
+        } else {                                                            \
+            failed++;                                                       \
+            fprintf(stderr, "%s:%d: expected %s\n", __FILE__, __LINE__, #cond); \
+        }                                                                   \
+    } while (0)
+
+#define EXPECT_STATUS(call, want) EXPECT((call) == (want))
+
+/* The dVRK PSM with the Large Needle Driver (psm_large_needle_driver.json). */
+static const double HALF_PI = 1.5707963267948966;
+
+static void psm_rows(LumpedDhRow rows[6]) {
+    const LumpedDhRow r[6] = {
+        {LUMPED_JOINT_KIND_REVOLUTE, HALF_PI, 0.0, 0.0, 0.0, HALF_PI},
+        {LUMPED_JOINT_KIND_REVOLUTE, -HALF_PI, 0.0, 0.0, 0.0, -HALF_PI},
+        {LUMPED_JOINT_KIND_PRISMATIC, HALF_PI, 0.0, 0.0, 0.0, -0.4318},
+        {LUMPED_JOINT_KIND_REVOLUTE, 0.0, 0.0, 0.0, 0.4162, 0.0},
+        {LUMPED_JOINT_KIND_REVOLUTE, -HALF_PI, 0.0, 0.0, 0.0, -HALF_PI},
+        {LUMPED_JOINT_KIND_REVOLUTE, -HALF_PI, 0.0091, 0.0, 0.0, -HALF_PI},
+    };
+    memcpy(rows, r, sizeof r);
+}
+
+static void identity(double m[16]) {
+    memset(m, 0, 16 * sizeof *m);
+    m[0] = m[5] = m[10] = m[15] = 1.0;
+}
+
+int main(int argc, char **argv) {
+    if (argc < 2) return 2;
+
+    /* Static strings. */
+    EXPECT(strlen(lumped_version()) > 0);
+    EXPECT(strcmp(lumped_status_message(LUMPED_STATUS_OK), "ok") == 0);
+    EXPECT(strcmp(lumped_status_message(999), "unknown status") == 0);
+    EXPECT(strcmp(lumped_status_message(-1), "unknown status") == 0);
+
+    /* Configuration. */
+    LumpedConfig config;
+    EXPECT_STATUS(lumped_config_default(99, &config), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_config_default(LUMPED_MODE_LUMPED, NULL), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_config_default(LUMPED_MODE_LUMPED_JOINTS, &config), LUMPED_STATUS_OK);
+    EXPECT(config.joint_count == 7 && config.particles == 1000);
+    config.particles = 200;
+
+    /* A scene built from C structs: PSM, 3 markers, a stereo pair. */
+    LumpedDhRow rows[6];
+    psm_rows(rows);
+    double ee[16];
+    identity(ee);
+    ee[7] = 0.0102;
+    LumpedPointFeature points[3] = {
+        {4, {0.0042, 0.0, -0.004}}, {LUMPED_LINK_JAW_LEFT, {0.0, 0.008, 0.001}}, {LUMPED_LINK_JAW_RIGHT, {0.0, 0.008, -0.001}}};
+    LumpedCylinderFeature shaft = {4, {0.0, 0.0, -0.02}, {0.0, 0.0, 1.0}, 0.0042};
+    LumpedRobot robot = {rows, 6, 1, ee, points, 3, &shaft, 1, NULL, 0};
+    LumpedCamera cameras[2];
+    for (int c = 0; c < 2; c++) {
+        LumpedCamera cam = {540, 432, 467.65, 467.65, 270, 216, {0}};
+        identity(cam.camera_from_rig);
+        cam.camera_from_rig[3] = -0.005 * c;
+        cameras[c] = cam;
+    }
+    double camera_from_base[16];
+    identity(camera_from_base);
+    camera_from_base[11] = 0.1;
+    LumpedSetup setup = {robot, cameras, 2, 4, camera_from_base, NULL, NULL, NULL};
+
+    /* Caller memory: size, alignment, and every way to get it wrong. */
+    size_t size = lumped_tracker_size(), align = lumped_tracker_align();
+    EXPECT(size > 0 && align >= 8 && (align & (align - 1)) == 0);
+    size_t rounded = (size + align) / align * align;
+    unsigned char *mem = aligned_alloc(align, rounded + align);
+    EXPECT(mem != NULL);
+    LumpedTracker *t = NULL;
+    EXPECT_STATUS(lumped_tracker_init(NULL, size, &setup, &config, &t), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_tracker_init(mem, size - 1, &setup, &config, &t), LUMPED_STATUS_BUFFER_TOO_SMALL);
+    EXPECT_STATUS(lumped_tracker_init(mem + 1, size, &setup, &config, &t), LUMPED_STATUS_MISALIGNED);
+    EXPECT_STATUS(lumped_tracker_init(mem, size, NULL, &config, &t), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, NULL), LUMPED_STATUS_NULL_POINTER);
+    rows[2].kind = 7; /* unknown joint kind */
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    rows[2].kind = LUMPED_JOINT_KIND_PRISMATIC;
+    rows[3].d = NAN;
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NOT_FINITE);
+    rows[3].d = 0.4162;
+    camera_from_base[0] = 1.5; /* not a rotation */
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NOT_RIGID);
+    camera_from_base[0] = 1.0;
+    setup.robot.row_count = 7; /* more rows than the array: the count is the contract */
+    setup.robot.rows = NULL;
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NULL_POINTER);
+    setup.robot.rows = rows;
+    setup.robot.row_count = 6;
+    setup.camera_count = 0;
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_LENGTH);
+    setup.camera_count = 2;
+    setup.n_b = 5; /* a marker and the shaft sit on link 4, before n_b */
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_SETUP);
+    setup.n_b = 4;
+    config.particles = 0;
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    config.particles = 200;
+    config.mode = 42;
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    config.mode = LUMPED_MODE_LUMPED_JOINTS;
+    config.joint_count = 6; /* the robot has 7 readings */
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    config.joint_count = 7;
+    EXPECT(t == NULL); /* nothing written on failure */
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_OK);
+    EXPECT(t == (LumpedTracker *)mem);
+
+    /* Before any frame there is no pose. */
+    double pose[16];
+    EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, pose), LUMPED_STATUS_NO_FRAME_YET);
+
+    /* Frames from the sequence file. */
+    LumpedSequence *seq = NULL;
+    EXPECT_STATUS(lumped_sequence_open("/nonexistent.jsonl", &seq), LUMPED_STATUS_PARSE);
+    EXPECT_STATUS(lumped_sequence_open(NULL, &seq), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_sequence_open(argv[1], &seq), LUMPED_STATUS_OK);
+    size_t n = 0;
+    EXPECT_STATUS(lumped_sequence_frame_count(seq, &n), LUMPED_STATUS_OK);
+    EXPECT(n > 10);
+    LumpedFrame frame;
+    EXPECT_STATUS(lumped_sequence_frame(seq, n, &frame, NULL, NULL, NULL), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_sequence_frame(seq, 0, &frame, NULL, NULL, NULL), LUMPED_STATUS_OK);
+
+    /* Bad handles. */
+    LumpedDiagnostics d;
+    EXPECT_STATUS(lumped_tracker_step(NULL, &frame, &d), LUMPED_STATUS_NULL_POINTER);
+    double *garbage = calloc(1, size + 64);
+    EXPECT_STATUS(lumped_tracker_step((LumpedTracker *)garbage, &frame, &d), LUMPED_STATUS_INVALID_HANDLE);
+    EXPECT_STATUS(lumped_tracker_step((LumpedTracker *)((char *)garbage + 4), &frame, &d), LUMPED_STATUS_MISALIGNED);
+    free(garbage);
+    EXPECT_STATUS(lumped_tracker_step(t, NULL, &d), LUMPED_STATUS_NULL_POINTER);
+
+    /* Bad frames: each refused with its status, the tracker untouched. */
+    LumpedFrame bad = frame;
+    bad.joint_count = 6;
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_LENGTH);
+    double nan_joints[7];
+    memcpy(nan_joints, frame.joints, sizeof nan_joints);
+    nan_joints[2] = NAN;
+    bad = frame;
+    bad.joints = nan_joints;
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_NOT_FINITE);
+    double crowd[2 * 33];
+    for (int i = 0; i < 66; i++) crowd[i] = 100.0 + i;
+    LumpedCameraFrame cams[2] = {frame.cameras[0], frame.cameras[1]};
+    cams[0].points = crowd;
+    cams[0].point_count = 33;
+    bad = frame;
+    bad.cameras = cams;
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_TOO_MANY_DETECTIONS);
+    cams[0] = frame.cameras[0];
+    cams[0].points = NULL; /* count > 0 with NULL */
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_NULL_POINTER);
+    cams[0] = frame.cameras[0];
+    LumpedKeypointDetection kp = {0, 10.0, 10.0, 2.0};
+    cams[0].keypoints = &kp;
+    cams[0].keypoint_count = 1;
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_CONFIDENCE);
+    cams[0] = frame.cameras[0];
+    bad.camera_count = 5;
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_LENGTH);
+    EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, pose), LUMPED_STATUS_NO_FRAME_YET);
+
+    /* And a good frame still works, with NULL diagnostics allowed. */
+    EXPECT_STATUS(lumped_tracker_step(t, &frame, NULL), LUMPED_STATUS_OK);
+    EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_OK);
+    EXPECT(d.stages >= 1);
+    EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, NULL), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, pose), LUMPED_STATUS_OK);
+    EXPECT(isfinite(pose[3]) && pose[15] == 1.0);
+    EXPECT_STATUS(lumped_tracker_camera_from_link(t, -7, pose), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_tracker_camera_from_link(t, 2, pose), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_tracker_camera_from_link(t, LUMPED_LINK_JAW_LEFT, pose), LUMPED_STATUS_OK);
+    size_t count = 99;
+    double errors[3];
+    EXPECT_STATUS(lumped_tracker_joint_errors(t, NULL, 0, &count), LUMPED_STATUS_BUFFER_TOO_SMALL);
+    EXPECT(count == 3);
+    EXPECT_STATUS(lumped_tracker_joint_errors(t, errors, 3, &count), LUMPED_STATUS_OK);
+    double lumped[6];
+    EXPECT_STATUS(lumped_tracker_lumped_error(t, lumped), LUMPED_STATUS_OK);
+    int32_t lost = -1;
+    EXPECT_STATUS(lumped_tracker_is_lost(t, &lost), LUMPED_STATUS_OK);
+    EXPECT(lost == 0);
+
+    /* Controllers. */
+    double goal[3] = {0.0, 0.0, 0.1}, here[3] = {0.0, 0.0, 0.0}, target[3], dist = -1.0;
+    EXPECT_STATUS(lumped_tracker_position_step(t, goal, here, 0.0, target, &dist), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_tracker_position_step(t, goal, here, 0.001, target, &dist), LUMPED_STATUS_OK);
+    EXPECT(dist > 0.0 && fabs(sqrt(target[0] * target[0] + target[1] * target[1] + target[2] * target[2]) - 0.001) < 1e-12);
+    double rot[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, out_rot[9];
+    EXPECT_STATUS(lumped_tracker_orientation_target(t, rot, out_rot), LUMPED_STATUS_OK);
+    rot[0] = 2.0;
+    EXPECT_STATUS(lumped_tracker_orientation_target(t, rot, out_rot), LUMPED_STATUS_NOT_RIGID);
+    EXPECT_STATUS(lumped_tracker_reinitialize(t), LUMPED_STATUS_OK);
+
+    /* Heap trackers, JSON, free. */
+    LumpedTracker *h = NULL;
+    EXPECT_STATUS(lumped_tracker_new(&setup, &config, &h), LUMPED_STATUS_OK);
+    EXPECT_STATUS(lumped_tracker_step(h, &frame, &d), LUMPED_STATUS_OK);
+    lumped_tracker_free(h);
+    lumped_tracker_free(NULL);
+    const char *not_json = "{\"format\": 3}";
+    EXPECT_STATUS(lumped_tracker_new_from_json(not_json, strlen(not_json), LUMPED_MODE_LUMPED, 0, 0, &h), LUMPED_STATUS_PARSE);
+    EXPECT_STATUS(lumped_sequence_new_tracker(seq, 9, 0, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_sequence_new_tracker(seq, LUMPED_MODE_LUMPED, 100000, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
+    lumped_sequence_free(seq);
+    lumped_sequence_free(NULL);
+    free(mem);
+
+    printf("%d passed, %d failed\n", passed, failed);
+    return failed ? 1 : 0;
+}

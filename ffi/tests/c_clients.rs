@@ -1,0 +1,119 @@
+//! The C and C++ clients, compiled against include/ and the static library
+//! with -Wall -Wextra -Werror, run under AddressSanitizer + UBSan and under
+//! valgrind; their tracking must beat calibration only.
+
+use lumped_tools::evaluate::{calibration_only, converged_error, truth_poses, CONVERGED};
+use lumped_tools::format::Sequence;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// System libraries a Rust static library needs (`--print native-static-libs`).
+const NATIVE_LIBS: [&str; 6] = ["-lgcc_s", "-lutil", "-lrt", "-lpthread", "-lm", "-ldl"];
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn data(stem: &str) -> PathBuf {
+    let d = std::env::var("LUMPED_DATA").map(PathBuf::from).unwrap_or_else(|_| repo().join("../shared/data"));
+    let p = d.join("sequences").join(format!("{stem}.jsonl"));
+    assert!(p.is_file(), "missing fixture {}", p.display());
+    p
+}
+
+/// target/<profile>/liblumped_ffi.a, built alongside this test.
+fn static_lib() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let profile_dir = exe.parent().unwrap().parent().unwrap();
+    let lib = profile_dir.join("liblumped_ffi.a");
+    assert!(lib.is_file(), "{} not built", lib.display());
+    lib
+}
+
+fn out_dir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("lumped-c-clients-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Compiles `source` with `compiler` and the warnings-as-errors flags.
+fn build(compiler: &str, std: &str, source: &Path, out: &Path, sanitize: bool) {
+    let mut cmd = Command::new(compiler);
+    cmd.arg(format!("-std={std}")).args(["-Wall", "-Wextra", "-Werror", "-g", "-O1"]);
+    if sanitize {
+        cmd.arg("-fsanitize=address,undefined").arg("-fno-sanitize-recover=all");
+    }
+    cmd.arg("-I").arg(repo().join("include")).arg(source).arg(static_lib()).args(NATIVE_LIBS).arg("-o").arg(out);
+    let o = cmd.output().unwrap_or_else(|e| panic!("{compiler}: {e}"));
+    assert!(o.status.success(), "{compiler} {}:\n{}", source.display(), String::from_utf8_lossy(&o.stderr));
+}
+
+fn run(cmd: &mut Command) -> String {
+    let o = cmd.output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{cmd:?} failed:\n{stderr}\n{}", String::from_utf8_lossy(&o.stdout));
+    String::from_utf8(o.stdout).unwrap()
+}
+
+/// The "converged <mm> <deg>" line.
+fn converged(out: &str) -> (f64, f64) {
+    let line = out.lines().find(|l| l.starts_with("converged ")).expect("a converged line");
+    let v: Vec<f64> = line.split_whitespace().skip(1).map(|x| x.parse().unwrap()).collect();
+    (v[0], v[1])
+}
+
+fn calibration_only_mm_deg(stem: &str) -> (f64, f64) {
+    let seq = Sequence::load(&data(stem)).unwrap();
+    let (t, r) = converged_error(&truth_poses(&seq).unwrap(), &calibration_only(&seq).unwrap(), CONVERGED);
+    (t * 1e3, r.to_degrees())
+}
+
+#[test]
+fn c_program_tracks_below_calibration_only_under_sanitizers() {
+    let dir = out_dir();
+    let exe = dir.join("track_sequence");
+    build("gcc", "c99", &repo().join("c_examples/track_sequence.c"), &exe, true);
+    for (stem, mode) in [("psm_stationary_seed1", "lumped-joints"), ("psm_eye_in_hand_seed1", "lumped")] {
+        let out = run(Command::new(&exe).arg(data(stem)).arg(mode));
+        assert_eq!(out.lines().filter(|l| l.contains(" error ") && l.contains(" ess=")).count(), 140, "one line per frame");
+        let (mm, deg) = converged(&out);
+        let (cal_mm, cal_deg) = calibration_only_mm_deg(stem);
+        assert!(mm < cal_mm / 3.0 && deg < cal_deg / 2.0, "{stem}: {mm} mm {deg} deg vs calibration only {cal_mm} mm {cal_deg} deg");
+    }
+}
+
+#[test]
+fn cpp_wrapper_tracks_below_calibration_only_under_sanitizers() {
+    let dir = out_dir();
+    let exe = dir.join("track_sequence_cpp");
+    build("g++", "c++17", &repo().join("c_examples/track_sequence.cpp"), &exe, true);
+    let out = run(Command::new(&exe).arg(data("psm_stationary_seed2")));
+    let (mm, deg) = converged(&out);
+    let (cal_mm, cal_deg) = calibration_only_mm_deg("psm_stationary_seed2");
+    assert!(mm < cal_mm / 3.0 && deg < cal_deg / 2.0, "{mm} mm {deg} deg vs calibration only {cal_mm} mm {cal_deg} deg");
+}
+
+#[test]
+fn misuse_gets_the_documented_statuses_under_sanitizers() {
+    let dir = out_dir();
+    let exe = dir.join("api_checks");
+    build("gcc", "c11", &repo().join("ffi/tests/c/api_checks.c"), &exe, true);
+    let out = run(Command::new(&exe).arg(data("psm_stationary_seed1")));
+    assert!(out.contains(" passed, 0 failed"), "{out}");
+}
+
+#[test]
+fn clients_run_clean_under_valgrind() {
+    let dir = out_dir();
+    for (src, exe, args) in [
+        ("ffi/tests/c/api_checks.c", "api_checks_vg", vec![data("psm_stationary_seed1")]),
+        ("c_examples/track_sequence.c", "track_vg", vec![data("psm_eye_in_hand_seed1"), "lumped-joints".into(), "100".into()]),
+    ] {
+        let exe = dir.join(exe);
+        build("gcc", "c11", &repo().join(src), &exe, false);
+        run(Command::new("valgrind")
+            .args(["--error-exitcode=3", "--leak-check=full", "--errors-for-leak-kinds=definite", "-q"])
+            .arg(&exe)
+            .args(&args));
+    }
+}

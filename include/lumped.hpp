@@ -1,0 +1,173 @@
+// lumped.hpp: a header-only C++17 wrapper (RAII, exceptions) over lumped.h.
+// Hand-written; the C header it wraps is generated.
+//
+// Ownership: lumped::Tracker and lumped::Sequence own their C handles and
+// free them on destruction; they move but do not copy. Every failed call
+// throws lumped::Error with the C status and its message. Not thread-safe:
+// use one object from one thread at a time.
+#ifndef LUMPED_HPP
+#define LUMPED_HPP
+
+#include "lumped.h"
+
+#include <array>
+#include <cstddef>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace lumped {
+
+/// A failed call: the C status and its message.
+class Error : public std::runtime_error {
+public:
+    Error(LumpedStatus status, const std::string& what)
+        : std::runtime_error(what + ": " + lumped_status_message(static_cast<int32_t>(status))), status_(status) {}
+    LumpedStatus status() const noexcept { return status_; }
+
+private:
+    LumpedStatus status_;
+};
+
+inline void check(LumpedStatus s, const char* what) {
+    if (s != LUMPED_STATUS_OK) throw Error(s, what);
+}
+
+/// Row-major 4x4 pose.
+using Pose = std::array<double, 16>;
+
+/// The paper's configuration, as the C enum.
+enum class Mode : int32_t {
+    Lumped = LUMPED_MODE_LUMPED,
+    LumpedJoints = LUMPED_MODE_LUMPED_JOINTS,
+    AllUnknowns = LUMPED_MODE_ALL_UNKNOWNS,
+};
+
+/// Default settings (the paper's da Vinci table, SI units) for a mode.
+inline LumpedConfig default_config(Mode mode) {
+    LumpedConfig c{};
+    check(lumped_config_default(static_cast<int32_t>(mode), &c), "lumped_config_default");
+    return c;
+}
+
+class Sequence;
+
+/// A heap tracker.
+class Tracker {
+public:
+    Tracker(const LumpedSetup& setup, const LumpedConfig& config) {
+        LumpedTracker* t = nullptr;
+        check(lumped_tracker_new(&setup, &config, &t), "lumped_tracker_new");
+        handle_.reset(t);
+    }
+
+    /// From a FORMATS.md sequence header (JSON text); particles 0: the header's.
+    static Tracker from_json(const std::string& header, Mode mode, uint32_t particles = 0, uint64_t seed = 0) {
+        LumpedTracker* t = nullptr;
+        check(lumped_tracker_new_from_json(header.data(), header.size(), static_cast<int32_t>(mode), particles, seed, &t),
+              "lumped_tracker_new_from_json");
+        return Tracker(t);
+    }
+
+    /// One frame; returns the step's diagnostics.
+    LumpedDiagnostics step(const LumpedFrame& frame) {
+        LumpedDiagnostics d{};
+        check(lumped_tracker_step(get(), &frame, &d), "lumped_tracker_step");
+        return d;
+    }
+
+    Pose camera_from_end_effector() const {
+        Pose p{};
+        check(lumped_tracker_camera_from_end_effector(get(), p.data()), "lumped_tracker_camera_from_end_effector");
+        return p;
+    }
+
+    Pose camera_from_link(int32_t link) const {
+        Pose p{};
+        check(lumped_tracker_camera_from_link(get(), link, p.data()), "lumped_tracker_camera_from_link");
+        return p;
+    }
+
+    /// [wx, wy, wz, bx, by, bz]: axis-angle (rad), translation (m).
+    std::array<double, 6> lumped_error() const {
+        std::array<double, 6> l{};
+        check(lumped_tracker_lumped_error(get(), l.data()), "lumped_tracker_lumped_error");
+        return l;
+    }
+
+    std::vector<double> joint_errors() const {
+        std::vector<double> e(LUMPED_MAX_STATE);
+        size_t n = 0;
+        check(lumped_tracker_joint_errors(get(), e.data(), e.size(), &n), "lumped_tracker_joint_errors");
+        e.resize(n);
+        return e;
+    }
+
+    bool is_lost() const {
+        int32_t lost = 0;
+        check(lumped_tracker_is_lost(get(), &lost), "lumped_tracker_is_lost");
+        return lost != 0;
+    }
+
+    void reinitialize() { check(lumped_tracker_reinitialize(get()), "lumped_tracker_reinitialize"); }
+
+    LumpedTracker* get() const noexcept { return handle_.get(); }
+
+private:
+    friend class Sequence;
+    explicit Tracker(LumpedTracker* t) : handle_(t) {}
+    struct Free {
+        void operator()(LumpedTracker* t) const noexcept { lumped_tracker_free(t); }
+    };
+    std::unique_ptr<LumpedTracker, Free> handle_;
+};
+
+/// A recorded FORMATS.md sequence.
+class Sequence {
+public:
+    explicit Sequence(const std::string& path) {
+        LumpedSequence* s = nullptr;
+        check(lumped_sequence_open(path.c_str(), &s), ("lumped_sequence_open " + path).c_str());
+        handle_.reset(s);
+    }
+
+    size_t size() const {
+        size_t n = 0;
+        check(lumped_sequence_frame_count(handle_.get(), &n), "lumped_sequence_frame_count");
+        return n;
+    }
+
+    /// Frame i (valid while this sequence lives), its time, and its truth if any.
+    struct Item {
+        LumpedFrame frame;
+        double time;
+        bool has_truth;
+        Pose truth;
+    };
+
+    Item at(size_t i) const {
+        Item it{};
+        int32_t has = 0;
+        check(lumped_sequence_frame(handle_.get(), i, &it.frame, &it.time, it.truth.data(), &has), "lumped_sequence_frame");
+        it.has_truth = has != 0;
+        return it;
+    }
+
+    Tracker tracker(Mode mode, uint32_t particles = 0, uint64_t seed = 0) const {
+        LumpedTracker* t = nullptr;
+        check(lumped_sequence_new_tracker(handle_.get(), static_cast<int32_t>(mode), particles, seed, &t),
+              "lumped_sequence_new_tracker");
+        return Tracker(t);
+    }
+
+private:
+    struct Free {
+        void operator()(LumpedSequence* s) const noexcept { lumped_sequence_free(s); }
+    };
+    std::unique_ptr<LumpedSequence, Free> handle_;
+};
+
+}  // namespace lumped
+
+#endif  // LUMPED_HPP
