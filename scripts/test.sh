@@ -8,8 +8,16 @@ cd "$(dirname "$0")/.."
 rustup target add thumbv7em-none-eabihf
 rustup component add clippy
 
-# System packages: none needed yet. (The C ABI, ViSP/OpenCV and QEMU issues
-# will add theirs here, after `apt-get update`.)
+# System packages for the C/C++ client tests: compilers (with ASan/UBSan),
+# valgrind, CMake, pkg-config. Installed only when missing (we are root in CI).
+need=()
+for pair in gcc:gcc g++:g++ valgrind:valgrind cmake:cmake pkg-config:pkg-config; do
+    command -v "${pair%%:*}" >/dev/null 2>&1 || need+=("${pair#*:}")
+done
+if [ ${#need[@]} -gt 0 ]; then
+    apt-get update
+    DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends "${need[@]}"
+fi
 
 echo "== clippy (all targets, warnings are errors)"
 cargo clippy --workspace --all-targets --release -- -D warnings

@@ -1,6 +1,6 @@
 //! C ABI of the `lumped` tracker.
 //!
-//! A thin adapter: every export goes through [`guard`], which checks the
+//! A thin adapter: every export goes through `guard`, which checks the
 //! handle, each pointer and each length, converts, calls the core and maps
 //! failures to a [`LumpedStatus`]; nothing unwinds into C. Outputs are written
 //! only on success. C always passes `double`s and row-major 4x4 matrices

@@ -117,3 +117,26 @@ fn clients_run_clean_under_valgrind() {
             .args(&args));
     }
 }
+
+#[test]
+fn cmake_builds_the_examples_from_an_installed_library() {
+    let dir = out_dir();
+    let prefix = dir.join("prefix");
+    let lib_dir = static_lib().parent().unwrap().to_path_buf();
+    run(Command::new("bash").arg(repo().join("scripts/install.sh")).arg(&prefix).env("LUMPED_LIB_DIR", &lib_dir));
+    assert!(prefix.join("lib/pkgconfig/lumped.pc").is_file() && prefix.join("include/lumped.hpp").is_file());
+    // The pkg-config file works on its own too.
+    let flags = run(Command::new("pkg-config").args(["--cflags", "--libs", "lumped"]).env("PKG_CONFIG_PATH", prefix.join("lib/pkgconfig")));
+    assert!(flags.contains("liblumped_ffi.a") && flags.contains("-I"), "{flags}");
+    let build_dir = dir.join("cmake-build");
+    run(Command::new("cmake")
+        .arg("-S")
+        .arg(repo().join("c_examples"))
+        .arg("-B")
+        .arg(&build_dir)
+        .arg(format!("-DCMAKE_PREFIX_PATH={}", prefix.display())));
+    run(Command::new("cmake").arg("--build").arg(&build_dir));
+    let out = run(Command::new(build_dir.join("track_sequence")).arg(data("psm_stationary_seed1")).arg("lumped").arg("300"));
+    let (mm, _) = converged(&out);
+    assert!(mm < 1.0, "{mm} mm");
+}
