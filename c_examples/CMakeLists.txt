@@ -24,3 +24,17 @@ target_link_libraries(track_sequence PRIVATE lumped::lumped m)
 
 add_executable(track_sequence_cpp track_sequence.cpp)
 target_link_libraries(track_sequence_cpp PRIVATE lumped::lumped)
+
+# The ViSP client and the OpenCV pipeline, where those libraries are installed
+# (Debian: libvisp-dev, libopencv-dev).
+find_package(VISP QUIET)
+if(VISP_FOUND)
+  add_executable(visp_tracker visp_tracker.cpp)
+  target_include_directories(visp_tracker PRIVATE ${VISP_INCLUDE_DIRS})
+  target_link_libraries(visp_tracker PRIVATE lumped::lumped ${VISP_LIBRARIES})
+endif()
+find_package(OpenCV QUIET COMPONENTS core imgproc imgcodecs)
+if(OpenCV_FOUND)
+  add_executable(opencv_pipeline opencv_pipeline.cpp)
+  target_link_libraries(opencv_pipeline PRIVATE lumped::lumped ${OpenCV_LIBS})
+endif()

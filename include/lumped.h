@@ -33,6 +33,9 @@
 // Link code of a symmetric gripper's right jaw.
 #define LUMPED_LINK_JAW_RIGHT -2
 
+// Link code of the end effector (for `lumped_tracker_forward_kinematics`).
+#define LUMPED_LINK_END_EFFECTOR -3
+
 // What a call returned. Every function returns one; outputs are written
 // only with `LUMPED_STATUS_OK`.
 typedef enum LumpedStatus {
@@ -397,6 +400,29 @@ enum LumpedStatus lumped_tracker_camera_from_link(struct LumpedTracker *tracker,
 // when the tracker reports the tool lost, else 0.
 enum LumpedStatus lumped_tracker_is_lost(struct LumpedTracker *tracker, int32_t *out_lost);
 
+// Forward kinematics of the tracker's robot, no correction: writes the pose
+// of `link` (k >= 0: frame k; `LUMPED_LINK_JAW_*`; `LUMPED_LINK_END_EFFECTOR`)
+// in the robot base for the `count` readings at `readings` (one per
+// reading, jaw last) to `out_pose[16]`. For rendering, simulation and checks.
+enum LumpedStatus lumped_tracker_forward_kinematics(struct LumpedTracker *tracker,
+                                                    int32_t link,
+                                                    const double *readings,
+                                                    size_t count,
+                                                    double *out_pose);
+
+// Copies the robot's features: up to `point_capacity` point features to
+// `out_points` and up to `cylinder_capacity` cylinders to `out_cylinders`,
+// their numbers to `*out_point_count` and `*out_cylinder_count`.
+// `LUMPED_STATUS_BUFFER_TOO_SMALL` (counts written, nothing else) when a
+// capacity is less. Arrays may be NULL with capacity 0.
+enum LumpedStatus lumped_tracker_features(struct LumpedTracker *tracker,
+                                          struct LumpedPointFeature *out_points,
+                                          size_t point_capacity,
+                                          size_t *out_point_count,
+                                          struct LumpedCylinderFeature *out_cylinders,
+                                          size_t cylinder_capacity,
+                                          size_t *out_cylinder_count);
+
 // Draws fresh particles from the initial distribution (after the tool was
 // lost, say); the scene and settings stay.
 enum LumpedStatus lumped_tracker_reinitialize(struct LumpedTracker *tracker);
@@ -442,6 +468,16 @@ enum LumpedStatus lumped_tracker_new_from_json(const char *header_json,
                                                uint64_t seed,
                                                struct LumpedTracker **out_tracker);
 
+// Creates a heap tracker for a robot given as a FORMATS.md robot
+// description (`len` bytes of JSON at `robot_json`: DH rows, gripper, end
+// effector, features) with the cameras and mount of `setup`, whose `robot`
+// field is ignored. `LUMPED_STATUS_PARSE` for a bad description.
+enum LumpedStatus lumped_tracker_new_with_robot_json(const char *robot_json,
+                                                     size_t len,
+                                                     const struct LumpedSetup *setup,
+                                                     const struct LumpedConfig *config,
+                                                     struct LumpedTracker **out_tracker);
+
 // Opens and checks a sequence file (`path` NUL-terminated). Free it with
 // `lumped_sequence_free`. `LUMPED_STATUS_PARSE` for a missing or bad file;
 // `lumped replay` prints the line and field.
@@ -461,6 +497,27 @@ enum LumpedStatus lumped_sequence_frame(struct LumpedSequence *s,
                                         double *out_time,
                                         double *out_truth,
                                         int32_t *out_has_truth);
+
+// Writes frame `index`'s true joint values (simulated files) to
+// `out_joints[0..capacity]` and their number to `*out_count` (0: none
+// recorded). `LUMPED_STATUS_BUFFER_TOO_SMALL` when `capacity` is less.
+enum LumpedStatus lumped_sequence_truth_joints(struct LumpedSequence *s,
+                                               size_t index,
+                                               double *out_joints,
+                                               size_t capacity,
+                                               size_t *out_count);
+
+// Writes the number of cameras in the sequence's header to `*out_count`.
+enum LumpedStatus lumped_sequence_camera_count(struct LumpedSequence *s, size_t *out_count);
+
+// Writes camera `index` of the sequence's header to `*out_camera`.
+enum LumpedStatus lumped_sequence_camera(struct LumpedSequence *s,
+                                         size_t index,
+                                         struct LumpedCamera *out_camera);
+
+// Writes the stationary calibration T^c_{b-} of the sequence's header to
+// `out_pose[16]`; `LUMPED_STATUS_INVALID_ARGUMENT` for an eye-in-hand sequence.
+enum LumpedStatus lumped_sequence_camera_from_base(struct LumpedSequence *s, double *out_pose);
 
 // Creates a heap tracker for this sequence's scene and header settings
 // (see `lumped_tracker_new_from_json` for `mode`, `particles`, `seed`).

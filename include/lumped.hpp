@@ -70,6 +70,33 @@ public:
         return Tracker(t);
     }
 
+    /// A robot from a FORMATS.md robot description (JSON text) with the
+    /// cameras and mount of `setup` (its `robot` field is ignored).
+    static Tracker with_robot_json(const std::string& robot, const LumpedSetup& setup, const LumpedConfig& config) {
+        LumpedTracker* t = nullptr;
+        check(lumped_tracker_new_with_robot_json(robot.data(), robot.size(), &setup, &config, &t),
+              "lumped_tracker_new_with_robot_json");
+        return Tracker(t);
+    }
+
+    /// Forward kinematics of the robot (no correction) in its base frame.
+    Pose forward_kinematics(int32_t link, const std::vector<double>& readings) const {
+        Pose p{};
+        check(lumped_tracker_forward_kinematics(get(), link, readings.data(), readings.size(), p.data()),
+              "lumped_tracker_forward_kinematics");
+        return p;
+    }
+
+    /// The robot's point features and cylinders.
+    void features(std::vector<LumpedPointFeature>& points, std::vector<LumpedCylinderFeature>& cylinders) const {
+        size_t np = 0, nc = 0;
+        LumpedStatus s = lumped_tracker_features(get(), nullptr, 0, &np, nullptr, 0, &nc);
+        if (s != LUMPED_STATUS_OK && s != LUMPED_STATUS_BUFFER_TOO_SMALL) check(s, "lumped_tracker_features");
+        points.resize(np);
+        cylinders.resize(nc);
+        check(lumped_tracker_features(get(), points.data(), np, &np, cylinders.data(), nc, &nc), "lumped_tracker_features");
+    }
+
     /// One frame; returns the step's diagnostics.
     LumpedDiagnostics step(const LumpedFrame& frame) {
         LumpedDiagnostics d{};
@@ -152,6 +179,29 @@ public:
         check(lumped_sequence_frame(handle_.get(), i, &it.frame, &it.time, it.truth.data(), &has), "lumped_sequence_frame");
         it.has_truth = has != 0;
         return it;
+    }
+
+    std::vector<double> truth_joints(size_t i) const {
+        std::vector<double> q(LUMPED_MAX_READINGS);
+        size_t n = 0;
+        check(lumped_sequence_truth_joints(handle_.get(), i, q.data(), q.size(), &n), "lumped_sequence_truth_joints");
+        q.resize(n);
+        return q;
+    }
+
+    std::vector<LumpedCamera> cameras() const {
+        size_t n = 0;
+        check(lumped_sequence_camera_count(handle_.get(), &n), "lumped_sequence_camera_count");
+        std::vector<LumpedCamera> c(n);
+        for (size_t i = 0; i < n; ++i) check(lumped_sequence_camera(handle_.get(), i, &c[i]), "lumped_sequence_camera");
+        return c;
+    }
+
+    /// The stationary calibration T^c_{b-}.
+    Pose camera_from_base() const {
+        Pose p{};
+        check(lumped_sequence_camera_from_base(handle_.get(), p.data()), "lumped_sequence_camera_from_base");
+        return p;
     }
 
     Tracker tracker(Mode mode, uint32_t particles = 0, uint64_t seed = 0) const {

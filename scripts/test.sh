@@ -9,10 +9,14 @@ rustup target add thumbv7em-none-eabihf
 rustup component add clippy
 
 # System packages for the C/C++ client tests: compilers (with ASan/UBSan),
-# valgrind, CMake, pkg-config. Installed only when missing (we are root in CI).
+# valgrind, CMake, pkg-config, ViSP and OpenCV. Installed only when missing
+# (we are root in CI).
 need=()
 for pair in gcc:gcc g++:g++ valgrind:valgrind cmake:cmake pkg-config:pkg-config; do
     command -v "${pair%%:*}" >/dev/null 2>&1 || need+=("${pair#*:}")
+done
+for pair in visp:libvisp-dev opencv4:libopencv-dev; do
+    pkg-config --exists "${pair%%:*}" 2>/dev/null || need+=("${pair#*:}")
 done
 if [ ${#need[@]} -gt 0 ]; then
     apt-get update

@@ -111,8 +111,14 @@ fn model(r: &LumpedRobot) -> Result<ToolModel<Scalar>, LumpedStatus> {
 }
 
 pub(crate) fn scene_from_c(s: &LumpedSetup) -> Result<Scene<Scalar, DhChain<Scalar>>, LumpedStatus> {
-    let robot = chain(&s.robot)?;
-    let model = model(&s.robot)?;
+    let mut scene = scene_without_robot(s)?;
+    scene.robot = chain(&s.robot)?;
+    scene.model = model(&s.robot)?;
+    Ok(scene)
+}
+
+/// The cameras and mount of a setup, with an empty robot to fill in.
+pub(crate) fn scene_without_robot(s: &LumpedSetup) -> Result<Scene<Scalar, DhChain<Scalar>>, LumpedStatus> {
     let cams = slice(s.cameras, s.camera_count)?;
     if cams.is_empty() || cams.len() > MAX_CAMERAS {
         return Err(LumpedStatus::InvalidLength);
@@ -135,7 +141,8 @@ pub(crate) fn scene_from_c(s: &LumpedSetup) -> Result<Scene<Scalar, DhChain<Scal
         (true, true) => return Err(LumpedStatus::NullPointer),
         (false, false) => return Err(LumpedStatus::InvalidArgument),
     };
-    Ok(Scene { robot, model, rig, mount, n_b: s.n_b })
+    let robot = DhChain::new(&[]).map_err(|_| LumpedStatus::InvalidArgument)?;
+    Ok(Scene { robot, model: ToolModel::new(), rig, mount, n_b: s.n_b })
 }
 
 pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, u64), LumpedStatus> {

@@ -2,7 +2,7 @@
 //! and recorded sequence files for C replays.
 
 use crate::types::*;
-use crate::{build, guard, handle, out, slice, Core, LumpedTracker, MAGIC};
+use crate::{build, guard, handle, input, out, slice, Core, LumpedTracker, MAGIC};
 use core::ffi::c_char;
 use lumped::Mode;
 use lumped_tools::format::Sequence;
@@ -87,6 +87,37 @@ pub extern "C" fn lumped_tracker_new_from_json(
     })
 }
 
+/// Creates a heap tracker for a robot given as a FORMATS.md robot
+/// description (`len` bytes of JSON at `robot_json`: DH rows, gripper, end
+/// effector, features) with the cameras and mount of `setup`, whose `robot`
+/// field is ignored. `LUMPED_STATUS_PARSE` for a bad description.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_new_with_robot_json(
+    robot_json: *const c_char,
+    len: usize,
+    setup: *const LumpedSetup,
+    config: *const LumpedConfig,
+    out_tracker: *mut *mut LumpedTracker,
+) -> LumpedStatus {
+    guard(|| {
+        let o = out(out_tracker)?;
+        let bytes = slice(robot_json.cast::<u8>(), len)?;
+        let text = core::str::from_utf8(bytes).map_err(|_| LumpedStatus::Parse)?;
+        let desc: lumped_tools::format::RobotDescription =
+            lumped_tools::format::parse_json(text, 0).map_err(|_| LumpedStatus::Parse)?;
+        let robot = desc.chain::<f64>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
+        let model = desc.model::<f64>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
+        let mut scene = crate::convert::scene_without_robot(input(setup)?)?;
+        scene.robot = robot;
+        scene.model = model;
+        let (core_config, particles, seed) = crate::convert::config_from_c(input(config)?)?;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let tracker = Core::with_particles(scene, core_config, particles, &mut rng).map_err(crate::convert::setup_status)?;
+        *o = Box::into_raw(Box::new(LumpedTracker { magic: MAGIC, tracker, rng }));
+        Ok(())
+    })
+}
+
 /// One frame of a sequence, owned so that `LumpedFrame` can point into it.
 struct OwnedFrame {
     t: f64,
@@ -97,6 +128,7 @@ struct OwnedFrame {
     keypoints: Vec<Vec<LumpedKeypointDetection>>,
     cameras: Vec<LumpedCameraFrame>,
     truth: Option<[f64; 16]>,
+    truth_joints: Vec<f64>,
 }
 
 /// A recorded FORMATS.md sequence, read by `lumped_sequence_open`.
@@ -150,6 +182,7 @@ pub extern "C" fn lumped_sequence_open(path: *const c_char, out_sequence: *mut *
                         })
                         .collect(),
                     cameras: Vec::new(),
+                    truth_joints: f.truth.as_ref().and_then(|t| t.joints.clone()).unwrap_or_default(),
                     truth: f.truth.as_ref().and_then(|t| t.camera_from_end_effector).map(|m| {
                         let mut r = [0.0; 16];
                         for (i, x) in r.iter_mut().enumerate() {
@@ -221,6 +254,74 @@ pub extern "C" fn lumped_sequence_frame(
         }
         if let (Some(t), false) = (f.truth, out_truth.is_null()) {
             *out(out_truth.cast::<[f64; 16]>())? = t;
+        }
+        Ok(())
+    })
+}
+
+/// Writes frame `index`'s true joint values (simulated files) to
+/// `out_joints[0..capacity]` and their number to `*out_count` (0: none
+/// recorded). `LUMPED_STATUS_BUFFER_TOO_SMALL` when `capacity` is less.
+#[no_mangle]
+pub extern "C" fn lumped_sequence_truth_joints(
+    s: *mut LumpedSequence,
+    index: usize,
+    out_joints: *mut f64,
+    capacity: usize,
+    out_count: *mut usize,
+) -> LumpedStatus {
+    guard(|| {
+        let h = sequence(s)?;
+        let f = h.frames.get(index).ok_or(LumpedStatus::InvalidArgument)?;
+        *out(out_count)? = f.truth_joints.len();
+        if capacity < f.truth_joints.len() {
+            return Err(LumpedStatus::BufferTooSmall);
+        }
+        if !f.truth_joints.is_empty() {
+            let dst = out(out_joints)?;
+            // SAFETY: non-null, aligned, `capacity >= len` elements (C contract).
+            let dst = unsafe { core::slice::from_raw_parts_mut(dst as *mut f64, f.truth_joints.len()) };
+            dst.copy_from_slice(&f.truth_joints);
+        }
+        Ok(())
+    })
+}
+
+/// Writes the number of cameras in the sequence's header to `*out_count`.
+#[no_mangle]
+pub extern "C" fn lumped_sequence_camera_count(s: *mut LumpedSequence, out_count: *mut usize) -> LumpedStatus {
+    guard(|| {
+        let h = sequence(s)?;
+        *out(out_count)? = h.seq.header.cameras.len();
+        Ok(())
+    })
+}
+
+/// Writes camera `index` of the sequence's header to `*out_camera`.
+#[no_mangle]
+pub extern "C" fn lumped_sequence_camera(s: *mut LumpedSequence, index: usize, out_camera: *mut LumpedCamera) -> LumpedStatus {
+    guard(|| {
+        let h = sequence(s)?;
+        let c = h.seq.header.cameras.get(index).ok_or(LumpedStatus::InvalidArgument)?;
+        let mut m = [0.0; 16];
+        for (i, x) in m.iter_mut().enumerate() {
+            *x = c.camera_from_rig[i / 4][i % 4];
+        }
+        *out(out_camera)? = LumpedCamera { width: c.width, height: c.height, fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy, camera_from_rig: m };
+        Ok(())
+    })
+}
+
+/// Writes the stationary calibration T^c_{b-} of the sequence's header to
+/// `out_pose[16]`; `LUMPED_STATUS_INVALID_ARGUMENT` for an eye-in-hand sequence.
+#[no_mangle]
+pub extern "C" fn lumped_sequence_camera_from_base(s: *mut LumpedSequence, out_pose: *mut f64) -> LumpedStatus {
+    guard(|| {
+        let h = sequence(s)?;
+        let m = h.seq.header.camera_from_base.ok_or(LumpedStatus::InvalidArgument)?;
+        let o = out(out_pose.cast::<[f64; 16]>())?;
+        for (i, x) in o.iter_mut().enumerate() {
+            *x = m[i / 4][i % 4];
         }
         Ok(())
     })

@@ -319,6 +319,85 @@ pub extern "C" fn lumped_tracker_is_lost(tracker: *mut LumpedTracker, out_lost: 
     })
 }
 
+/// Forward kinematics of the tracker's robot, no correction: writes the pose
+/// of `link` (k >= 0: frame k; `LUMPED_LINK_JAW_*`; `LUMPED_LINK_END_EFFECTOR`)
+/// in the robot base for the `count` readings at `readings` (one per
+/// reading, jaw last) to `out_pose[16]`. For rendering, simulation and checks.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_forward_kinematics(
+    tracker: *mut LumpedTracker,
+    link: i32,
+    readings: *const f64,
+    count: usize,
+    out_pose: *mut f64,
+) -> LumpedStatus {
+    use lumped::Kinematics;
+    guard(|| {
+        let h = handle(tracker)?;
+        let q = slice(readings, count)?;
+        let o = out(out_pose.cast::<[f64; 16]>())?;
+        let robot = &h.tracker.scene().robot;
+        if q.len() != robot.reading_count() {
+            return Err(LumpedStatus::InvalidLength);
+        }
+        if q.iter().any(|x| !x.is_finite()) {
+            return Err(LumpedStatus::NotFinite);
+        }
+        let q: heapless::Vec<Scalar, LUMPED_MAX_READINGS> = q.iter().map(|&x| Scalar::of(x)).collect();
+        let p = if link == LUMPED_LINK_END_EFFECTOR {
+            robot.end_effector_pose(0, &q)
+        } else {
+            robot.link_pose(0, convert::link(link)?, &q).ok_or(LumpedStatus::InvalidArgument)?
+        };
+        *o = rows16(&p);
+        Ok(())
+    })
+}
+
+/// Copies the robot's features: up to `point_capacity` point features to
+/// `out_points` and up to `cylinder_capacity` cylinders to `out_cylinders`,
+/// their numbers to `*out_point_count` and `*out_cylinder_count`.
+/// `LUMPED_STATUS_BUFFER_TOO_SMALL` (counts written, nothing else) when a
+/// capacity is less. Arrays may be NULL with capacity 0.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_features(
+    tracker: *mut LumpedTracker,
+    out_points: *mut LumpedPointFeature,
+    point_capacity: usize,
+    out_point_count: *mut usize,
+    out_cylinders: *mut LumpedCylinderFeature,
+    cylinder_capacity: usize,
+    out_cylinder_count: *mut usize,
+) -> LumpedStatus {
+    guard(|| {
+        let h = handle(tracker)?;
+        let m = &h.tracker.scene().model;
+        let (np, nc) = (out(out_point_count)?, out(out_cylinder_count)?);
+        *np = m.points.len();
+        *nc = m.cylinders.len();
+        if point_capacity < m.points.len() || cylinder_capacity < m.cylinders.len() {
+            return Err(LumpedStatus::BufferTooSmall);
+        }
+        let code = |l: lumped::Link| match l {
+            lumped::Link::Frame(k) => i32::from(k),
+            lumped::Link::Branch(0) => LUMPED_LINK_JAW_LEFT,
+            lumped::Link::Branch(_) => LUMPED_LINK_JAW_RIGHT,
+        };
+        let v3 = |v: &lumped::nalgebra::Vector3<Scalar>| [v.x.to_f64(), v.y.to_f64(), v.z.to_f64()];
+        for (i, p) in m.points.iter().enumerate() {
+            // SAFETY (both loops): `out` checks non-null and alignment of the
+            // first element; C promises `capacity` >= count elements.
+            let o = out(unsafe { out_points.add(i) })?;
+            *o = LumpedPointFeature { link: code(p.link), position: v3(&p.position) };
+        }
+        for (i, c) in m.cylinders.iter().enumerate() {
+            let o = out(unsafe { out_cylinders.add(i) })?;
+            *o = LumpedCylinderFeature { link: code(c.link), point: v3(&c.point), direction: v3(&c.direction), radius: c.radius.to_f64() };
+        }
+        Ok(())
+    })
+}
+
 /// Draws fresh particles from the initial distribution (after the tool was
 /// lost, say); the scene and settings stay.
 #[no_mangle]

@@ -18,6 +18,8 @@ pub const LUMPED_MAX_DETECTIONS: usize = 32;
 pub const LUMPED_LINK_JAW_LEFT: i32 = -1;
 /// Link code of a symmetric gripper's right jaw.
 pub const LUMPED_LINK_JAW_RIGHT: i32 = -2;
+/// Link code of the end effector (for `lumped_tracker_forward_kinematics`).
+pub const LUMPED_LINK_END_EFFECTOR: i32 = -3;
 
 const _: () = {
     assert!(LUMPED_MAX_READINGS == lumped::filter::MAX_READINGS);

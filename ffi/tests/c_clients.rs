@@ -135,8 +135,66 @@ fn cmake_builds_the_examples_from_an_installed_library() {
         .arg("-B")
         .arg(&build_dir)
         .arg(format!("-DCMAKE_PREFIX_PATH={}", prefix.display())));
-    run(Command::new("cmake").arg("--build").arg(&build_dir));
+    run(Command::new("cmake").arg("--build").arg(&build_dir).arg("-j2"));
+    for exe in ["track_sequence", "track_sequence_cpp", "visp_tracker", "opencv_pipeline"] {
+        assert!(build_dir.join(exe).is_file(), "CMake did not build {exe}");
+    }
     let out = run(Command::new(build_dir.join("track_sequence")).arg(data("psm_stationary_seed1")).arg("lumped").arg("300"));
     let (mm, _) = converged(&out);
     assert!(mm < 1.0, "{mm} mm");
+}
+
+/// `pkg-config --cflags --libs` of a system package, split into arguments.
+fn pkg_config(name: &str) -> Vec<String> {
+    let out = run(Command::new("pkg-config").args(["--cflags", "--libs", name]));
+    out.split_whitespace().map(String::from).collect()
+}
+
+/// Compiles a C++17 client that also uses a system package, under ASan + UBSan.
+fn build_with(source: &str, out: &Path, package: &str) {
+    let o = Command::new("g++")
+        .args(["-std=c++17", "-Wall", "-Wextra", "-Werror", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"])
+        .arg("-I")
+        .arg(repo().join("include"))
+        .arg(repo().join(source))
+        .arg(static_lib())
+        .args(pkg_config(package))
+        .args(NATIVE_LIBS)
+        .arg("-o")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "g++ {source}:\n{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn visp_client_tracks_with_visp_types() {
+    let exe = out_dir().join("visp_tracker");
+    build_with("c_examples/visp_tracker.cpp", &exe, "visp");
+    let robot = data("psm_stationary_seed1").parent().unwrap().join("../robots/psm_large_needle_driver.json");
+    let out = run(Command::new(&exe).arg(robot).arg(data("psm_stationary_seed1")));
+    let (mm, deg) = converged(&out);
+    let (cal_mm, cal_deg) = calibration_only_mm_deg("psm_stationary_seed1");
+    assert!(mm < cal_mm / 3.0 && deg < cal_deg / 2.0, "{mm} mm {deg} deg vs calibration only {cal_mm} mm {cal_deg} deg");
+    assert!(out.contains("end effector at pixel"), "{out}");
+}
+
+#[test]
+fn opencv_pipeline_detects_in_rendered_images_and_tracks() {
+    let dir = out_dir();
+    let exe = dir.join("opencv_pipeline");
+    build_with("c_examples/opencv_pipeline.cpp", &exe, "opencv4");
+    for stem in ["psm_stationary_seed1", "psm_stationary_seed2"] {
+        let out = run(Command::new(&exe).arg(data(stem)).arg(&dir));
+        // The detectors find markers in (nearly) every frame, edges in most.
+        let frames: Vec<&str> = out.lines().filter(|l| l.contains(" markers ")).collect();
+        assert_eq!(frames.len(), 140);
+        let with_lines = frames.iter().filter(|l| !l.contains("lines 0/0")).count();
+        assert!(with_lines > 20, "{stem}: lines found in only {with_lines} frames");
+        let (mm, deg) = converged(&out);
+        let (cal_mm, cal_deg) = calibration_only_mm_deg(stem);
+        assert!(mm < cal_mm / 3.0 && deg < cal_deg / 2.0, "{stem}: {mm} mm {deg} deg vs calibration only {cal_mm} mm {cal_deg} deg");
+        let png = std::fs::read(dir.join("overlay.png")).unwrap();
+        assert!(png.len() > 1000 && png.starts_with(b"\x89PNG\r\n\x1a\n"));
+    }
 }

@@ -205,6 +205,23 @@ int main(int argc, char **argv) {
     EXPECT_STATUS(lumped_tracker_is_lost(t, &lost), LUMPED_STATUS_OK);
     EXPECT(lost == 0);
 
+    /* Forward kinematics and features. */
+    double q[7] = {0, 0, 0.1, 0, 0, 0, 0.3}, fk[16];
+    EXPECT_STATUS(lumped_tracker_forward_kinematics(t, LUMPED_LINK_END_EFFECTOR, q, 6, fk), LUMPED_STATUS_INVALID_LENGTH);
+    EXPECT_STATUS(lumped_tracker_forward_kinematics(t, 40, q, 7, fk), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_tracker_forward_kinematics(t, 6, q, 7, fk), LUMPED_STATUS_OK);
+    /* psm_large_needle_driver.json reference_fk, q = (0, 0, 0.1, 0, 0, 0): frame 6 at z = -0.0935. */
+    EXPECT(fabs(fk[11] + 0.0935) < 1e-9 && fabs(fk[3]) < 1e-12);
+    q[1] = NAN;
+    EXPECT_STATUS(lumped_tracker_forward_kinematics(t, 6, q, 7, fk), LUMPED_STATUS_NOT_FINITE);
+    size_t np = 0, nc = 0;
+    LumpedPointFeature fp[3];
+    LumpedCylinderFeature fc[1];
+    EXPECT_STATUS(lumped_tracker_features(t, NULL, 0, &np, NULL, 0, &nc), LUMPED_STATUS_BUFFER_TOO_SMALL);
+    EXPECT(np == 3 && nc == 1);
+    EXPECT_STATUS(lumped_tracker_features(t, fp, 3, &np, fc, 1, &nc), LUMPED_STATUS_OK);
+    EXPECT(fp[1].link == LUMPED_LINK_JAW_LEFT && fc[0].radius == 0.0042);
+
     /* Controllers. */
     double goal[3] = {0.0, 0.0, 0.1}, here[3] = {0.0, 0.0, 0.0}, target[3], dist = -1.0;
     EXPECT_STATUS(lumped_tracker_position_step(t, goal, here, 0.0, target, &dist), LUMPED_STATUS_INVALID_ARGUMENT);
