@@ -277,12 +277,7 @@ pub extern "C" fn lumped_sequence_truth_joints(
         if capacity < f.truth_joints.len() {
             return Err(LumpedStatus::BufferTooSmall);
         }
-        if !f.truth_joints.is_empty() {
-            let dst = out(out_joints)?;
-            // SAFETY: non-null, aligned, `capacity >= len` elements (C contract).
-            let dst = unsafe { core::slice::from_raw_parts_mut(dst as *mut f64, f.truth_joints.len()) };
-            dst.copy_from_slice(&f.truth_joints);
-        }
+        crate::out_slice(out_joints, f.truth_joints.len())?.copy_from_slice(&f.truth_joints);
         Ok(())
     })
 }

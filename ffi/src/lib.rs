@@ -121,6 +121,17 @@ fn slice<'a, T>(p: *const T, len: usize) -> Result<&'a [T], LumpedStatus> {
     Ok(unsafe { core::slice::from_raw_parts(p, len) })
 }
 
+/// A checked mutable slice from a C pointer and length; NULL is fine for length 0.
+fn out_slice<'a, T>(p: *mut T, len: usize) -> Result<&'a mut [T], LumpedStatus> {
+    if len == 0 {
+        return Ok(&mut []);
+    }
+    slice(p.cast_const(), len)?;
+    // SAFETY: `slice` checked non-null, alignment and the length bound; C
+    // promises `len` writable elements not aliased during the call.
+    Ok(unsafe { core::slice::from_raw_parts_mut(p, len) })
+}
+
 /// The library version, e.g. `"0.1.0"`: a static NUL-terminated string; do not free it.
 #[no_mangle]
 pub extern "C" fn lumped_version() -> *const c_char {
@@ -264,13 +275,8 @@ pub extern "C" fn lumped_tracker_joint_errors(
         if capacity < e.len() {
             return Err(LumpedStatus::BufferTooSmall);
         }
-        if !e.is_empty() {
-            let dst = out(out_errors.cast::<f64>())?;
-            // SAFETY: `out_errors` is non-null, aligned, with `capacity >= e.len()` elements.
-            let dst = unsafe { core::slice::from_raw_parts_mut(dst as *mut f64, e.len()) };
-            for (d, s) in dst.iter_mut().zip(e) {
-                *d = s.to_f64();
-            }
+        for (d, s) in out_slice(out_errors, e.len())?.iter_mut().zip(e) {
+            *d = s.to_f64();
         }
         Ok(())
     })
@@ -384,14 +390,10 @@ pub extern "C" fn lumped_tracker_features(
             lumped::Link::Branch(_) => LUMPED_LINK_JAW_RIGHT,
         };
         let v3 = |v: &lumped::nalgebra::Vector3<Scalar>| [v.x.to_f64(), v.y.to_f64(), v.z.to_f64()];
-        for (i, p) in m.points.iter().enumerate() {
-            // SAFETY (both loops): `out` checks non-null and alignment of the
-            // first element; C promises `capacity` >= count elements.
-            let o = out(unsafe { out_points.add(i) })?;
+        for (o, p) in out_slice(out_points, m.points.len())?.iter_mut().zip(&m.points) {
             *o = LumpedPointFeature { link: code(p.link), position: v3(&p.position) };
         }
-        for (i, c) in m.cylinders.iter().enumerate() {
-            let o = out(unsafe { out_cylinders.add(i) })?;
+        for (o, c) in out_slice(out_cylinders, m.cylinders.len())?.iter_mut().zip(&m.cylinders) {
             *o = LumpedCylinderFeature { link: code(c.link), point: v3(&c.point), direction: v3(&c.direction), radius: c.radius.to_f64() };
         }
         Ok(())
