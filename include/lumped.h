@@ -478,6 +478,19 @@ enum LumpedStatus lumped_tracker_new_with_robot_json(const char *robot_json,
                                                      const struct LumpedConfig *config,
                                                      struct LumpedTracker **out_tracker);
 
+// Creates a heap tracker whose kinematics come from dVRK kinematics files
+// (sawIntuitiveResearchKit's JSON with comments: `arm_path`, and optionally
+// `tool_path`, NUL-terminated; the arm is cut to 3 rows and the tool's rows,
+// tooltip offset and jaw are appended, as the dVRK does) and whose features,
+// cameras and mount come from `setup` (the rows and jaw of `setup->robot`
+// are ignored; its features are used). `tool_path` may be NULL.
+// `LUMPED_STATUS_PARSE` for a missing or malformed file.
+enum LumpedStatus lumped_tracker_new_with_dvrk_files(const char *arm_path,
+                                                     const char *tool_path,
+                                                     const struct LumpedSetup *setup,
+                                                     const struct LumpedConfig *config,
+                                                     struct LumpedTracker **out_tracker);
+
 // Opens and checks a sequence file (`path` NUL-terminated). Free it with
 // `lumped_sequence_free`. `LUMPED_STATUS_PARSE` for a missing or bad file;
 // `lumped replay` prints the line and field.

@@ -79,6 +79,15 @@ public:
         return Tracker(t);
     }
 
+    /// Kinematics from dVRK arm (+ tool) files; features, cameras, mount from `setup`.
+    static Tracker with_dvrk_files(const std::string& arm, const std::string* tool, const LumpedSetup& setup,
+                                   const LumpedConfig& config) {
+        LumpedTracker* t = nullptr;
+        check(lumped_tracker_new_with_dvrk_files(arm.c_str(), tool ? tool->c_str() : nullptr, &setup, &config, &t),
+              "lumped_tracker_new_with_dvrk_files");
+        return Tracker(t);
+    }
+
     /// Forward kinematics of the robot (no correction) in its base frame.
     Pose forward_kinematics(int32_t link, const std::vector<double>& readings) const {
         Pose p{};

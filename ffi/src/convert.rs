@@ -83,7 +83,7 @@ fn chain(r: &LumpedRobot) -> Result<DhChain<Scalar>, LumpedStatus> {
     Ok(c)
 }
 
-fn model(r: &LumpedRobot) -> Result<ToolModel<Scalar>, LumpedStatus> {
+pub(crate) fn model(r: &LumpedRobot) -> Result<ToolModel<Scalar>, LumpedStatus> {
     let mut m = ToolModel::new();
     let v3 = |p: &[f64; 3]| -> Result<Vector3<Scalar>, LumpedStatus> {
         finite(p)?;

@@ -118,6 +118,46 @@ pub extern "C" fn lumped_tracker_new_with_robot_json(
     })
 }
 
+/// Creates a heap tracker whose kinematics come from dVRK kinematics files
+/// (sawIntuitiveResearchKit's JSON with comments: `arm_path`, and optionally
+/// `tool_path`, NUL-terminated; the arm is cut to 3 rows and the tool's rows,
+/// tooltip offset and jaw are appended, as the dVRK does) and whose features,
+/// cameras and mount come from `setup` (the rows and jaw of `setup->robot`
+/// are ignored; its features are used). `tool_path` may be NULL.
+/// `LUMPED_STATUS_PARSE` for a missing or malformed file.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_new_with_dvrk_files(
+    arm_path: *const c_char,
+    tool_path: *const c_char,
+    setup: *const LumpedSetup,
+    config: *const LumpedConfig,
+    out_tracker: *mut *mut LumpedTracker,
+) -> LumpedStatus {
+    guard(|| {
+        let o = out(out_tracker)?;
+        let path = |p: *const c_char| -> Result<std::path::PathBuf, LumpedStatus> {
+            // SAFETY: checked non-null by the caller of this closure; C promises NUL termination.
+            let s = unsafe { core::ffi::CStr::from_ptr(p) };
+            Ok(std::path::PathBuf::from(s.to_str().map_err(|_| LumpedStatus::Parse)?))
+        };
+        if arm_path.is_null() {
+            return Err(LumpedStatus::NullPointer);
+        }
+        let arm = path(arm_path)?;
+        let tool = if tool_path.is_null() { None } else { Some(path(tool_path)?) };
+        let robot = lumped_tools::dvrk::load::<f64>(&arm, tool.as_deref()).map_err(|_| LumpedStatus::Parse)?;
+        let s = input(setup)?;
+        let mut scene = crate::convert::scene_without_robot(s)?;
+        scene.robot = robot;
+        scene.model = crate::convert::model(&s.robot)?;
+        let (core_config, particles, seed) = crate::convert::config_from_c(input(config)?)?;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let tracker = Core::with_particles(scene, core_config, particles, &mut rng).map_err(crate::convert::setup_status)?;
+        *o = Box::into_raw(Box::new(LumpedTracker { magic: MAGIC, tracker, rng }));
+        Ok(())
+    })
+}
+
 /// One frame of a sequence, owned so that `LumpedFrame` can point into it.
 struct OwnedFrame {
     t: f64,

@@ -98,7 +98,11 @@ fn misuse_gets_the_documented_statuses_under_sanitizers() {
     let dir = out_dir();
     let exe = dir.join("api_checks");
     build("gcc", "c11", &repo().join("ffi/tests/c/api_checks.c"), &exe, true);
-    let out = run(Command::new(&exe).arg(data("psm_stationary_seed1")));
+    let dvrk = repo().join("tests/fixtures/dvrk");
+    let out = run(Command::new(&exe)
+        .arg(data("psm_stationary_seed1"))
+        .arg(dvrk.join("psm_arm.json"))
+        .arg(dvrk.join("large_needle_driver.json")));
     assert!(out.contains(" passed, 0 failed"), "{out}");
 }
 

@@ -2,7 +2,7 @@
  * unknown codes, bad memory; checks each documented status and that the
  * tracker still works afterwards. Run by ffi/tests/c_clients.rs.
  *
- *   api_checks SEQUENCE.jsonl */
+ *   api_checks SEQUENCE.jsonl [DVRK_ARM.json DVRK_TOOL.json] */
 #include "lumped.h"
 
 #include <math.h>
@@ -243,6 +243,22 @@ int main(int argc, char **argv) {
     EXPECT_STATUS(lumped_tracker_new_from_json(not_json, strlen(not_json), LUMPED_MODE_LUMPED, 0, 0, &h), LUMPED_STATUS_PARSE);
     EXPECT_STATUS(lumped_sequence_new_tracker(seq, 9, 0, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
     EXPECT_STATUS(lumped_sequence_new_tracker(seq, LUMPED_MODE_LUMPED, 100000, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
+
+    /* dVRK kinematics files: the same PSM, so the same forward kinematics. */
+    if (argc > 3) {
+        LumpedTracker *dv = NULL;
+        EXPECT_STATUS(lumped_tracker_new_with_dvrk_files(NULL, argv[3], &setup, &config, &dv), LUMPED_STATUS_NULL_POINTER);
+        EXPECT_STATUS(lumped_tracker_new_with_dvrk_files("/nonexistent.json", NULL, &setup, &config, &dv), LUMPED_STATUS_PARSE);
+        EXPECT_STATUS(lumped_tracker_new_with_dvrk_files(argv[2], argv[3], &setup, &config, &dv), LUMPED_STATUS_OK);
+        double q2[7] = {0.1, -0.2, 0.15, 0.3, -0.4, 0.5, 0.2}, a[16], b[16];
+        EXPECT_STATUS(lumped_tracker_forward_kinematics(dv, LUMPED_LINK_END_EFFECTOR, q2, 7, a), LUMPED_STATUS_OK);
+        EXPECT_STATUS(lumped_tracker_forward_kinematics(t, LUMPED_LINK_END_EFFECTOR, q2, 7, b), LUMPED_STATUS_OK);
+        double worst = 0.0;
+        for (int i = 0; i < 16; i++) worst = fmax(worst, fabs(a[i] - b[i]));
+        EXPECT(worst < 1e-12);
+        EXPECT_STATUS(lumped_tracker_step(dv, &frame, &d), LUMPED_STATUS_OK);
+        lumped_tracker_free(dv);
+    }
     lumped_sequence_free(seq);
     lumped_sequence_free(NULL);
     free(mem);
