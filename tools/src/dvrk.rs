@@ -200,6 +200,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::approx_constant)] // the dVRK's 4-decimal pi is the input here
     fn only_near_half_pi_multiples_snap() {
         assert_eq!(snap_half_pi(1.5708), std::f64::consts::FRAC_PI_2);
         assert_eq!(snap_half_pi(-3.1416), -std::f64::consts::PI);
