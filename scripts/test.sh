@@ -29,6 +29,8 @@ cargo clippy --workspace --all-targets --release -- -D warnings
 echo "== no_std core for thumbv7em-none-eabihf (f32 and f64, host-identical libm)"
 cargo build -p lumped --release --target thumbv7em-none-eabihf
 cargo build -p lumped --release --target thumbv7em-none-eabihf --features libm-force
+echo "== C ABI as a no_std static library for thumbv7em-none-eabihf (caller memory, no allocator)"
+cargo build -p lumped-ffi --release --no-default-features --target thumbv7em-none-eabihf
 
 echo "== docs (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release

@@ -49,6 +49,15 @@ pub struct LumpedTracker {
     rng: Xoshiro256PlusPlus,
 }
 
+/// Without std (a firmware's static library) a panic cannot unwind: it
+/// stops here. The core is written not to panic on any input; the embedded
+/// issue adds a build that proves no panic path is reachable.
+#[cfg(all(not(feature = "std"), not(test)))]
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    loop {}
+}
+
 /// Runs `f`, turning errors, and on hosted builds panics, into a status.
 fn guard(f: impl FnOnce() -> Result<(), LumpedStatus>) -> LumpedStatus {
     #[cfg(feature = "std")]
