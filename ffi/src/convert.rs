@@ -55,7 +55,7 @@ pub(crate) fn rows16(p: &Pose<Scalar>) -> [f64; 16] {
     o
 }
 
-fn chain(r: &LumpedRobot) -> Result<DhChain<Scalar>, LumpedStatus> {
+pub(crate) fn chain(r: &LumpedRobot) -> Result<DhChain<Scalar>, LumpedStatus> {
     let rows = slice(r.rows, r.row_count)?;
     if rows.len() > LUMPED_MAX_JOINTS {
         return Err(LumpedStatus::InvalidLength);
@@ -108,13 +108,6 @@ pub(crate) fn model(r: &LumpedRobot) -> Result<ToolModel<Scalar>, LumpedStatus> 
         })?;
     }
     Ok(m)
-}
-
-pub(crate) fn scene_from_c(s: &LumpedSetup) -> Result<Scene<Scalar, DhChain<Scalar>>, LumpedStatus> {
-    let mut scene = scene_without_robot(s)?;
-    scene.robot = chain(&s.robot)?;
-    scene.model = model(&s.robot)?;
-    Ok(scene)
 }
 
 /// The cameras and mount of a setup, with an empty robot to fill in.

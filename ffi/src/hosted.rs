@@ -2,12 +2,10 @@
 //! and recorded sequence files for C replays.
 
 use crate::types::*;
-use crate::{build, guard, handle, input, out, slice, Core, LumpedTracker, MAGIC};
+use crate::{build, build_with, guard, handle, make, out, slice, LumpedTracker};
 use core::ffi::c_char;
 use lumped::Mode;
 use lumped_tools::format::Sequence;
-use rand_core::SeedableRng;
-use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// Creates a tracker on the heap; free it with `lumped_tracker_free`.
 #[no_mangle]
@@ -58,9 +56,7 @@ fn tracker_from_sequence(
     if n > LUMPED_MAX_PARTICLES {
         return Err(LumpedStatus::InvalidArgument);
     }
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    let tracker = Core::with_particles(scene, config, n, &mut rng).map_err(crate::convert::setup_status)?;
-    Ok(Box::new(LumpedTracker { magic: MAGIC, tracker, rng }))
+    Ok(Box::new(make(scene, config, n, seed)?))
 }
 
 /// Creates a heap tracker from a FORMATS.md sequence header (the JSON object
@@ -107,13 +103,8 @@ pub extern "C" fn lumped_tracker_new_with_robot_json(
             lumped_tools::format::parse_json(text, 0).map_err(|_| LumpedStatus::Parse)?;
         let robot = desc.chain::<f64>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
         let model = desc.model::<f64>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
-        let mut scene = crate::convert::scene_without_robot(input(setup)?)?;
-        scene.robot = robot;
-        scene.model = model;
-        let (core_config, particles, seed) = crate::convert::config_from_c(input(config)?)?;
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let tracker = Core::with_particles(scene, core_config, particles, &mut rng).map_err(crate::convert::setup_status)?;
-        *o = Box::into_raw(Box::new(LumpedTracker { magic: MAGIC, tracker, rng }));
+        let t = build_with(setup, config, Some(robot), Some(model))?;
+        *o = Box::into_raw(Box::new(t));
         Ok(())
     })
 }
@@ -146,14 +137,7 @@ pub extern "C" fn lumped_tracker_new_with_dvrk_files(
         let arm = path(arm_path)?;
         let tool = if tool_path.is_null() { None } else { Some(path(tool_path)?) };
         let robot = lumped_tools::dvrk::load::<f64>(&arm, tool.as_deref()).map_err(|_| LumpedStatus::Parse)?;
-        let s = input(setup)?;
-        let mut scene = crate::convert::scene_without_robot(s)?;
-        scene.robot = robot;
-        scene.model = crate::convert::model(&s.robot)?;
-        let (core_config, particles, seed) = crate::convert::config_from_c(input(config)?)?;
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let tracker = Core::with_particles(scene, core_config, particles, &mut rng).map_err(crate::convert::setup_status)?;
-        *o = Box::into_raw(Box::new(LumpedTracker { magic: MAGIC, tracker, rng }));
+        *o = Box::into_raw(Box::new(build_with(setup, config, Some(robot), None)?));
         Ok(())
     })
 }

@@ -23,7 +23,7 @@ mod types;
 
 pub use types::*;
 
-use convert::{config_from_c, frame_from_c, rows16, scene_from_c, Detections};
+use convert::{config_from_c, frame_from_c, rows16, Detections};
 use core::ffi::c_char;
 use lumped::control::{orientation_target, position_step};
 use lumped::nalgebra::{Point3, Rotation3, UnitQuaternion};
@@ -183,15 +183,43 @@ pub extern "C" fn lumped_tracker_align() -> usize {
     core::mem::align_of::<LumpedTracker>()
 }
 
-/// Builds the tracker and its RNG from C descriptions.
-fn build(setup: *const LumpedSetup, config: *const LumpedConfig) -> Result<LumpedTracker, LumpedStatus> {
-    let s = input(setup)?;
-    let c = input(config)?;
-    let scene = scene_from_c(s)?;
-    let (core_config, particles, seed) = config_from_c(c)?;
+/// A live tracker and its RNG, seeded, from core values.
+fn make(
+    scene: lumped::Scene<Scalar, DhChain<Scalar>>,
+    config: lumped::Config<Scalar>,
+    particles: usize,
+    seed: u64,
+) -> Result<LumpedTracker, LumpedStatus> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    let tracker = Core::with_particles(scene, core_config, particles, &mut rng).map_err(convert::setup_status)?;
+    let tracker = Core::with_particles(scene, config, particles, &mut rng).map_err(convert::setup_status)?;
     Ok(LumpedTracker { magic: MAGIC, tracker, rng })
+}
+
+/// Builds the tracker from C descriptions. `robot` (kinematics) replaces the
+/// setup's DH rows and `model` its features, each when given.
+fn build_with(
+    setup: *const LumpedSetup,
+    config: *const LumpedConfig,
+    robot: Option<DhChain<Scalar>>,
+    model: Option<lumped::ToolModel<Scalar>>,
+) -> Result<LumpedTracker, LumpedStatus> {
+    let s = input(setup)?;
+    let mut scene = convert::scene_without_robot(s)?;
+    scene.robot = match robot {
+        Some(r) => r,
+        None => convert::chain(&s.robot)?,
+    };
+    scene.model = match model {
+        Some(m) => m,
+        None => convert::model(&s.robot)?,
+    };
+    let (core_config, particles, seed) = config_from_c(input(config)?)?;
+    make(scene, core_config, particles, seed)
+}
+
+/// Builds the tracker from C descriptions.
+fn build(setup: *const LumpedSetup, config: *const LumpedConfig) -> Result<LumpedTracker, LumpedStatus> {
+    build_with(setup, config, None, None)
 }
 
 /// Creates a tracker in caller memory `mem` of `len` bytes (at least
