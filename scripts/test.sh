@@ -8,11 +8,11 @@ cd "$(dirname "$0")/.."
 rustup target add thumbv7em-none-eabihf
 rustup component add clippy
 
-# System packages for the C/C++ client tests: compilers (with ASan/UBSan),
-# valgrind, CMake, pkg-config, ViSP and OpenCV. Installed only when missing
-# (we are root in CI).
+# System packages for the C/C++ client tests (compilers with ASan/UBSan,
+# valgrind, CMake, pkg-config, ViSP, OpenCV) and the firmware test (QEMU's
+# Cortex-M boards). Installed only when missing (we are root in CI).
 need=()
-for pair in gcc:gcc g++:g++ valgrind:valgrind cmake:cmake pkg-config:pkg-config; do
+for pair in gcc:gcc g++:g++ valgrind:valgrind cmake:cmake pkg-config:pkg-config qemu-system-arm:qemu-system-arm; do
     command -v "${pair%%:*}" >/dev/null 2>&1 || need+=("${pair#*:}")
 done
 for pair in visp:libvisp-dev opencv4:libopencv-dev; do

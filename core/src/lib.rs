@@ -102,6 +102,7 @@
 // is how degenerate input is caught before it reaches the filter state.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod blob;
 pub mod camera;
 pub mod control;
 pub mod features;

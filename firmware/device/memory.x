@@ -1,0 +1,6 @@
+/* QEMU mps2-an386: 4 MiB SSRAM1 for code at 0, 4 MiB SSRAM2/3 for data. */
+MEMORY
+{
+  FLASH : ORIGIN = 0x00000000, LENGTH = 4M
+  RAM   : ORIGIN = 0x20000000, LENGTH = 4M
+}

@@ -1,0 +1,58 @@
+//! The firmware (firmware/device) on QEMU's Cortex-M4F board gives the
+//! host's f32 estimates bit for bit: both decode the same flash blob and use
+//! the same libm (lumped's `libm-force`), and f32 arithmetic is IEEE on both.
+
+use lumped::Mode;
+use lumped_tests::sequence;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn firmware_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware")
+}
+
+/// A cargo command for the firmware workspace, free of this test's own
+/// cargo environment (which would point it at the host workspace).
+fn cargo(args: &[&str], blob: &Path) -> std::process::Output {
+    let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    for (k, _) in std::env::vars() {
+        if k.starts_with("CARGO_") && k != "CARGO_HOME" {
+            c.env_remove(k);
+        }
+    }
+    c.current_dir(firmware_dir()).args(args).env("LUMPED_BLOB", blob).output().unwrap()
+}
+
+fn ok(o: &std::process::Output, what: &str) -> String {
+    assert!(o.status.success(), "{what} failed:\n{}\n{}", String::from_utf8_lossy(&o.stderr), String::from_utf8_lossy(&o.stdout));
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+#[test]
+fn firmware_on_qemu_matches_the_host_bit_for_bit() {
+    let seq = sequence("psm_stationary_seed1");
+    let frames = 12;
+    let bytes = lumped_tools::blob::encode(&seq, Mode::LumpedJoints, 64, 11, frames).unwrap();
+    let dir = std::env::temp_dir().join(format!("lumped-firmware-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let blob = dir.join("sequence.bin");
+    std::fs::write(&blob, &bytes).unwrap();
+
+    ok(&cargo(&["build", "--release", "-p", "lumped-firmware", "--target", "thumbv7em-none-eabihf"], &blob), "firmware build");
+    let elf = firmware_dir().join("target/thumbv7em-none-eabihf/release/lumped-firmware");
+    let qemu = Command::new("timeout")
+        .args(["300", "qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic"])
+        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(&elf)
+        .output()
+        .unwrap();
+    let device = ok(&qemu, "qemu");
+    // The host package builds for the host (the firmware workspace sets no default target).
+    let host = ok(&cargo(&["run", "--release", "-q", "-p", "lumped-firmware-host", "--", blob.to_str().unwrap()], &blob), "host replay");
+    let host_args_blob = host.lines().count();
+    assert_eq!(host_args_blob, frames);
+    assert_eq!(device.lines().filter(|l| l.starts_with("frame ")).count(), frames, "{device}");
+    for (d, h) in device.lines().zip(host.lines()) {
+        assert_eq!(d, h, "device and host differ");
+    }
+}

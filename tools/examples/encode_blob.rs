@@ -1,0 +1,25 @@
+//! Writes a sequence blob for the firmware (`lumped::blob`):
+//! `cargo run -p lumped-tools --example encode_blob -- SEQUENCE.jsonl OUT.bin [MODE] [PARTICLES] [SEED] [FRAMES]`
+//! with MODE lumped, lumped-joints or all-unknowns.
+
+use lumped::Mode;
+use lumped_tools::format::Sequence;
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    if a.len() < 3 {
+        eprintln!("usage: encode_blob SEQUENCE.jsonl OUT.bin [MODE] [PARTICLES] [SEED] [FRAMES]");
+        std::process::exit(2);
+    }
+    let seq = Sequence::load(std::path::Path::new(&a[1])).unwrap_or_else(|e| panic!("{}: {e}", a[1]));
+    let mode = match a.get(3).map(String::as_str) {
+        None | Some("lumped") => Mode::Lumped,
+        Some("lumped-joints") => Mode::LumpedJoints,
+        Some("all-unknowns") => Mode::AllUnknowns,
+        Some(m) => panic!("unknown mode {m}"),
+    };
+    let num = |i: usize, d: u64| a.get(i).map_or(d, |s| s.parse().expect("a number"));
+    let bytes = lumped_tools::blob::encode(&seq, mode, num(4, 64) as u16, num(5, 1), num(6, 10) as usize).unwrap();
+    std::fs::write(&a[2], &bytes).unwrap();
+    println!("wrote {} bytes to {}", bytes.len(), a[2]);
+}
