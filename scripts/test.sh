@@ -35,5 +35,8 @@ cargo build -p lumped-ffi --release --no-default-features --target thumbv7em-non
 echo "== docs (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release
 
+echo "== the C library the C/C++ client tests link (cargo test builds only the rlib)"
+cargo build --release -p lumped-ffi
+
 echo "== tests"
 cargo test --workspace --release

@@ -26,7 +26,7 @@ fn static_lib() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let profile_dir = exe.parent().unwrap().parent().unwrap();
     let lib = profile_dir.join("liblumped_ffi.a");
-    assert!(lib.is_file(), "{} not built", lib.display());
+    assert!(lib.is_file(), "{} not built: run `cargo build --release -p lumped-ffi` first (scripts/test.sh does)", lib.display());
     lib
 }
 
