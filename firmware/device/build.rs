@@ -11,4 +11,8 @@ fn main() {
     let blob = std::env::var("LUMPED_BLOB").expect("set LUMPED_BLOB to a sequence blob (lumped_tools::blob::encode)");
     println!("cargo:rerun-if-changed={blob}");
     std::fs::copy(&blob, out.join("sequence.bin")).unwrap_or_else(|e| panic!("{blob}: {e}"));
+    // Particle capacity, a compile-time constant: LUMPED_CAPACITY (default 256).
+    println!("cargo:rerun-if-env-changed=LUMPED_CAPACITY");
+    let n: usize = std::env::var("LUMPED_CAPACITY").map_or(256, |v| v.parse().expect("LUMPED_CAPACITY: a number"));
+    std::fs::write(out.join("capacity.rs"), format!("const N: usize = {n};\n")).unwrap();
 }

@@ -14,13 +14,48 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 static SEQUENCE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/sequence.bin"));
 
-/// Particle capacity (the blob's count may be less) and joint-error capacity.
-const N: usize = 256;
+// Particle capacity `N` (the blob's count may be less), set at build time.
+include!(concat!(env!("OUT_DIR"), "/capacity.rs"));
+/// Joint-error capacity: Lumped Error + Observable Joints on the PSM needs 3.
 const S: usize = 4;
+
+/// Stack measured by painting: this far below the entry stack pointer is
+/// filled with a pattern before the run, and the deepest overwritten word
+/// after it gives the peak. Far more than the firmware uses, far less than
+/// the board's 4 MiB of RAM.
+const PAINT: usize = 512 * 1024;
+const PATTERN: u32 = 0xDEAD_BEEF;
+
+/// Paints the unused stack below the current stack pointer.
+#[inline(never)]
+fn paint_stack() -> usize {
+    let sp = cortex_m::register::msp::read() as usize;
+    // Leave this function's own frame (and some margin) alone.
+    let top = sp - 256;
+    for a in (top - PAINT..top).step_by(4) {
+        // SAFETY: below the live stack, inside the board's RAM (stack at the
+        // top of 4 MiB, `.bss`/`.data` at the bottom); nothing lives there yet.
+        unsafe { core::ptr::write_volatile(a as *mut u32, PATTERN) };
+    }
+    top
+}
+
+/// Bytes of stack used since `paint_stack` returned `top`.
+fn stack_peak(top: usize) -> usize {
+    let mut a = top - PAINT;
+    // SAFETY: the region painted above, read back.
+    while a < top && unsafe { core::ptr::read_volatile(a as *const u32) } == PATTERN {
+        a += 4;
+    }
+    top - a
+}
 
 #[entry]
 fn main() -> ! {
-    let code = match run() {
+    let top = paint_stack();
+    let result = run();
+    hprintln!("stack_peak_bytes {}", stack_peak(top));
+    let code = match result {
         Ok(()) => debug::EXIT_SUCCESS,
         Err(e) => {
             hprintln!("error: {}", e);
@@ -31,6 +66,9 @@ fn main() -> ! {
     loop {}
 }
 
+/// The whole run, in a frame of its own below `main`'s, so that the
+/// painted region sees all of it (the tracker included).
+#[inline(never)]
 fn run() -> Result<(), &'static str> {
     let blob = Blob::parse(SEQUENCE).map_err(|_| "bad sequence blob")?;
     let scene = blob.scene::<f32>().map_err(|_| "bad scene")?;
