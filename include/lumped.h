@@ -451,8 +451,9 @@ enum LumpedStatus lumped_tracker_new(const struct LumpedSetup *setup,
                                      const struct LumpedConfig *config,
                                      struct LumpedTracker **out_tracker);
 
-// Frees a tracker made by `lumped_tracker_new` or `lumped_tracker_new_from_json`.
-// NULL is fine; a pointer that is not a live heap tracker is left alone.
+// Frees a heap tracker (from any `lumped_tracker_new*` function or
+// `lumped_sequence_new_tracker`). NULL is fine; a pointer that is not a
+// live tracker is left alone.
 // Never pass a tracker from `lumped_tracker_init` (its memory is the caller's).
 void lumped_tracker_free(struct LumpedTracker *tracker);
 
