@@ -51,8 +51,12 @@ fn firmware_on_qemu_matches_the_host_bit_for_bit() {
     let host = ok(&cargo(&["run", "--release", "-q", "-p", "lumped-firmware-host", "--", blob.to_str().unwrap()], &blob), "host replay");
     let host_args_blob = host.lines().count();
     assert_eq!(host_args_blob, frames);
-    assert_eq!(device.lines().filter(|l| l.starts_with("frame ")).count(), frames, "{device}");
-    for (d, h) in device.lines().zip(host.lines()) {
-        assert_eq!(d, h, "device and host differ");
+    let estimates: Vec<&str> = device.lines().filter(|l| l.starts_with("frame ")).collect();
+    assert_eq!(estimates.len(), frames, "{device}");
+    for (d, h) in estimates.iter().zip(host.lines()) {
+        assert_eq!(*d, h, "device and host differ");
     }
+    // The device also reports its stack and per-frame SysTick counts.
+    assert!(device.lines().any(|l| l.starts_with("stack_peak_bytes ")), "{device}");
+    assert_eq!(device.lines().filter(|l| l.starts_with("ticks ")).count(), frames);
 }

@@ -5,6 +5,8 @@
 #![no_std]
 #![no_main]
 
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m::peripheral::SYST;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use lumped::blob::Blob;
@@ -70,6 +72,20 @@ fn main() -> ! {
 /// painted region sees all of it (the tracker included).
 #[inline(never)]
 fn run() -> Result<(), &'static str> {
+    // SysTick as a free-running 24-bit down-counter on the core clock. Under
+    // QEMU with `-icount shift=0` virtual time advances one nanosecond per
+    // instruction, so its ticks count instructions (calibrated below against
+    // a loop of known length); on hardware they count cycles.
+    let mut p = cortex_m::Peripherals::take().ok_or("peripherals taken")?;
+    p.SYST.set_clock_source(SystClkSource::Core);
+    p.SYST.set_reload(0x00FF_FFFF);
+    p.SYST.clear_current();
+    p.SYST.enable_counter();
+    let loops = 1_000_000u32;
+    let t0 = SYST::get_current();
+    count_down(loops);
+    let t1 = SYST::get_current();
+    hprintln!("calibration {} instructions {} ticks", 3 * loops, t0.wrapping_sub(t1) & 0x00FF_FFFF);
     let blob = Blob::parse(SEQUENCE).map_err(|_| "bad sequence blob")?;
     let scene = blob.scene::<f32>().map_err(|_| "bad scene")?;
     let config = blob.config::<f32>().map_err(|_| "bad settings")?;
@@ -79,13 +95,25 @@ fn run() -> Result<(), &'static str> {
     for (i, frame) in blob.frames::<f32>().enumerate() {
         let f = frame.map_err(|_| "bad frame")?;
         let obs = f.observations();
+        let t0 = SYST::get_current();
         tracker
             .step(&Frame { joints: &f.joints, camera_joints: &[], cameras: &obs }, &mut rng)
             .map_err(|_| "frame refused")?;
+        let t1 = SYST::get_current();
+        hprintln!("ticks {}", t0.wrapping_sub(t1) & 0x00FF_FFFF);
         let l = tracker.estimate().lumped.map(f32::to_bits);
         hprintln!("frame {} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x}", i, l[0], l[1], l[2], l[3], l[4], l[5]);
     }
     Ok(())
+}
+
+/// Exactly three instructions per iteration (nop, subs, bne).
+#[inline(never)]
+fn count_down(n: u32) {
+    // SAFETY: a register-only loop; no memory is touched.
+    unsafe {
+        core::arch::asm!("2:", "nop", "subs {0}, {0}, #1", "bne 2b", inout(reg) n => _, options(nomem, nostack));
+    }
 }
 
 #[panic_handler]
