@@ -51,7 +51,7 @@ fn tracker_from_sequence(
     let scene = seq.scene::<f64>().map_err(|_| LumpedStatus::Parse)?;
     let config = seq.config::<f64>(m).map_err(|_| LumpedStatus::Parse)?;
     let n = match particles {
-        0 => seq.header.filter.as_ref().and_then(|f| f.particles).unwrap_or(1000),
+        0 => seq.suggested_particles(),
         n => n as usize,
     };
     if n > LUMPED_MAX_PARTICLES {

@@ -4,7 +4,7 @@ use lumped::filter::{CameraObservations, Frame, KeypointDetection, StepError};
 use lumped::{DhChain, Mode, Real, Tracker};
 use lumped_tests::{converged_error, replay_poses, sequence, CONVERGED};
 use lumped_tools::format::{FrameDesc, Sequence};
-use lumped_tools::replay::{replay, Options};
+use lumped_tools::replay::{replay, FrameInput, Options};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -16,29 +16,9 @@ fn tracker<T: Real>(seq: &Sequence, mode: Mode, seed: u64) -> (Box<Small<T>>, Xo
     (Box::new(t), rng)
 }
 
-/// Owned detections of one frame in `T`.
-struct Owned<T> {
-    joints: Vec<T>,
-    camera_joints: Vec<T>,
-    points: Vec<Vec<[T; 2]>>,
-    edges: Vec<Vec<[T; 2]>>,
-}
-
-impl<T: Real> Owned<T> {
-    fn of(f: &FrameDesc) -> Self {
-        let c = |v: &Vec<Vec<[f64; 2]>>| v.iter().map(|l| l.iter().map(|p| [T::of(p[0]), T::of(p[1])]).collect()).collect();
-        Self {
-            joints: f.joints.iter().map(|&x| T::of(x)).collect(),
-            camera_joints: f.camera_joints.iter().map(|&x| T::of(x)).collect(),
-            points: c(&f.points),
-            edges: c(&f.edges),
-        }
-    }
-    fn obs(&self) -> Vec<CameraObservations<'_, T>> {
-        (0..self.points.len())
-            .map(|c| CameraObservations { points: &self.points[c], edges: &self.edges[c], keypoints: &[] })
-            .collect()
-    }
+/// Frame `f` of `seq` as owned input in `T`.
+fn owned<T: Real>(seq: &Sequence, f: &FrameDesc) -> FrameInput<T> {
+    FrameInput::of(f, seq.header.cameras.len())
 }
 
 #[test]
@@ -73,9 +53,9 @@ fn f32_and_f64_agree() {
         let q = tr.joints.as_ref().unwrap();
         let lumped = tr.lumped.unwrap();
         let e: Vec<f64> = (4..7).map(|j| q[j] - f.joints[j]).collect();
-        let d64 = Owned::<f64>::of(f);
-        let d32 = Owned::<f32>::of(f);
-        let (o64, o32) = (d64.obs(), d32.obs());
+        let d64 = owned::<f64>(&seq, f);
+        let d32 = owned::<f32>(&seq, f);
+        let (o64, o32) = (d64.observations(), d32.observations());
         let fr64 = Frame { joints: &d64.joints, camera_joints: &d64.camera_joints, cameras: &o64 };
         let fr32 = Frame { joints: &d32.joints, camera_joints: &d32.camera_joints, cameras: &o32 };
         let a = t64.log_likelihood_of(&fr64, &lumped, &e).unwrap();
@@ -105,10 +85,10 @@ fn a_million_f32_steps_stay_finite() {
     let mut c = seq.config::<f32>(Mode::LumpedJoints).unwrap();
     c.max_stages = 1;
     let mut t = Tracker::<f32, DhChain<f32>, 2, 4>::new(seq.scene().unwrap(), c, &mut rng).unwrap();
-    let frames: Vec<Owned<f32>> = seq.frames.iter().take(20).map(Owned::of).collect();
+    let frames: Vec<FrameInput<f32>> = seq.frames.iter().take(20).map(|f| owned(&seq, f)).collect();
     for i in 0..1_000_000usize {
         let d = &frames[i % frames.len()];
-        let obs = d.obs();
+        let obs = d.observations();
         // Every third frame sees nothing: prediction only, the walk keeps going.
         let cams = if i % 3 == 0 { &obs[..0] } else { &obs[..] };
         let diag = t.step(&Frame { joints: &d.joints, camera_joints: &d.camera_joints, cameras: cams }, &mut rng).unwrap();
@@ -126,8 +106,8 @@ fn a_million_f32_steps_stay_finite() {
 fn bad_frames_are_refused_and_leave_the_tracker_untouched() {
     let seq = sequence("psm_stationary_seed1");
     let (mut t, mut rng) = tracker::<f64>(&seq, Mode::LumpedJoints, 9);
-    let good = Owned::<f64>::of(&seq.frames[0]);
-    let obs = good.obs();
+    let good = owned::<f64>(&seq, &seq.frames[0]);
+    let obs = good.observations();
     t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &obs }, &mut rng).unwrap();
     let before = t.clone();
     let check = |t: &Small<f64>, r: Result<_, StepError>, want: StepError| {
@@ -216,8 +196,8 @@ fn a_lost_tool_is_reported_and_reinitialisation_recovers() {
     assert!(!t.is_lost());
     // Real frames afterwards track again.
     for f in seq.frames.iter().take(30) {
-        let d = Owned::<f64>::of(f);
-        let o = d.obs();
+        let d = owned::<f64>(&seq, f);
+        let o = d.observations();
         let diag = t.step(&Frame { joints: &d.joints, camera_joints: &[], cameras: &o }, &mut rng).unwrap();
         assert!(!diag.lost);
     }

@@ -4,9 +4,10 @@
 //! `cargo bench -p lumped-tools --bench step`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use lumped::filter::{CameraObservations, Frame};
+use lumped::filter::Frame;
 use lumped::{DhChain, Mode, Real, Tracker};
 use lumped_tools::format::Sequence;
+use lumped_tools::replay::FrameInput;
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use std::path::PathBuf;
@@ -16,26 +17,10 @@ fn load(stem: &str) -> Sequence {
     Sequence::load(&dir.join("sequences").join(format!("{stem}.jsonl"))).expect("sample sequence")
 }
 
-struct Frames<T> {
-    joints: Vec<Vec<T>>,
-    camera_joints: Vec<Vec<T>>,
-    points: Vec<Vec<Vec<[T; 2]>>>,
-    edges: Vec<Vec<Vec<[T; 2]>>>,
-}
-
-fn frames<T: Real>(seq: &Sequence) -> Frames<T> {
-    let c = |v: &Vec<Vec<[f64; 2]>>| v.iter().map(|l| l.iter().map(|p| [T::of(p[0]), T::of(p[1])]).collect()).collect();
-    Frames {
-        joints: seq.frames.iter().map(|f| f.joints.iter().map(|&x| T::of(x)).collect()).collect(),
-        camera_joints: seq.frames.iter().map(|f| f.camera_joints.iter().map(|&x| T::of(x)).collect()).collect(),
-        points: seq.frames.iter().map(|f| c(&f.points)).collect(),
-        edges: seq.frames.iter().map(|f| c(&f.edges)).collect(),
-    }
-}
-
 fn bench_one<T: Real, const N: usize>(c: &mut Criterion, group: &str, stem: &str, mode: Mode) {
     let seq = load(stem);
-    let data = frames::<T>(&seq);
+    let cameras = seq.header.cameras.len();
+    let data: Vec<FrameInput<T>> = seq.frames.iter().map(|f| FrameInput::of(f, cameras)).collect();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
     let mut tracker = Box::new(Tracker::<T, DhChain<T>, N, 16>::new(seq.scene().unwrap(), seq.config(mode).unwrap(), &mut rng).unwrap());
     let mut g = c.benchmark_group(group);
@@ -44,12 +29,10 @@ fn bench_one<T: Real, const N: usize>(c: &mut Criterion, group: &str, stem: &str
     g.bench_function(BenchmarkId::new(format!("{mode:?}"), format!("{stem}/N={N}")), |b| {
         b.iter(|| {
             // Cycle through the sequence (converged after the first pass).
-            let k = i % data.joints.len();
+            let f = &data[i % data.len()];
             i += 1;
-            let obs: Vec<_> = (0..data.points[k].len())
-                .map(|cam| CameraObservations { points: &data.points[k][cam], edges: &data.edges[k][cam], keypoints: &[] })
-                .collect();
-            let frame = Frame { joints: &data.joints[k], camera_joints: &data.camera_joints[k], cameras: &obs };
+            let obs = f.observations();
+            let frame = Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs };
             tracker.step(&frame, &mut rng).unwrap()
         })
     });

@@ -485,6 +485,11 @@ impl Sequence {
         Ok(())
     }
 
+    /// The particle count the header's `filter` block suggests, else 1000.
+    pub fn suggested_particles(&self) -> usize {
+        self.header.filter.as_ref().and_then(|f| f.particles).unwrap_or(1000)
+    }
+
     /// The core library's scene, in `T`.
     pub fn scene<T: Real>(&self) -> Result<Scene<T, DhChain<T>>, FormatError> {
         let h = &self.header;

@@ -81,10 +81,7 @@ impl From<FormatError> for ReplayError {
 /// Runs a sequence. Large trackers live on a worker thread with a big
 /// stack, since a tracker is one plain value.
 pub fn replay(seq: &Sequence, opts: Options) -> Result<Replay, ReplayError> {
-    let n = opts
-        .particles
-        .or(seq.header.filter.as_ref().and_then(|f| f.particles))
-        .unwrap_or(1000);
+    let n = opts.particles.unwrap_or_else(|| seq.suggested_particles());
     std::thread::scope(|s| {
         std::thread::Builder::new()
             .stack_size(64 << 20)
@@ -104,15 +101,25 @@ pub fn replay(seq: &Sequence, opts: Options) -> Result<Replay, ReplayError> {
     })
 }
 
-/// Owned per-frame detections converted to `T`.
-struct Detections<T> {
-    points: Vec<Vec<[T; 2]>>,
-    edges: Vec<Vec<[T; 2]>>,
-    keypoints: Vec<Vec<KeypointDetection<T>>>,
+/// One frame's readings and detections, owned and converted to `T`, with
+/// one list per camera (missing lists empty): what [`Frame`] borrows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameInput<T> {
+    /// The tool's readings.
+    pub joints: Vec<T>,
+    /// The camera arm's readings.
+    pub camera_joints: Vec<T>,
+    /// Point detections per camera.
+    pub points: Vec<Vec<[T; 2]>>,
+    /// Hough lines per camera.
+    pub edges: Vec<Vec<[T; 2]>>,
+    /// Keypoints per camera.
+    pub keypoints: Vec<Vec<KeypointDetection<T>>>,
 }
 
-impl<T: Real> Detections<T> {
-    fn of(f: &FrameDesc, cameras: usize) -> Self {
+impl<T: Real> FrameInput<T> {
+    /// Converts frame `f` of a sequence with `cameras` cameras.
+    pub fn of(f: &FrameDesc, cameras: usize) -> Self {
         let pair = |p: &[f64; 2]| [T::of(p[0]), T::of(p[1])];
         let per = |v: &Vec<Vec<[f64; 2]>>| {
             (0..cameras).map(|c| v.get(c).map_or(Vec::new(), |l| l.iter().map(pair).collect())).collect()
@@ -130,10 +137,17 @@ impl<T: Real> Detections<T> {
                 })
             })
             .collect();
-        Self { points: per(&f.points), edges: per(&f.edges), keypoints }
+        Self {
+            joints: f.joints.iter().map(|&x| T::of(x)).collect(),
+            camera_joints: f.camera_joints.iter().map(|&x| T::of(x)).collect(),
+            points: per(&f.points),
+            edges: per(&f.edges),
+            keypoints,
+        }
     }
 
-    fn observations(&self) -> Vec<CameraObservations<'_, T>> {
+    /// The per-camera observations a [`Frame`] takes.
+    pub fn observations(&self) -> Vec<CameraObservations<'_, T>> {
         (0..self.points.len())
             .map(|c| CameraObservations {
                 points: &self.points[c],
@@ -159,11 +173,9 @@ fn run<T: Real, const N: usize>(seq: &Sequence, opts: Options, n: usize) -> Resu
     );
     let mut out = Replay { estimates: Vec::new(), diagnostics: Vec::new(), refused: Vec::new() };
     for (i, f) in seq.frames.iter().enumerate() {
-        let joints: Vec<T> = f.joints.iter().map(|&x| T::of(x)).collect();
-        let camera_joints: Vec<T> = f.camera_joints.iter().map(|&x| T::of(x)).collect();
-        let det = Detections::<T>::of(f, cameras);
-        let obs = det.observations();
-        let frame = Frame { joints: &joints, camera_joints: &camera_joints, cameras: &obs };
+        let input = FrameInput::<T>::of(f, cameras);
+        let obs = input.observations();
+        let frame = Frame { joints: &input.joints, camera_joints: &input.camera_joints, cameras: &obs };
         let start = Instant::now();
         let result = tracker.step(&frame, &mut rng);
         let step_us = start.elapsed().as_secs_f64() * 1e6;
