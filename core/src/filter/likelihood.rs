@@ -146,11 +146,7 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let feats = match &d.features {
             Some(f) => f,
             None => {
-                let mut q: PerReading<T> = frame.joints.iter().copied().collect();
-                for j in 0..l.tool_count {
-                    q[l.n_b + j] += s.errors[j];
-                }
-                own = self.features_in_nb(&q);
+                own = self.features_in_nb(&self.with_tool_errors(frame.joints, &s.errors));
                 &own
             }
         };

@@ -446,6 +446,17 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         }
     }
 
+    /// Readings `joints` with the tracked tool errors `errors` (the mode's
+    /// order) added to the joints from n_b on.
+    fn with_tool_errors(&self, joints: &[T], errors: &[T]) -> PerReading<T> {
+        let l = self.layout;
+        let mut q: PerReading<T> = joints.iter().copied().collect();
+        for (x, e) in q[l.n_b..l.n_b + l.tool_count].iter_mut().zip(errors) {
+            *x += *e;
+        }
+        q
+    }
+
     /// A state's joint errors as reported: tool errors, then camera-arm
     /// errors with the reading noise included.
     fn reported_errors(&self, s: &State<T, S>) -> [T; S] {
@@ -525,10 +536,7 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         }
         let l = self.layout;
         let e = &self.estimate.errors;
-        let mut q = self.last_joints.clone();
-        for j in 0..l.tool_count {
-            q[l.n_b + j] += e[j];
-        }
+        let q = self.with_tool_errors(&self.last_joints, e);
         let mut qc = self.last_camera_joints.clone();
         for j in 0..l.camera_count {
             qc[j] += e[l.tool_count + j];
