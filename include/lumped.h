@@ -150,6 +150,9 @@ typedef struct LumpedConfig {
   uint32_t step_tries;
   // Draws per round when fitting the camera-reading noise (0: prior).
   uint32_t noise_search;
+  // How one camera's keypoints combine: 0, the paper's sum; 1, the
+  // product of independent detections (see `lumped::KeypointCombination`).
+  uint32_t keypoint_combination;
 } LumpedConfig;
 
 // One modified-DH row: `T_x(alpha, a) T_z(theta_i, d_i)` (FORMATS.md).

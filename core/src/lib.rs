@@ -116,7 +116,7 @@ pub mod se3;
 pub use camera::{Camera, HoughLine, Intrinsics, Rig};
 pub use features::{Cylinder, Keypoint, PointFeature, ToolModel};
 pub use filter::{
-    CameraObservations, Config, Diagnostics, Estimate, Frame, KeypointDetection, Mode, Scene,
+    CameraObservations, Config, Diagnostics, Estimate, Frame, KeypointCombination, KeypointDetection, Mode, Scene,
     SetupError, StepError, Tracker,
 };
 pub use kinematics::{DhChain, DhJoint, JointKind, Kinematics, Link};

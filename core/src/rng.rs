@@ -28,6 +28,24 @@ pub fn standard_normal<T: Real, R: Rng + ?Sized>(rng: &mut R) -> T {
     r * (T::two_pi() * u2).cos()
 }
 
+/// Fills `out` with standard normal samples, both of each Box-Muller pair
+/// used: half the draws and transcendental calls of [`standard_normal`] per
+/// sample, for the motion model's many draws per particle. A given `out`
+/// length always takes the same number of draws.
+#[inline]
+pub fn fill_standard_normal<T: Real, R: Rng + ?Sized>(rng: &mut R, out: &mut [T]) {
+    for pair in out.chunks_mut(2) {
+        let u1: T = unit(rng);
+        let u2: T = unit(rng);
+        let r = (-(T::one() + T::one()) * u1.ln()).sqrt();
+        let (s, c) = (T::two_pi() * u2).sin_cos();
+        pair[0] = r * c;
+        if let Some(x) = pair.get_mut(1) {
+            *x = r * s;
+        }
+    }
+}
+
 /// A normal sample with the given mean and standard deviation.
 #[inline]
 pub fn normal<T: Real, R: Rng + ?Sized>(rng: &mut R, mean: T, std: T) -> T {
@@ -55,6 +73,29 @@ mod tests {
         // Standard errors: 1/sqrt(n) = 0.0022 for the mean, sqrt(2/n) = 0.0032 for the variance.
         assert!(mean.abs() < 0.01, "mean {mean}");
         assert!((var - 1.0).abs() < 0.015, "var {var}");
+    }
+
+    #[test]
+    fn filled_normals_are_independent_with_unit_variance() {
+        // Both halves of each pair: zero mean, unit variance, uncorrelated.
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+        let n = 100_000;
+        let (mut s, mut s2, mut sxy) = ([0.0f64; 2], [0.0f64; 2], 0.0f64);
+        for _ in 0..n {
+            let mut z = [0.0f64; 2];
+            fill_standard_normal(&mut rng, &mut z);
+            for k in 0..2 {
+                s[k] += z[k];
+                s2[k] += z[k] * z[k];
+            }
+            sxy += z[0] * z[1];
+        }
+        let nf = n as f64;
+        for k in 0..2 {
+            assert!((s[k] / nf).abs() < 0.015, "mean {}", s[k] / nf);
+            assert!((s2[k] / nf - 1.0).abs() < 0.02, "var {}", s2[k] / nf);
+        }
+        assert!((sxy / nf).abs() < 0.015, "correlation {}", sxy / nf);
     }
 
     #[test]

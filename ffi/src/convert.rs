@@ -9,7 +9,7 @@ use lumped::filter::{CameraObservations, KeypointDetection, PerReading, SetupErr
 use lumped::lumped::{CameraArm, Mount};
 use lumped::nalgebra::Vector3;
 use lumped::se3::{pose_from_rows, rows_from_pose};
-use lumped::{Config, DhChain, DhJoint, JointKind, Link, Mode, Pose, Real, Scene};
+use lumped::{Config, DhChain, DhJoint, JointKind, KeypointCombination, Link, Mode, Pose, Real, Scene};
 
 pub(crate) fn mode(m: i32) -> Result<Mode, LumpedStatus> {
     match m {
@@ -181,6 +181,11 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         init_tries: c.init_tries as usize,
         step_tries: c.step_tries as usize,
         noise_search: c.noise_search as usize,
+        keypoint_combination: match c.keypoint_combination {
+            0 => KeypointCombination::Sum,
+            1 => KeypointCombination::Product,
+            _ => return Err(LumpedStatus::InvalidArgument),
+        },
     };
     let particles = c.particles as usize;
     if particles == 0 || particles > LUMPED_MAX_PARTICLES {

@@ -1,6 +1,6 @@
 //! The C-visible types: status codes, constants and plain structs.
 
-use lumped::{Config, Diagnostics, Mode};
+use lumped::{Config, Diagnostics, KeypointCombination, Mode};
 
 /// Particle capacity of a tracker (the `particles` of a `LumpedConfig` may be less).
 pub const LUMPED_MAX_PARTICLES: usize = 2048;
@@ -300,6 +300,9 @@ pub struct LumpedConfig {
     pub step_tries: u32,
     /// Draws per round when fitting the camera-reading noise (0: prior).
     pub noise_search: u32,
+    /// How one camera's keypoints combine: 0, the paper's sum; 1, the
+    /// product of independent detections (see `lumped::KeypointCombination`).
+    pub keypoint_combination: u32,
 }
 
 fn pad(v: &[f64]) -> [f64; LUMPED_MAX_READINGS] {
@@ -343,6 +346,10 @@ impl LumpedConfig {
             init_tries: c.init_tries as u32,
             step_tries: c.step_tries as u32,
             noise_search: c.noise_search as u32,
+            keypoint_combination: match c.keypoint_combination {
+                KeypointCombination::Sum => 0,
+                KeypointCombination::Product => 1,
+            },
         }
     }
 }

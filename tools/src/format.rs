@@ -11,7 +11,7 @@ use lumped::filter::PerReading;
 use lumped::lumped::{CameraArm, Mount};
 use lumped::nalgebra::Vector3;
 use lumped::se3::pose_from_rows;
-use lumped::{Camera, Config, DhChain, DhJoint, Intrinsics, JointKind, Link, Mode, Pose, Real, Rig, Scene};
+use lumped::{Camera, Config, DhChain, DhJoint, Intrinsics, JointKind, KeypointCombination, Link, Mode, Pose, Real, Rig, Scene};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -325,6 +325,9 @@ pub struct FilterDesc {
     pub step_tries: Option<usize>,
     /// Extension (optional): see `lumped::Config::noise_search`.
     pub noise_search: Option<usize>,
+    /// Extension (optional): `"sum"` (the paper's, default) or `"product"`;
+    /// see `lumped::KeypointCombination`.
+    pub keypoint_combination: Option<String>,
 }
 
 /// A sequence header (line 1).
@@ -444,6 +447,18 @@ impl Sequence {
         let text = std::fs::read_to_string(path)
             .map_err(|e| err(0, "", format!("cannot read {}: {e}", path.display())))?;
         Self::parse(&text)
+    }
+
+    /// The sequence as JSON Lines text (header line, then one line per frame),
+    /// which [`Sequence::parse`] reads back.
+    pub fn to_jsonl(&self) -> String {
+        let mut out = serde_json::to_string(&self.header).expect("a header serialises");
+        out.push('\n');
+        for f in &self.frames {
+            out.push_str(&serde_json::to_string(f).expect("a frame serialises"));
+            out.push('\n');
+        }
+        out
     }
 
     /// Structural checks that need header and frames together.
@@ -576,6 +591,13 @@ impl Sequence {
         c.init_tries = f.init_tries.unwrap_or(c.init_tries);
         c.step_tries = f.step_tries.unwrap_or(c.step_tries);
         c.noise_search = f.noise_search.unwrap_or(c.noise_search);
+        match f.keypoint_combination.as_deref() {
+            None | Some("sum") => {}
+            Some("product") => c.keypoint_combination = KeypointCombination::Product,
+            Some(other) => {
+                return Err(err(1, "filter.keypoint_combination", format!("unknown combination {other:?} (sum or product)")))
+            }
+        }
         c.validate(n, nc).map_err(|e| err(1, "filter", format!("{e:?}: every per-joint list must have one entry per reading")))?;
         Ok(c)
     }

@@ -5,4 +5,7 @@ pub mod blob;
 pub mod dvrk;
 pub mod evaluate;
 pub mod format;
+pub mod plot;
 pub mod replay;
+pub mod reproduce;
+pub mod sim;

@@ -1,8 +1,9 @@
-//! `lumped`: the command-line program (replay; more subcommands to come).
+//! `lumped`: the command-line program: replay, evaluate, simulate, reproduce.
 
 use lumped::Mode;
 use lumped_tools::format::Sequence;
 use lumped_tools::replay::{replay, Options};
+use lumped_tools::sim::Scenario;
 use std::io::Write;
 use std::process::ExitCode;
 
@@ -12,7 +13,14 @@ const USAGE: &str = "usage:
   lumped evaluate [SEQUENCE.jsonl ...] [--seeds K] [--particles N]
       Compares calibration only and the paper's three configurations on sequences with
       ground truth (default: the sample sequences in $LUMPED_DATA or ../shared/data):
-      median end-effector error over frames 100-139, per seed.";
+      median end-effector error over frames 100-139, per seed.
+  lumped simulate [--scenario stationary|eye-in-hand|baxter|baxter-paper-sum] [--seed S] [--steps N] [--out FILE]
+      Writes one simulated trial of the paper's experiments as a FORMATS.md sequence
+      with ground truth (default: stationary, seed 1, 140 frames, standard output).
+  lumped reproduce [--out DIR] [--trials K] [--threads T] [--particles N] [--scenario NAME ...]
+      The paper's evaluation: K trials (default 50) of every scenario under calibration
+      only, All Unknowns, Lumped Error and Lumped Error + Observable Joints; prints the
+      tables and writes plots (SVG), results.md and trials.csv into DIR (default results).";
 
 fn parse_mode(s: &str) -> Option<Mode> {
     match s {
@@ -119,11 +127,85 @@ fn cmd_evaluate(args: &[String]) -> Result<(), String> {
     Ok(())
 }
 
+fn positive(name: &str, v: Option<&String>) -> Result<usize, String> {
+    let v = v.ok_or(format!("{name} needs a value"))?;
+    v.parse().ok().filter(|&k: &usize| k > 0).ok_or(format!("{name} takes a positive whole number, not {v:?}"))
+}
+
+fn scenario(v: Option<&String>) -> Result<Scenario, String> {
+    let v = v.ok_or("--scenario needs a value")?;
+    let names: Vec<&str> = Scenario::ALL.iter().map(|s| s.name()).collect();
+    Scenario::parse(v).ok_or(format!("unknown scenario {v:?} ({})", names.join(", ")))
+}
+
+fn cmd_simulate(args: &[String]) -> Result<(), String> {
+    let (mut sc, mut seed, mut steps, mut out) = (Scenario::Stationary, 1u64, lumped_tools::sim::STEPS, None);
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--scenario" => sc = scenario(it.next())?,
+            "--seed" => {
+                let v = it.next().ok_or("--seed needs a value")?;
+                seed = v.parse().map_err(|_| format!("--seed takes a whole number, not {v:?}"))?;
+            }
+            "--steps" => steps = positive("--steps", it.next())?,
+            "--out" => out = Some(it.next().ok_or("--out needs a file")?.clone()),
+            s => return Err(format!("unexpected argument {s:?}\n{USAGE}")),
+        }
+    }
+    let text = sc.simulate(seed, steps).to_jsonl();
+    match out {
+        Some(path) => std::fs::write(&path, text).map_err(|e| format!("{path}: {e}")),
+        None => std::io::stdout().write_all(text.as_bytes()).map_err(|e| e.to_string()),
+    }
+}
+
+fn cmd_reproduce(args: &[String]) -> Result<(), String> {
+    let mut s = lumped_tools::reproduce::Settings::default();
+    let mut out = std::path::PathBuf::from("results");
+    let mut chosen = Vec::new();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--out" => out = it.next().ok_or("--out needs a folder")?.into(),
+            "--trials" => s.trials = positive("--trials", it.next())?,
+            "--threads" => s.threads = positive("--threads", it.next())?,
+            "--particles" => s.particles = Some(positive("--particles", it.next())?),
+            "--steps" => s.steps = positive("--steps", it.next())?,
+            "--scenario" => chosen.push(scenario(it.next())?),
+            "--quiet" => s.progress = false,
+            x => return Err(format!("unexpected argument {x:?}\n{USAGE}")),
+        }
+    }
+    if !chosen.is_empty() {
+        s.scenarios = chosen;
+    }
+    eprintln!(
+        "lumped reproduce: {} trials x {} configurations x {} scenarios on {} threads",
+        s.trials,
+        lumped_tools::reproduce::CONFIGS.len(),
+        s.scenarios.len(),
+        s.threads
+    );
+    let start = std::time::Instant::now();
+    let results = lumped_tools::reproduce::run(&s).map_err(|e| e.to_string())?;
+    println!("{}", lumped_tools::reproduce::tables(&results));
+    let files = lumped_tools::reproduce::write_outputs(&results, &out).map_err(|e| format!("{}: {e}", out.display()))?;
+    println!("wrote:");
+    for f in files {
+        println!("  {}", f.display());
+    }
+    eprintln!("done in {:.0} s", start.elapsed().as_secs_f64());
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("replay") => cmd_replay(&args[1..]),
         Some("evaluate") => cmd_evaluate(&args[1..]),
+        Some("simulate") => cmd_simulate(&args[1..]),
+        Some("reproduce") => cmd_reproduce(&args[1..]),
         Some("-h" | "--help" | "help") => {
             println!("{USAGE}");
             Ok(())

@@ -20,6 +20,22 @@ pub enum Mode {
     AllUnknowns,
 }
 
+/// How the labelled keypoints of one camera combine into a likelihood.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KeypointCombination {
+    /// The paper's eq:pf_observation_model_markers_DNN as printed:
+    /// `sum_k eta_k exp(-gamma |m_k - m^_k|)`. A mixture: a hypothesis
+    /// that fits one keypoint closely scores about as well as one that fits
+    /// all of them, so with a sharp gamma (the paper's 5 / px) a frame says
+    /// little about the pose.
+    Sum,
+    /// Independent detections, each tempered by its confidence:
+    /// `prod_k exp(-gamma |m_k - m^_k|)^eta_k`, i.e. `ln P = -sum_k eta_k c_k`
+    /// with each cost clipped at `keypoint_max_cost` (a detection far from
+    /// every hypothesis then weighs all alike). Every keypoint must fit.
+    Product,
+}
+
 /// Per-reading lists (one entry per reading of the robot, jaw last).
 pub type PerReading<T> = Vec<T, MAX_READINGS>;
 
@@ -59,6 +75,8 @@ pub struct Config<T> {
     pub keypoint_gamma: T,
     /// Clip of a keypoint's cost `gamma |m - m^|` (see `observation::keypoints`).
     pub keypoint_max_cost: T,
+    /// How one camera's keypoints combine (the paper's sum by default).
+    pub keypoint_combination: KeypointCombination,
     /// Frames in a row with detections but no association before the tracker
     /// reports the tool as lost.
     pub lost_after: u16,
@@ -120,6 +138,7 @@ impl<T: Real> Config<T> {
             edge_max_cost: T::of(0.1 * 40.0 + 25.0 * 0.1),
             keypoint_gamma: T::of(5.0),
             keypoint_max_cost: T::of(50.0),
+            keypoint_combination: KeypointCombination::Sum,
             lost_after: 15,
             max_stages: 4,
             stage_jitter: T::of(0.5),

@@ -253,7 +253,7 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
                 let pairs = d.keypoints[ci].iter().map(|&(i, uv, eta)| {
                     (uv, eta, k.project(&(cam_from_nb * f.keypoints[i as usize])).ok())
                 });
-                let a = observation::keypoints(c.keypoint_gamma, c.keypoint_max_cost, pairs);
+                let a = observation::keypoints(c.keypoint_gamma, c.keypoint_max_cost, c.keypoint_combination, pairs);
                 s.log_likelihood += a.log_likelihood;
                 s.keypoints += a.associated as u16;
             }

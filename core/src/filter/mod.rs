@@ -34,7 +34,7 @@ pub mod observation;
 pub mod resample;
 pub mod types;
 
-pub use config::{Config, ConfigError, Mode, PerReading, MAX_READINGS};
+pub use config::{Config, ConfigError, KeypointCombination, Mode, PerReading, MAX_READINGS};
 pub use types::{
     CameraObservations, Diagnostics, Estimate, Frame, KeypointDetection, Scene, SetupError,
     StepError, MAX_DETECTIONS,

@@ -83,17 +83,21 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let l = self.layout;
         let mut out = *s;
         let mut xi = [T::zero(); 6];
+        rng::fill_standard_normal(rng, &mut xi);
         for (k, x) in xi.iter_mut().enumerate() {
-            *x = rng::normal(rng, T::zero(), c.lumped_walk_std[k] * scale);
+            *x *= c.lumped_walk_std[k] * scale;
         }
         let step = m * pose_from_vector(&xi) * m.inverse();
         out.lumped = vector_from_pose(&(pose_from_vector(&s.lumped) * step));
+        let mut z = [T::zero(); S];
+        let tracked = (l.tool_count + l.camera_count).min(S);
+        rng::fill_standard_normal(rng, &mut z[..tracked]);
         for j in 0..l.tool_count {
-            out.errors[j] = rng::normal(rng, s.errors[j], c.joint_walk_std[l.n_b + j] * scale);
+            out.errors[j] = s.errors[j] + z[j] * c.joint_walk_std[l.n_b + j] * scale;
         }
         for j in 0..l.camera_count {
             let i = l.tool_count + j;
-            out.errors[i] = rng::normal(rng, s.errors[i], c.camera_joint_walk_std[j] * scale);
+            out.errors[i] = s.errors[i] + z[i] * c.camera_joint_walk_std[j] * scale;
         }
         out
     }

@@ -5,6 +5,7 @@
 //! clipped Gaussians are evaluated relative to their largest term, so nothing
 //! underflows even in f32; the filter adds these logs to log-weights.
 
+use super::config::KeypointCombination;
 use crate::camera::HoughLine;
 use crate::Real;
 
@@ -22,8 +23,11 @@ pub struct Association<T> {
 /// then drop that detection and that model feature. `model[i] = None` marks a
 /// model feature with no image (behind the camera). Calls `on_pair(cost)` per pair.
 ///
-/// Scans the pairs afresh each round instead of sorting a cost matrix: with
-/// at most a few dozen of each this is cheaper and needs no scratch memory.
+/// The gate leaves few pairs (about one per detection), so the pairs under
+/// it are collected once, sorted by (cost, detection, model) and taken in
+/// that order: the same pairs, in the same order, as scanning all pairs for
+/// the cheapest each round, at a fraction of the cost evaluations. More
+/// than [`GATED`] pairs under the gate fall back to that scan.
 fn greedy<D, M, T: Real>(
     detections: &[D],
     model: &[Option<M>],
@@ -34,6 +38,37 @@ fn greedy<D, M, T: Real>(
     // Bit sets of taken indices; capacities are checked by the caller (<= 64).
     let (mut det_taken, mut mod_taken) = (0u64, 0u64);
     let mut count = 0;
+    let mut gated: heapless::Vec<(T, u8, u8), GATED> = heapless::Vec::new();
+    let mut overflow = false;
+    for (k, d) in detections.iter().enumerate() {
+        for (i, m) in model.iter().enumerate() {
+            let Some(m) = m else { continue };
+            let c = cost(d, m);
+            if c <= max_cost && gated.push((c, k as u8, i as u8)).is_err() {
+                overflow = true;
+            }
+        }
+    }
+    if !overflow {
+        // Insertion sort: a handful of entries, no allocation, stable.
+        for j in 1..gated.len() {
+            let mut i = j;
+            while i > 0 && gated[i].0 < gated[i - 1].0 {
+                gated.swap(i, i - 1);
+                i -= 1;
+            }
+        }
+        for &(c, k, i) in gated.iter() {
+            if det_taken & (1 << k) != 0 || mod_taken & (1 << i) != 0 {
+                continue;
+            }
+            det_taken |= 1 << k;
+            mod_taken |= 1 << i;
+            count += 1;
+            on_pair(c);
+        }
+        return count;
+    }
     loop {
         let mut best: Option<(usize, usize, T)> = None;
         for (k, d) in detections.iter().enumerate() {
@@ -58,6 +93,9 @@ fn greedy<D, M, T: Real>(
         on_pair(c);
     }
 }
+
+/// Room for pairs under the gate in [`greedy`]'s fast path.
+const GATED: usize = 48;
 
 /// `ln( (n - |A|) e^{-C_max} + sum_{A} e^{-C} )`, evaluated from the smallest cost.
 fn clipped_gaussian_sum<T: Real>(n_model: usize, costs: &[T], max_cost: T) -> T {
@@ -140,9 +178,12 @@ pub fn edges<T: Real>(
 /// with no image counts as clipped), so a particle far off keeps a finite,
 /// lowest likelihood instead of `-inf`. `pairs` yields
 /// `(detected pixel, confidence, projected pixel or None)`.
+/// [`KeypointCombination::Product`] instead gives `-sum_k eta_k c_k` with the
+/// same clipped costs.
 pub fn keypoints<T: Real>(
     gamma: T,
     max_cost: T,
+    combination: KeypointCombination,
     pairs: impl Iterator<Item = ([T; 2], T, Option<[T; 2]>)> + Clone,
 ) -> Association<T> {
     let cost = |m: &[T; 2], p: Option<[T; 2]>| match p {
@@ -156,6 +197,14 @@ pub fn keypoints<T: Real>(
         }
         None => max_cost,
     };
+    if combination == KeypointCombination::Product {
+        let (mut log_likelihood, mut associated) = (T::zero(), 0);
+        for (m, eta, p) in pairs {
+            associated += usize::from(p.is_some());
+            log_likelihood -= eta * cost(&m, p);
+        }
+        return Association { log_likelihood, associated };
+    }
     let cmin = pairs.clone().fold(max_cost, |a, (m, _, p)| {
         let c = cost(&m, p);
         if c < a {
@@ -218,11 +267,24 @@ mod tests {
     fn keypoints_weight_by_confidence() {
         let near = ([0.0, 0.0], 0.9, Some([1.0, 0.0]));
         let far = ([0.0, 0.0], 0.1, Some([50.0, 0.0]));
-        let a = keypoints(1.0, 100.0, [near, far].into_iter());
+        let a = keypoints(1.0, 100.0, KeypointCombination::Sum, [near, far].into_iter());
         let expect = (0.9 * (-1.0f64).exp() + 0.1 * (-50.0f64).exp()).ln();
         assert!((a.log_likelihood - expect).abs() < 1e-12);
         let missing: ([f64; 2], f64, Option<[f64; 2]>) = ([0.0, 0.0], 1.0, None);
-        let b = keypoints(1.0, 100.0, [missing].into_iter());
+        let b = keypoints(1.0, 100.0, KeypointCombination::Sum, [missing].into_iter());
         assert!((b.log_likelihood + 100.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn product_keypoints_need_every_keypoint_to_fit() {
+        // Hypothesis A fits both keypoints to 1 px; B fits one exactly and
+        // misses the other by 3 px. The sum prefers B, the product A.
+        let a = [([0.0, 0.0], 1.0, Some([1.0, 0.0])), ([10.0, 0.0], 1.0, Some([11.0, 0.0]))];
+        let b = [([0.0, 0.0], 1.0, Some([0.0, 0.0])), ([10.0, 0.0], 1.0, Some([13.0, 0.0]))];
+        let ll = |c, h: &[([f64; 2], f64, Option<[f64; 2]>)]| keypoints(5.0, 50.0, c, h.iter().copied()).log_likelihood;
+        assert!(ll(KeypointCombination::Sum, &b) > ll(KeypointCombination::Sum, &a));
+        assert!(ll(KeypointCombination::Product, &a) > ll(KeypointCombination::Product, &b));
+        // Product: -(sum of confidence-weighted costs) = -(5 + 5) for A.
+        assert!((ll(KeypointCombination::Product, &a) + 10.0).abs() < 1e-12);
     }
 }
