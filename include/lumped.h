@@ -3,11 +3,9 @@
 #ifndef LUMPED_H
 #define LUMPED_H
 
-#include <stdarg.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
-#include <stdlib.h>
 
 // Particle capacity of a tracker (the `particles` of a `LumpedConfig` may be less).
 #define LUMPED_MAX_PARTICLES 2048

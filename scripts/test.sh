@@ -9,10 +9,11 @@ rustup target add thumbv7em-none-eabihf
 rustup component add clippy
 
 # System packages for the C/C++ client tests (compilers with ASan/UBSan,
-# valgrind, CMake, pkg-config, ViSP, OpenCV) and the firmware test (QEMU's
-# Cortex-M boards). Installed only when missing (we are root in CI).
+# valgrind, CMake, pkg-config, ViSP, OpenCV) and the firmware tests (QEMU's
+# Cortex-M boards; arm-none-eabi-gcc for the C firmware, which needs no C
+# library). Installed only when missing (we are root in CI).
 need=()
-for pair in gcc:gcc g++:g++ valgrind:valgrind cmake:cmake pkg-config:pkg-config qemu-system-arm:qemu-system-arm; do
+for pair in gcc:gcc g++:g++ valgrind:valgrind cmake:cmake pkg-config:pkg-config qemu-system-arm:qemu-system-arm arm-none-eabi-gcc:gcc-arm-none-eabi; do
     command -v "${pair%%:*}" >/dev/null 2>&1 || need+=("${pair#*:}")
 done
 for pair in visp:libvisp-dev opencv4:libopencv-dev; do

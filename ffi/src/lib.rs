@@ -52,10 +52,23 @@ pub struct LumpedTracker {
 /// Without std (a firmware's static library) a panic cannot unwind: it
 /// stops here. The core is written not to panic on any input; the embedded
 /// issue adds a build that proves no panic path is reachable.
-#[cfg(all(not(feature = "std"), not(test)))]
+#[cfg(all(not(feature = "std"), not(feature = "panic-never"), not(test)))]
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     loop {}
+}
+
+/// The no-panic proof (feature `panic-never`): the handler calls a function
+/// that exists nowhere, so a firmware link with `--gc-sections` fails if
+/// any code that can reach a panic survives.
+#[cfg(all(not(feature = "std"), feature = "panic-never", not(test)))]
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    extern "C" {
+        fn lumped_panic_is_reachable() -> !;
+    }
+    // SAFETY: never runs; the symbol is undefined on purpose (see above).
+    unsafe { lumped_panic_is_reachable() }
 }
 
 /// Runs `f`, turning errors, and on hosted builds panics, into a status.

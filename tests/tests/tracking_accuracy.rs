@@ -60,7 +60,9 @@ fn lumped_and_observable_joints_reach_the_stationary_target() {
 #[test]
 fn lumped_and_observable_joints_reach_the_eye_in_hand_target() {
     // Issue: under 1.5 mm and 1.5 degrees on psm_eye_in_hand_seed1, with the
-    // header's settings and 1000 particles; median over four seeds.
-    let (t, r) = over_seeds("psm_eye_in_hand_seed1", Mode::LumpedJoints, 0..4, None);
+    // header's settings and 1000 particles; median over twelve seeds. Single
+    // seeds of this case spread from 0.8 to 3 degrees, so a median of four
+    // moves by a few tenths of a degree with any change of the random stream.
+    let (t, r) = over_seeds("psm_eye_in_hand_seed1", Mode::LumpedJoints, 0..12, None);
     assert!(t < 1.5 && r < 1.5, "{t} mm {r} deg");
 }

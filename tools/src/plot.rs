@@ -129,8 +129,8 @@ fn lines(s: &mut String, x0: f64, title: &str, x_label: &str, y_label: &str, ser
         let colour = COLOURS[c % COLOURS.len()];
         let _ = writeln!(s, r#"<polyline fill="none" stroke="{colour}" stroke-width="1.8" points="{}"/>"#, path.join(" "));
         let ly = pt + 14.0 + 15.0 * k as f64;
-        let _ = writeln!(s, r#"<line x1="{:.1}" x2="{:.1}" y1="{ly:.1}" y2="{ly:.1}" stroke="{colour}" stroke-width="2.5"/>"#, pr - 150.0, pr - 132.0);
-        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" font-size="11">{}</text>"#, pr - 128.0, ly + 4.0, esc(label));
+        let _ = writeln!(s, r#"<line x1="{:.1}" x2="{:.1}" y1="{ly:.1}" y2="{ly:.1}" stroke="{colour}" stroke-width="2.5"/>"#, pr - 252.0, pr - 234.0);
+        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" font-size="11">{}</text>"#, pr - 230.0, ly + 4.0, esc(label));
     }
 }
 

@@ -169,6 +169,19 @@ fn params(seq: &Sequence) -> (Vec<Param>, Vec<Param>) {
     (observable, hidden)
 }
 
+/// What a configuration reports per frame.
+struct Tracked {
+    /// End-effector poses.
+    poses: Vec<Pose<f64>>,
+    /// Tracked corrections of every reading (tool, then camera arm); 0 when untracked.
+    corrections: Vec<Vec<f64>>,
+    /// The Lumped Error (under All Unknowns, the base error).
+    lumped: Vec<[f64; 6]>,
+}
+
+/// One scenario's trials of every configuration, or why they failed.
+type Outcome = (usize, Result<Vec<Trial>, ReplayError>);
+
 /// Runs one configuration on one simulated sequence.
 pub fn run_trial(seq: &Sequence, config: usize, seed: u64, particles: Option<usize>) -> Result<Trial, ReplayError> {
     let truth = crate::evaluate::truth_poses(seq).ok_or_else(|| {
@@ -183,11 +196,11 @@ pub fn run_trial(seq: &Sequence, config: usize, seed: u64, particles: Option<usi
     let n = seq.header.robot.reading_count();
     let mode = CONFIGS[config].1;
     // Per frame: poses, and the tracked corrections of every reading (tool, then camera arm).
-    let (poses, tracked, lumped): (Vec<Pose<f64>>, Vec<Vec<f64>>, Vec<[f64; 6]>) = match mode {
+    let Tracked { poses, corrections: tracked, lumped } = match mode {
         None => {
             let p = crate::evaluate::calibration_only(seq)?;
             let k = p.len();
-            (p, vec![vec![0.0; n]; k], vec![[0.0; 6]; k])
+            Tracked { poses: p, corrections: vec![vec![0.0; n]; k], lumped: vec![[0.0; 6]; k] }
         }
         Some(mode) => {
             let out = replay(seq, Options { mode, particles, seed, single_precision: false })?;
@@ -210,7 +223,7 @@ pub fn run_trial(seq: &Sequence, config: usize, seed: u64, particles: Option<usi
                 })
                 .collect();
             let lumped = out.estimates.iter().map(|e| e.lumped).collect();
-            (replay_poses(&out), tracked, lumped)
+            Tracked { poses: replay_poses(&out), corrections: tracked, lumped }
         }
     };
     let (mut position_mm, mut orientation_deg) = (Vec::new(), Vec::new());
@@ -264,7 +277,9 @@ pub fn run(settings: &Settings) -> Result<Vec<ScenarioResult>, ReplayError> {
     let total = jobs.len() * CONFIGS.len();
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, usize, Result<Vec<Trial>, ReplayError>)>> = Mutex::new(Vec::new());
+    // (job index, its trials): sorted by job afterwards, so the order of
+    // trials does not depend on thread timing.
+    let results: Mutex<Vec<Outcome>> = Mutex::new(Vec::new());
     let progress = |d: usize| {
         if settings.progress {
             let width = 40;
@@ -295,25 +310,25 @@ pub fn run(settings: &Settings) -> Result<Vec<ScenarioResult>, ReplayError> {
                     Some(e) => Err(e),
                     None => Ok(out),
                 };
-                results.lock().expect("no worker panics while holding the lock").push((si, trial, r));
+                results.lock().expect("no worker panics while holding the lock").push((i, r));
             });
         }
     });
     let mut results = results.into_inner().expect("workers finished");
-    results.sort_by_key(|(s, t, _)| (*s, *t));
-    let mut out = Vec::new();
-    for (si, scenario) in settings.scenarios.iter().enumerate() {
-        let seq = scenario.simulate(1, 1);
-        let (observable, hidden) = params(&seq);
-        let mut trials = vec![Vec::new(); CONFIGS.len()];
-        for (s, _, r) in results.iter_mut().filter(|(s, _, _)| *s == si) {
-            let _ = s;
-            let r = std::mem::replace(r, Ok(Vec::new()))?;
-            for t in r {
-                trials[t.config].push(t);
-            }
+    results.sort_by_key(|(job, _)| *job);
+    let mut out: Vec<ScenarioResult> = settings
+        .scenarios
+        .iter()
+        .map(|s| {
+            let seq = s.simulate(1, 1);
+            let (observable, hidden) = params(&seq);
+            ScenarioResult { scenario: *s, n_b: seq.header.n_b, observable, hidden, trials: vec![Vec::new(); CONFIGS.len()] }
+        })
+        .collect();
+    for (job, r) in results {
+        for t in r? {
+            out[jobs[job].0].trials[t.config].push(t);
         }
-        out.push(ScenarioResult { scenario: *scenario, n_b: seq.header.n_b, observable, hidden, trials });
     }
     Ok(out)
 }

@@ -72,3 +72,51 @@ fn bad_files_name_line_and_field() {
     assert!(!out.status.success());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn simulate_writes_a_sequence_replay_reads() {
+    let dir = std::env::temp_dir().join(format!("lumped-sim-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let seq = dir.join("eye.jsonl");
+    let out = lumped(&["simulate", "--scenario", "eye-in-hand", "--seed", "3", "--steps", "25", "--out", seq.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&seq).unwrap();
+    assert_eq!(text.lines().count(), 26, "header and 25 frames");
+    let header: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    assert_eq!(header["format"], "lumped-sequence");
+    assert!(header.get("camera_arm").is_some() && header.get("camera_base_from_base").is_some());
+    let out = lumped(&["replay", seq.to_str().unwrap(), "--particles", "100"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(String::from_utf8(out.stdout).unwrap().lines().count(), 25);
+    // The same seed writes the same scene.
+    let again = lumped(&["simulate", "--scenario", "eye-in-hand", "--seed", "3", "--steps", "25"]);
+    assert_eq!(String::from_utf8(again.stdout).unwrap(), text);
+    let bad = lumped(&["simulate", "--scenario", "moon"]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("unknown scenario"));
+}
+
+#[test]
+fn reproduce_prints_tables_and_names_the_files_it_wrote() {
+    let dir = std::env::temp_dir().join(format!("lumped-repro-{}", std::process::id()));
+    let out = lumped(&[
+        "reproduce", "--out", dir.to_str().unwrap(), "--trials", "1", "--steps", "30", "--particles", "100",
+        "--scenario", "stationary", "--scenario", "baxter", "--quiet",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    for row in ["calibration only", "All Unknowns", "Lumped Error", "Lumped Error + Observable Joints"] {
+        assert!(text.contains(&format!("| {row} |")), "missing row {row}:\n{text}");
+    }
+    let files: Vec<&str> = text.lines().skip_while(|l| *l != "wrote:").skip(1).map(str::trim).collect();
+    assert!(files.len() >= 10, "{files:?}");
+    for f in &files {
+        let body = std::fs::read_to_string(f).unwrap_or_else(|e| panic!("{f}: {e}"));
+        if f.ends_with(".svg") {
+            assert!(body.starts_with("<svg") && body.trim_end().ends_with("</svg>"), "{f}");
+        }
+    }
+    assert!(files.iter().any(|f| f.ends_with("stationary_error_over_time.svg")));
+    assert!(files.iter().any(|f| f.ends_with("baxter_converged.svg")));
+    let csv = std::fs::read_to_string(dir.join("trials.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 4, "one row per scenario, trial and configuration");
+}

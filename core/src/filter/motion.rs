@@ -92,8 +92,8 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let mut z = [T::zero(); S];
         let tracked = (l.tool_count + l.camera_count).min(S);
         rng::fill_standard_normal(rng, &mut z[..tracked]);
-        for j in 0..l.tool_count {
-            out.errors[j] = s.errors[j] + z[j] * c.joint_walk_std[l.n_b + j] * scale;
+        for (j, zj) in z.iter().enumerate().take(l.tool_count) {
+            out.errors[j] = s.errors[j] + *zj * c.joint_walk_std[l.n_b + j] * scale;
         }
         for j in 0..l.camera_count {
             let i = l.tool_count + j;

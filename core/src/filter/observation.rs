@@ -281,7 +281,8 @@ mod tests {
         // misses the other by 3 px. The sum prefers B, the product A.
         let a = [([0.0, 0.0], 1.0, Some([1.0, 0.0])), ([10.0, 0.0], 1.0, Some([11.0, 0.0]))];
         let b = [([0.0, 0.0], 1.0, Some([0.0, 0.0])), ([10.0, 0.0], 1.0, Some([13.0, 0.0]))];
-        let ll = |c, h: &[([f64; 2], f64, Option<[f64; 2]>)]| keypoints(5.0, 50.0, c, h.iter().copied()).log_likelihood;
+        type Pairs = [([f64; 2], f64, Option<[f64; 2]>)];
+        let ll = |c, h: &Pairs| keypoints(5.0, 50.0, c, h.iter().copied()).log_likelihood;
         assert!(ll(KeypointCombination::Sum, &b) > ll(KeypointCombination::Sum, &a));
         assert!(ll(KeypointCombination::Product, &a) > ll(KeypointCombination::Product, &b));
         // Product: -(sum of confidence-weighted costs) = -(5 + 5) for A.

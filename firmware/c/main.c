@@ -1,0 +1,78 @@
+/* The tracker through the C ABI on a Cortex-M4F: a static buffer holds it
+ * (lumped_tracker_init, no allocator), the sequence comes from the
+ * generated sequence.h (lumped_tools::blob::c_source), and each frame's
+ * Lumped Error is printed as the bits of its six doubles, the lines the
+ * host twin (lumped-firmware-host --f64) prints for the same blob. */
+#include <stddef.h>
+#include <stdint.h>
+#include "lumped.h"
+#include "sequence.h"
+
+void semihost_write(const char *s);
+
+/* Room for the tracker: checked against lumped_tracker_size() at run time. */
+#define TRACKER_BYTES (1536u * 1024u)
+static unsigned char tracker_memory[TRACKER_BYTES] __attribute__((aligned(16)));
+
+static char *put_hex(char *p, uint64_t x, int digits) {
+    for (int i = digits - 1; i >= 0; --i) *p++ = "0123456789abcdef"[(x >> (4 * i)) & 0xf];
+    return p;
+}
+
+static char *put_dec(char *p, size_t x) {
+    char tmp[24];
+    int n = 0;
+    do { tmp[n++] = (char)('0' + x % 10); x /= 10; } while (x);
+    while (n) *p++ = tmp[--n];
+    return p;
+}
+
+static void fail(const char *what, int status) {
+    char line[96], *p = line;
+    for (const char *s = "error: "; *s; ) *p++ = *s++;
+    for (const char *s = what; *s && p < line + 80; ) *p++ = *s++;
+    *p++ = ' ';
+    p = put_dec(p, (size_t)status);
+    *p++ = '\n';
+    *p = 0;
+    semihost_write(line);
+}
+
+int main(void) {
+    char line[160], *p = line;
+    p = put_dec(p, lumped_tracker_size());
+    for (const char *s = " tracker bytes\n"; *s; ) *p++ = *s++;
+    *p = 0;
+    semihost_write(line);
+    if (lumped_tracker_size() > sizeof tracker_memory) {
+        fail("tracker buffer too small", 0);
+        return 1;
+    }
+    LumpedConfig config;
+    int st = lumped_config_default(SEQ_MODE, &config);
+    if (st != LUMPED_STATUS_OK) { fail("lumped_config_default", st); return 1; }
+    seq_config(&config);
+    LumpedTracker *tracker = 0;
+    st = lumped_tracker_init(tracker_memory, sizeof tracker_memory, &seq_setup, &config, &tracker);
+    if (st != LUMPED_STATUS_OK) { fail("lumped_tracker_init", st); return 1; }
+    for (size_t i = 0; i < SEQ_FRAMES; ++i) {
+        st = lumped_tracker_step(tracker, &seq_frames[i], 0);
+        if (st != LUMPED_STATUS_OK) { fail("lumped_tracker_step", st); return 1; }
+        double lumped[6];
+        st = lumped_tracker_lumped_error(tracker, lumped);
+        if (st != LUMPED_STATUS_OK) { fail("lumped_tracker_lumped_error", st); return 1; }
+        p = line;
+        for (const char *s = "frame "; *s; ) *p++ = *s++;
+        p = put_dec(p, i);
+        for (int k = 0; k < 6; ++k) {
+            uint64_t bits;
+            __builtin_memcpy(&bits, &lumped[k], sizeof bits);
+            *p++ = ' ';
+            p = put_hex(p, bits, 16);
+        }
+        *p++ = '\n';
+        *p = 0;
+        semihost_write(line);
+    }
+    return 0;
+}
