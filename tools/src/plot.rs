@@ -124,10 +124,21 @@ fn lines(s: &mut String, x0: f64, title: &str, x_label: &str, y_label: &str, ser
         let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="11">{}</text>"#, px(t), pb + 14.0, fmt_tick(t));
     }
     let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="12">{}</text>"#, (pl + pr) / 2.0, pb + 30.0, esc(x_label));
-    for (k, (label, c, pts)) in series.iter().enumerate() {
+    for (_, c, pts) in series {
         let path: Vec<String> = pts.iter().filter(|p| p[1].is_finite()).map(|p| format!("{:.1},{:.1}", px(p[0]), py(p[1]))).collect();
         let colour = COLOURS[c % COLOURS.len()];
         let _ = writeln!(s, r#"<polyline fill="none" stroke="{colour}" stroke-width="1.8" points="{}"/>"#, path.join(" "));
+    }
+    // The legend on a white panel above the lines.
+    let _ = writeln!(
+        s,
+        r##"<rect x="{:.1}" y="{:.1}" width="250" height="{:.1}" fill="white" fill-opacity="0.85" stroke="#ccc"/>"##,
+        pr - 258.0,
+        pt + 4.0,
+        15.0 * series.len() as f64 + 6.0
+    );
+    for (k, (label, c, _)) in series.iter().enumerate() {
+        let colour = COLOURS[c % COLOURS.len()];
         let ly = pt + 14.0 + 15.0 * k as f64;
         let _ = writeln!(s, r#"<line x1="{:.1}" x2="{:.1}" y1="{ly:.1}" y2="{ly:.1}" stroke="{colour}" stroke-width="2.5"/>"#, pr - 252.0, pr - 234.0);
         let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" font-size="11">{}</text>"#, pr - 230.0, ly + 4.0, esc(label));

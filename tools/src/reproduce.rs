@@ -179,7 +179,7 @@ struct Tracked {
     lumped: Vec<[f64; 6]>,
 }
 
-/// One scenario's trials of every configuration, or why they failed.
+/// One job (a scenario's trial): its runs of every configuration, or why they failed.
 type Outcome = (usize, Result<Vec<Trial>, ReplayError>);
 
 /// Runs one configuration on one simulated sequence.
