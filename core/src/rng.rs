@@ -22,10 +22,17 @@ pub fn uniform_symmetric<T: Real, R: Rng + ?Sized>(rng: &mut R, halfwidth: T) ->
 /// caller changes the order of calls).
 #[inline]
 pub fn standard_normal<T: Real, R: Rng + ?Sized>(rng: &mut R) -> T {
+    let (r, angle): (T, T) = box_muller(rng);
+    r * angle.cos()
+}
+
+/// Box-Muller's radius and angle from two uniform draws: the pair of
+/// independent standard normals is `r (cos angle, sin angle)`.
+#[inline]
+fn box_muller<T: Real, R: Rng + ?Sized>(rng: &mut R) -> (T, T) {
     let u1: T = unit(rng);
     let u2: T = unit(rng);
-    let r = (-(T::one() + T::one()) * u1.ln()).sqrt();
-    r * (T::two_pi() * u2).cos()
+    ((-(T::one() + T::one()) * u1.ln()).sqrt(), T::two_pi() * u2)
 }
 
 /// Fills `out` with standard normal samples, both of each Box-Muller pair
@@ -35,10 +42,8 @@ pub fn standard_normal<T: Real, R: Rng + ?Sized>(rng: &mut R) -> T {
 #[inline]
 pub fn fill_standard_normal<T: Real, R: Rng + ?Sized>(rng: &mut R, out: &mut [T]) {
     for pair in out.chunks_mut(2) {
-        let u1: T = unit(rng);
-        let u2: T = unit(rng);
-        let r = (-(T::one() + T::one()) * u1.ln()).sqrt();
-        let (s, c) = (T::two_pi() * u2).sin_cos();
+        let (r, angle): (T, T) = box_muller(rng);
+        let (s, c) = angle.sin_cos();
         pair[0] = r * c;
         if let Some(x) = pair.get_mut(1) {
             *x = r * s;

@@ -9,6 +9,7 @@
 //! - on the Baxter-like arm, tracking the observable joint helps
 //!   ("Tracking Lumped Error on Baxter").
 
+use lumped_tests::median;
 use lumped_tools::reproduce::{run, ScenarioResult, Settings, Trial};
 use lumped_tools::sim::Scenario;
 use std::sync::OnceLock;
@@ -38,12 +39,6 @@ fn results() -> &'static [ScenarioResult] {
 
 fn scenario(s: Scenario) -> &'static ScenarioResult {
     results().iter().find(|r| r.scenario == s).unwrap()
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
 fn converged(r: &ScenarioResult, config: usize, k: usize) -> Vec<f64> {

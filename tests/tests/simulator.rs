@@ -7,9 +7,8 @@ use lumped::kinematics::Kinematics;
 use lumped::lumped::camera_from_end_effector;
 use lumped::nalgebra::{Point3, Vector3};
 use lumped::se3::{pose_from_vector, rotation_distance};
-use lumped::{Camera, Intrinsics, Link};
 use lumped_tests::{pose_error, rows};
-use lumped_tools::format::{LinkRef, Sequence};
+use lumped_tools::format::Sequence;
 use lumped_tools::sim::{uniform_axis, Scenario, STEPS};
 
 fn truth_joints(seq: &Sequence, f: usize) -> Vec<f64> {
@@ -169,14 +168,6 @@ fn endoscope_is_the_papers() {
     assert!((baseline - 0.005).abs() < 1e-12, "baseline {baseline}");
 }
 
-/// The filter's camera for a header camera.
-fn camera(c: &lumped_tools::format::CameraDesc) -> Camera<f64> {
-    Camera {
-        intrinsics: Intrinsics { width: c.width, height: c.height, fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy },
-        camera_from_rig: rows(&c.camera_from_rig),
-    }
-}
-
 #[test]
 fn detections_carry_the_stated_noise_around_the_filters_projection() {
     // Markers: 0.75 px per axis, 10% misses, some false detections; the
@@ -185,24 +176,18 @@ fn detections_carry_the_stated_noise_around_the_filters_projection() {
     let (mut rho_res, mut edge_frames) = (Vec::new(), 0usize);
     for seed in 1..4 {
         let seq = Scenario::Stationary.simulate(seed, 60);
+        // The filter's own cameras and features, as it reads the header.
         let scene = seq.scene::<f64>().unwrap();
-        let robot = &seq.header.robot;
         for f in &seq.frames {
             let t = f.truth.as_ref().unwrap();
             let q = t.joints.as_ref().unwrap();
             let cam_from_base = rows(t.camera_from_end_effector.as_ref().unwrap()) * scene.robot.end_effector_pose(0, q).inverse();
-            for (ci, c) in seq.header.cameras.iter().enumerate() {
-                let cam = camera(c);
+            for (ci, cam) in scene.rig.cameras().iter().enumerate() {
                 let cam_from_base = cam.camera_from_rig * cam_from_base;
                 let dets = &f.points[ci];
                 let mut used = vec![false; dets.len()];
-                for m in &robot.points {
-                    let link = match &m.link {
-                        LinkRef::Index(k) => Link::Frame(*k),
-                        LinkRef::Name(n) if n == "jaw_left" => Link::JAW_LEFT,
-                        _ => Link::JAW_RIGHT,
-                    };
-                    let p = cam_from_base * scene.robot.link_pose(0, link, q).unwrap() * Point3::from(Vector3::from(m.position));
+                for m in &scene.model.points {
+                    let p = cam_from_base * scene.robot.link_pose(0, m.link, q).unwrap() * Point3::from(m.position);
                     let Ok(uv) = cam.intrinsics.project(&p) else { continue };
                     if !cam.intrinsics.contains(uv) {
                         continue;
@@ -220,10 +205,10 @@ fn detections_carry_the_stated_noise_around_the_filters_projection() {
                     }
                 }
                 false_dets += used.iter().filter(|u| !**u).count();
-                let shaft = &robot.cylinders[0];
-                let w = cam_from_base * scene.robot.link_pose(0, Link::Frame(4), q).unwrap();
-                let p0 = w * Point3::from(Vector3::from(shaft.point));
-                let d = w.rotation * Vector3::from(shaft.direction);
+                let shaft = &scene.model.cylinders[0];
+                let w = cam_from_base * scene.robot.link_pose(0, shaft.link, q).unwrap();
+                let p0 = w * Point3::from(shaft.point);
+                let d = w.rotation * shaft.direction;
                 if let Ok(lines) = cam.intrinsics.cylinder_edges(&p0, &d, shaft.radius) {
                     if !f.edges[ci].is_empty() {
                         edge_frames += 1;

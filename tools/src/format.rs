@@ -248,7 +248,8 @@ impl RobotDescription {
     }
 }
 
-fn link(l: &LinkRef, line: usize, field: &str) -> Result<Link, FormatError> {
+/// The core's link for a file's link reference; `field` names the feature in errors.
+pub fn link(l: &LinkRef, line: usize, field: &str) -> Result<Link, FormatError> {
     match l {
         LinkRef::Index(k) => Ok(Link::Frame(*k)),
         LinkRef::Name(n) if n == "jaw_left" => Ok(Link::JAW_LEFT),

@@ -50,10 +50,7 @@ fn cmd_replay(args: &[String]) -> Result<(), String> {
                 }
                 opts.particles = Some(n);
             }
-            "--seed" => {
-                let v = value("--seed")?;
-                opts.seed = v.parse().map_err(|_| format!("--seed takes a whole number, not {v:?}"))?;
-            }
+            "--seed" => opts.seed = parse_seed(it.next())?,
             "--f32" => opts.single_precision = true,
             s if s.starts_with("--") => return Err(format!("unknown option {s}\n{USAGE}")),
             s if path.is_none() => path = Some(s.to_string()),
@@ -94,14 +91,8 @@ fn cmd_evaluate(args: &[String]) -> Result<(), String> {
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
-            "--seeds" => {
-                let v = it.next().ok_or("--seeds needs a value")?;
-                seeds = v.parse().ok().filter(|&k| k > 0).ok_or(format!("--seeds takes a positive whole number, not {v:?}"))?;
-            }
-            "--particles" => {
-                let v = it.next().ok_or("--particles needs a value")?;
-                particles = Some(v.parse().ok().filter(|&k: &usize| k > 0).ok_or(format!("--particles takes a positive whole number, not {v:?}"))?);
-            }
+            "--seeds" => seeds = positive("--seeds", it.next())? as u64,
+            "--particles" => particles = Some(positive("--particles", it.next())?),
             s if s.starts_with("--") => return Err(format!("unknown option {s}\n{USAGE}")),
             s => paths.push(std::path::PathBuf::from(s)),
         }
@@ -127,6 +118,11 @@ fn cmd_evaluate(args: &[String]) -> Result<(), String> {
     Ok(())
 }
 
+fn parse_seed(v: Option<&String>) -> Result<u64, String> {
+    let v = v.ok_or("--seed needs a value")?;
+    v.parse().map_err(|_| format!("--seed takes a whole number, not {v:?}"))
+}
+
 fn positive(name: &str, v: Option<&String>) -> Result<usize, String> {
     let v = v.ok_or(format!("{name} needs a value"))?;
     v.parse().ok().filter(|&k: &usize| k > 0).ok_or(format!("{name} takes a positive whole number, not {v:?}"))
@@ -144,10 +140,7 @@ fn cmd_simulate(args: &[String]) -> Result<(), String> {
     while let Some(a) = it.next() {
         match a.as_str() {
             "--scenario" => sc = scenario(it.next())?,
-            "--seed" => {
-                let v = it.next().ok_or("--seed needs a value")?;
-                seed = v.parse().map_err(|_| format!("--seed takes a whole number, not {v:?}"))?;
-            }
+            "--seed" => seed = parse_seed(it.next())?,
             "--steps" => steps = positive("--steps", it.next())?,
             "--out" => out = Some(it.next().ok_or("--out needs a file")?.clone()),
             s => return Err(format!("unexpected argument {s:?}\n{USAGE}")),

@@ -16,7 +16,7 @@ use crate::replay::{replay, Options, ReplayError};
 use crate::sim::Scenario;
 use lumped::kinematics::Kinematics;
 use lumped::se3::pose_from_vector;
-use lumped::{Mode, Pose};
+use lumped::{DhChain, Mode, Pose, Scene};
 use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -64,7 +64,7 @@ impl Default for Settings {
     }
 }
 
-/// A parameter's name and unit, and whether it is an angle (reported in degrees).
+/// A parameter's name and unit (angles in degrees, lengths in mm).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Param {
     /// E.g. `joint 5` or `base x`.
@@ -138,8 +138,7 @@ fn scale(p: &Param) -> f64 {
 
 /// The true calibration error T^{b-}_b of a frame: the calibrated
 /// camera-from-base at the true camera-arm joints, against the true one.
-fn true_base_error(seq: &Sequence, frame: usize) -> Option<Pose<f64>> {
-    let scene = seq.scene::<f64>().ok()?;
+fn true_base_error(seq: &Sequence, scene: &Scene<f64, DhChain<f64>>, frame: usize) -> Option<Pose<f64>> {
     let f = &seq.frames[frame];
     let t = f.truth.as_ref()?;
     let q = t.joints.as_ref()?;
@@ -204,16 +203,17 @@ pub fn run_trial(seq: &Sequence, config: usize, seed: u64, particles: Option<usi
         }
         Some(mode) => {
             let out = replay(seq, Options { mode, particles, seed, single_precision: false })?;
+            // The first reading the mode tracks; its errors follow in order.
+            let first = match mode {
+                Mode::Lumped => n,
+                Mode::LumpedJoints => n_b,
+                Mode::AllUnknowns => 0,
+            };
             let tracked = out
                 .estimates
                 .iter()
                 .map(|e| {
                     let mut v = vec![0.0; n + seq.frames[0].camera_joints.len()];
-                    let first = match mode {
-                        Mode::Lumped => n,
-                        Mode::LumpedJoints => n_b,
-                        Mode::AllUnknowns => 0,
-                    };
                     for (k, x) in e.joint_errors.iter().enumerate() {
                         if let Some(slot) = v.get_mut(first + k) {
                             *slot = *x;
@@ -247,9 +247,10 @@ pub fn run_trial(seq: &Sequence, config: usize, seed: u64, particles: Option<usi
         .map(|(i, p)| mean(&window.clone().map(|f| (tracked[f][i] - true_correction(f, i)).abs()).collect::<Vec<_>>()) * scale(p))
         .collect();
     let hidden = if mode == Some(Mode::AllUnknowns) {
+        let scene = seq.scene::<f64>()?;
         let mut h = vec![0.0; hidden_params.len()];
         for f in window.clone() {
-            let truth_base = true_base_error(seq, f).unwrap_or_else(Pose::identity);
+            let truth_base = true_base_error(seq, &scene, f).unwrap_or_else(Pose::identity);
             // The tracked base error against the truth, in the calibrated base frame.
             let d = pose_from_vector(&lumped[f]) * truth_base.inverse();
             let w = d.rotation.scaled_axis();

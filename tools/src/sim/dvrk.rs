@@ -183,12 +183,9 @@ fn faces(camera_from_link: &Pose<f64>, position: &Vector3<f64>) -> bool {
     n.dot(&(-p.coords).normalize()) > 0.1
 }
 
+/// A built-in feature's link (the built-in descriptions name known links).
 fn link_of(l: &crate::format::LinkRef) -> Link {
-    match l {
-        crate::format::LinkRef::Index(k) => Link::Frame(*k),
-        crate::format::LinkRef::Name(n) if n == "jaw_left" => Link::JAW_LEFT,
-        _ => Link::JAW_RIGHT,
-    }
+    crate::format::link(l, 0, "robot").expect("the built-in PSM names known links")
 }
 
 /// One trial of the scene: `eye_in_hand` puts the endoscope on the ECM.
@@ -235,6 +232,14 @@ pub fn simulate(p: &Params, eye_in_hand: bool, seed: u64, steps: usize) -> Seque
     let mut seq = Sequence { header, frames: Vec::new() };
     let scene = seq.scene::<f64>().expect("the simulated header describes a scene");
 
+    // What every frame reuses: the cameras in the rig, each marker's link,
+    // position and whether it sits on the shaft, the cylinders' links.
+    let cams_from_rig: Vec<Pose<f64>> =
+        cameras.iter().map(|c| crate::format::pose::<f64>(&c.camera_from_rig, 0, "").expect("rigid built-in rig")).collect();
+    let markers: Vec<(Link, Vector3<f64>, bool)> =
+        robot.points.iter().map(|m| (link_of(&m.link), Vector3::from(m.position), on_shaft(&robot, m))).collect();
+    let shaft_links: Vec<Link> = robot.cylinders.iter().map(|c| link_of(&c.link)).collect();
+
     let home = chain.end_effector_pose(0, &PSM_HOME);
     let base_from_camera = camera_from_base_home.inverse();
     let mut q = PSM_HOME.to_vec();
@@ -266,23 +271,21 @@ pub fn simulate(p: &Params, eye_in_hand: bool, seed: u64, steps: usize) -> Seque
         };
 
         let mut frame = FrameDesc { t: tf * super::DT, joints: readings.clone(), camera_joints: qc_read.clone(), ..FrameDesc::default() };
-        for cam in &cameras {
-            let cam_from_rig = crate::format::pose::<f64>(&cam.camera_from_rig, 0, "").expect("rigid");
+        for (cam, cam_from_rig) in cameras.iter().zip(&cams_from_rig) {
             let cam_from_base = cam_from_rig * camera_from_base_true;
             let mut pixels = Vec::new();
-            for m in &robot.points {
-                let pos = Vector3::from(m.position);
-                let Some(base_from_link) = chain.link_pose(0, link_of(&m.link), &q) else { continue };
+            for &(link, pos, shaft) in &markers {
+                let Some(base_from_link) = chain.link_pose(0, link, &q) else { continue };
                 let cam_from_link = cam_from_base * base_from_link;
-                if on_shaft(&robot, m) && !faces(&cam_from_link, &pos) {
+                if shaft && !faces(&cam_from_link, &pos) {
                     continue;
                 }
                 pixels.extend(project(cam, &(cam_from_link * Point3::from(pos)).coords));
             }
             frame.points.push(p.detector.points(&mut rng, cam, &pixels));
             let mut lines = Vec::new();
-            for c in &robot.cylinders {
-                let Some(base_from_link) = chain.link_pose(0, link_of(&c.link), &q) else { continue };
+            for (c, &link) in robot.cylinders.iter().zip(&shaft_links) {
+                let Some(base_from_link) = chain.link_pose(0, link, &q) else { continue };
                 let cam_from_link = cam_from_base * base_from_link;
                 let p0 = cam_from_link * Point3::from(Vector3::from(c.point));
                 let d = cam_from_link.rotation * Vector3::from(c.direction);
