@@ -256,9 +256,8 @@ pub struct BlobFrame<T> {
 impl<T: Real> BlobFrame<T> {
     /// The observations for [`crate::Frame`].
     pub fn observations(&self) -> Vec<CameraObservations<'_, T>, MAX_CAMERAS> {
-        (0..self.cameras)
-            .map(|c| CameraObservations { points: &self.points[c], edges: &self.edges[c], keypoints: &[] })
-            .collect()
+        let lists = self.points.iter().zip(&self.edges).take(self.cameras);
+        crate::bounded::collect(lists.map(|(points, edges)| CameraObservations { points, edges, keypoints: &[] }))
     }
 }
 
@@ -281,9 +280,10 @@ impl<T: Real> Iterator for Frames<'_, T> {
         let mut read = || -> Result<BlobFrame<T>, BlobError> {
             let joints = self.r.list()?;
             let mut f = BlobFrame { joints, points: Default::default(), edges: Default::default(), cameras: self.cameras };
-            for c in 0..self.cameras {
-                f.points[c] = self.r.pairs()?;
-                f.edges[c] = self.r.pairs()?;
+            // `cameras` is the rig's count, at most MAX_CAMERAS.
+            for (points, edges) in f.points.iter_mut().zip(f.edges.iter_mut()).take(self.cameras) {
+                *points = self.r.pairs()?;
+                *edges = self.r.pairs()?;
             }
             Ok(f)
         };

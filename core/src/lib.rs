@@ -103,6 +103,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod blob;
+pub mod bounded;
 pub mod camera;
 pub mod control;
 pub mod features;

@@ -9,7 +9,7 @@ use lumped::filter::{CameraObservations, KeypointDetection, PerReading, SetupErr
 use lumped::lumped::{CameraArm, Mount};
 use lumped::nalgebra::Vector3;
 use lumped::se3::{pose_from_rows, rows_from_pose};
-use lumped::{Config, DhChain, DhJoint, JointKind, KeypointCombination, Link, Mode, Pose, Real, Scene};
+use lumped::{bounded, Config, DhChain, DhJoint, JointKind, KeypointCombination, Link, Mode, Pose, Real, Scene};
 
 pub(crate) fn mode(m: i32) -> Result<Mode, LumpedStatus> {
     match m {
@@ -144,8 +144,9 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         if n > LUMPED_MAX_READINGS {
             return Err(LumpedStatus::InvalidLength);
         }
-        finite(&v[..n])?;
-        Ok(v[..n].iter().copied().collect())
+        let v = v.get(..n).ok_or(LumpedStatus::InvalidLength)?;
+        finite(v)?;
+        Ok(bounded::collect(v.iter().copied()))
     };
     let scalars = [
         c.resample_threshold, c.point_gamma, c.point_max_cost, c.edge_gamma_rho, c.edge_gamma_phi,
@@ -227,9 +228,8 @@ impl Detections {
     }
 
     pub(crate) fn observations(&self) -> Vec<CameraObservations<'_, Scalar>, MAX_CAMERAS> {
-        (0..self.cameras)
-            .map(|c| CameraObservations { points: &self.points[c], edges: &self.edges[c], keypoints: &self.keypoints[c] })
-            .collect()
+        let lists = self.points.iter().zip(&self.edges).zip(&self.keypoints).take(self.cameras);
+        bounded::collect(lists.map(|((points, edges), keypoints)| CameraObservations { points, edges, keypoints }))
     }
 }
 
@@ -247,21 +247,28 @@ pub(crate) fn frame_from_c(
     if cams.len() > MAX_CAMERAS {
         return Err(LumpedStatus::InvalidLength);
     }
-    for (c, cam) in cams.iter().enumerate() {
+    let lists = d.points.iter_mut().zip(d.edges.iter_mut()).zip(d.keypoints.iter_mut());
+    for (cam, ((points_out, edges_out), keypoints_out)) in cams.iter().zip(lists) {
         if cam.point_count > MAX_DETECTIONS || cam.edge_count > MAX_DETECTIONS || cam.keypoint_count > MAX_DETECTIONS {
             return Err(LumpedStatus::TooManyDetections);
         }
         let pts = slice(cam.points, 2 * cam.point_count)?;
         let edges = slice(cam.edges, 2 * cam.edge_count)?;
         let kps = slice(cam.keypoints, cam.keypoint_count)?;
-        // Capacities equal the checked counts: the pushes cannot fail.
-        d.points[c] = pts.chunks_exact(2).map(|p| [Scalar::of(p[0]), Scalar::of(p[1])]).collect();
-        d.edges[c] = edges.chunks_exact(2).map(|p| [Scalar::of(p[0]), Scalar::of(p[1])]).collect();
-        d.keypoints[c] = kps
-            .iter()
-            .map(|k| KeypointDetection { id: k.id, uv: [Scalar::of(k.u), Scalar::of(k.v)], confidence: Scalar::of(k.confidence) })
-            .collect();
+        // Capacities equal the checked counts: nothing is dropped.
+        let pair = |p: &[f64]| match p {
+            [u, v] => [Scalar::of(*u), Scalar::of(*v)],
+            _ => [Scalar::of(0.0); 2],
+        };
+        *points_out = bounded::collect(pts.chunks_exact(2).map(pair));
+        *edges_out = bounded::collect(edges.chunks_exact(2).map(pair));
+        *keypoints_out = bounded::collect(kps.iter().map(|k| KeypointDetection {
+            id: k.id,
+            uv: [Scalar::of(k.u), Scalar::of(k.v)],
+            confidence: Scalar::of(k.confidence),
+        }));
     }
     d.cameras = cams.len();
-    Ok((j.iter().map(|&x| Scalar::of(x)).collect(), cj.iter().map(|&x| Scalar::of(x)).collect()))
+    let of = |x: &f64| Scalar::of(*x);
+    Ok((bounded::collect(j.iter().map(of)), bounded::collect(cj.iter().map(of))))
 }

@@ -399,7 +399,7 @@ pub extern "C" fn lumped_tracker_forward_kinematics(
         if q.iter().any(|x| !x.is_finite()) {
             return Err(LumpedStatus::NotFinite);
         }
-        let q: heapless::Vec<Scalar, LUMPED_MAX_READINGS> = q.iter().map(|&x| Scalar::of(x)).collect();
+        let q: heapless::Vec<Scalar, LUMPED_MAX_READINGS> = lumped::bounded::collect(q.iter().map(|&x| Scalar::of(x)));
         let p = if link == LUMPED_LINK_END_EFFECTOR {
             robot.end_effector_pose(0, &q)
         } else {

@@ -307,7 +307,9 @@ pub struct LumpedConfig {
 
 fn pad(v: &[f64]) -> [f64; LUMPED_MAX_READINGS] {
     let mut a = [0.0; LUMPED_MAX_READINGS];
-    a[..v.len()].copy_from_slice(v);
+    for (o, x) in a.iter_mut().zip(v) {
+        *o = *x;
+    }
     a
 }
 

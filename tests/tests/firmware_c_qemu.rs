@@ -6,6 +6,10 @@
 //! f32-rounded inputs (`lumped_tools::blob`), both sides use the libm crate
 //! (the `no_std` build has no other; the host twin forces it), and f64
 //! arithmetic is IEEE on both.
+//!
+//! The library is built with `panic-never`: its panic handler calls a symbol
+//! that exists nowhere, so the firmware links only if no panic path survives
+//! in the code the C `main` reaches (the whole C ABI it calls).
 
 use lumped::Mode;
 use lumped_tests::sequence;
@@ -46,15 +50,15 @@ fn c_firmware_on_qemu_matches_the_host_bit_for_bit() {
     ok(
         clean(&cargo)
             .current_dir(root())
-            .args(["build", "-p", "lumped-ffi", "--release", "--no-default-features", "--target", "thumbv7em-none-eabihf"])
+            .args(["build", "-p", "lumped-ffi", "--release", "--no-default-features", "--features", "panic-never"])
+            .args(["--target", "thumbv7em-none-eabihf"])
             .output()
             .unwrap(),
         "no_std liblumped_ffi.a build",
     );
     let lib = root().join("target/thumbv7em-none-eabihf/release/liblumped_ffi.a");
     let elf = dir.join("c-firmware.elf");
-    ok(
-        Command::new("arm-none-eabi-gcc")
+    let link = Command::new("arm-none-eabi-gcc")
             .args(["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-O2", "-std=c11"])
             .args(["-Wall", "-Wextra", "-Werror", "-ffreestanding", "-nostdlib", "-Wl,--gc-sections"])
             .arg("-I")
@@ -69,9 +73,13 @@ fn c_firmware_on_qemu_matches_the_host_bit_for_bit() {
             .args(["-lgcc", "-o"])
             .arg(&elf)
             .output()
-            .unwrap(),
-        "arm-none-eabi-gcc",
+            .unwrap();
+    let stderr = String::from_utf8_lossy(&link.stderr);
+    assert!(
+        !stderr.contains("lumped_panic_is_reachable"),
+        "a panic path is reachable from the C ABI (scripts/panic_sites.sh lists them by source line):\n{stderr}"
     );
+    ok(link, "arm-none-eabi-gcc");
     let device = ok(
         Command::new("timeout")
             .args(["300", "qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic"])

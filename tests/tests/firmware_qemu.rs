@@ -1,6 +1,8 @@
 //! The firmware (firmware/device) on QEMU's Cortex-M4F board gives the
 //! host's f32 estimates bit for bit: both decode the same flash blob and use
 //! the same libm (lumped's `libm-force`), and f32 arithmetic is IEEE on both.
+//! It is built with `panic-never`, so it links only if no panic path is
+//! reachable in it.
 
 use lumped::Mode;
 use lumped_tests::sequence;
@@ -38,7 +40,13 @@ fn firmware_on_qemu_matches_the_host_bit_for_bit() {
     let blob = dir.join("sequence.bin");
     std::fs::write(&blob, &bytes).unwrap();
 
-    ok(&cargo(&["build", "--release", "-p", "lumped-firmware", "--target", "thumbv7em-none-eabihf"], &blob), "firmware build");
+    let build = cargo(&["build", "--release", "-p", "lumped-firmware", "--features", "panic-never", "--target", "thumbv7em-none-eabihf"], &blob);
+    assert!(
+        !String::from_utf8_lossy(&build.stderr).contains("lumped_panic_is_reachable"),
+        "a panic path is reachable in the firmware (the same check for the C firmware: scripts/panic_sites.sh):\n{}",
+        String::from_utf8_lossy(&build.stderr)
+    );
+    ok(&build, "firmware build");
     let elf = firmware_dir().join("target/thumbv7em-none-eabihf/release/lumped-firmware");
     let qemu = Command::new("timeout")
         .args(["300", "qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic"])

@@ -1,6 +1,7 @@
 //! Writes a sequence blob for the firmware (`lumped::blob`):
 //! `cargo run -p lumped-tools --example encode_blob -- SEQUENCE.jsonl OUT.bin [MODE] [PARTICLES] [SEED] [FRAMES]`
-//! with MODE lumped, lumped-joints or all-unknowns.
+//! with MODE lumped, lumped-joints or all-unknowns. An OUT ending in `.h` gets
+//! the same inputs as C initialisers for the C firmware (`firmware/c`).
 
 use lumped::Mode;
 use lumped_tools::format::Sequence;
@@ -19,7 +20,12 @@ fn main() {
         Some(m) => panic!("unknown mode {m}"),
     };
     let num = |i: usize, d: u64| a.get(i).map_or(d, |s| s.parse().expect("a number"));
-    let bytes = lumped_tools::blob::encode(&seq, mode, num(4, 64) as u16, num(5, 1), num(6, 10) as usize).unwrap();
+    let (particles, seed, frames) = (num(4, 64) as u16, num(5, 1), num(6, 10) as usize);
+    let bytes = if a[2].ends_with(".h") {
+        lumped_tools::blob::c_source(&seq, mode, particles, seed, frames).unwrap().into_bytes()
+    } else {
+        lumped_tools::blob::encode(&seq, mode, particles, seed, frames).unwrap()
+    };
     std::fs::write(&a[2], &bytes).unwrap();
     println!("wrote {} bytes to {}", bytes.len(), a[2]);
 }

@@ -39,6 +39,12 @@ pub enum KeypointCombination {
 /// Per-reading lists (one entry per reading of the robot, jaw last).
 pub type PerReading<T> = Vec<T, MAX_READINGS>;
 
+/// Readings as a [`PerReading`] list (the tracker passes only readings it
+/// checked against its robot, so none is dropped).
+pub(crate) fn per_reading<T: Copy>(x: &[T]) -> PerReading<T> {
+    crate::bounded::collect(x.iter().copied())
+}
+
 /// Every setting of the filter. Angles in rad, lengths in m, pixels in px.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config<T> {

@@ -94,8 +94,9 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             d.features = Some(self.features_in_nb(frame.joints));
         }
         let model = &self.scene.model;
-        for (c, obs) in frame.cameras.iter().enumerate() {
-            let k = &cams[c].intrinsics;
+        let lists = d.points.iter_mut().zip(d.edges.iter_mut()).zip(d.keypoints.iter_mut());
+        for ((obs, cam), ((points, edges), keypoints)) in frame.cameras.iter().zip(cams).zip(lists) {
+            let k = &cam.intrinsics;
             if obs.points.len() > MAX_DETECTIONS
                 || obs.edges.len() > MAX_DETECTIONS
                 || obs.keypoints.len() > MAX_DETECTIONS
@@ -115,26 +116,26 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             for p in obs.points {
                 if k.contains(*p) {
                     // Capacity equals the checked input length: cannot fail.
-                    let _ = d.points[c].push(*p);
+                    let _ = points.push(*p);
                 } else {
                     d.skipped += 1;
                 }
             }
             for e in obs.edges {
-                let _ = d.edges[c].push(HoughLine::normalized(e[0], e[1]));
+                let _ = edges.push(HoughLine::normalized(e[0], e[1]));
             }
             for kp in obs.keypoints {
                 let idx = model.keypoints.iter().position(|m| m.id == kp.id);
                 match idx {
                     Some(i) if k.contains(kp.uv) && kp.confidence > T::zero() => {
-                        let _ = d.keypoints[c].push((i as u8, kp.uv, kp.confidence));
+                        let _ = keypoints.push((i as u8, kp.uv, kp.confidence));
                     }
                     _ => d.skipped += 1,
                 }
             }
-            d.any |= (!d.points[c].is_empty() && !model.points.is_empty())
-                || (!d.edges[c].is_empty() && !model.cylinders.is_empty())
-                || !d.keypoints[c].is_empty();
+            d.any |= (!points.is_empty() && !model.points.is_empty())
+                || (!edges.is_empty() && !model.cylinders.is_empty())
+                || !keypoints.is_empty();
         }
         Ok(d)
     }
@@ -151,9 +152,9 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             }
         };
         let camera_from_base = if l.camera_count > 0 {
-            let mut qc: PerReading<T> = frame.camera_joints.iter().copied().collect();
+            let mut qc: PerReading<T> = super::config::per_reading(frame.camera_joints);
             let mut offsets = [T::zero(); crate::filter::MAX_READINGS];
-            self.camera_offsets(s, &mut offsets[..qc.len()]);
+            self.camera_offsets(s, super::part_mut(&mut offsets, 0, qc.len()));
             for (q, o) in qc.iter_mut().zip(offsets.iter()) {
                 *q += *o;
             }
@@ -178,28 +179,39 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let n_b = self.layout.n_b;
         let n = robot.joint_count();
         // Link frames from n_b: frames n_b..=n, then the branches.
+        // (Setup checked n_b <= n <= MAX_JOINTS, the readings' count and
+        // every feature's link, so the iterators below stop where the
+        // indexes they replace would end.)
         let mut frames = [Pose::identity(); MAX_LINK_FRAMES];
-        for k in n_b..n {
-            frames[k + 1 - n_b] = frames[k - n_b] * robot.joint_transform(k, readings[k]);
+        let mut last = Pose::identity();
+        let serial = readings.iter().enumerate().take(n).skip(n_b);
+        for (slot, (k, q)) in frames.iter_mut().skip(1).zip(serial) {
+            last *= robot.joint_transform(k, *q);
+            *slot = last;
         }
-        let last = frames[n - n_b];
-        for b in 0..robot.branch_count().min(MAX_LINK_FRAMES - (n - n_b + 1)) {
-            frames[n - n_b + 1 + b] = last * robot.branch_transform(b, &readings[n..]);
+        let branch_readings = readings.get(n..).unwrap_or(&[]);
+        let branch_slots = frames.iter_mut().skip(n - n_b + 1).take(robot.branch_count());
+        for (b, slot) in branch_slots.enumerate() {
+            *slot = last * robot.branch_transform(b, branch_readings);
         }
-        let slot = |link: Link| match link {
-            Link::Frame(k) => k as usize - n_b,
-            Link::Branch(b) => n - n_b + 1 + b as usize,
+        let identity = Pose::identity();
+        let frame_of = |link: Link| {
+            let slot = match link {
+                Link::Frame(k) => (k as usize).checked_sub(n_b),
+                Link::Branch(b) => Some(n - n_b + 1 + b as usize),
+            };
+            slot.and_then(|i| frames.get(i)).unwrap_or(&identity)
         };
         let m = &self.scene.model;
         for (o, f) in out.points.iter_mut().zip(m.points.iter()) {
-            *o = frames[slot(f.link)] * Point3::from(f.position);
+            *o = frame_of(f.link) * Point3::from(f.position);
         }
         for (o, f) in out.cylinders.iter_mut().zip(m.cylinders.iter()) {
-            let fr = &frames[slot(f.link)];
+            let fr = frame_of(f.link);
             *o = (fr * Point3::from(f.point), fr.rotation * f.direction);
         }
         for (o, f) in out.keypoints.iter_mut().zip(m.keypoints.iter()) {
-            *o = frames[slot(f.link)] * Point3::from(f.position);
+            *o = frame_of(f.link) * Point3::from(f.position);
         }
         out
     }
@@ -209,10 +221,11 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let c = &self.config;
         let m = &self.scene.model;
         let mut s = Score { log_likelihood: T::zero(), points: 0, edges: 0, keypoints: 0 };
-        for (ci, cam) in self.scene.rig.cameras().iter().enumerate() {
+        let lists = d.points.iter().zip(&d.edges).zip(&d.keypoints);
+        for (cam, ((points, edges), keypoints)) in self.scene.rig.cameras().iter().zip(lists) {
             let cam_from_nb = cam.camera_from_rig * rig_from_nb;
             let k = &cam.intrinsics;
-            if !d.points[ci].is_empty() && !m.points.is_empty() {
+            if !points.is_empty() && !m.points.is_empty() {
                 let mut proj = [None; MAX_POINTS];
                 for (o, p) in proj.iter_mut().zip(f.points.iter()).take(m.points.len()) {
                     *o = k.project(&(cam_from_nb * p)).ok();
@@ -220,38 +233,35 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
                 let a = observation::points(
                     c.point_gamma,
                     c.point_max_cost,
-                    &d.points[ci],
-                    &proj[..m.points.len()],
+                    points,
+                    super::part(&proj, 0, m.points.len()),
                 );
                 s.log_likelihood += a.log_likelihood;
                 s.points += a.associated as u16;
             }
-            if !d.edges[ci].is_empty() && !m.cylinders.is_empty() {
+            if !edges.is_empty() && !m.cylinders.is_empty() {
                 let mut proj = [None; 2 * MAX_CYLINDERS];
-                for (i, (p0, dir)) in f.cylinders.iter().take(m.cylinders.len()).enumerate() {
-                    let lines = k.cylinder_edges(
-                        &(cam_from_nb * p0),
-                        &(cam_from_nb.rotation * dir),
-                        m.cylinders[i].radius,
-                    );
-                    if let Ok([a, b]) = lines {
-                        proj[2 * i] = Some(a);
-                        proj[2 * i + 1] = Some(b);
+                for ((pair, (p0, dir)), cyl) in proj.chunks_exact_mut(2).zip(&f.cylinders).zip(&m.cylinders) {
+                    let lines = k.cylinder_edges(&(cam_from_nb * p0), &(cam_from_nb.rotation * dir), cyl.radius);
+                    if let (Ok([a, b]), [pa, pb]) = (lines, pair) {
+                        *pa = Some(a);
+                        *pb = Some(b);
                     }
                 }
                 let a = observation::edges(
                     c.edge_gamma_rho,
                     c.edge_gamma_phi,
                     c.edge_max_cost,
-                    &d.edges[ci],
-                    &proj[..2 * m.cylinders.len()],
+                    edges,
+                    super::part(&proj, 0, 2 * m.cylinders.len()),
                 );
                 s.log_likelihood += a.log_likelihood;
                 s.edges += a.associated as u16;
             }
-            if !d.keypoints[ci].is_empty() {
-                let pairs = d.keypoints[ci].iter().map(|&(i, uv, eta)| {
-                    (uv, eta, k.project(&(cam_from_nb * f.keypoints[i as usize])).ok())
+            if !keypoints.is_empty() {
+                let pairs = keypoints.iter().map(|&(i, uv, eta)| {
+                    let at = f.keypoints.get(i as usize);
+                    (uv, eta, at.and_then(|p| k.project(&(cam_from_nb * p)).ok()))
                 });
                 let a = observation::keypoints(c.keypoint_gamma, c.keypoint_max_cost, c.keypoint_combination, pairs);
                 s.log_likelihood += a.log_likelihood;

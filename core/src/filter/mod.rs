@@ -63,6 +63,54 @@ struct Layout {
     noise_count: usize,
 }
 
+/// `x[at..at + len]`, or empty if that is out of range.
+///
+/// Every list the tracker indexes by its layout has been checked against it
+/// at setup (`Tracker::check`, `Config::validate`), so this never cuts
+/// anything short. It exists because the compiler cannot see those checks:
+/// plain indexing would leave a panic path in the firmware build (see the
+/// `panic-never` feature of lumped-ffi).
+fn part<X>(x: &[X], at: usize, len: usize) -> &[X] {
+    x.get(at..at.saturating_add(len)).unwrap_or(&[])
+}
+
+/// [`part`], mutable.
+fn part_mut<X>(x: &mut [X], at: usize, len: usize) -> &mut [X] {
+    x.get_mut(at..at.saturating_add(len)).unwrap_or(&mut [])
+}
+
+impl Layout {
+    /// A state's tracked tool errors (or a per-state list in that order).
+    fn tool<X>(self, e: &[X]) -> &[X] {
+        part(e, 0, self.tool_count)
+    }
+    fn tool_mut<X>(self, e: &mut [X]) -> &mut [X] {
+        part_mut(e, 0, self.tool_count)
+    }
+    /// A state's tracked camera-arm errors.
+    fn camera<X>(self, e: &[X]) -> &[X] {
+        part(e, self.tool_count, self.camera_count)
+    }
+    fn camera_mut<X>(self, e: &mut [X]) -> &mut [X] {
+        part_mut(e, self.tool_count, self.camera_count)
+    }
+    /// A state's camera-reading noise.
+    fn noise<X>(self, e: &[X]) -> &[X] {
+        part(e, self.tool_count + self.camera_count, self.noise_count)
+    }
+    fn noise_mut<X>(self, e: &mut [X]) -> &mut [X] {
+        part_mut(e, self.tool_count + self.camera_count, self.noise_count)
+    }
+    /// The tracked tool readings' entries of a per-reading list (readings
+    /// n_b.., or the settings for them).
+    fn tool_readings<X>(self, x: &[X]) -> &[X] {
+        part(x, self.n_b, self.tool_count)
+    }
+    fn tool_readings_mut<X>(self, x: &mut [X]) -> &mut [X] {
+        part_mut(x, self.n_b, self.tool_count)
+    }
+}
+
 /// One particle's state: the Lumped Error `[w; b]` and the joint errors
 /// (tracked tool readings, tracked camera readings, camera-reading noise).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -91,7 +139,7 @@ enum Proposal<T> {
 /// whole memory (the README lists it per configuration).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tracker<T: Real, K, const N: usize, const S: usize> {
-    /// Particles in use (`<= N`).
+    /// Particles in use (`<= N`; read it through `live()`).
     n: usize,
     scene: Scene<T, K>,
     config: Config<T>,
@@ -198,13 +246,19 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
     /// Draws fresh particles from the initial distribution (after the tool
     /// was lost, say). The scene and configuration stay.
     pub fn reinitialize<R: Rng + ?Sized>(&mut self, rng: &mut R) {
-        for p in 0..self.n {
+        for p in 0..self.live() {
             self.states[p] = self.draw_initial(rng);
             self.log_w[p] = T::zero();
         }
         self.fresh = true;
         self.lost_frames = 0;
         self.compute_estimate();
+    }
+
+    /// Particles in use. `n <= N` holds from setup on; the `min` shows it
+    /// to the compiler, so indexing the particle arrays below it cannot panic.
+    fn live(&self) -> usize {
+        self.n.min(N)
     }
 
     /// The scene.
@@ -229,14 +283,15 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
 
     /// Particles in use.
     pub fn particle_count(&self) -> usize {
-        self.n
+        self.live()
     }
 
     /// Particle `i`'s Lumped Error, tracked joint errors and log-weight (for
     /// plots and tests).
     pub fn particle(&self, i: usize) -> Option<(&[T; 6], &[T], T)> {
         let k = self.estimate.error_count;
-        (i < self.n).then(|| (&self.states[i].lumped, &self.states[i].errors[..k], self.log_w[i]))
+        let s = self.states.get(i).filter(|_| i < self.n)?;
+        Some((&s.lumped, part(&s.errors, 0, k), self.log_w[i]))
     }
 
     /// Whether the tracker currently reports the tool as lost.
@@ -262,16 +317,17 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             // initial draw for the first frame that shows the tool.)
             let m = self.scene.robot.chain(0, self.layout.n_b, frame.joints);
             let prior = self.noise_prior();
-            for p in 0..self.n {
+            for p in 0..self.live() {
                 let mut s = self.draw_walk(&self.states[p], &m, T::one(), rng);
                 self.draw_noise(&mut s, &prior, rng);
                 self.states[p] = s;
             }
         }
-        self.last_joints = frame.joints.iter().copied().collect();
-        self.last_camera_joints = frame.camera_joints.iter().copied().collect();
-        let n = T::of(self.n as f64);
-        let (sum, ess) = resample::normalize(&mut self.log_w[..self.n]).unwrap_or((n, n));
+        self.last_joints = config::per_reading(frame.joints);
+        self.last_camera_joints = config::per_reading(frame.camera_joints);
+        let live = self.live();
+        let n = T::of(live as f64);
+        let (sum, ess) = resample::normalize(&mut self.log_w[..live]).unwrap_or((n, n));
         diag.effective_particles = ess;
         if ess < self.config.resample_threshold * n {
             self.resample(sum, rng);
@@ -305,16 +361,16 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
     ) -> Score<T> {
         let ln_tries = T::of(tries as f64).ln();
         let noise = if proposal == Proposal::Frame && self.has_camera_noise() {
-            let best = (0..self.n).fold(0, |b, i| if self.log_w[i] > self.log_w[b] { i } else { b });
+            let best = (0..self.live()).fold(0, |b, i| if self.log_w[i] > self.log_w[b] { i } else { b });
             let reference = self.states[best];
             self.noise_proposal(&reference, frame, data, rng)
         } else {
             self.noise_prior()
         };
         let mut best: Option<(T, Score<T>)> = None;
-        for p in 0..self.n {
+        for p in 0..self.live() {
             let base = self.states[p];
-            let mut kept = (base, None);
+            let mut kept = None;
             let mut lse = T::zero();
             let mut walked = base;
             for k in 0..tries {
@@ -337,11 +393,11 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
                 lse = if k == 0 { lw } else { log_add_exp(lse, lw) };
                 // Keep candidate k with probability w_k / sum_{j<=k} w_j.
                 if k == 0 || rng::unit::<T, R>(rng) < (lw - lse).exp() {
-                    kept = (cand, Some(s));
+                    kept = Some((cand, s));
                 }
             }
-            let (state, score) = kept;
-            let score = score.expect("at least one try");
+            // `tries >= 1` (validated), so a candidate was kept.
+            let Some((state, score)) = kept else { continue };
             self.states[p] = state;
             self.log_l[p] = lse - ln_tries;
             let lw = self.log_w[p] + self.log_l[p];
@@ -349,15 +405,17 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
                 best = Some((lw, score));
             }
         }
-        best.expect("at least one particle").1
+        // At least one particle (checked at setup), so `best` is set.
+        best.map_or(Score { log_likelihood: T::zero(), points: 0, edges: 0, keypoints: 0 }, |b| b.1)
     }
 
     /// Effective sample size of `log_w + a log_l`.
     fn ess_with(&self, a: T) -> T {
         let x = |i: usize| self.log_w[i] + a * self.log_l[i];
-        let max = (1..self.n).map(x).fold(x(0), |m, v| if v > m { v } else { m });
+        let live = self.live();
+        let max = (1..live).map(x).fold(x(0), |m, v| if v > m { v } else { m });
         let (mut s, mut s2) = (T::zero(), T::zero());
-        for i in 0..self.n {
+        for i in 0..live {
             let w = (x(i) - max).exp();
             s += w;
             s2 += w * w;
@@ -388,7 +446,8 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             (Proposal::Frame, self.config.step_tries)
         };
         self.fresh = false;
-        let target = self.config.resample_threshold * T::of(self.n as f64);
+        let live = self.live();
+        let target = self.config.resample_threshold * T::of(live as f64);
         let mut remaining = T::one();
         let mut stage = 1;
         let mut best = self.weigh(frame, data, first, tries, rng);
@@ -410,17 +469,17 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
                 let least = remaining * T::of(0.05);
                 a = if lo > least { lo } else { least };
             }
-            let before = log_sum_exp(&self.log_w[..self.n]);
-            for i in 0..self.n {
-                self.log_w[i] += a * self.log_l[i];
+            let before = log_sum_exp(&self.log_w[..live]);
+            for (w, l) in self.log_w[..live].iter_mut().zip(&self.log_l) {
+                *w += a * *l;
             }
-            diag.log_likelihood += log_sum_exp(&self.log_w[..self.n]) - before;
+            diag.log_likelihood += log_sum_exp(&self.log_w[..live]) - before;
             remaining -= a;
             if !(remaining > T::EPSILON) {
                 break;
             }
-            let n = T::of(self.n as f64);
-            let (sum, _) = resample::normalize(&mut self.log_w[..self.n]).unwrap_or((n, n));
+            let n = T::of(live as f64);
+            let (sum, _) = resample::normalize(&mut self.log_w[..live]).unwrap_or((n, n));
             self.resample(sum, rng);
             diag.resampled = true;
             best = self.weigh(frame, data, Proposal::Jitter(self.config.stage_jitter), 1, rng);
@@ -435,11 +494,12 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
 
     fn resample<R: Rng + ?Sized>(&mut self, sum: T, rng: &mut R) {
         let u: T = rng::unit(rng);
-        let n = self.n;
+        let n = self.live();
         resample::systematic(&self.log_w[..n], sum, u, &mut self.ancestor[..n]);
         for i in 0..n {
+            // Ancestors are below n (`systematic` clamps them).
             let a = self.ancestor[i] as usize;
-            if a != i {
+            if a != i && a < N {
                 self.states[i] = self.states[a];
             }
             self.log_w[i] = T::zero();
@@ -450,8 +510,8 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
     /// order) added to the joints from n_b on.
     fn with_tool_errors(&self, joints: &[T], errors: &[T]) -> PerReading<T> {
         let l = self.layout;
-        let mut q: PerReading<T> = joints.iter().copied().collect();
-        for (x, e) in q[l.n_b..l.n_b + l.tool_count].iter_mut().zip(errors) {
+        let mut q = config::per_reading(joints);
+        for (x, e) in l.tool_readings_mut(&mut q).iter_mut().zip(errors) {
             *x += *e;
         }
         q
@@ -462,40 +522,44 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
     fn reported_errors(&self, s: &State<T, S>) -> [T; S] {
         let l = self.layout;
         let mut e = [T::zero(); S];
-        e[..l.tool_count].copy_from_slice(&s.errors[..l.tool_count]);
-        self.camera_offsets(s, &mut e[l.tool_count..l.tool_count + l.camera_count]);
+        for (o, x) in l.tool_mut(&mut e).iter_mut().zip(l.tool(&s.errors)) {
+            *o = *x;
+        }
+        self.camera_offsets(s, l.camera_mut(&mut e));
         e
     }
 
     /// Weighted means; the rotation by the Karcher mean (see `estimate`).
     fn compute_estimate(&mut self) {
-        let log_w = &self.log_w[..self.n];
-        let max = log_w.iter().copied().fold(log_w[0], |a, b| if b > a { b } else { a });
+        let live = self.live();
+        let log_w = &self.log_w[..live];
+        let first = log_w.first().copied().unwrap_or_else(T::zero);
+        let max = log_w.iter().copied().fold(first, |a, b| if b > a { b } else { a });
         let best = log_w.iter().position(|&w| w == max).unwrap_or(0);
         let total: T = log_w.iter().fold(T::zero(), |s, &l| s + (l - max).exp());
-        let w = |i: usize| (log_w[i] - max).exp() / total;
+        let w = |i: usize| (self.log_w[i] - max).exp() / total;
         let k = self.layout.tool_count + self.layout.camera_count;
         let mut lumped = [T::zero(); 6];
         let mut errors = [T::zero(); S];
         let nf = self.noise_frame(&self.last_camera_joints);
         let nf = nf.as_ref();
         let effective = |s: &State<T, S>| crate::se3::vector_from_pose(&self.effective_lumped(s, nf));
-        for (i, s) in self.states[..self.n].iter().enumerate() {
+        for (i, s) in self.states[..live].iter().enumerate() {
             let wi = w(i);
             let eff = effective(s);
-            for j in 3..6 {
-                lumped[j] += wi * eff[j];
+            for (o, x) in lumped.iter_mut().zip(&eff).skip(3) {
+                *o += wi * *x;
             }
             let e = self.reported_errors(s);
-            for j in 0..k {
-                errors[j] += wi * e[j];
+            for (o, x) in errors.iter_mut().zip(&e).take(k) {
+                *o += wi * *x;
             }
         }
         let axis = |i: usize| {
             let eff = effective(&self.states[i]);
             Vector3::new(eff[0], eff[1], eff[2])
         };
-        let r = estimate::rotation_mean(self.n, axis, w, axis(best));
+        let r = estimate::rotation_mean(live, axis, w, axis(best));
         lumped[..3].copy_from_slice(so3_log(&r).as_slice());
         let best_errors = self.reported_errors(&self.states[best]);
         self.estimate = Estimate {
@@ -588,7 +652,9 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
 
 /// `ln sum exp(x)` without overflow.
 fn log_sum_exp<T: Real>(x: &[T]) -> T {
-    let max = x.iter().copied().fold(x[0], |a, b| if b > a { b } else { a });
+    // ln of an empty sum: -inf.
+    let Some(&first) = x.first() else { return -T::of(f64::INFINITY) };
+    let max = x.iter().copied().fold(first, |a, b| if b > a { b } else { a });
     if !max.is_finite() {
         return max;
     }

@@ -59,11 +59,11 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         for (k, x) in s.lumped.iter_mut().enumerate() {
             *x = rng::normal(rng, T::zero(), c.lumped_init_std[k]);
         }
-        for j in 0..l.tool_count {
-            s.errors[j] = rng::uniform_symmetric(rng, c.joint_init_halfwidth[l.n_b + j]);
+        for (e, h) in l.tool_mut(&mut s.errors).iter_mut().zip(l.tool_readings(&c.joint_init_halfwidth)) {
+            *e = rng::uniform_symmetric(rng, *h);
         }
-        for j in 0..l.camera_count {
-            s.errors[l.tool_count + j] = rng::uniform_symmetric(rng, c.camera_joint_init_halfwidth[j]);
+        for (e, h) in l.camera_mut(&mut s.errors).iter_mut().zip(&c.camera_joint_init_halfwidth) {
+            *e = rng::uniform_symmetric(rng, *h);
         }
         s
     }
@@ -92,12 +92,11 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let mut z = [T::zero(); S];
         let tracked = (l.tool_count + l.camera_count).min(S);
         rng::fill_standard_normal(rng, &mut z[..tracked]);
-        for (j, zj) in z.iter().enumerate().take(l.tool_count) {
-            out.errors[j] = s.errors[j] + *zj * c.joint_walk_std[l.n_b + j] * scale;
+        for ((e, zj), sd) in l.tool_mut(&mut out.errors).iter_mut().zip(l.tool(&z)).zip(l.tool_readings(&c.joint_walk_std)) {
+            *e += *zj * *sd * scale;
         }
-        for j in 0..l.camera_count {
-            let i = l.tool_count + j;
-            out.errors[i] = s.errors[i] + z[i] * c.camera_joint_walk_std[j] * scale;
+        for ((e, zj), sd) in l.camera_mut(&mut out.errors).iter_mut().zip(l.camera(&z)).zip(&c.camera_joint_walk_std) {
+            *e += *zj * *sd * scale;
         }
         out
     }
@@ -110,8 +109,8 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
     /// The prior of the camera-reading noise, `N(0, diag(camera_joint_noise_std^2))`.
     pub(super) fn noise_prior(&self) -> NoiseProposal<T> {
         let mut q = NoiseProposal { mean: [T::zero(); MAX_READINGS], std: [T::zero(); MAX_READINGS] };
-        for j in 0..self.layout.noise_count {
-            q.std[j] = self.config.camera_joint_noise_std[j];
+        for (sd, prior) in q.std.iter_mut().zip(&self.config.camera_joint_noise_std).take(self.layout.noise_count) {
+            *sd = *prior;
         }
         q
     }
@@ -125,18 +124,16 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         q: &NoiseProposal<T>,
         rng: &mut R,
     ) -> T {
-        let l = self.layout;
-        let at = l.tool_count + l.camera_count;
         let half = T::of(0.5);
         let mut log_ratio = T::zero();
-        for j in 0..l.noise_count {
-            let n = rng::normal(rng, q.mean[j], q.std[j]);
-            s.errors[at + j] = n;
-            let prior = self.config.camera_joint_noise_std[j];
-            if q.std[j] != prior || q.mean[j] != T::zero() {
+        let proposal = q.mean.iter().zip(&q.std).zip(&self.config.camera_joint_noise_std);
+        for (e, ((&mean, &sd), &prior)) in self.layout.noise_mut(&mut s.errors).iter_mut().zip(proposal) {
+            let n = rng::normal(rng, mean, sd);
+            *e = n;
+            if sd != prior || mean != T::zero() {
                 let zp = n / prior;
-                let zq = (n - q.mean[j]) / q.std[j];
-                log_ratio += half * (zq * zq - zp * zp) + (q.std[j] / prior).ln();
+                let zq = (n - mean) / sd;
+                log_ratio += half * (zq * zq - zp * zp) + (sd / prior).ln();
             }
         }
         log_ratio
@@ -166,7 +163,6 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         if k == 0 || l.noise_count == 0 {
             return q;
         }
-        let at = l.tool_count + l.camera_count;
         for _round in 0..2 {
             let mut max = T::zero();
             let mut sum_w = T::zero();
@@ -180,27 +176,26 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
                 if i == 0 || ll > max {
                     let shrink = if i == 0 { T::zero() } else { (max - ll).exp() };
                     sum_w *= shrink;
-                    for j in 0..l.noise_count {
-                        mean[j] *= shrink;
-                        second[j] *= shrink;
+                    for (m, s2) in mean.iter_mut().zip(second.iter_mut()).take(l.noise_count) {
+                        *m *= shrink;
+                        *s2 *= shrink;
                     }
                     max = ll;
                 }
                 let w = (ll - max).exp();
                 sum_w += w;
-                for j in 0..l.noise_count {
-                    let n = c.errors[at + j];
-                    mean[j] += w * n;
-                    second[j] += w * n * n;
+                for ((m, s2), &n) in mean.iter_mut().zip(second.iter_mut()).zip(l.noise(&c.errors)) {
+                    *m += w * n;
+                    *s2 += w * n * n;
                 }
             }
-            for j in 0..l.noise_count {
-                let prior = self.config.camera_joint_noise_std[j];
-                let m = mean[j] / sum_w;
-                let var = second[j] / sum_w - m * m;
+            let fitted = q.mean.iter_mut().zip(q.std.iter_mut()).zip(mean.iter().zip(&second));
+            for (((qm, qs), (m1, m2)), &prior) in fitted.zip(&self.config.camera_joint_noise_std).take(l.noise_count) {
+                let m = *m1 / sum_w;
+                let var = *m2 / sum_w - m * m;
                 let sd = if var > T::zero() { var.sqrt() } else { T::zero() } * T::of(1.5);
-                q.mean[j] = m;
-                q.std[j] = sd.max(prior * T::of(0.2)).min(prior);
+                *qm = m;
+                *qs = sd.max(prior * T::of(0.2)).min(prior);
             }
         }
         q
@@ -209,14 +204,13 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
     /// The state's offsets to the camera-arm readings: tracked errors plus noise.
     pub(super) fn camera_offsets(&self, s: &State<T, S>, out: &mut [T]) {
         let l = self.layout;
+        let tracked = l.camera(&s.errors);
+        // Under All Unknowns the noise adds to the tracked errors; in the
+        // Lumped Error modes it enters through `effective_lumped` instead.
+        let noise = if l.camera_count > 0 { l.noise(&s.errors) } else { &[] };
         for (j, o) in out.iter_mut().enumerate() {
-            let tracked = if j < l.camera_count { s.errors[l.tool_count + j] } else { T::zero() };
-            let noise = if j < l.noise_count && l.camera_count > 0 {
-                s.errors[l.tool_count + l.camera_count + j]
-            } else {
-                T::zero()
-            };
-            *o = tracked + noise;
+            let at = |x: &[T]| x.get(j).copied().unwrap_or_else(T::zero);
+            *o = at(tracked) + at(noise);
         }
     }
 
@@ -228,7 +222,7 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
             Mount::OnArm(a) if l.noise_count > 0 && l.camera_count == 0 && camera_joints.len() == l.noise_count => {
                 let b = a.camera_base_from_base;
                 Some(NoiseFrame {
-                    q: camera_joints.iter().copied().collect(),
+                    q: super::config::per_reading(camera_joints),
                     b_inv_fk: b.inverse() * a.arm.chain(0, a.arm.joint_count(), camera_joints),
                     b,
                 })
@@ -245,7 +239,9 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let Mount::OnArm(a) = &self.scene.mount else { return slow };
         let l = self.layout;
         let mut qn = nf.q.clone();
-        for (x, d) in qn.iter_mut().zip(&s.errors[l.tool_count..l.tool_count + l.noise_count]) {
+        // `nf` exists only with no camera-arm errors tracked: the noise
+        // follows the tool errors.
+        for (x, d) in qn.iter_mut().zip(l.noise(&s.errors)) {
             *x += *d;
         }
         nf.b_inv_fk * a.arm.chain(0, a.arm.joint_count(), &qn).inverse() * nf.b * slow

@@ -51,10 +51,11 @@ fn greedy<D, M, T: Real>(
     }
     if !overflow {
         // Insertion sort: a handful of entries, no allocation, stable.
-        for j in 1..gated.len() {
+        let g = gated.as_mut_slice();
+        for j in 1..g.len() {
             let mut i = j;
-            while i > 0 && gated[i].0 < gated[i - 1].0 {
-                gated.swap(i, i - 1);
+            while i > 0 && g[i].0 < g[i - 1].0 {
+                g.swap(i, i - 1);
                 i -= 1;
             }
         }
@@ -115,11 +116,15 @@ fn clipped_association<D, M, T: Real>(
 ) -> Association<T> {
     let mut costs = [T::zero(); 64];
     let mut n = 0;
+    // Pairs are at most min(detections, model features) <= MAX_POINTS < 64.
     let associated = greedy(detections, projected, cost, max_cost, |c| {
-        costs[n] = c;
-        n += 1;
+        if let Some(slot) = costs.get_mut(n) {
+            *slot = c;
+            n += 1;
+        }
     });
-    Association { log_likelihood: clipped_gaussian_sum(projected.len(), &costs[..n], max_cost), associated }
+    let costs = costs.get(..n).unwrap_or(&[]);
+    Association { log_likelihood: clipped_gaussian_sum(projected.len(), costs, max_cost), associated }
 }
 
 /// Cost of a detected point against a projected one: `gamma |m - m^|^2`.

@@ -40,14 +40,15 @@ pub fn normalize<T: Real>(log_w: &mut [T]) -> Option<(T, T)> {
 /// buffer. Needs `N <= 32768` (bit 15 marks filled slots while sweeping).
 pub fn systematic<T: Real>(log_w: &[T], sum: T, u: T, ancestor: &mut [u16]) {
     const FILLED: u16 = 0x8000;
-    let n = log_w.len();
+    let n = log_w.len().min(ancestor.len());
+    let (log_w, ancestor) = (&log_w[..n], &mut ancestor[..n]);
     let step = sum / T::of(n as f64);
     // Pass 1: offspring counts. The last particle takes whatever rounding
     // leaves, so the counts always add up to n.
     let mut target = u * step;
     let mut cum = T::zero();
     let mut j = 0;
-    for (i, l) in log_w.iter().enumerate() {
+    for ((i, l), count) in log_w.iter().enumerate().zip(ancestor.iter_mut()) {
         cum += l.exp();
         let mut c = 0u16;
         while j < n && (target < cum || i == n - 1) {
@@ -55,23 +56,26 @@ pub fn systematic<T: Real>(log_w: &[T], sum: T, u: T, ancestor: &mut [u16]) {
             j += 1;
             target = (T::of(j as f64) + u) * step;
         }
-        ancestor[i] = c;
+        *count = c;
     }
     // Pass 2: sweep the particles with spare copies (count > 1) and hand the
     // spares to empty slots (count 0), left to right.
     let (mut src, mut dst) = (0usize, 0usize);
     let mut spare = 0u16;
-    loop {
+    'sweep: loop {
         while dst < n && ancestor[dst] != 0 {
             dst += 1;
         }
-        if dst == n {
+        if dst >= n {
             break;
         }
         while spare == 0 {
-            // Filled slots carry FILLED and are never sources.
-            if ancestor[src] & FILLED == 0 && ancestor[src] > 1 {
-                spare = ancestor[src] - 1;
+            // Filled slots carry FILLED and are never sources. The counts
+            // add up to n, so a source is found before the end (were it
+            // not, the empty slots left would keep their own particle).
+            let Some(&a) = ancestor.get(src) else { break 'sweep };
+            if a & FILLED == 0 && a > 1 {
+                spare = a - 1;
             }
             src += 1;
         }

@@ -143,7 +143,9 @@ impl<T: Real, const J: usize> Kinematics<T> for DhChain<T, J> {
         self.joints[i].kind
     }
     fn joint_transform(&self, i: usize, q: T) -> Pose<T> {
-        self.joints[i].transform(q)
+        // The trait's callers keep i < joint_count(); identity otherwise
+        // rather than a panic path in the firmware build.
+        self.joints.get(i).map_or_else(Pose::identity, |j| j.transform(q))
     }
     fn reading_count(&self) -> usize {
         self.joints.len() + usize::from(self.symmetric_jaw)
@@ -167,7 +169,7 @@ impl<T: Real, const J: usize> Kinematics<T> for DhChain<T, J> {
         self.end_effector
     }
     fn error_transform(&self, i: usize, w: T) -> Pose<T> {
-        self.joints[i].error_transform(w)
+        self.joints.get(i).map_or_else(Pose::identity, |j| j.error_transform(w))
     }
 }
 

@@ -105,7 +105,8 @@ pub trait Kinematics<T: Real> {
             Link::Branch(b) => {
                 let b = b as usize;
                 (from <= n && b < self.branch_count()).then(|| {
-                    self.chain(from, n, readings) * self.branch_transform(b, &readings[n..])
+                    let branch_readings = readings.get(n..).unwrap_or(&[]);
+                    self.chain(from, n, readings) * self.branch_transform(b, branch_readings)
                 })
             }
         }

@@ -116,9 +116,23 @@ fn count_down(n: u32) {
     }
 }
 
+#[cfg(not(feature = "panic-never"))]
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     hprintln!("panic");
     debug::exit(debug::EXIT_FAILURE);
     loop {}
+}
+
+/// The no-panic proof (feature `panic-never`): the handler calls a function
+/// that exists nowhere, so the link fails while any panic path survives the
+/// optimiser.
+#[cfg(feature = "panic-never")]
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    extern "Rust" {
+        fn lumped_panic_is_reachable() -> !;
+    }
+    // SAFETY: never called in a build that links.
+    unsafe { lumped_panic_is_reachable() }
 }
