@@ -113,6 +113,7 @@ pub mod lumped;
 pub mod rng;
 mod scalar;
 pub mod se3;
+mod trig;
 
 pub use camera::{Camera, HoughLine, Intrinsics, Rig};
 pub use features::{Cylinder, Keypoint, PointFeature, ToolModel};

@@ -23,7 +23,7 @@ pub fn uniform_symmetric<T: Real, R: Rng + ?Sized>(rng: &mut R, halfwidth: T) ->
 #[inline]
 pub fn standard_normal<T: Real, R: Rng + ?Sized>(rng: &mut R) -> T {
     let (r, angle): (T, T) = box_muller(rng);
-    r * angle.cos()
+    r * angle.sincos().1
 }
 
 /// Box-Muller's radius and angle from two uniform draws: the pair of
@@ -43,7 +43,7 @@ fn box_muller<T: Real, R: Rng + ?Sized>(rng: &mut R) -> (T, T) {
 pub fn fill_standard_normal<T: Real, R: Rng + ?Sized>(rng: &mut R, out: &mut [T]) {
     for pair in out.chunks_mut(2) {
         let (r, angle): (T, T) = box_muller(rng);
-        let (s, c) = angle.sin_cos();
+        let (s, c) = angle.sincos();
         pair[0] = r * c;
         if let Some(x) = pair.get_mut(1) {
             *x = r * s;

@@ -27,6 +27,11 @@ pub trait Real: RealField + Copy + sealed::Sealed {
     /// Uses only as many bits as the mantissa holds so the result is never 0
     /// (Box-Muller takes its logarithm) and never 1.
     fn unit_open(bits: u64) -> Self;
+    /// `(sin x, cos x)` as the library computes them: f64 through nalgebra
+    /// (std or libm); f32 through a single-precision kernel (`trig`), since
+    /// libm's f32 sine and cosine run in software doubles on an FPU without
+    /// them.
+    fn sincos(self) -> (Self, Self);
 }
 
 impl Real for f32 {
@@ -45,6 +50,10 @@ impl Real for f32 {
         let k = (bits >> 41) as u32;
         (k as f32 + 0.5) * (1.0 / 8_388_608.0)
     }
+    #[inline]
+    fn sincos(self) -> (f32, f32) {
+        crate::trig::sin_cos(self)
+    }
 }
 
 impl Real for f64 {
@@ -61,5 +70,9 @@ impl Real for f64 {
     fn unit_open(bits: u64) -> f64 {
         let k = bits >> 12; // 52 bits
         (k as f64 + 0.5) * (1.0 / 4_503_599_627_370_496.0)
+    }
+    #[inline]
+    fn sincos(self) -> (f64, f64) {
+        nalgebra::ComplexField::sin_cos(self)
     }
 }

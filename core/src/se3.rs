@@ -7,7 +7,7 @@
 
 use crate::Real;
 use nalgebra::{
-    Isometry3, Matrix3, Matrix4, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3,
+    Isometry3, Matrix3, Matrix4, Quaternion, Rotation3, Translation3, Unit, UnitQuaternion, Vector3,
 };
 
 /// A rigid transform `a_from_b` (maps coordinates in frame b to frame a).
@@ -25,9 +25,18 @@ pub fn so3_exp<T: Real>(w: &Vector3<T>) -> UnitQuaternion<T> {
         (half - theta2 / T::of(48.0), T::one() - theta2 / T::of(8.0))
     } else {
         let theta = theta2.sqrt();
-        ((theta * half).sin() / theta, (theta * half).cos())
+        let (s, c) = (theta * half).sincos();
+        (s / theta, c)
     };
     UnitQuaternion::new_unchecked(Quaternion::new(c, w.x * s, w.y * s, w.z * s))
+}
+
+/// The rotation by `angle` about a unit `axis`: nalgebra's
+/// `UnitQuaternion::from_axis_angle`, with the library's sine and cosine
+/// ([`Real::sincos`], single precision in f32).
+pub fn rotation_about<T: Real>(axis: &Unit<Vector3<T>>, angle: T) -> UnitQuaternion<T> {
+    let (s, c) = (angle * T::of(0.5)).sincos();
+    UnitQuaternion::new_unchecked(Quaternion::from_parts(c, axis.into_inner() * s))
 }
 
 /// Rotation logarithm: the axis-angle vector of `q`, with angle in [0, pi].

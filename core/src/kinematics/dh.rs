@@ -2,10 +2,10 @@
 //! `T_x(alpha, a) T_z(theta_i, d_i)` (FORMATS.md; the paper's joint transform).
 
 use super::{JointKind, Kinematics};
-use crate::se3::Pose;
+use crate::se3::{rotation_about, Pose};
 use crate::Real;
 use heapless::Vec;
-use nalgebra::{Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Translation3, Vector3};
 
 /// The most serial joints a [`DhChain`] holds (a 7-DoF arm plus spares).
 pub const MAX_JOINTS: usize = 12;
@@ -32,7 +32,7 @@ impl<T: Real> DhJoint<T> {
     fn tx(&self) -> Pose<T> {
         Pose::from_parts(
             Translation3::new(self.a, T::zero(), T::zero()),
-            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), self.alpha),
+            rotation_about(&Vector3::x_axis(), self.alpha),
         )
     }
 
@@ -40,7 +40,7 @@ impl<T: Real> DhJoint<T> {
     fn tz(theta: T, d: T) -> Pose<T> {
         Pose::from_parts(
             Translation3::new(T::zero(), T::zero(), d),
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta),
+            rotation_about(&Vector3::z_axis(), theta),
         )
     }
 
@@ -162,7 +162,7 @@ impl<T: Real, const J: usize> Kinematics<T> for DhChain<T, J> {
         let angle = if b == 0 { half } else { -half };
         Pose::from_parts(
             Translation3::identity(),
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle),
+            rotation_about(&Vector3::z_axis(), angle),
         )
     }
     fn end_effector_offset(&self) -> Pose<T> {
