@@ -7,8 +7,16 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#if !defined(LUMPED_EMBEDDED)
 // Particle capacity of a tracker (the `particles` of a `LumpedConfig` may be less).
 #define LUMPED_MAX_PARTICLES 2048
+#endif
+
+#if defined(LUMPED_EMBEDDED)
+// Particle capacity of a tracker in the firmware variant (feature
+// `embedded`, `LUMPED_EMBEDDED` in C).
+#define LUMPED_MAX_PARTICLES 256
+#endif
 
 // Joint-error state capacity (tool and camera-arm readings, camera noise).
 #define LUMPED_MAX_STATE 16

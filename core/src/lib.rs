@@ -97,7 +97,9 @@
 
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
-#![forbid(unsafe_code)]
+// One function writes a tracker in place (`Tracker::init_in`); nothing
+// else may use unsafe code.
+#![deny(unsafe_code)]
 // `!(x > y)` is deliberate throughout: it is also true when x is NaN, which
 // is how degenerate input is caught before it reaches the filter state.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

@@ -68,7 +68,8 @@ pub(crate) fn chain(r: &LumpedRobot) -> Result<DhChain<Scalar>, LumpedStatus> {
             x if x == LumpedJointKind::Prismatic as i32 => JointKind::Prismatic,
             _ => return Err(LumpedStatus::InvalidArgument),
         };
-        let j = DhJoint { kind, alpha: row.alpha, a: row.a, theta: row.theta, d: row.d, offset: row.offset };
+        let r = Scalar::of;
+        let j = DhJoint { kind, alpha: r(row.alpha), a: r(row.a), theta: r(row.theta), d: r(row.d), offset: r(row.offset) };
         dh.push(j).map_err(|_| LumpedStatus::InvalidLength)?;
     }
     let mut c = DhChain::new(&dh).map_err(|_| LumpedStatus::InvalidArgument)?;
@@ -87,7 +88,7 @@ pub(crate) fn model(r: &LumpedRobot) -> Result<ToolModel<Scalar>, LumpedStatus> 
     let mut m = ToolModel::new();
     let v3 = |p: &[f64; 3]| -> Result<Vector3<Scalar>, LumpedStatus> {
         finite(p)?;
-        Ok(Vector3::new(p[0], p[1], p[2]))
+        Ok(Vector3::new(Scalar::of(p[0]), Scalar::of(p[1]), Scalar::of(p[2])))
     };
     let full = |_| LumpedStatus::InvalidLength;
     for p in slice(r.points, r.point_count)? {
@@ -95,7 +96,7 @@ pub(crate) fn model(r: &LumpedRobot) -> Result<ToolModel<Scalar>, LumpedStatus> 
     }
     for c in slice(r.cylinders, r.cylinder_count)? {
         finite(&[c.radius])?;
-        let cyl = Cylinder { link: link(c.link)?, point: v3(&c.point)?, direction: v3(&c.direction)?, radius: c.radius };
+        let cyl = Cylinder { link: link(c.link)?, point: v3(&c.point)?, direction: v3(&c.direction)?, radius: Scalar::of(c.radius) };
         m.add_cylinder(cyl).map_err(|e| match e {
             lumped::features::FeatureError::Full => LumpedStatus::InvalidLength,
             _ => LumpedStatus::InvalidArgument,
@@ -119,7 +120,8 @@ pub(crate) fn scene_without_robot(s: &LumpedSetup) -> Result<Scene<Scalar, DhCha
     let mut rig = Rig::new();
     for c in cams {
         finite(&[c.width, c.height, c.fx, c.fy, c.cx, c.cy])?;
-        let intrinsics = Intrinsics { width: c.width, height: c.height, fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy };
+        let r = Scalar::of;
+        let intrinsics = Intrinsics { width: r(c.width), height: r(c.height), fx: r(c.fx), fy: r(c.fy), cx: r(c.cx), cy: r(c.cy) };
         let camera = Camera { intrinsics, camera_from_rig: pose16(c.camera_from_rig.as_ptr())? };
         rig.add(camera).map_err(|_| LumpedStatus::InvalidArgument)?;
     }
@@ -146,7 +148,7 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         }
         let v = v.get(..n).ok_or(LumpedStatus::InvalidLength)?;
         finite(v)?;
-        Ok(bounded::collect(v.iter().copied()))
+        Ok(bounded::collect(v.iter().map(|x| Scalar::of(*x))))
     };
     let scalars = [
         c.resample_threshold, c.point_gamma, c.point_max_cost, c.edge_gamma_rho, c.edge_gamma_phi,
@@ -156,29 +158,30 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
     finite(&c.lumped_init_std)?;
     finite(&c.lumped_walk_std)?;
     let mut noise = list(&c.camera_joint_noise_std, c.camera_joint_count)?;
-    if noise.iter().all(|x| *x == 0.0) {
+    if noise.iter().all(|x| *x == Scalar::of(0.0)) {
         noise.clear();
     }
+    let r = Scalar::of;
     let config = Config {
         mode: mode(c.mode)?,
-        resample_threshold: c.resample_threshold,
-        lumped_init_std: c.lumped_init_std,
-        lumped_walk_std: c.lumped_walk_std,
+        resample_threshold: r(c.resample_threshold),
+        lumped_init_std: c.lumped_init_std.map(r),
+        lumped_walk_std: c.lumped_walk_std.map(r),
         joint_init_halfwidth: list(&c.joint_init_halfwidth, c.joint_count)?,
         joint_walk_std: list(&c.joint_walk_std, c.joint_count)?,
         camera_joint_init_halfwidth: list(&c.camera_joint_init_halfwidth, c.camera_joint_count)?,
         camera_joint_walk_std: list(&c.camera_joint_walk_std, c.camera_joint_count)?,
         camera_joint_noise_std: noise,
-        point_gamma: c.point_gamma,
-        point_max_cost: c.point_max_cost,
-        edge_gamma_rho: c.edge_gamma_rho,
-        edge_gamma_phi: c.edge_gamma_phi,
-        edge_max_cost: c.edge_max_cost,
-        keypoint_gamma: c.keypoint_gamma,
-        keypoint_max_cost: c.keypoint_max_cost,
+        point_gamma: r(c.point_gamma),
+        point_max_cost: r(c.point_max_cost),
+        edge_gamma_rho: r(c.edge_gamma_rho),
+        edge_gamma_phi: r(c.edge_gamma_phi),
+        edge_max_cost: r(c.edge_max_cost),
+        keypoint_gamma: r(c.keypoint_gamma),
+        keypoint_max_cost: r(c.keypoint_max_cost),
         lost_after: u16::try_from(c.lost_after).map_err(|_| LumpedStatus::InvalidArgument)?,
         max_stages: c.max_stages as usize,
-        stage_jitter: c.stage_jitter,
+        stage_jitter: r(c.stage_jitter),
         init_tries: c.init_tries as usize,
         step_tries: c.step_tries as usize,
         noise_search: c.noise_search as usize,

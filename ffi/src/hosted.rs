@@ -2,7 +2,7 @@
 //! and recorded sequence files for C replays.
 
 use crate::types::*;
-use crate::{build, build_with, guard, handle, make, out, slice, LumpedTracker};
+use crate::{guard, handle, make_at, out, parts, parts_with, slice, LumpedTracker, Parts, Scalar};
 use core::ffi::c_char;
 use lumped::Mode;
 use lumped_tools::format::Sequence;
@@ -16,8 +16,7 @@ pub extern "C" fn lumped_tracker_new(
 ) -> LumpedStatus {
     guard(|| {
         let o = out(out_tracker)?;
-        let t = Box::new(build(setup, config)?);
-        *o = Box::into_raw(t);
+        *o = Box::into_raw(boxed(parts(setup, config)?)?);
         Ok(())
     })
 }
@@ -48,8 +47,8 @@ fn tracker_from_sequence(
     seed: u64,
 ) -> Result<Box<LumpedTracker>, LumpedStatus> {
     let m: Mode = crate::convert::mode(mode)?;
-    let scene = seq.scene::<f64>().map_err(|_| LumpedStatus::Parse)?;
-    let config = seq.config::<f64>(m).map_err(|_| LumpedStatus::Parse)?;
+    let scene = seq.scene::<Scalar>().map_err(|_| LumpedStatus::Parse)?;
+    let config = seq.config::<Scalar>(m).map_err(|_| LumpedStatus::Parse)?;
     let n = match particles {
         0 => seq.suggested_particles(),
         n => n as usize,
@@ -57,7 +56,20 @@ fn tracker_from_sequence(
     if n > LUMPED_MAX_PARTICLES {
         return Err(LumpedStatus::InvalidArgument);
     }
-    Ok(Box::new(make(scene, config, n, seed)?))
+    boxed(Parts { scene, config, particles: n, seed })
+}
+
+/// A heap tracker, made in place in its allocation (see `make_at`).
+#[allow(unsafe_code)]
+fn boxed(p: Parts) -> Result<Box<LumpedTracker>, LumpedStatus> {
+    let mut b = Box::<LumpedTracker>::new_uninit();
+    // SAFETY: a fresh, aligned allocation for one `LumpedTracker`; after
+    // `make_at` succeeds it holds one in full. On error the allocation is
+    // freed without dropping anything in it.
+    unsafe {
+        make_at(b.as_mut_ptr(), p)?;
+        Ok(b.assume_init())
+    }
 }
 
 /// Creates a heap tracker from a FORMATS.md sequence header (the JSON object
@@ -102,10 +114,9 @@ pub extern "C" fn lumped_tracker_new_with_robot_json(
         let text = core::str::from_utf8(bytes).map_err(|_| LumpedStatus::Parse)?;
         let desc: lumped_tools::format::RobotDescription =
             lumped_tools::format::parse_json(text, 0).map_err(|_| LumpedStatus::Parse)?;
-        let robot = desc.chain::<f64>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
-        let model = desc.model::<f64>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
-        let t = build_with(setup, config, Some(robot), Some(model))?;
-        *o = Box::into_raw(Box::new(t));
+        let robot = desc.chain::<Scalar>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
+        let model = desc.model::<Scalar>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
+        *o = Box::into_raw(boxed(parts_with(setup, config, Some(robot), Some(model))?)?);
         Ok(())
     })
 }
@@ -137,8 +148,8 @@ pub extern "C" fn lumped_tracker_new_with_dvrk_files(
         }
         let arm = path(arm_path)?;
         let tool = if tool_path.is_null() { None } else { Some(path(tool_path)?) };
-        let robot = lumped_tools::dvrk::load::<f64>(&arm, tool.as_deref()).map_err(|_| LumpedStatus::Parse)?;
-        *o = Box::into_raw(Box::new(build_with(setup, config, Some(robot), None)?));
+        let robot = lumped_tools::dvrk::load::<Scalar>(&arm, tool.as_deref()).map_err(|_| LumpedStatus::Parse)?;
+        *o = Box::into_raw(boxed(parts_with(setup, config, Some(robot), None)?)?);
         Ok(())
     })
 }

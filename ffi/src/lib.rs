@@ -31,9 +31,14 @@ use lumped::{DhChain, Real, Tracker};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-/// The scalar the tracker computes in: `f64`, or `f32` with feature `single`
-/// (not yet offered; the C side always uses `double`).
+/// The scalar the tracker computes in: `f64`, or `f32` with feature
+/// `embedded` (the C side always passes `double`s).
+#[cfg(not(feature = "embedded"))]
 pub type Scalar = f64;
+/// The scalar the tracker computes in: `f32` (feature `embedded`; the C
+/// side always passes `double`s).
+#[cfg(feature = "embedded")]
+pub type Scalar = f32;
 
 /// The tracker behind a `LumpedTracker*`.
 type Core = Tracker<Scalar, DhChain<Scalar>, LUMPED_MAX_PARTICLES, LUMPED_MAX_STATE>;
@@ -196,26 +201,44 @@ pub extern "C" fn lumped_tracker_align() -> usize {
     core::mem::align_of::<LumpedTracker>()
 }
 
-/// A live tracker and its RNG, seeded, from core values.
-fn make(
+/// What a tracker is made from: the scene, settings, particles and seed.
+pub(crate) struct Parts {
     scene: lumped::Scene<Scalar, DhChain<Scalar>>,
     config: lumped::Config<Scalar>,
     particles: usize,
     seed: u64,
-) -> Result<LumpedTracker, LumpedStatus> {
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    let tracker = Core::with_particles(scene, config, particles, &mut rng).map_err(convert::setup_status)?;
-    Ok(LumpedTracker { magic: MAGIC, tracker, rng })
 }
 
-/// Builds the tracker from C descriptions. `robot` (kinematics) replaces the
-/// setup's DH rows and `model` its features, each when given.
-fn build_with(
+/// Makes the tracker in place at `at`, so that it never passes through the
+/// stack (which on a microcontroller would cost more than the tracker).
+///
+/// # Safety
+/// `at` is valid for writes of one `LumpedTracker` and aligned. On error
+/// the memory holds no tracker (and its magic is not written).
+#[allow(unsafe_code)]
+pub(crate) unsafe fn make_at(at: *mut LumpedTracker, p: Parts) -> Result<(), LumpedStatus> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(p.seed);
+    // SAFETY: the field lies inside `*at` (valid and aligned, by the
+    // contract); `MaybeUninit` has no validity requirement.
+    let slot = unsafe { &mut *core::ptr::addr_of_mut!((*at).tracker).cast::<core::mem::MaybeUninit<Core>>() };
+    Core::init_in(slot, p.scene, p.config, p.particles, &mut rng).map_err(convert::setup_status)?;
+    // SAFETY: as above; the magic goes last, so a tracker whose set-up
+    // failed never looks live.
+    unsafe {
+        core::ptr::addr_of_mut!((*at).rng).write(rng);
+        core::ptr::addr_of_mut!((*at).magic).write(MAGIC);
+    }
+    Ok(())
+}
+
+/// Reads the C descriptions into [`Parts`]. `robot` (kinematics) replaces
+/// the setup's DH rows and `model` its features, each when given.
+pub(crate) fn parts_with(
     setup: *const LumpedSetup,
     config: *const LumpedConfig,
     robot: Option<DhChain<Scalar>>,
     model: Option<lumped::ToolModel<Scalar>>,
-) -> Result<LumpedTracker, LumpedStatus> {
+) -> Result<Parts, LumpedStatus> {
     let s = input(setup)?;
     let mut scene = convert::scene_without_robot(s)?;
     scene.robot = match robot {
@@ -226,13 +249,13 @@ fn build_with(
         Some(m) => m,
         None => convert::model(&s.robot)?,
     };
-    let (core_config, particles, seed) = config_from_c(input(config)?)?;
-    make(scene, core_config, particles, seed)
+    let (config, particles, seed) = config_from_c(input(config)?)?;
+    Ok(Parts { scene, config, particles, seed })
 }
 
-/// Builds the tracker from C descriptions.
-fn build(setup: *const LumpedSetup, config: *const LumpedConfig) -> Result<LumpedTracker, LumpedStatus> {
-    build_with(setup, config, None, None)
+/// Reads the C descriptions into [`Parts`].
+pub(crate) fn parts(setup: *const LumpedSetup, config: *const LumpedConfig) -> Result<Parts, LumpedStatus> {
+    parts_with(setup, config, None, None)
 }
 
 /// Creates a tracker in caller memory `mem` of `len` bytes (at least
@@ -259,11 +282,10 @@ pub extern "C" fn lumped_tracker_init(
         if !mem.cast::<LumpedTracker>().is_aligned() {
             return Err(LumpedStatus::Misaligned);
         }
-        let t = build(setup, config)?;
         let p = mem.cast::<LumpedTracker>();
         // SAFETY: `mem` is non-null, aligned and large enough (checked above);
         // the caller hands it over for the tracker's lifetime.
-        unsafe { p.write(t) };
+        unsafe { make_at(p, parts(setup, config)?)? };
         *o = p;
         Ok(())
     })
@@ -482,9 +504,10 @@ pub extern "C" fn lumped_tracker_position_step(
         let ot = out(out_target.cast::<[f64; 3]>())?;
         let oe = out(out_error)?;
         let base = h.tracker.camera_from_virtual_base().ok_or(LumpedStatus::NoFrameYet)?;
-        let s = position_step(&base, &Point3::from(*g), &Point3::from(*e), max_step).map_err(|_| LumpedStatus::InvalidArgument)?;
-        *ot = [s.target.x, s.target.y, s.target.z];
-        *oe = s.error;
+        let p = |v: &[f64; 3]| Point3::new(Scalar::of(v[0]), Scalar::of(v[1]), Scalar::of(v[2]));
+        let s = position_step(&base, &p(g), &p(e), Scalar::of(max_step)).map_err(|_| LumpedStatus::InvalidArgument)?;
+        *ot = [s.target.x.to_f64(), s.target.y.to_f64(), s.target.z.to_f64()];
+        *oe = s.error.to_f64();
         Ok(())
     })
 }
@@ -503,16 +526,18 @@ pub extern "C" fn lumped_tracker_orientation_target(
         let g = input(goal_rotation.cast::<[f64; 9]>())?;
         let o = out(out_rotation.cast::<[f64; 9]>())?;
         let base = h.tracker.camera_from_virtual_base().ok_or(LumpedStatus::NoFrameYet)?;
-        let mut m = [[0.0; 4]; 4];
-        for r in 0..3 {
-            m[r][..3].copy_from_slice(&g[3 * r..3 * r + 3]);
+        let mut m = [[Scalar::of(0.0); 4]; 4];
+        for (row, src) in m.iter_mut().zip(g.chunks_exact(3)) {
+            for (x, v) in row.iter_mut().zip(src) {
+                *x = Scalar::of(*v);
+            }
         }
-        m[3][3] = 1.0;
+        m[3][3] = Scalar::of(1.0);
         let goal = lumped::se3::pose_from_rows(&m).map_err(|_| LumpedStatus::NotRigid)?;
-        let q: UnitQuaternion<f64> = orientation_target(&base, &goal.rotation);
-        let r: Rotation3<f64> = q.to_rotation_matrix();
+        let q: UnitQuaternion<Scalar> = orientation_target(&base, &goal.rotation);
+        let r: Rotation3<Scalar> = q.to_rotation_matrix();
         for (i, x) in o.iter_mut().enumerate() {
-            *x = r[(i / 3, i % 3)];
+            *x = r[(i / 3, i % 3)].to_f64();
         }
         Ok(())
     })

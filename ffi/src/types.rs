@@ -3,7 +3,12 @@
 use lumped::{Config, Diagnostics, KeypointCombination, Mode};
 
 /// Particle capacity of a tracker (the `particles` of a `LumpedConfig` may be less).
+#[cfg(not(feature = "embedded"))]
 pub const LUMPED_MAX_PARTICLES: usize = 2048;
+/// Particle capacity of a tracker in the firmware variant (feature
+/// `embedded`, `LUMPED_EMBEDDED` in C).
+#[cfg(feature = "embedded")]
+pub const LUMPED_MAX_PARTICLES: usize = 256;
 /// Joint-error state capacity (tool and camera-arm readings, camera noise).
 pub const LUMPED_MAX_STATE: usize = 16;
 /// Most readings of one robot: serial joints plus a jaw.

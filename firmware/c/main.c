@@ -2,7 +2,11 @@
  * (lumped_tracker_init, no allocator), the sequence comes from the
  * generated sequence.h (lumped_tools::blob::c_source), and each frame's
  * Lumped Error is printed as the bits of its six doubles, the lines the
- * host twin (lumped-firmware-host --f64) prints for the same blob. */
+ * host twin (lumped-firmware-host --f64) prints for the same blob.
+ *
+ * Built with -DLUMPED_EMBEDDED against liblumped_ffi.a of feature
+ * `embedded`, the tracker computes in f32 with capacity for 256 particles;
+ * the doubles printed are then f32 values, widened exactly. */
 #include <stddef.h>
 #include <stdint.h>
 #include "lumped.h"
@@ -11,8 +15,30 @@
 void semihost_write(const char *s);
 
 /* Room for the tracker: checked against lumped_tracker_size() at run time. */
+#if defined(LUMPED_EMBEDDED)
+#define TRACKER_BYTES (32u * 1024u)
+#else
 #define TRACKER_BYTES (1536u * 1024u)
+#endif
 static unsigned char tracker_memory[TRACKER_BYTES] __attribute__((aligned(16)));
+
+/* Peak stack by painting: a pattern below main's frame, scanned at the end. */
+#define PAINT_WORDS (64u * 1024u)
+#define PAINT 0xa5a55a5au
+static volatile uint32_t *paint_top;
+
+static void __attribute__((noinline)) paint_stack(void) {
+    /* Leave this function's own frame alone: start 256 bytes below it. */
+    volatile uint32_t *top = (volatile uint32_t *)__builtin_frame_address(0) - 64;
+    for (uint32_t i = 1; i <= PAINT_WORDS; ++i) top[-(int32_t)i] = PAINT;
+    paint_top = top;
+}
+
+static size_t stack_peak(void) {
+    uint32_t i = PAINT_WORDS;
+    while (i > 0 && paint_top[-(int32_t)i] == PAINT) --i;
+    return (size_t)i * 4u;
+}
 
 static char *put_hex(char *p, uint64_t x, int digits) {
     for (int i = digits - 1; i >= 0; --i) *p++ = "0123456789abcdef"[(x >> (4 * i)) & 0xf];
@@ -38,7 +64,17 @@ static void fail(const char *what, int status) {
     semihost_write(line);
 }
 
+static void report_stack(void) {
+    char line[48], *p = line;
+    for (const char *s = "stack_peak_bytes "; *s; ) *p++ = *s++;
+    p = put_dec(p, stack_peak());
+    *p++ = '\n';
+    *p = 0;
+    semihost_write(line);
+}
+
 int main(void) {
+    paint_stack();
     char line[160], *p = line;
     p = put_dec(p, lumped_tracker_size());
     for (const char *s = " tracker bytes\n"; *s; ) *p++ = *s++;
@@ -74,5 +110,6 @@ int main(void) {
         *p = 0;
         semihost_write(line);
     }
+    report_stack();
     return 0;
 }

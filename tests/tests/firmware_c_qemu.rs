@@ -8,8 +8,12 @@
 //! arithmetic is IEEE on both.
 //!
 //! The library is built with `panic-never`: its panic handler calls a symbol
-//! that exists nowhere, so the firmware links only if no panic path survives
-//! in the code the C `main` reaches (the whole C ABI it calls).
+//! that exists nowhere, and every C ABI function is kept in the link, so the
+//! firmware links only if no panic path survives anywhere in the C ABI.
+//!
+//! Two builds: the library's f64 arithmetic (against the twin in f64), and
+//! the firmware variant (feature `embedded`: f32, 256 particles) against the
+//! twin in f32.
 
 use lumped::Mode;
 use lumped_tests::sequence;
@@ -36,44 +40,80 @@ fn ok(o: std::process::Output, what: &str) -> String {
     String::from_utf8(o.stdout).unwrap()
 }
 
-#[test]
-fn c_firmware_on_qemu_matches_the_host_bit_for_bit() {
+/// The C firmware's build: the library's features and the C define that
+/// selects the matching header constants.
+#[derive(Clone, Copy)]
+enum Variant {
+    /// f64, capacity 2048 (the hosted library's arithmetic).
+    Double,
+    /// f32, capacity 256 (feature `embedded`, `LUMPED_EMBEDDED`).
+    Embedded,
+}
+
+/// Builds and runs the C firmware; returns its output and the host twin's
+/// estimates as the bits of doubles.
+fn run(variant: Variant) -> (String, Vec<String>) {
     let seq = sequence("psm_stationary_seed1");
     let (frames, particles, seed) = (12, 64, 11);
-    let dir = std::env::temp_dir().join(format!("lumped-c-firmware-{}", std::process::id()));
+    let name = match variant {
+        Variant::Double => "double",
+        Variant::Embedded => "embedded",
+    };
+    let dir = std::env::temp_dir().join(format!("lumped-c-firmware-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let blob = dir.join("sequence.bin");
     std::fs::write(&blob, lumped_tools::blob::encode(&seq, Mode::LumpedJoints, particles, seed, frames).unwrap()).unwrap();
     std::fs::write(dir.join("sequence.h"), lumped_tools::blob::c_source(&seq, Mode::LumpedJoints, particles, seed, frames).unwrap()).unwrap();
 
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let (features, define) = match variant {
+        Variant::Double => ("panic-never", None),
+        Variant::Embedded => ("panic-never,embedded", Some("-DLUMPED_EMBEDDED")),
+    };
+    // Its own target directory per variant, so the two builds do not
+    // overwrite each other's liblumped_ffi.a.
+    let target_dir = root().join("target/c-firmware").join(name);
     ok(
         clean(&cargo)
             .current_dir(root())
-            .args(["build", "-p", "lumped-ffi", "--release", "--no-default-features", "--features", "panic-never"])
-            .args(["--target", "thumbv7em-none-eabihf"])
+            .args(["build", "-p", "lumped-ffi", "--release", "--no-default-features", "--features", features])
+            .args(["--target", "thumbv7em-none-eabihf", "--target-dir"])
+            .arg(&target_dir)
             .output()
             .unwrap(),
         "no_std liblumped_ffi.a build",
     );
-    let lib = root().join("target/thumbv7em-none-eabihf/release/liblumped_ffi.a");
+    let lib = target_dir.join("thumbv7em-none-eabihf/release/liblumped_ffi.a");
     let elf = dir.join("c-firmware.elf");
+    // Every function of the C ABI stays in the link (-u), so the
+    // panic-never check covers all of it, not only what main.c calls.
+    let header = std::fs::read_to_string(root().join("include/lumped.h")).unwrap();
+    let exports: Vec<String> = header
+        .split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .filter(|w| w.starts_with("lumped_"))
+        .map(|w| format!("-Wl,-u,{w}"))
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    assert!(exports.len() > 20, "{exports:?}");
     let link = Command::new("arm-none-eabi-gcc")
-            .args(["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-O2", "-std=c11"])
-            .args(["-Wall", "-Wextra", "-Werror", "-ffreestanding", "-nostdlib", "-Wl,--gc-sections"])
-            .arg("-I")
-            .arg(root().join("include"))
-            .arg("-I")
-            .arg(&dir)
-            .arg("-T")
-            .arg(root().join("firmware/c/link.ld"))
-            .arg(root().join("firmware/c/startup.c"))
-            .arg(root().join("firmware/c/main.c"))
-            .arg(&lib)
-            .args(["-lgcc", "-o"])
-            .arg(&elf)
-            .output()
-            .unwrap();
+        .args(["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-O2", "-std=c11"])
+        .args(["-Wall", "-Wextra", "-Werror", "-ffreestanding", "-nostdlib", "-Wl,--gc-sections"])
+        .args(define)
+        .args(&exports)
+        .arg("-I")
+        .arg(root().join("include"))
+        .arg("-I")
+        .arg(&dir)
+        .arg("-T")
+        .arg(root().join("firmware/c/link.ld"))
+        .arg(root().join("firmware/c/startup.c"))
+        .arg(root().join("firmware/c/main.c"))
+        .arg(&lib)
+        .args(["-lgcc", "-o"])
+        .arg(&elf)
+        .output()
+        .unwrap();
     let stderr = String::from_utf8_lossy(&link.stderr);
     assert!(
         !stderr.contains("lumped_panic_is_reachable"),
@@ -89,21 +129,50 @@ fn c_firmware_on_qemu_matches_the_host_bit_for_bit() {
             .unwrap(),
         "qemu",
     );
-    assert!(device.lines().any(|l| l.ends_with(" tracker bytes")), "{device}");
-    let host = ok(
-        clean(&cargo)
-            .current_dir(root().join("firmware"))
-            .args(["run", "--release", "-q", "-p", "lumped-firmware-host", "--", "--f64"])
-            .arg(&blob)
-            .env("LUMPED_BLOB", &blob)
-            .output()
-            .unwrap(),
-        "host twin (f64)",
-    );
-    let estimates: Vec<&str> = device.lines().filter(|l| l.starts_with("frame ")).collect();
-    assert_eq!(estimates.len(), frames, "{device}");
-    assert_eq!(host.lines().count(), frames);
-    for (d, h) in estimates.iter().zip(host.lines()) {
-        assert_eq!(*d, h, "C firmware and host differ");
+    let mut twin = clean(&cargo);
+    twin.current_dir(root().join("firmware")).args(["run", "--release", "-q", "-p", "lumped-firmware-host", "--"]);
+    if let Variant::Double = variant {
+        twin.arg("--f64");
     }
+    let host = ok(twin.arg(&blob).env("LUMPED_BLOB", &blob).output().unwrap(), "host twin");
+    // The twin prints f32 bits in f32; the C ABI hands out doubles, the same
+    // values widened exactly.
+    let widen = |line: &str| -> String {
+        let mut w = line.split(' ');
+        let head = format!("{} {}", w.next().unwrap(), w.next().unwrap());
+        let bits = w.map(|h| {
+            let x = u64::from_str_radix(h, 16).unwrap();
+            let d = if h.len() == 8 { f32::from_bits(x as u32) as f64 } else { f64::from_bits(x) };
+            format!("{:016x}", d.to_bits())
+        });
+        std::iter::once(head).chain(bits).collect::<Vec<_>>().join(" ")
+    };
+    let host: Vec<String> = host.lines().map(widen).collect();
+    assert_eq!(host.len(), frames);
+    (device, host)
+}
+
+fn matches_the_host(variant: Variant) -> String {
+    let (device, host) = run(variant);
+    assert!(device.lines().any(|l| l.ends_with(" tracker bytes")), "{device}");
+    assert!(device.lines().any(|l| l.starts_with("stack_peak_bytes ")), "{device}");
+    let estimates: Vec<&str> = device.lines().filter(|l| l.starts_with("frame ")).collect();
+    assert_eq!(estimates.len(), host.len(), "{device}");
+    for (d, h) in estimates.iter().zip(&host) {
+        assert_eq!(*d, h.as_str(), "C firmware and host differ");
+    }
+    device
+}
+
+#[test]
+fn c_firmware_on_qemu_matches_the_host_bit_for_bit() {
+    matches_the_host(Variant::Double);
+}
+
+/// The firmware variant: f32, 256 particles, in a 32 KiB buffer.
+#[test]
+fn embedded_c_firmware_on_qemu_matches_the_f32_host_bit_for_bit() {
+    let device = matches_the_host(Variant::Embedded);
+    let bytes: usize = device.lines().find_map(|l| l.strip_suffix(" tracker bytes")).unwrap().parse().unwrap();
+    assert!(bytes <= 32 * 1024, "{bytes}");
 }

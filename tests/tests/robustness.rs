@@ -217,3 +217,39 @@ fn non_rigid_calibration_is_rejected_with_its_field() {
     assert_eq!(e.field, "camera_from_base");
     assert!(e.message.contains("rigid"), "{e}");
 }
+
+/// `Tracker::init_in` writes every field: built over memory full of a
+/// byte pattern it equals a tracker built by value (`PartialEq` compares
+/// all of it, scratch included), and tracks the same bits; a refused set-up
+/// leaves the memory untouched.
+#[test]
+#[allow(unsafe_code)]
+fn a_tracker_built_in_place_over_garbage_equals_one_built_by_value() {
+    use std::mem::MaybeUninit;
+    let seq = sequence("psm_stationary_seed1");
+    let (mut by_value, mut rng_a) = tracker::<f64>(&seq, Mode::LumpedJoints, 5);
+    let mut slot: Box<MaybeUninit<Small<f64>>> = Box::new_uninit();
+    // SAFETY: writes bytes into the slot's own allocation; no value is read.
+    unsafe { std::ptr::write_bytes(slot.as_mut_ptr().cast::<u8>(), 0xA5, std::mem::size_of::<Small<f64>>()) };
+    let bytes = |s: &MaybeUninit<Small<f64>>| -> Vec<u8> {
+        // SAFETY: every byte was written just above.
+        unsafe { std::slice::from_raw_parts(s.as_ptr().cast::<u8>(), 64).to_vec() }
+    };
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+    let refused = Small::<f64>::init_in(&mut slot, seq.scene().unwrap(), seq.config(Mode::LumpedJoints).unwrap(), 0, &mut rng);
+    assert!(refused.is_err());
+    assert!(bytes(&slot).iter().all(|&b| b == 0xA5), "a refused set-up wrote to the slot");
+
+    let mut rng_b = Xoshiro256PlusPlus::seed_from_u64(5);
+    let in_place =
+        Small::<f64>::init_in(&mut slot, seq.scene().unwrap(), seq.config(Mode::LumpedJoints).unwrap(), 64, &mut rng_b).unwrap();
+    assert!(*in_place == *by_value, "a field was left as the pattern");
+    for f in seq.frames.iter().take(20) {
+        let input = owned::<f64>(&seq, f);
+        let obs = input.observations();
+        let frame = Frame { joints: &input.joints, camera_joints: &input.camera_joints, cameras: &obs };
+        by_value.step(&frame, &mut rng_a).unwrap();
+        in_place.step(&frame, &mut rng_b).unwrap();
+        assert_eq!(in_place.estimate().lumped.map(f64::to_bits), by_value.estimate().lumped.map(f64::to_bits));
+    }
+}

@@ -44,6 +44,8 @@ use crate::kinematics::{Kinematics, Link, MAX_JOINTS};
 use crate::rng;
 use crate::se3::{pose_from_vector, so3_log, Pose};
 use crate::Real;
+use core::mem::MaybeUninit;
+use core::ptr::addr_of_mut;
 use heapless::Vec;
 use likelihood::{FrameData, Score};
 use nalgebra::Vector3;
@@ -179,6 +181,27 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         particles: usize,
         rng: &mut R,
     ) -> Result<Self, SetupError> {
+        let mut slot = MaybeUninit::uninit();
+        Self::init_in(&mut slot, scene, config, particles, rng)?;
+        // SAFETY: `init_in` returned Ok, so it initialised `slot` in full.
+        #[allow(unsafe_code)]
+        Ok(unsafe { slot.assume_init() })
+    }
+
+    /// As [`Tracker::with_particles`], built where it will live: in `slot`
+    /// (a `static`, a caller's buffer) rather than on the stack and then
+    /// moved. A tracker is tens of kilobytes, and built by value it passes
+    /// through the stack two or three times on its way, which on a Cortex-M
+    /// costs more RAM than the tracker itself. On error `slot` is left as
+    /// it was (nothing is written before the scene and settings pass).
+    #[allow(unsafe_code)]
+    pub fn init_in<'a, R: Rng + ?Sized>(
+        slot: &'a mut MaybeUninit<Self>,
+        scene: Scene<T, K>,
+        config: Config<T>,
+        particles: usize,
+        rng: &mut R,
+    ) -> Result<&'a mut Self, SetupError> {
         #[allow(clippy::let_unit_value)]
         let () = Self::CAPACITY_OK;
         if particles == 0 || particles > N {
@@ -187,27 +210,60 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let layout = Self::check(&scene, &config)?;
         let zero = T::zero();
         let state = State { lumped: [zero; 6], errors: [zero; S] };
-        let mut t = Self {
-            n: particles,
-            scene,
-            config,
-            layout,
-            states: [state; N],
-            log_w: [zero; N],
-            log_l: [zero; N],
-            ancestor: [0; N],
-            estimate: Estimate {
-                lumped: [zero; 6],
-                errors: [zero; S],
-                error_count: 0,
-                best_lumped: [zero; 6],
-                best_errors: [zero; S],
-            },
-            fresh: true,
-            lost_frames: 0,
-            last_joints: Vec::new(),
-            last_camera_joints: Vec::new(),
+        let estimate = Estimate {
+            lumped: [zero; 6],
+            errors: [zero; S],
+            error_count: 0,
+            best_lumped: [zero; 6],
+            best_errors: [zero; S],
         };
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` points to memory for one `Self` (it comes from `slot`).
+        // Each field is written once through a raw field pointer, the
+        // particle arrays element by element, so no reference to
+        // uninitialised memory is ever made and no array is built on the
+        // stack; nothing can fail or unwind between the first write and
+        // the last, so a half-written value is never observed or dropped.
+        unsafe {
+            addr_of_mut!((*p).n).write(particles);
+            addr_of_mut!((*p).scene).write(scene);
+            addr_of_mut!((*p).config).write(config);
+            addr_of_mut!((*p).layout).write(layout);
+            let states = addr_of_mut!((*p).states).cast::<State<T, S>>();
+            let log_w = addr_of_mut!((*p).log_w).cast::<T>();
+            let log_l = addr_of_mut!((*p).log_l).cast::<T>();
+            let ancestor = addr_of_mut!((*p).ancestor).cast::<u16>();
+            for i in 0..N {
+                states.add(i).write(state);
+                log_w.add(i).write(zero);
+                log_l.add(i).write(zero);
+                ancestor.add(i).write(0);
+            }
+            addr_of_mut!((*p).estimate).write(estimate);
+            addr_of_mut!((*p).fresh).write(true);
+            addr_of_mut!((*p).lost_frames).write(0);
+            addr_of_mut!((*p).last_joints).write(Vec::new());
+            addr_of_mut!((*p).last_camera_joints).write(Vec::new());
+        }
+        // SAFETY: every field of `*p` was written above.
+        let t = unsafe { slot.assume_init_mut() };
+        // Exhaustive on purpose: a new field stops this from compiling until
+        // it is written above too.
+        let Self {
+            n: _,
+            scene: _,
+            config: _,
+            layout: _,
+            states: _,
+            log_w: _,
+            log_l: _,
+            ancestor: _,
+            estimate: _,
+            fresh: _,
+            lost_frames: _,
+            last_joints: _,
+            last_camera_joints: _,
+        } = t;
         t.reinitialize(rng);
         Ok(t)
     }
@@ -602,8 +658,8 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let e = &self.estimate.errors;
         let q = self.with_tool_errors(&self.last_joints, e);
         let mut qc = self.last_camera_joints.clone();
-        for j in 0..l.camera_count {
-            qc[j] += e[l.tool_count + j];
+        for (x, d) in qc.iter_mut().zip(l.camera(e)) {
+            *x += *d;
         }
         let c = self.scene.mount.camera_from_base(&qc);
         Some((q, c))

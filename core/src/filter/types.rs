@@ -167,6 +167,6 @@ pub struct Estimate<T, const S: usize> {
 impl<T: Real, const S: usize> Estimate<T, S> {
     /// The tracked joint errors.
     pub fn joint_errors(&self) -> &[T] {
-        &self.errors[..self.error_count]
+        self.errors.get(..self.error_count).unwrap_or(&self.errors)
     }
 }

@@ -1,5 +1,7 @@
 //! The tracker on a Cortex-M4F: decodes the sequence blob kept in flash,
-//! tracks it in f32 in fixed memory (the tracker is one stack value), and
+//! tracks it in f32 in fixed memory (the tracker is a static, built in
+//! place by `Tracker::init_in`, so it lives in `.bss` and never on the
+//! stack), and
 //! prints each frame's Lumped Error as the bits of its six f32s over
 //! semihosting, the same lines the host replay prints.
 #![no_std]
@@ -10,6 +12,7 @@ use cortex_m::peripheral::SYST;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use lumped::blob::Blob;
+use core::mem::MaybeUninit;
 use lumped::{DhChain, Frame, Tracker};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -20,6 +23,8 @@ static SEQUENCE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/sequence.bin"
 include!(concat!(env!("OUT_DIR"), "/capacity.rs"));
 /// Joint-error capacity: Lumped Error + Observable Joints on the PSM needs 3.
 const S: usize = 4;
+
+type Tracker32 = Tracker<f32, DhChain<f32>, N, S>;
 
 /// Stack measured by painting: this far below the entry stack pointer is
 /// filled with a pattern before the run, and the deepest overwritten word
@@ -54,8 +59,10 @@ fn stack_peak(top: usize) -> usize {
 
 #[entry]
 fn main() -> ! {
+    // cortex-m-rt hands the entry's `static mut`s over as `&'static mut`.
+    static mut TRACKER: MaybeUninit<Tracker32> = MaybeUninit::uninit();
     let top = paint_stack();
-    let result = run();
+    let result = run(TRACKER);
     hprintln!("stack_peak_bytes {}", stack_peak(top));
     let code = match result {
         Ok(()) => debug::EXIT_SUCCESS,
@@ -69,9 +76,9 @@ fn main() -> ! {
 }
 
 /// The whole run, in a frame of its own below `main`'s, so that the
-/// painted region sees all of it (the tracker included).
+/// painted region sees all of it.
 #[inline(never)]
-fn run() -> Result<(), &'static str> {
+fn run(slot: &'static mut MaybeUninit<Tracker32>) -> Result<(), &'static str> {
     // SysTick as a free-running 24-bit down-counter on the core clock. Under
     // QEMU with `-icount shift=0` virtual time advances one nanosecond per
     // instruction, so its ticks count instructions (calibrated below against
@@ -90,7 +97,7 @@ fn run() -> Result<(), &'static str> {
     let scene = blob.scene::<f32>().map_err(|_| "bad scene")?;
     let config = blob.config::<f32>().map_err(|_| "bad settings")?;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(blob.seed);
-    let mut tracker = Tracker::<f32, DhChain<f32>, N, S>::with_particles(scene, config, blob.particles, &mut rng)
+    let tracker = Tracker32::init_in(slot, scene, config, blob.particles, &mut rng)
         .map_err(|_| "the tracker rejected the scene")?;
     for (i, frame) in blob.frames::<f32>().enumerate() {
         let f = frame.map_err(|_| "bad frame")?;
