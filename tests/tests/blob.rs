@@ -54,3 +54,33 @@ fn damaged_blobs_are_refused() {
     assert_eq!(Blob::parse(&nan).unwrap_err(), BlobError::Invalid);
     assert!(lumped_tools::blob::encode(&sequence("psm_eye_in_hand_seed1"), Mode::Lumped, 64, 1, 5).is_err());
 }
+
+/// The C form of a blob is strict C11 also for a tool with no cylinders
+/// (no empty initialiser: the list is a null pointer with count 0), and
+/// carries the tool's own lists otherwise.
+#[test]
+fn c_source_is_strict_c11_with_and_without_cylinders() {
+    let mut seq = sequence("psm_stationary_seed1");
+    let dir = std::env::temp_dir().join(format!("lumped-c-source-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let include = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../include");
+    for strip in [false, true] {
+        if strip {
+            seq.header.robot.cylinders.clear();
+            for f in &mut seq.frames {
+                f.edges.iter_mut().for_each(Vec::clear);
+            }
+        }
+        let src = lumped_tools::blob::c_source(&seq, Mode::Lumped, 32, 1, 3).unwrap();
+        assert_eq!(src.contains("seq_cylinders[]"), !strip);
+        let file = dir.join(format!("sequence_{strip}.c"));
+        std::fs::write(&file, format!("{src}\nint main(void) {{ LumpedConfig c; seq_config(&c); return (int)seq_setup.camera_count - 1 + (int)seq_frames[0].camera_count - 1; }}\n")).unwrap();
+        let out = std::process::Command::new("gcc")
+            .args(["-std=c11", "-pedantic-errors", "-Wall", "-Werror", "-fsyntax-only", "-I"])
+            .arg(&include)
+            .arg(&file)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+}

@@ -180,15 +180,27 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
     let _ = writeln!(w, "}};");
     let ee = h.robot.end_effector.as_ref().map_or(&IDENTITY, |e| &e.offset);
     let _ = writeln!(w, "static const double seq_end_effector[16] = {{{}}};", c_rows(ee));
-    let _ = writeln!(w, "static const LumpedPointFeature seq_points[] = {{");
-    for p in &h.robot.points {
-        let _ = writeln!(w, "    {{{}, {{{}}}}},", link_code(&p.link, "robot.points.link")?, c_reals(&p.position));
+    // A feature list that is empty is a null pointer with count 0 (C has no
+    // empty initialisers before C23).
+    let mut points = "0";
+    if !h.robot.points.is_empty() {
+        points = "seq_points";
+        let _ = writeln!(w, "static const LumpedPointFeature seq_points[] = {{");
+        for p in &h.robot.points {
+            let _ = writeln!(w, "    {{{}, {{{}}}}},", link_code(&p.link, "robot.points.link")?, c_reals(&p.position));
+        }
+        let _ = writeln!(w, "}};");
     }
-    let _ = writeln!(w, "}};\nstatic const LumpedCylinderFeature seq_cylinders[] = {{");
-    for c in &h.robot.cylinders {
-        let _ = writeln!(w, "    {{{}, {{{}}}, {{{}}}, {}}},", link_code(&c.link, "robot.cylinders.link")?, c_reals(&c.point), c_reals(&c.direction), c_real(c.radius));
+    let mut cylinders = "0";
+    if !h.robot.cylinders.is_empty() {
+        cylinders = "seq_cylinders";
+        let _ = writeln!(w, "static const LumpedCylinderFeature seq_cylinders[] = {{");
+        for c in &h.robot.cylinders {
+            let _ = writeln!(w, "    {{{}, {{{}}}, {{{}}}, {}}},", link_code(&c.link, "robot.cylinders.link")?, c_reals(&c.point), c_reals(&c.direction), c_real(c.radius));
+        }
+        let _ = writeln!(w, "}};");
     }
-    let _ = writeln!(w, "}};\nstatic const LumpedCamera seq_cameras[] = {{");
+    let _ = writeln!(w, "static const LumpedCamera seq_cameras[] = {{");
     for c in &h.cameras {
         let _ = writeln!(w, "    {{{}, {{{}}}}},", c_reals(&[c.width, c.height, c.fx, c.fy, c.cx, c.cy]), c_rows(&c.camera_from_rig));
     }
@@ -196,7 +208,7 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
     let _ = writeln!(w, "}};\nstatic const double seq_camera_from_base[16] = {{{}}};\n", c_rows(camera_from_base));
     let _ = writeln!(
         w,
-        "static const LumpedSetup seq_setup = {{\n    {{seq_rows, {}, {}, seq_end_effector, seq_points, {}, seq_cylinders, {}, 0, 0}},\n    seq_cameras, {}, {}, seq_camera_from_base, 0, 0, 0,\n}};\n",
+        "static const LumpedSetup seq_setup = {{\n    {{seq_rows, {}, {}, seq_end_effector, {points}, {}, {cylinders}, {}, 0, 0}},\n    seq_cameras, {}, {}, seq_camera_from_base, 0, 0, 0,\n}};\n",
         robot.rows().len(),
         i32::from(h.robot.gripper.is_some()),
         h.robot.points.len(),
