@@ -16,7 +16,9 @@
 //! at compile time: particles are `const N: usize`, tracked joint errors
 //! `const S: usize`, and features, cameras and detections have crate-wide
 //! limits ([`features::MAX_POINTS`], [`camera::MAX_CAMERAS`], ...). A filter
-//! is a plain value: it can live in a `static`, and its size is `size_of`.
+//! is a plain value: it can live in a `static` (built there in place by
+//! [`Tracker::init_in`]), and its size is `size_of`. No code path panics
+//! (the firmware build links only if none is reachable; see the README).
 //!
 //! ## Map
 //! - [`se3`]: axis-angle exp/log, poses, the rigid-transform check.
@@ -26,6 +28,9 @@
 //! - [`lumped`]: the Lumped Error algebra (analytical value, placements, eye-in-hand).
 //! - [`filter`]: the particle filter of Algorithm 1, in three configurations.
 //! - [`control`]: the camera-frame controllers of Appendix "Previous Works".
+//! - [`blob`]: the compact flash encoding of a sequence for the firmware.
+//! - [`bounded`]: filling fixed-capacity lists without a panic path.
+//! - `trig`: the f32 sine and cosine ([`Real::sincos`]).
 //!
 //! Everything is generic over [`Real`] (`f32`, `f64`) and takes randomness
 //! from a caller-provided [`rand_core::Rng`], so a seed reproduces a run.
