@@ -34,6 +34,20 @@ static void __attribute__((noinline)) paint_stack(void) {
     paint_top = top;
 }
 
+/* SysTick as a free-running 24-bit down-counter on the core clock. Under
+ * QEMU with -icount shift=0 its ticks count instructions (calibrated
+ * against a loop of known length); on hardware they count cycles. */
+#define SYST_CSR (*(volatile uint32_t *)0xE000E010u)
+#define SYST_RVR (*(volatile uint32_t *)0xE000E014u)
+#define SYST_CVR (*(volatile uint32_t *)0xE000E018u)
+
+static uint32_t ticks_since(uint32_t start) { return (start - SYST_CVR) & 0x00FFFFFFu; }
+
+/* Exactly three instructions per iteration (nop, subs, bne). */
+static void __attribute__((noinline)) count_down(uint32_t n) {
+    __asm__ volatile("1: nop\n subs %0, %0, #1\n bne 1b" : "+r"(n));
+}
+
 static size_t stack_peak(void) {
     uint32_t i = PAINT_WORDS;
     while (i > 0 && paint_top[-(int32_t)i] == PAINT) --i;
@@ -64,10 +78,16 @@ static void fail(const char *what, int status) {
     semihost_write(line);
 }
 
-static void report_stack(void) {
-    char line[48], *p = line;
-    for (const char *s = "stack_peak_bytes "; *s; ) *p++ = *s++;
-    p = put_dec(p, stack_peak());
+/* One line: a, x, b, then y and c when c is given. */
+static void report(const char *a, size_t x, const char *b, size_t y, const char *c) {
+    char line[96], *p = line;
+    for (const char *s = a; *s; ) *p++ = *s++;
+    p = put_dec(p, x);
+    for (const char *s = b; *s; ) *p++ = *s++;
+    if (c) {
+        p = put_dec(p, y);
+        for (const char *s = c; *s; ) *p++ = *s++;
+    }
     *p++ = '\n';
     *p = 0;
     semihost_write(line);
@@ -75,11 +95,13 @@ static void report_stack(void) {
 
 int main(void) {
     paint_stack();
-    char line[160], *p = line;
-    p = put_dec(p, lumped_tracker_size());
-    for (const char *s = " tracker bytes\n"; *s; ) *p++ = *s++;
-    *p = 0;
-    semihost_write(line);
+    SYST_RVR = 0x00FFFFFFu;
+    SYST_CVR = 0;
+    SYST_CSR = 5u; /* enabled, core clock, no interrupt */
+    uint32_t t0 = SYST_CVR;
+    count_down(1000000u);
+    report("calibration ", 3000000u, " instructions ", ticks_since(t0), " ticks");
+    report("", lumped_tracker_size(), " tracker bytes", 0, 0);
     if (lumped_tracker_size() > sizeof tracker_memory) {
         fail("tracker buffer too small", 0);
         return 1;
@@ -92,12 +114,15 @@ int main(void) {
     st = lumped_tracker_init(tracker_memory, sizeof tracker_memory, &seq_setup, &config, &tracker);
     if (st != LUMPED_STATUS_OK) { fail("lumped_tracker_init", st); return 1; }
     for (size_t i = 0; i < SEQ_FRAMES; ++i) {
+        t0 = SYST_CVR;
         st = lumped_tracker_step(tracker, &seq_frames[i], 0);
+        uint32_t ticks = ticks_since(t0);
         if (st != LUMPED_STATUS_OK) { fail("lumped_tracker_step", st); return 1; }
+        report("ticks ", ticks, "", 0, 0);
         double lumped[6];
         st = lumped_tracker_lumped_error(tracker, lumped);
         if (st != LUMPED_STATUS_OK) { fail("lumped_tracker_lumped_error", st); return 1; }
-        p = line;
+        char line[160], *p = line;
         for (const char *s = "frame "; *s; ) *p++ = *s++;
         p = put_dec(p, i);
         for (int k = 0; k < 6; ++k) {
@@ -110,6 +135,6 @@ int main(void) {
         *p = 0;
         semihost_write(line);
     }
-    report_stack();
+    report("stack_peak_bytes ", stack_peak(), "", 0, 0);
     return 0;
 }

@@ -156,6 +156,7 @@ fn matches_the_host(variant: Variant) -> String {
     let (device, host) = run(variant);
     assert!(device.lines().any(|l| l.ends_with(" tracker bytes")), "{device}");
     assert!(device.lines().any(|l| l.starts_with("stack_peak_bytes ")), "{device}");
+    assert_eq!(device.lines().filter(|l| l.starts_with("ticks ")).count(), host.len(), "{device}");
     let estimates: Vec<&str> = device.lines().filter(|l| l.starts_with("frame ")).collect();
     assert_eq!(estimates.len(), host.len(), "{device}");
     for (d, h) in estimates.iter().zip(&host) {
