@@ -2,9 +2,9 @@
 # Flash, RAM, peak stack and instructions per frame of the Cortex-M4F
 # firmware for N = 64, 256 and 1024 particles (capacity = particles in use),
 # Lumped Error + Observable Joints on the first 12 frames of
-# psm_stationary_seed1, run on QEMU mps2-an386 with -icount shift=0 (one
-# virtual nanosecond per instruction; SysTick, calibrated against a loop of
-# known length, then counts instructions). Then the same for the C
+# psm_stationary_seed1 and psm_eye_in_hand_seed1, run on QEMU mps2-an386
+# with -icount shift=0 (one virtual nanosecond per instruction; SysTick,
+# calibrated against a loop of known length, then counts instructions). Then the same for the C
 # firmware (firmware/c) over the C ABI's embedded variant (f32, capacity
 # 256), for N = 64 and 256. Needs arm-none-eabi-gcc and -size (Debian's
 # gcc-arm-none-eabi).
@@ -34,19 +34,21 @@ qemu() {
     timeout 1200 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -nographic -icount shift=0 \
         -semihosting-config enable=on,target=native -kernel "$1"
 }
-echo "Rust firmware (firmware/device), capacity N:"
-header
-for n in 64 256 1024; do
-    cargo run -q --release -p lumped-tools --example encode_blob -- \
-        "$data_dir/sequences/psm_stationary_seed1.jsonl" "$blob" lumped-joints "$n" 11 12 >/dev/null
-    (cd firmware && LUMPED_CAPACITY=$n LUMPED_BLOB="$blob" \
-        cargo build -q --release -p lumped-firmware --target thumbv7em-none-eabihf)
-    elf=firmware/target/thumbv7em-none-eabihf/release/lumped-firmware
-    qemu "$elf" > "$out"
-    row "$n" "$elf" "$out"
+for scene in psm_stationary_seed1 psm_eye_in_hand_seed1; do
+    echo "Rust firmware (firmware/device), capacity N, $scene:"
+    header
+    for n in 64 256 1024; do
+        cargo run -q --release -p lumped-tools --example encode_blob -- \
+            "$data_dir/sequences/$scene.jsonl" "$blob" lumped-joints "$n" 11 12 >/dev/null
+        (cd firmware && LUMPED_CAPACITY=$n LUMPED_BLOB="$blob" \
+            cargo build -q --release -p lumped-firmware --target thumbv7em-none-eabihf)
+        elf=firmware/target/thumbv7em-none-eabihf/release/lumped-firmware
+        qemu "$elf" > "$out"
+        row "$n" "$elf" "$out"
+    done
+    echo
 done
-echo
-echo "C firmware (firmware/c) over lumped-ffi's embedded variant (f32, capacity 256):"
+echo "C firmware (firmware/c) over lumped-ffi's embedded variant (f32, capacity 256), psm_stationary_seed1:"
 header
 target_dir=target/c-firmware/embedded
 cargo build -q -p lumped-ffi --release --no-default-features --features panic-never,embedded \

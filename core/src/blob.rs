@@ -1,28 +1,33 @@
-//! A compact binary form of a stationary-camera scene, its filter settings
-//! and a few frames, for firmware that keeps a sequence in flash. The host
-//! tools write it from a FORMATS.md sequence (`lumped_tools::blob`).
+//! A compact binary form of a scene (stationary camera or camera on an
+//! arm), its filter settings and a few frames, for firmware that keeps a
+//! sequence in flash. The host tools write it from a FORMATS.md sequence
+//! (`lumped_tools::blob`). Keypoints are not carried.
 //!
-//! Little-endian; every real an `f32`. In order: `"LMPD"`, version `u16` (1);
+//! Little-endian; every real an `f32`. In order: `"LMPD"`, version `u16` (2);
 //! mode `u8` (0 Lumped, 1 Lumped + joints, 2 All Unknowns), n_b `u8`,
-//! particles `u16`, seed `u64`; the robot: row count `u8`, per row kind `u8`
-//! (0 revolute, 1 prismatic) and alpha, a, theta, d, offset; jaw `u8`;
-//! end-effector offset (16, row-major); points: count `u8`, per point link
-//! `i8` (k >= 0 frame k, -1 / -2 jaws) and position (3); cylinders: count `u8`,
-//! per cylinder link `i8`, point (3), direction (3), radius; cameras: count
-//! `u8`, per camera width, height, fx, fy, cx, cy and camera_from_rig (16);
-//! camera_from_base (16); the settings: resample threshold, lumped init std
-//! (6), lumped walk std (6), joint init half-widths and joint walk std (each
-//! count `u8` + values), point gamma, point gate, edge gamma rho, edge gamma
-//! phi, edge gate, keypoint gamma, keypoint clip, lost-after `u16`, max
-//! stages `u8`, stage jitter, init tries `u8`, step tries `u8`; then the frame
-//! count `u16` and per frame the readings (count `u8` + values) and, per
-//! camera, points and edges (each count `u8` + 2 values per item).
+//! particles `u16`, seed `u64`; the robot as a *chain*: row count `u8`, per
+//! row kind `u8` (0 revolute, 1 prismatic) and alpha, a, theta, d, offset;
+//! jaw `u8`; end-effector offset (16, row-major); points: count `u8`, per
+//! point link `i8` (k >= 0 frame k, -1 / -2 jaws) and position (3);
+//! cylinders: count `u8`, per cylinder link `i8`, point (3), direction (3),
+//! radius; cameras: count `u8`, per camera width, height, fx, fy, cx, cy and
+//! camera_from_rig (16); the mount `u8`: 0 and camera_from_base (16), or 1
+//! and the camera arm as a chain, camera_from_last_link (16) and
+//! camera_base_from_base (16); the settings: resample threshold, lumped init
+//! std (6), lumped walk std (6), then as *lists* (count `u8` + values) the
+//! joint init half-widths, joint walk std, camera-joint init half-widths,
+//! camera-joint walk std and camera-joint noise std, point gamma, point
+//! gate, edge gamma rho, edge gamma phi, edge gate, keypoint gamma,
+//! keypoint clip, lost-after `u16`, max stages `u8`, stage jitter, init
+//! tries `u8`, step tries `u8`, noise search `u8`; then the frame count
+//! `u16` and per frame the readings and the camera-arm readings (lists)
+//! and, per camera, points and edges (each count `u8` + 2 values per item).
 
 use crate::camera::{Camera, Intrinsics, Rig, MAX_CAMERAS};
 use crate::features::{Cylinder, PointFeature, ToolModel};
 use crate::filter::{CameraObservations, Config, Mode, PerReading, Scene, MAX_DETECTIONS};
 use crate::kinematics::{DhChain, DhJoint, JointKind, Link, MAX_JOINTS};
-use crate::lumped::Mount;
+use crate::lumped::{CameraArm, Mount};
 use crate::se3::{pose_from_rows, Pose};
 use crate::Real;
 use heapless::Vec;
@@ -31,7 +36,7 @@ use nalgebra::Vector3;
 /// Why a blob was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BlobError {
-    /// Not a lumped blob of version 1.
+    /// Not a lumped blob of version 2.
     Magic,
     /// It ends early, or a count exceeds a capacity.
     Truncated,
@@ -137,7 +142,7 @@ impl<'a> Blob<'a> {
     /// Checks the whole blob once (scene, settings and every frame).
     pub fn parse(bytes: &'a [u8]) -> Result<Self, BlobError> {
         let mut r = Reader { b: bytes };
-        if r.take(4)? != b"LMPD" || r.u16()? != 1 {
+        if r.take(4)? != b"LMPD" || r.u16()? != 2 {
             return Err(BlobError::Magic);
         }
         let mode = match r.u8()? {
@@ -184,6 +189,36 @@ impl<'a> Blob<'a> {
 }
 
 fn read_scene<T: Real>(r: &mut Reader<'_>, n_b: usize) -> Result<Scene<T, DhChain<T>>, BlobError> {
+    let robot = read_chain(r)?;
+    let mut model = ToolModel::new();
+    for _ in 0..r.u8()? {
+        let p = PointFeature { link: r.link()?, position: r.vec3()? };
+        model.add_point(p).map_err(|_| BlobError::Invalid)?;
+    }
+    for _ in 0..r.u8()? {
+        let c = Cylinder { link: r.link()?, point: r.vec3()?, direction: r.vec3()?, radius: r.real()? };
+        model.add_cylinder(c).map_err(|_| BlobError::Invalid)?;
+    }
+    let mut rig = Rig::new();
+    for _ in 0..r.u8()? {
+        let [width, height, fx, fy, cx, cy] = r.reals::<T, 6>()?;
+        let cam = Camera { intrinsics: Intrinsics { width, height, fx, fy, cx, cy }, camera_from_rig: r.pose()? };
+        rig.add(cam).map_err(|_| BlobError::Invalid)?;
+    }
+    let mount = match r.u8()? {
+        0 => Mount::Stationary { camera_from_base: r.pose()? },
+        1 => Mount::OnArm(CameraArm {
+            arm: read_chain(r)?,
+            camera_from_last_link: r.pose()?,
+            camera_base_from_base: r.pose()?,
+        }),
+        _ => return Err(BlobError::Invalid),
+    };
+    Ok(Scene { robot, model, rig, mount, n_b })
+}
+
+/// A DH chain: rows, jaw, end-effector offset.
+fn read_chain<T: Real>(r: &mut Reader<'_>) -> Result<DhChain<T>, BlobError> {
     let rows = r.u8()? as usize;
     if rows > MAX_JOINTS {
         return Err(BlobError::Truncated);
@@ -202,24 +237,7 @@ fn read_scene<T: Real>(r: &mut Reader<'_>, n_b: usize) -> Result<Scene<T, DhChai
     if r.u8()? == 1 {
         robot = robot.with_symmetric_jaw();
     }
-    robot = robot.with_end_effector(r.pose()?);
-    let mut model = ToolModel::new();
-    for _ in 0..r.u8()? {
-        let p = PointFeature { link: r.link()?, position: r.vec3()? };
-        model.add_point(p).map_err(|_| BlobError::Invalid)?;
-    }
-    for _ in 0..r.u8()? {
-        let c = Cylinder { link: r.link()?, point: r.vec3()?, direction: r.vec3()?, radius: r.real()? };
-        model.add_cylinder(c).map_err(|_| BlobError::Invalid)?;
-    }
-    let mut rig = Rig::new();
-    for _ in 0..r.u8()? {
-        let [width, height, fx, fy, cx, cy] = r.reals::<T, 6>()?;
-        let cam = Camera { intrinsics: Intrinsics { width, height, fx, fy, cx, cy }, camera_from_rig: r.pose()? };
-        rig.add(cam).map_err(|_| BlobError::Invalid)?;
-    }
-    let mount = Mount::Stationary { camera_from_base: r.pose()? };
-    Ok(Scene { robot, model, rig, mount, n_b })
+    Ok(robot.with_end_effector(r.pose()?))
 }
 
 fn read_config<T: Real>(r: &mut Reader<'_>, mode: Mode) -> Result<Config<T>, BlobError> {
@@ -229,7 +247,9 @@ fn read_config<T: Real>(r: &mut Reader<'_>, mode: Mode) -> Result<Config<T>, Blo
     c.lumped_walk_std = r.reals()?;
     c.joint_init_halfwidth = r.list()?;
     c.joint_walk_std = r.list()?;
-    // Camera-arm settings keep their defaults: the blob is stationary-only.
+    c.camera_joint_init_halfwidth = r.list()?;
+    c.camera_joint_walk_std = r.list()?;
+    c.camera_joint_noise_std = r.list()?;
     [c.point_gamma, c.point_max_cost, c.edge_gamma_rho, c.edge_gamma_phi, c.edge_max_cost, c.keypoint_gamma, c.keypoint_max_cost] =
         r.reals()?;
     c.lost_after = r.u16()?;
@@ -237,6 +257,7 @@ fn read_config<T: Real>(r: &mut Reader<'_>, mode: Mode) -> Result<Config<T>, Blo
     c.stage_jitter = r.real()?;
     c.init_tries = r.u8()? as usize;
     c.step_tries = r.u8()? as usize;
+    c.noise_search = r.u8()? as usize;
     Ok(c)
 }
 
@@ -245,6 +266,8 @@ fn read_config<T: Real>(r: &mut Reader<'_>, mode: Mode) -> Result<Config<T>, Blo
 pub struct BlobFrame<T> {
     /// The readings.
     pub joints: PerReading<T>,
+    /// The camera arm's readings (empty for a stationary camera).
+    pub camera_joints: PerReading<T>,
     /// Point detections per camera.
     pub points: [Vec<[T; 2], MAX_DETECTIONS>; MAX_CAMERAS],
     /// Hough lines per camera.
@@ -279,7 +302,8 @@ impl<T: Real> Iterator for Frames<'_, T> {
         self.left -= 1;
         let mut read = || -> Result<BlobFrame<T>, BlobError> {
             let joints = self.r.list()?;
-            let mut f = BlobFrame { joints, points: Default::default(), edges: Default::default(), cameras: self.cameras };
+            let camera_joints = self.r.list()?;
+            let mut f = BlobFrame { joints, camera_joints, points: Default::default(), edges: Default::default(), cameras: self.cameras };
             // `cameras` is the rig's count, at most MAX_CAMERAS.
             for (points, edges) in f.points.iter_mut().zip(f.edges.iter_mut()).take(self.cameras) {
                 *points = self.r.pairs()?;

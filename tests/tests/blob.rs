@@ -11,30 +11,35 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 #[test]
 fn blob_round_trips_and_runs_like_the_sequence() {
-    let mut seq = sequence("psm_stationary_seed1");
-    let bytes = lumped_tools::blob::encode(&seq, Mode::LumpedJoints, 64, 7, 20).unwrap();
-    let blob = Blob::parse(&bytes).unwrap();
-    assert_eq!((blob.mode, blob.particles, blob.seed, blob.frame_count()), (Mode::LumpedJoints, 64, 7, 20));
-    assert_eq!(blob.scene::<f32>().unwrap(), seq.scene::<f32>().unwrap());
-    assert_eq!(blob.config::<f32>().unwrap(), seq.config::<f32>(Mode::LumpedJoints).unwrap());
+    // A stationary camera, and a camera on the ECM (with its readings'
+    // white-noise model).
+    for stem in ["psm_stationary_seed1", "psm_eye_in_hand_seed1"] {
+        let mut seq = sequence(stem);
+        let bytes = lumped_tools::blob::encode(&seq, Mode::LumpedJoints, 64, 7, 20).unwrap();
+        let blob = Blob::parse(&bytes).unwrap();
+        assert_eq!((blob.mode, blob.particles, blob.seed, blob.frame_count()), (Mode::LumpedJoints, 64, 7, 20));
+        assert_eq!(blob.scene::<f32>().unwrap(), seq.scene::<f32>().unwrap(), "{stem}");
+        assert_eq!(blob.config::<f32>().unwrap(), seq.config::<f32>(Mode::LumpedJoints).unwrap(), "{stem}");
 
-    // Tracking the blob's frames equals replaying the first 20 frames in f32.
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(blob.seed);
-    let mut t = Box::new(
-        Tracker::<f32, DhChain<f32>, 64, 16>::with_particles(blob.scene().unwrap(), blob.config().unwrap(), blob.particles, &mut rng)
-            .unwrap(),
-    );
-    let mut from_blob = Vec::new();
-    for f in blob.frames::<f32>() {
-        let f = f.unwrap();
-        let obs = f.observations();
-        t.step(&Frame { joints: &f.joints, camera_joints: &[], cameras: &obs }, &mut rng).unwrap();
-        from_blob.push(t.estimate().lumped);
-    }
-    seq.frames.truncate(20);
-    let r = replay(&seq, Options { mode: Mode::LumpedJoints, particles: Some(64), seed: 7, single_precision: true }).unwrap();
-    for (a, b) in from_blob.iter().zip(&r.estimates) {
-        assert_eq!(a.map(|x| x.to_bits()), b.lumped.map(|x| (x as f32).to_bits()));
+        // Tracking the blob's frames equals replaying the first 20 frames in f32.
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(blob.seed);
+        let mut t = Box::new(
+            Tracker::<f32, DhChain<f32>, 64, 16>::with_particles(blob.scene().unwrap(), blob.config().unwrap(), blob.particles, &mut rng)
+                .unwrap(),
+        );
+        let mut from_blob = Vec::new();
+        for f in blob.frames::<f32>() {
+            let f = f.unwrap();
+            let obs = f.observations();
+            t.step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs }, &mut rng).unwrap();
+            from_blob.push(t.estimate().lumped);
+        }
+        seq.frames.truncate(20);
+        let r = replay(&seq, Options { mode: Mode::LumpedJoints, particles: Some(64), seed: 7, single_precision: true }).unwrap();
+        assert_eq!(from_blob.len(), r.estimates.len());
+        for (a, b) in from_blob.iter().zip(&r.estimates) {
+            assert_eq!(a.map(|x| x.to_bits()), b.lumped.map(|x| (x as f32).to_bits()), "{stem}");
+        }
     }
 }
 
@@ -52,7 +57,11 @@ fn damaged_blobs_are_refused() {
     let at = 4 + 2 + 1 + 1 + 2 + 8 + 1 + 1;
     nan[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
     assert_eq!(Blob::parse(&nan).unwrap_err(), BlobError::Invalid);
-    assert!(lumped_tools::blob::encode(&sequence("psm_eye_in_hand_seed1"), Mode::Lumped, 64, 1, 5).is_err());
+    // Keypoints are not carried: a scene with them is refused, not cut short.
+    let mut keypoints = seq.clone();
+    let kp = lumped_tools::format::KeypointDesc { id: 1, link: lumped_tools::format::LinkRef::Index(5), position: [0.0; 3] };
+    keypoints.header.robot.keypoints.push(kp);
+    assert!(lumped_tools::blob::encode(&keypoints, Mode::Lumped, 64, 1, 5).is_err());
 }
 
 /// The C form of a blob is strict C11 also for a tool with no cylinders

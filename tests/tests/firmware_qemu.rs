@@ -30,12 +30,13 @@ fn ok(o: &std::process::Output, what: &str) -> String {
     String::from_utf8(o.stdout.clone()).unwrap()
 }
 
-#[test]
-fn firmware_on_qemu_matches_the_host_bit_for_bit() {
-    let seq = sequence("psm_stationary_seed1");
+/// Builds the firmware around the blob of `stem`'s first 12 frames, runs it
+/// on QEMU, and requires the host twin's output bit for bit.
+fn matches_the_host(stem: &str) {
+    let seq = sequence(stem);
     let frames = 12;
     let bytes = lumped_tools::blob::encode(&seq, Mode::LumpedJoints, 64, 11, frames).unwrap();
-    let dir = std::env::temp_dir().join(format!("lumped-firmware-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("lumped-firmware-{stem}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let blob = dir.join("sequence.bin");
     std::fs::write(&blob, &bytes).unwrap();
@@ -57,14 +58,21 @@ fn firmware_on_qemu_matches_the_host_bit_for_bit() {
     let device = ok(&qemu, "qemu");
     // The host package builds for the host (the firmware workspace sets no default target).
     let host = ok(&cargo(&["run", "--release", "-q", "-p", "lumped-firmware-host", "--", blob.to_str().unwrap()], &blob), "host replay");
-    let host_args_blob = host.lines().count();
-    assert_eq!(host_args_blob, frames);
+    assert_eq!(host.lines().count(), frames);
     let estimates: Vec<&str> = device.lines().filter(|l| l.starts_with("frame ")).collect();
     assert_eq!(estimates.len(), frames, "{device}");
     for (d, h) in estimates.iter().zip(host.lines()) {
-        assert_eq!(*d, h, "device and host differ");
+        assert_eq!(*d, h, "device and host differ ({stem})");
     }
     // The device also reports its stack and per-frame SysTick counts.
     assert!(device.lines().any(|l| l.starts_with("stack_peak_bytes ")), "{device}");
     assert_eq!(device.lines().filter(|l| l.starts_with("ticks ")).count(), frames);
+}
+
+/// One test, so that the two builds of the one firmware crate do not run at once.
+#[test]
+fn firmware_on_qemu_matches_the_host_bit_for_bit() {
+    // A stationary camera, then the camera on the ECM with its reading noise.
+    matches_the_host("psm_stationary_seed1");
+    matches_the_host("psm_eye_in_hand_seed1");
 }

@@ -1,7 +1,8 @@
 //! Writes the compact binary form of `lumped::blob` from a FORMATS.md
-//! sequence (stationary camera), for firmware to keep in flash.
+//! sequence (stationary camera or camera on an arm; no keypoints), for
+//! firmware to keep in flash.
 
-use crate::format::{FormatError, LinkRef, Rows, Sequence};
+use crate::format::{FormatError, LinkRef, RobotDescription, Rows, Sequence};
 use lumped::{JointKind, Mode};
 
 fn err(field: &str, message: &str) -> FormatError {
@@ -45,6 +46,18 @@ impl Out {
         self.0.push(link_code(l, field)? as u8);
         Ok(())
     }
+    /// A DH chain: rows, jaw, end-effector offset.
+    fn chain(&mut self, d: &RobotDescription, field: &str) -> Result<(), FormatError> {
+        let robot = d.chain::<f64>(1, field)?;
+        self.u8(robot.rows().len(), field)?;
+        for r in robot.rows() {
+            self.0.push(u8::from(r.kind == JointKind::Prismatic));
+            self.fs(&[r.alpha, r.a, r.theta, r.d, r.offset]);
+        }
+        self.0.push(u8::from(d.gripper.is_some()));
+        self.rows(d.end_effector.as_ref().map_or(&IDENTITY, |e| &e.offset));
+        Ok(())
+    }
 }
 
 /// A link as the blob and the C ABI number it: frame k, or -1 / -2 for the jaws.
@@ -69,28 +82,23 @@ fn mode_code(mode: Mode) -> u8 {
 /// The end-effector offset when a robot has none.
 const IDENTITY: Rows = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
 
-/// The blob of the first `frames` frames of a stationary-camera sequence,
+/// The blob of the first `frames` frames of a sequence without keypoints,
 /// run in `mode` with `particles` particles and `seed`.
 pub fn encode(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize) -> Result<Vec<u8>, FormatError> {
     let h = &seq.header;
-    let camera_from_base = h.camera_from_base.as_ref().ok_or_else(|| err("camera_from_base", "the blob holds stationary-camera scenes only"))?;
+    if !h.robot.keypoints.is_empty() {
+        return Err(err("robot.keypoints", "the blob carries no keypoints"));
+    }
     let config = seq.config::<f64>(mode)?;
     // Validate the scene as the tracker will see it.
     seq.scene::<f64>()?;
     let mut o = Out(b"LMPD".to_vec());
-    o.0.extend_from_slice(&1u16.to_le_bytes());
+    o.0.extend_from_slice(&2u16.to_le_bytes());
     o.0.push(mode_code(mode));
     o.u8(h.n_b, "n_b")?;
     o.0.extend_from_slice(&particles.to_le_bytes());
     o.0.extend_from_slice(&seed.to_le_bytes());
-    let robot = h.robot.chain::<f64>(1, "robot")?;
-    o.u8(robot.rows().len(), "robot.joints")?;
-    for r in robot.rows() {
-        o.0.push(u8::from(r.kind == JointKind::Prismatic));
-        o.fs(&[r.alpha, r.a, r.theta, r.d, r.offset]);
-    }
-    o.0.push(u8::from(h.robot.gripper.is_some()));
-    o.rows(h.robot.end_effector.as_ref().map_or(&IDENTITY, |e| &e.offset));
+    o.chain(&h.robot, "robot")?;
     o.u8(h.robot.points.len(), "robot.points")?;
     for p in &h.robot.points {
         o.link(&p.link, "robot.points.link")?;
@@ -108,12 +116,28 @@ pub fn encode(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usi
         o.fs(&[c.width, c.height, c.fx, c.fy, c.cx, c.cy]);
         o.rows(&c.camera_from_rig);
     }
-    o.rows(camera_from_base);
+    // `seq.scene` checked that exactly one mount is given.
+    match (&h.camera_from_base, &h.camera_arm, &h.camera_base_from_base) {
+        (Some(m), _, _) => {
+            o.0.push(0);
+            o.rows(m);
+        }
+        (None, Some(a), Some(b)) => {
+            o.0.push(1);
+            o.chain(&a.robot, "camera_arm.robot")?;
+            o.rows(&a.camera_from_last_link);
+            o.rows(b);
+        }
+        _ => return Err(err("camera_from_base", "no camera mount")),
+    }
     o.f(config.resample_threshold);
     o.fs(&config.lumped_init_std);
     o.fs(&config.lumped_walk_std);
     o.list(&config.joint_init_halfwidth, "filter.joint_init_halfwidth")?;
     o.list(&config.joint_walk_std, "filter.joint_walk_std")?;
+    o.list(&config.camera_joint_init_halfwidth, "filter.camera_joint_init_halfwidth")?;
+    o.list(&config.camera_joint_walk_std, "filter.camera_joint_walk_std")?;
+    o.list(&config.camera_joint_noise_std, "filter.camera_joint_noise_std")?;
     o.fs(&[
         config.point_gamma,
         config.point_max_cost,
@@ -128,10 +152,12 @@ pub fn encode(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usi
     o.f(config.stage_jitter);
     o.u8(config.init_tries, "init_tries")?;
     o.u8(config.step_tries, "step_tries")?;
+    o.u8(config.noise_search, "noise_search")?;
     let n = frames.min(seq.frames.len());
     o.0.extend_from_slice(&u16::try_from(n).map_err(|_| err("frames", "more than 65535 frames"))?.to_le_bytes());
     for f in &seq.frames[..n] {
         o.list(&f.joints, "joints")?;
+        o.list(&f.camera_joints, "camera_joints")?;
         for c in 0..h.cameras.len() {
             o.pairs(f.points.get(c).map_or(&[][..], |v| v), "points")?;
             o.pairs(f.edges.get(c).map_or(&[][..], |v| v), "edges")?;

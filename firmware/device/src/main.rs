@@ -21,8 +21,9 @@ static SEQUENCE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/sequence.bin"
 
 // Particle capacity `N` (the blob's count may be less), set at build time.
 include!(concat!(env!("OUT_DIR"), "/capacity.rs"));
-/// Joint-error capacity: Lumped Error + Observable Joints on the PSM needs 3.
-const S: usize = 4;
+/// Joint-error capacity: Lumped Error + Observable Joints on the PSM needs
+/// 3, and 7 with the camera on the ECM (its 4 reading-noise states).
+const S: usize = 8;
 
 type Tracker32 = Tracker<f32, DhChain<f32>, N, S>;
 
@@ -104,7 +105,7 @@ fn run(slot: &'static mut MaybeUninit<Tracker32>) -> Result<(), &'static str> {
         let obs = f.observations();
         let t0 = SYST::get_current();
         tracker
-            .step(&Frame { joints: &f.joints, camera_joints: &[], cameras: &obs }, &mut rng)
+            .step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs }, &mut rng)
             .map_err(|_| "frame refused")?;
         let t1 = SYST::get_current();
         hprintln!("ticks {}", t0.wrapping_sub(t1) & 0x00FF_FFFF);

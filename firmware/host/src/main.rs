@@ -1,8 +1,8 @@
 //! `lumped-firmware-host [--f64] BLOB`: the firmware's loop on the host,
 //! with the same libm (lumped's `libm-force`), printing the same lines.
-//! Default f32, as the Rust firmware runs; `--f64` as the C firmware runs
-//! (the C ABI computes in f64): lines `frame i` and the bits of the six
-//! Lumped Error entries.
+//! Default f32, as the Rust firmware and the C firmware's embedded build
+//! run; `--f64` as the C firmware's f64 build runs: lines `frame i` and the
+//! bits of the six Lumped Error entries.
 
 use lumped::blob::Blob;
 use lumped::{DhChain, Frame, Real, Tracker};
@@ -10,7 +10,8 @@ use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 const N: usize = 256;
-const S: usize = 4;
+/// As the device's capacity (room for the eye-in-hand scenes).
+const S: usize = 8;
 
 fn run<T: Real>(blob: &Blob<'_>, bits: impl Fn(T) -> String) {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(blob.seed);
@@ -21,7 +22,7 @@ fn run<T: Real>(blob: &Blob<'_>, bits: impl Fn(T) -> String) {
     for (i, frame) in blob.frames::<T>().enumerate() {
         let f = frame.expect("bad frame");
         let obs = f.observations();
-        tracker.step(&Frame { joints: &f.joints, camera_joints: &[], cameras: &obs }, &mut rng).expect("frame refused");
+        tracker.step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs }, &mut rng).expect("frame refused");
         let l: Vec<String> = tracker.estimate().lumped.iter().map(|&x| bits(x)).collect();
         println!("frame {} {}", i, l.join(" "));
     }
