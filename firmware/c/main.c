@@ -54,6 +54,11 @@ static size_t stack_peak(void) {
     return (size_t)i * 4u;
 }
 
+static char *put_str(char *p, const char *s, const char *end) {
+    while (*s && p < end) *p++ = *s++;
+    return p;
+}
+
 static char *put_hex(char *p, uint64_t x, int digits) {
     for (int i = digits - 1; i >= 0; --i) *p++ = "0123456789abcdef"[(x >> (4 * i)) & 0xf];
     return p;
@@ -69,8 +74,8 @@ static char *put_dec(char *p, size_t x) {
 
 static void fail(const char *what, int status) {
     char line[96], *p = line;
-    for (const char *s = "error: "; *s; ) *p++ = *s++;
-    for (const char *s = what; *s && p < line + 80; ) *p++ = *s++;
+    p = put_str(p, "error: ", line + 80);
+    p = put_str(p, what, line + 80);
     *p++ = ' ';
     p = put_dec(p, (size_t)status);
     *p++ = '\n';
@@ -80,13 +85,14 @@ static void fail(const char *what, int status) {
 
 /* One line: a, x, b, then y and c when c is given. */
 static void report(const char *a, size_t x, const char *b, size_t y, const char *c) {
-    char line[96], *p = line;
-    for (const char *s = a; *s; ) *p++ = *s++;
+    /* Text stops at `end`, which leaves room for two numbers and "\n". */
+    char line[96], *p = line, *end = line + 48;
+    p = put_str(p, a, end);
     p = put_dec(p, x);
-    for (const char *s = b; *s; ) *p++ = *s++;
+    p = put_str(p, b, end);
     if (c) {
         p = put_dec(p, y);
-        for (const char *s = c; *s; ) *p++ = *s++;
+        p = put_str(p, c, end);
     }
     *p++ = '\n';
     *p = 0;
@@ -123,7 +129,7 @@ int main(void) {
         st = lumped_tracker_lumped_error(tracker, lumped);
         if (st != LUMPED_STATUS_OK) { fail("lumped_tracker_lumped_error", st); return 1; }
         char line[160], *p = line;
-        for (const char *s = "frame "; *s; ) *p++ = *s++;
+        p = put_str(p, "frame ", line + 8);
         p = put_dec(p, i);
         for (int k = 0; k < 6; ++k) {
             uint64_t bits;

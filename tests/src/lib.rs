@@ -62,3 +62,41 @@ pub fn converged_error(seq: &Sequence, estimates: &[Pose<f64>], frames: std::ops
 pub fn calibration_only(seq: &Sequence) -> Vec<Pose<f64>> {
     lumped_tools::evaluate::calibration_only(seq).unwrap()
 }
+
+/// Helpers of the firmware tests: building outside this test's cargo, and
+/// running an ELF on QEMU's Cortex-M4F board.
+pub mod firmware {
+    use std::path::Path;
+    use std::process::{Command, Output};
+
+    /// Cargo, free of this test's own cargo environment (which would point
+    /// a build of another workspace or target at this one).
+    pub fn cargo() -> Command {
+        let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+        for (k, _) in std::env::vars() {
+            if k.starts_with("CARGO_") && k != "CARGO_HOME" {
+                c.env_remove(k);
+            }
+        }
+        c
+    }
+
+    /// The standard output of a command that must have succeeded; else
+    /// fails with `what` and both streams.
+    pub fn succeeded(o: &Output, what: &str) -> String {
+        assert!(o.status.success(), "{what} failed:\n{}\n{}", String::from_utf8_lossy(&o.stderr), String::from_utf8_lossy(&o.stdout));
+        String::from_utf8(o.stdout.clone()).unwrap()
+    }
+
+    /// Runs `elf` on QEMU's mps2-an386 (Cortex-M4F) with semihosting, for at
+    /// most 300 s, and returns its standard output.
+    pub fn run_on_qemu(elf: &Path) -> String {
+        let o = Command::new("timeout")
+            .args(["300", "qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic"])
+            .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+            .arg(elf)
+            .output()
+            .unwrap();
+        succeeded(&o, "qemu")
+    }
+}

@@ -16,28 +16,13 @@
 //! twin in f32.
 
 use lumped::Mode;
+use lumped_tests::firmware::{self, run_on_qemu, succeeded};
 use lumped_tests::sequence;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-/// A command free of this test's cargo environment.
-fn clean(program: &str) -> Command {
-    let mut c = Command::new(program);
-    for (k, _) in std::env::vars() {
-        if k.starts_with("CARGO_") && k != "CARGO_HOME" {
-            c.env_remove(k);
-        }
-    }
-    c
-}
-
-fn ok(o: std::process::Output, what: &str) -> String {
-    assert!(o.status.success(), "{what} failed:\n{}\n{}", String::from_utf8_lossy(&o.stderr), String::from_utf8_lossy(&o.stdout));
-    String::from_utf8(o.stdout).unwrap()
 }
 
 /// The C firmware's build: the library's features and the C define that
@@ -65,7 +50,6 @@ fn run(variant: Variant) -> (String, Vec<String>) {
     std::fs::write(&blob, lumped_tools::blob::encode(&seq, Mode::LumpedJoints, particles, seed, frames).unwrap()).unwrap();
     std::fs::write(dir.join("sequence.h"), lumped_tools::blob::c_source(&seq, Mode::LumpedJoints, particles, seed, frames).unwrap()).unwrap();
 
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let (features, define) = match variant {
         Variant::Double => ("panic-never", None),
         Variant::Embedded => ("panic-never,embedded", Some("-DLUMPED_EMBEDDED")),
@@ -73,8 +57,8 @@ fn run(variant: Variant) -> (String, Vec<String>) {
     // Its own target directory per variant, so the two builds do not
     // overwrite each other's liblumped_ffi.a.
     let target_dir = root().join("target/c-firmware").join(name);
-    ok(
-        clean(&cargo)
+    succeeded(
+        &firmware::cargo()
             .current_dir(root())
             .args(["build", "-p", "lumped-ffi", "--release", "--no-default-features", "--features", features])
             .args(["--target", "thumbv7em-none-eabihf", "--target-dir"])
@@ -119,22 +103,14 @@ fn run(variant: Variant) -> (String, Vec<String>) {
         !stderr.contains("lumped_panic_is_reachable"),
         "a panic path is reachable from the C ABI (scripts/panic_sites.sh lists them by source line):\n{stderr}"
     );
-    ok(link, "arm-none-eabi-gcc");
-    let device = ok(
-        Command::new("timeout")
-            .args(["300", "qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic"])
-            .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
-            .arg(&elf)
-            .output()
-            .unwrap(),
-        "qemu",
-    );
-    let mut twin = clean(&cargo);
+    succeeded(&link, "arm-none-eabi-gcc");
+    let device = run_on_qemu(&elf);
+    let mut twin = firmware::cargo();
     twin.current_dir(root().join("firmware")).args(["run", "--release", "-q", "-p", "lumped-firmware-host", "--"]);
     if let Variant::Double = variant {
         twin.arg("--f64");
     }
-    let host = ok(twin.arg(&blob).env("LUMPED_BLOB", &blob).output().unwrap(), "host twin");
+    let host = succeeded(&twin.arg(&blob).env("LUMPED_BLOB", &blob).output().unwrap(), "host twin");
     // The twin prints f32 bits in f32; the C ABI hands out doubles, the same
     // values widened exactly.
     let widen = |line: &str| -> String {

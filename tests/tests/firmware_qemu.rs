@@ -5,29 +5,17 @@
 //! reachable in it.
 
 use lumped::Mode;
+use lumped_tests::firmware::{self, run_on_qemu, succeeded};
 use lumped_tests::sequence;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn firmware_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware")
 }
 
-/// A cargo command for the firmware workspace, free of this test's own
-/// cargo environment (which would point it at the host workspace).
+/// Cargo in the firmware workspace, with the blob to build in.
 fn cargo(args: &[&str], blob: &Path) -> std::process::Output {
-    let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
-    for (k, _) in std::env::vars() {
-        if k.starts_with("CARGO_") && k != "CARGO_HOME" {
-            c.env_remove(k);
-        }
-    }
-    c.current_dir(firmware_dir()).args(args).env("LUMPED_BLOB", blob).output().unwrap()
-}
-
-fn ok(o: &std::process::Output, what: &str) -> String {
-    assert!(o.status.success(), "{what} failed:\n{}\n{}", String::from_utf8_lossy(&o.stderr), String::from_utf8_lossy(&o.stdout));
-    String::from_utf8(o.stdout.clone()).unwrap()
+    firmware::cargo().current_dir(firmware_dir()).args(args).env("LUMPED_BLOB", blob).output().unwrap()
 }
 
 /// Builds the firmware around the blob of `stem`'s first 12 frames, runs it
@@ -47,17 +35,11 @@ fn matches_the_host(stem: &str) {
         "a panic path is reachable in the firmware (the same check for the C firmware: scripts/panic_sites.sh):\n{}",
         String::from_utf8_lossy(&build.stderr)
     );
-    ok(&build, "firmware build");
+    succeeded(&build, "firmware build");
     let elf = firmware_dir().join("target/thumbv7em-none-eabihf/release/lumped-firmware");
-    let qemu = Command::new("timeout")
-        .args(["300", "qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic"])
-        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
-        .arg(&elf)
-        .output()
-        .unwrap();
-    let device = ok(&qemu, "qemu");
+    let device = run_on_qemu(&elf);
     // The host package builds for the host (the firmware workspace sets no default target).
-    let host = ok(&cargo(&["run", "--release", "-q", "-p", "lumped-firmware-host", "--", blob.to_str().unwrap()], &blob), "host replay");
+    let host = succeeded(&cargo(&["run", "--release", "-q", "-p", "lumped-firmware-host", "--", blob.to_str().unwrap()], &blob), "host replay");
     assert_eq!(host.lines().count(), frames);
     let estimates: Vec<&str> = device.lines().filter(|l| l.starts_with("frame ")).collect();
     assert_eq!(estimates.len(), frames, "{device}");

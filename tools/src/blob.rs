@@ -187,9 +187,11 @@ fn c_rows(m: &Rows) -> String {
 /// f32 as in the blob, so that both encodings give the tracker the same inputs.
 pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize) -> Result<String, FormatError> {
     use std::fmt::Write;
-    // The blob's checks (stationary camera, sizes) apply as they are.
-    encode(seq, mode, particles, seed, frames)?;
     let h = &seq.header;
+    let camera_from_base = h.camera_from_base.as_ref().ok_or_else(|| err("camera_from_base", "stationary-camera scenes only"))?;
+    // The same run as the blob's: refuse what `encode` refuses (it is
+    // cheap, so it is simply run).
+    encode(seq, mode, particles, seed, frames)?;
     let config = seq.config::<f64>(mode)?;
     let robot = h.robot.chain::<f64>(1, "robot")?;
     let n = frames.min(seq.frames.len());
@@ -230,7 +232,6 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
     for c in &h.cameras {
         let _ = writeln!(w, "    {{{}, {{{}}}}},", c_reals(&[c.width, c.height, c.fx, c.fy, c.cx, c.cy]), c_rows(&c.camera_from_rig));
     }
-    let camera_from_base = h.camera_from_base.as_ref().ok_or_else(|| err("camera_from_base", "stationary-camera scenes only"))?;
     let _ = writeln!(w, "}};\nstatic const double seq_camera_from_base[16] = {{{}}};\n", c_rows(camera_from_base));
     let _ = writeln!(
         w,

@@ -553,7 +553,8 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         let n = self.live();
         resample::systematic(&self.log_w[..n], sum, u, &mut self.ancestor[..n]);
         for i in 0..n {
-            // Ancestors are below n (`systematic` clamps them).
+            // `systematic` only names particles below n; `a < N` shows the
+            // compiler that the index is in bounds.
             let a = self.ancestor[i] as usize;
             if a != i && a < N {
                 self.states[i] = self.states[a];
@@ -589,8 +590,7 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
     fn compute_estimate(&mut self) {
         let live = self.live();
         let log_w = &self.log_w[..live];
-        let first = log_w.first().copied().unwrap_or_else(T::zero);
-        let max = log_w.iter().copied().fold(first, |a, b| if b > a { b } else { a });
+        let max = max_of(log_w).unwrap_or_else(T::zero);
         let best = log_w.iter().position(|&w| w == max).unwrap_or(0);
         let total: T = log_w.iter().fold(T::zero(), |s, &l| s + (l - max).exp());
         let w = |i: usize| (self.log_w[i] - max).exp() / total;
@@ -706,11 +706,17 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
     }
 }
 
+/// The largest of `x` (the first of equals; a NaN first stays), or `None`
+/// for an empty slice.
+fn max_of<T: Real>(x: &[T]) -> Option<T> {
+    let (&first, rest) = x.split_first()?;
+    Some(rest.iter().copied().fold(first, |a, b| if b > a { b } else { a }))
+}
+
 /// `ln sum exp(x)` without overflow.
 fn log_sum_exp<T: Real>(x: &[T]) -> T {
     // ln of an empty sum: -inf.
-    let Some(&first) = x.first() else { return -T::of(f64::INFINITY) };
-    let max = x.iter().copied().fold(first, |a, b| if b > a { b } else { a });
+    let Some(max) = max_of(x) else { return -T::of(f64::INFINITY) };
     if !max.is_finite() {
         return max;
     }
