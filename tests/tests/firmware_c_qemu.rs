@@ -54,20 +54,19 @@ fn run(variant: Variant) -> (String, Vec<String>) {
         Variant::Double => ("panic-never", None),
         Variant::Embedded => ("panic-never,embedded", Some("-DLUMPED_EMBEDDED")),
     };
-    // Its own target directory per variant, so the two builds do not
-    // overwrite each other's liblumped_ffi.a.
-    let target_dir = root().join("target/c-firmware").join(name);
+    // The workspace's own target directory, whose thumbv7em dependencies
+    // scripts/test.sh has built already; the variants take turns in it
+    // (one test runs both), each linked right after its build.
     succeeded(
         &firmware::cargo()
             .current_dir(root())
             .args(["build", "-p", "lumped-ffi", "--release", "--no-default-features", "--features", features])
-            .args(["--target", "thumbv7em-none-eabihf", "--target-dir"])
-            .arg(&target_dir)
+            .args(["--target", "thumbv7em-none-eabihf"])
             .output()
             .unwrap(),
         "no_std liblumped_ffi.a build",
     );
-    let lib = target_dir.join("thumbv7em-none-eabihf/release/liblumped_ffi.a");
+    let lib = root().join("target/thumbv7em-none-eabihf/release/liblumped_ffi.a");
     let elf = dir.join("c-firmware.elf");
     // Every function of the C ABI stays in the link (-u), so the
     // panic-never check covers all of it, not only what main.c calls.
@@ -141,14 +140,11 @@ fn matches_the_host(variant: Variant) -> String {
     device
 }
 
+/// Both builds, one after the other (they share one liblumped_ffi.a path);
+/// the firmware variant (f32, 256 particles) fits its 32 KiB buffer.
 #[test]
-fn c_firmware_on_qemu_matches_the_host_bit_for_bit() {
+fn c_firmware_on_qemu_matches_the_host_bit_for_bit_in_f64_and_embedded_f32() {
     matches_the_host(Variant::Double);
-}
-
-/// The firmware variant: f32, 256 particles, in a 32 KiB buffer.
-#[test]
-fn embedded_c_firmware_on_qemu_matches_the_f32_host_bit_for_bit() {
     let device = matches_the_host(Variant::Embedded);
     let bytes: usize = device.lines().find_map(|l| l.strip_suffix(" tracker bytes")).unwrap().parse().unwrap();
     assert!(bytes <= 32 * 1024, "{bytes}");
