@@ -100,14 +100,18 @@
 //! assert!(error < 1e-3, "{error}"); // calibration alone is 5 mm off
 //! ```
 
-#![cfg_attr(not(test), no_std)]
+#![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
-// One function writes a tracker in place (`Tracker::init_in`); nothing
-// else may use unsafe code.
+// One function writes a tracker in place (`Tracker::init_in`), and the
+// host build calls its SIMD versions of the particle loop after checking
+// the processor (`filter::update`); nothing else may use unsafe code.
 #![deny(unsafe_code)]
 // `!(x > y)` is deliberate throughout: it is also true when x is NaN, which
 // is how degenerate input is caught before it reaches the filter state.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+#[cfg(feature = "alloc")]
+extern crate alloc;
 
 pub mod blob;
 pub mod bounded;
@@ -118,6 +122,7 @@ pub mod filter;
 pub mod kinematics;
 pub mod lumped;
 pub mod rng;
+pub mod fastmath;
 mod scalar;
 pub mod se3;
 mod trig;
@@ -126,8 +131,10 @@ pub use camera::{Camera, HoughLine, Intrinsics, Rig};
 pub use features::{Cylinder, Keypoint, PointFeature, ToolModel};
 pub use filter::{
     CameraObservations, Config, Diagnostics, Estimate, Frame, KeypointCombination, KeypointDetection, Mode, Scene,
-    SetupError, StepError, Tracker,
+    SetupError, StepError, Tracker, TrackerIn,
 };
+#[cfg(feature = "alloc")]
+pub use filter::HeapTracker;
 pub use kinematics::{DhChain, DhJoint, JointKind, Kinematics, Link};
 pub use lumped::{CameraArm, Mount};
 pub use scalar::Real;

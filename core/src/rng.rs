@@ -1,5 +1,13 @@
 //! Samples from the distributions the filter needs, drawn from a
 //! caller-provided [`rand_core::Rng`], so a seed reproduces a run bit for bit.
+//!
+//! The per-particle draws come from a [`Stream`]: a key taken from the
+//! caller's generator once per stage, and SplitMix64's output function
+//! applied to `key + counter * golden gamma` (Steele, Lea and Flood, "Fast
+//! splittable pseudorandom number generators", OOPSLA 2014). A particle's
+//! counters depend only on its index, so its draws are the same whatever
+//! block, SIMD width or thread computes them, and a block of particles draws
+//! its lanes with one vectorised loop.
 
 use crate::Real;
 use rand_core::Rng;
@@ -15,6 +23,63 @@ pub fn unit<T: Real, R: Rng + ?Sized>(rng: &mut R) -> T {
 pub fn uniform_symmetric<T: Real, R: Rng + ?Sized>(rng: &mut R, halfwidth: T) -> T {
     let u: T = unit(rng);
     (u + u - T::one()) * halfwidth
+}
+
+/// SplitMix64's golden gamma, `2^64 / phi`.
+const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// SplitMix64's output function (a bijection of `u64` with good avalanche).
+#[inline(always)]
+fn mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Draws a particle makes from one stream within one stage, at most.
+pub const DRAWS_PER_PARTICLE: u64 = 64;
+
+/// A counter-based random stream (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stream {
+    key: u64,
+}
+
+impl Stream {
+    /// A stream keyed by one draw of `rng`.
+    pub fn new<R: Rng + ?Sized>(rng: &mut R) -> Self {
+        Self { key: rng.next_u64() }
+    }
+
+    /// An independent stream for purpose `tag` (a try, a kind of draw).
+    #[inline(always)]
+    pub fn sub(self, tag: u64) -> Self {
+        Self { key: mix(self.key ^ mix(tag.wrapping_add(1).wrapping_mul(GOLDEN))) }
+    }
+
+    /// The 64 bits at `counter`.
+    #[inline(always)]
+    pub fn bits(self, counter: u64) -> u64 {
+        mix(self.key.wrapping_add(counter.wrapping_add(1).wrapping_mul(GOLDEN)))
+    }
+
+    /// Uniform in (0, 1): draw `k` of particle `i`.
+    #[inline(always)]
+    pub fn unit<T: Real>(self, i: usize, k: u64) -> T {
+        T::unit_open(self.bits(i as u64 * DRAWS_PER_PARTICLE + k))
+    }
+
+    /// Two independent standard normals: pair `k` (draws `2k`, `2k + 1`) of
+    /// particle `i`, by Box-Muller with the vectorising kernels of
+    /// [`crate::fastmath`].
+    #[inline(always)]
+    pub fn normal_pair<T: Real>(self, i: usize, k: u64) -> (T, T) {
+        let u1: T = self.unit(i, 2 * k);
+        let u2: T = self.unit(i, 2 * k + 1);
+        let r = (-(T::one() + T::one()) * u1.fast_ln()).sqrt();
+        let (s, c) = (T::two_pi() * u2).fast_sin_cos();
+        (r * c, r * s)
+    }
 }
 
 /// A standard normal sample (Box-Muller; one of the pair is discarded so the

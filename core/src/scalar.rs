@@ -15,7 +15,7 @@ mod sealed {
 ///
 /// Sealed: the random-number and tolerance helpers below are defined for the
 /// two IEEE types only.
-pub trait Real: RealField + Copy + sealed::Sealed {
+pub trait Real: RealField + Copy + sealed::Sealed + crate::fastmath::FastMath {
     /// Machine epsilon of the type.
     const EPSILON: Self;
     /// Converts an `f64` constant (parameters, tolerances) into this type.
@@ -46,9 +46,11 @@ impl Real for f32 {
     }
     #[inline]
     fn unit_open(bits: u64) -> f32 {
-        // 23 random bits, centred in their cell: (k + 0.5) / 2^23.
+        // 23 random bits, centred in their cell: (k + 0.5) / 2^23, built as
+        // the float 1 + k 2^-23 (no integer-to-float conversion, which does
+        // not vectorise), minus 1, plus 2^-24: each step exact.
         let k = (bits >> 41) as u32;
-        (k as f32 + 0.5) * (1.0 / 8_388_608.0)
+        (f32::from_bits(0x3F80_0000 | k) - 1.0) + 1.0 / 16_777_216.0
     }
     #[inline]
     fn sincos(self) -> (f32, f32) {
@@ -68,8 +70,9 @@ impl Real for f64 {
     }
     #[inline]
     fn unit_open(bits: u64) -> f64 {
-        let k = bits >> 12; // 52 bits
-        (k as f64 + 0.5) * (1.0 / 4_503_599_627_370_496.0)
+        // 52 bits: (k + 0.5) / 2^52, built exactly as for f32.
+        let k = bits >> 12;
+        (f64::from_bits(0x3FF0_0000_0000_0000 | k) - 1.0) + 1.0 / 9_007_199_254_740_992.0
     }
     #[inline]
     fn sincos(self) -> (f64, f64) {

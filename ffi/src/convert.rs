@@ -190,6 +190,7 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
             1 => KeypointCombination::Product,
             _ => return Err(LumpedStatus::InvalidArgument),
         },
+        threads: c.threads as usize,
     };
     let particles = c.particles as usize;
     if particles == 0 || particles > LUMPED_MAX_PARTICLES {

@@ -308,6 +308,10 @@ pub struct LumpedConfig {
     /// How one camera's keypoints combine: 0, the paper's sum; 1, the
     /// product of independent detections (see `lumped::KeypointCombination`).
     pub keypoint_combination: u32,
+    /// Threads one step spreads its particles over (1 to 64; 1 by default,
+    /// so a real-time controller is never surprised). The hosted library
+    /// only; the estimates are the same for any count.
+    pub threads: u32,
 }
 
 fn pad(v: &[f64]) -> [f64; LUMPED_MAX_READINGS] {
@@ -357,6 +361,7 @@ impl LumpedConfig {
                 KeypointCombination::Sum => 0,
                 KeypointCombination::Product => 1,
             },
+            threads: c.threads as u32,
         }
     }
 }

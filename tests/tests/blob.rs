@@ -35,7 +35,7 @@ fn blob_round_trips_and_runs_like_the_sequence() {
             from_blob.push(t.estimate().lumped);
         }
         seq.frames.truncate(20);
-        let r = replay(&seq, Options { mode: Mode::LumpedJoints, particles: Some(64), seed: 7, single_precision: true }).unwrap();
+        let r = replay(&seq, Options { mode: Mode::LumpedJoints, particles: Some(64), seed: 7, single_precision: true, threads: 1 }).unwrap();
         assert_eq!(from_blob.len(), r.estimates.len());
         for (a, b) in from_blob.iter().zip(&r.estimates) {
             assert_eq!(a.map(|x| x.to_bits()), b.lumped.map(|x| (x as f32).to_bits()), "{stem}");

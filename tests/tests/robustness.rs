@@ -25,7 +25,7 @@ fn owned<T: Real>(seq: &Sequence, f: &FrameDesc) -> FrameInput<T> {
 fn the_same_seed_gives_bit_identical_estimates() {
     let seq = sequence("psm_eye_in_hand_seed1");
     for mode in [Mode::Lumped, Mode::AllUnknowns] {
-        let opts = Options { mode, particles: Some(300), seed: 42, single_precision: false };
+        let opts = Options { mode, particles: Some(300), seed: 42, single_precision: false, threads: 1 };
         let a = replay(&seq, opts).unwrap();
         let b = replay(&seq, opts).unwrap();
         for (x, y) in a.estimates.iter().zip(&b.estimates) {
@@ -63,7 +63,7 @@ fn f32_and_f64_agree() {
         assert!((a - b as f64).abs() < 2e-3 * (1.0 + a.abs()), "{a} vs {b}");
     }
     // Whole runs in f32 converge like f64 runs and to the same poses.
-    let run = |single| replay(&seq, Options { mode: Mode::Lumped, particles: None, seed: 3, single_precision: single }).unwrap();
+    let run = |single| replay(&seq, Options { mode: Mode::Lumped, particles: None, seed: 3, single_precision: single, threads: 1 }).unwrap();
     let (r64, r32) = (run(false), run(true));
     let (p64, p32) = (replay_poses(&r64), replay_poses(&r32));
     let (t, r) = converged_error(&seq, &p32, CONVERGED);

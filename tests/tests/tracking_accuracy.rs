@@ -9,7 +9,7 @@ const MODES: [Mode; 3] = [Mode::Lumped, Mode::LumpedJoints, Mode::AllUnknowns];
 
 fn run(stem: &str, mode: Mode, seed: u64, particles: Option<usize>) -> (f64, f64) {
     let seq = sequence(stem);
-    let r = replay(&seq, Options { mode, particles, seed, single_precision: false }).unwrap();
+    let r = replay(&seq, Options { mode, particles, seed, single_precision: false, threads: 1 }).unwrap();
     assert!(r.refused.is_empty(), "{stem}: frames refused: {:?}", r.refused);
     converged_error(&seq, &replay_poses(&r), CONVERGED)
 }

@@ -109,7 +109,7 @@ pub fn compare(seq: &Sequence, seeds: Range<u64>, particles: Option<usize>) -> R
         let mut row = Row { name: name.into(), position_mm: vec![], orientation_deg: vec![], step_us: 0.0 };
         let mut us = Vec::new();
         for seed in seeds.clone() {
-            let out = replay(seq, Options { mode, particles, seed, single_precision: false })?;
+            let out = replay(seq, Options { mode, particles, seed, single_precision: false, threads: 1 })?;
             let (t, r) = converged_error(&truth, &replay_poses(&out), CONVERGED);
             row.position_mm.push(t * 1e3);
             row.orientation_deg.push(r.to_degrees());

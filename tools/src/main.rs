@@ -8,8 +8,9 @@ use std::io::Write;
 use std::process::ExitCode;
 
 const USAGE: &str = "usage:
-  lumped replay SEQUENCE.jsonl [--mode lumped|lumped-joints|all-unknowns] [--particles N] [--seed S] [--f32]
+  lumped replay SEQUENCE.jsonl [--mode lumped|lumped-joints|all-unknowns] [--particles N] [--seed S] [--f32] [--threads T]
       Reads a FORMATS.md sequence and writes one estimate per frame (JSON Lines) to standard output.
+      Any particle count up to 2,000,000; --threads spreads each step over T threads (same estimates).
   lumped evaluate [SEQUENCE.jsonl ...] [--seeds K] [--particles N]
       Compares calibration only and the paper's three configurations on sequences with
       ground truth (default: the sample sequences in $LUMPED_DATA or ../shared/data):
@@ -52,6 +53,14 @@ fn cmd_replay(args: &[String]) -> Result<(), String> {
             }
             "--seed" => opts.seed = parse_seed(it.next())?,
             "--f32" => opts.single_precision = true,
+            "--threads" => {
+                let v = value("--threads")?;
+                opts.threads = v
+                    .parse()
+                    .ok()
+                    .filter(|t| (1..=lumped::filter::MAX_THREADS).contains(t))
+                    .ok_or(format!("--threads takes a whole number from 1 to {}, not {v:?}", lumped::filter::MAX_THREADS))?;
+            }
             s if s.starts_with("--") => return Err(format!("unknown option {s}\n{USAGE}")),
             s if path.is_none() => path = Some(s.to_string()),
             s => return Err(format!("unexpected argument {s:?}\n{USAGE}")),

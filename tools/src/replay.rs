@@ -3,7 +3,7 @@
 use crate::format::{EstimateLine, FormatError, FrameDesc, Sequence};
 use lumped::filter::{CameraObservations, Diagnostics, Frame, KeypointDetection, StepError};
 use lumped::se3::rows_from_pose;
-use lumped::{DhChain, Mode, Real, Tracker};
+use lumped::{DhChain, HeapTracker, Mode, Real};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use std::time::Instant;
@@ -13,9 +13,9 @@ use std::time::Instant;
 /// readings' white noise.
 pub const HOST_STATE: usize = 16;
 
-/// Particle capacities compiled for the host; a run uses the smallest that
-/// holds the requested count (the tracker runs any count up to its capacity).
-pub const HOST_CAPACITIES: [usize; 3] = [256, 1024, 8192];
+/// The most particles a replay takes: the particles live on the heap
+/// (`lumped::HeapTracker`), about 200 bytes each in f64.
+pub const MAX_PARTICLES: usize = 2_000_000;
 
 /// Replay settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,11 +28,14 @@ pub struct Options {
     pub seed: u64,
     /// Run in f32 instead of f64.
     pub single_precision: bool,
+    /// Threads per step (`lumped::Config::threads`; the estimates do not
+    /// depend on it).
+    pub threads: usize,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Self { mode: Mode::Lumped, particles: None, seed: 0, single_precision: false }
+        Self { mode: Mode::Lumped, particles: None, seed: 0, single_precision: false, threads: 1 }
     }
 }
 
@@ -54,7 +57,7 @@ pub enum ReplayError {
     Format(FormatError),
     /// The tracker rejected the scene or settings.
     Setup(lumped::filter::SetupError),
-    /// More particles than the largest host capacity.
+    /// More particles than [`MAX_PARTICLES`].
     TooManyParticles(usize),
 }
 
@@ -64,7 +67,7 @@ impl std::fmt::Display for ReplayError {
             ReplayError::Format(e) => write!(f, "{e}"),
             ReplayError::Setup(e) => write!(f, "the tracker rejected the scene: {e:?}"),
             ReplayError::TooManyParticles(n) => {
-                write!(f, "{n} particles requested; at most {} are compiled in", HOST_CAPACITIES[2])
+                write!(f, "{n} particles requested; a replay takes at most {MAX_PARTICLES}")
             }
         }
     }
@@ -78,27 +81,14 @@ impl From<FormatError> for ReplayError {
     }
 }
 
-/// Runs a sequence. Large trackers live on a worker thread with a big
-/// stack, since a tracker is one plain value.
+/// Runs a sequence.
 pub fn replay(seq: &Sequence, opts: Options) -> Result<Replay, ReplayError> {
-    let n = opts.particles.unwrap_or_else(|| seq.suggested_particles());
-    std::thread::scope(|s| {
-        std::thread::Builder::new()
-            .stack_size(64 << 20)
-            .spawn_scoped(s, || match (opts.single_precision, n) {
-                (_, 0) => Err(ReplayError::Setup(lumped::filter::SetupError::ParticleCount)),
-                (false, n) if n <= HOST_CAPACITIES[0] => run::<f64, 256>(seq, opts, n),
-                (false, n) if n <= HOST_CAPACITIES[1] => run::<f64, 1024>(seq, opts, n),
-                (false, n) if n <= HOST_CAPACITIES[2] => run::<f64, 8192>(seq, opts, n),
-                (true, n) if n <= HOST_CAPACITIES[0] => run::<f32, 256>(seq, opts, n),
-                (true, n) if n <= HOST_CAPACITIES[1] => run::<f32, 1024>(seq, opts, n),
-                (true, n) if n <= HOST_CAPACITIES[2] => run::<f32, 8192>(seq, opts, n),
-                (_, n) => Err(ReplayError::TooManyParticles(n)),
-            })
-            .expect("spawn replay thread")
-            .join()
-            .expect("replay thread panicked")
-    })
+    match opts.particles.unwrap_or_else(|| seq.suggested_particles()) {
+        0 => Err(ReplayError::Setup(lumped::filter::SetupError::ParticleCount)),
+        n if n > MAX_PARTICLES => Err(ReplayError::TooManyParticles(n)),
+        n if opts.single_precision => run::<f32>(seq, opts, n),
+        n => run::<f64>(seq, opts, n),
+    }
 }
 
 /// One frame's readings and detections, owned and converted to `T`, with
@@ -162,15 +152,14 @@ fn to64<T: Real>(x: T) -> f64 {
     x.to_f64()
 }
 
-fn run<T: Real, const N: usize>(seq: &Sequence, opts: Options, n: usize) -> Result<Replay, ReplayError> {
+fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Replay, ReplayError> {
     let scene = seq.scene::<T>()?;
-    let config = seq.config::<T>(opts.mode)?;
+    let mut config = seq.config::<T>(opts.mode)?;
+    config.threads = opts.threads;
     let cameras = seq.header.cameras.len();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(opts.seed);
-    let mut tracker = Box::new(
-        Tracker::<T, DhChain<T>, N, HOST_STATE>::with_particles(scene, config, n, &mut rng)
-            .map_err(ReplayError::Setup)?,
-    );
+    let mut tracker =
+        HeapTracker::<T, DhChain<T>, HOST_STATE>::on_heap(scene, config, n, &mut rng).map_err(ReplayError::Setup)?;
     let mut out = Replay { estimates: Vec::new(), diagnostics: Vec::new(), refused: Vec::new() };
     for (i, f) in seq.frames.iter().enumerate() {
         let input = FrameInput::<T>::of(f, cameras);

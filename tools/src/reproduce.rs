@@ -202,7 +202,7 @@ pub fn run_trial(seq: &Sequence, config: usize, seed: u64, particles: Option<usi
             Tracked { poses: p, corrections: vec![vec![0.0; n]; k], lumped: vec![[0.0; 6]; k] }
         }
         Some(mode) => {
-            let out = replay(seq, Options { mode, particles, seed, single_precision: false })?;
+            let out = replay(seq, Options { mode, particles, seed, single_precision: false, threads: 1 })?;
             // The first reading the mode tracks; its errors follow in order.
             let first = match mode {
                 Mode::Lumped => n,

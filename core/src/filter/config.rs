@@ -36,6 +36,9 @@ pub enum KeypointCombination {
     Product,
 }
 
+/// The most threads one step spreads its particles over ([`Config::threads`]).
+pub const MAX_THREADS: usize = 64;
+
 /// Per-reading lists (one entry per reading of the robot, jaw last).
 pub type PerReading<T> = Vec<T, MAX_READINGS>;
 
@@ -99,8 +102,14 @@ pub struct Config<T> {
     /// Candidates per particle slot on later frames.
     pub step_tries: usize,
     /// Draws per round when fitting the camera-reading noise to a frame
-    /// (see `Tracker::noise_proposal`); 0 draws the noise from its prior.
+    /// (see `motion`); 0 draws the noise from its prior.
     pub noise_search: usize,
+    /// Threads one step spreads its particles over, 1 to [`MAX_THREADS`]
+    /// (default 1, so a real-time caller is never surprised). Needs the
+    /// `std` feature (a build without it uses one); a step starts its
+    /// threads per pass, and gives each at least 256 particles. The
+    /// estimates are the same for every thread count.
+    pub threads: usize,
 }
 
 /// Why a configuration was rejected.
@@ -151,6 +160,7 @@ impl<T: Real> Config<T> {
             init_tries: 8,
             step_tries: 1,
             noise_search: 64,
+            threads: 1,
         }
     }
 
@@ -182,7 +192,8 @@ impl<T: Real> Config<T> {
             && self.stage_jitter >= T::zero()
             && self.max_stages >= 1
             && self.init_tries >= 1
-            && self.step_tries >= 1;
+            && self.step_tries >= 1
+            && (1..=MAX_THREADS).contains(&self.threads);
         if !(lists_ok && scalars_ok) {
             return Err(ConfigError::Invalid);
         }

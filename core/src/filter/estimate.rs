@@ -1,74 +1,163 @@
-//! The point estimate from weighted particles.
+//! The point estimate from weighted particles, in one pass over them.
 //!
 //! Translations and joint errors are weighted arithmetic means. Rotations
 //! are not a vector space, so averaging axis-angle vectors is only an
-//! approximation (SPEC trap): the rotation estimate is the weighted Karcher
-//! (geodesic L2) mean on SO(3), found by Gauss-Newton from the best particle:
-//! `R <- R exp( sum_i w_i log(R^T R_i) )`, a few rounds (it converges
-//! quadratically for particle clouds spread over much less than pi).
+//! approximation (SPEC trap). The rotation estimate is the weighted chordal
+//! L2 mean on SO(3): the rotation nearest (in the Frobenius norm) to
+//! `M = sum_i w_i R_i` (Hartley, Trumpf, Dai and Li, "Rotation Averaging",
+//! IJCV 2013, section 5.3), found from `M` alone by the iteration of Müller,
+//! Bender, Chentanez and Macklin ("A Robust Method to Extract the Rotational
+//! Part of Deformations", 2016; nalgebra's `from_matrix_eps`) started at the
+//! best particle. It is O(N) with a closed form per particle, and for a
+//! cloud a few degrees wide it agrees with the geodesic (Karcher) mean to
+//! the cube of the spread (held by a test: well below 1e-6 rad).
 
-use crate::se3::{so3_exp, so3_log};
+use super::frame::{ArmFrame, Model};
+use super::kernel::arm_fk_inverse;
+use super::lanes::{Block, Poses, L};
+use super::storage::Particle;
+use super::types::Estimate;
+use crate::kinematics::Kinematics;
+use crate::se3::{so3_log, vector_from_pose, Pose};
 use crate::Real;
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
 
-/// Gauss-Newton rounds of the rotation mean; the update after three rounds
-/// is below 1e-12 rad for clouds of a few degrees.
-const KARCHER_ROUNDS: usize = 4;
+/// Each lane's Lumped Error as reported: `G(q~, n) T_slow` with
+/// camera-reading noise in the Lumped Error modes (`motion`), else the
+/// particle's own.
+pub(super) fn reported_lumped<T: Real, K: Kinematics<T>, const S: usize>(
+    m: &Model<'_, T, K>,
+    arm: Option<&ArmFrame<T>>,
+    b: &Block<T, S>,
+) -> Poses<T> {
+    let slow = Poses::from_quaternions(&b.q, &b.t);
+    let lay = m.layout;
+    match arm {
+        Some(arm) if lay.noise_count > 0 && lay.camera_count == 0 => match arm_fk_inverse(m, arm, b) {
+            Some(inv) => inv.after(&arm.base_inv_fk).then(&arm.camera_base_from_base).then_each(&slow),
+            None => slow,
+        },
+        _ => slow,
+    }
+}
 
-/// Weighted Karcher mean of rotations given as axis-angle vectors, starting
-/// at `start`. `weight(i)` must be normalised (sum 1).
-pub fn rotation_mean<T: Real>(
-    count: usize,
-    rotation: impl Fn(usize) -> Vector3<T>,
-    weight: impl Fn(usize) -> T,
-    start: Vector3<T>,
-) -> UnitQuaternion<T> {
-    let mut mean = so3_exp(&start);
-    for _ in 0..KARCHER_ROUNDS {
-        let inv = mean.inverse();
-        let mut step = Vector3::zeros();
-        for i in 0..count {
-            let w = weight(i);
-            if w > T::zero() {
-                step += so3_log(&(inv * so3_exp(&rotation(i)))) * w;
+/// Lane `l` of `p` as a pose.
+pub(super) fn lane_pose<T: Real>(p: &Poses<T>, l: usize) -> Pose<T> {
+    let r = Matrix3::from_fn(|i, j| p.r[3 * i + j].at(l));
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
+    Pose::from_parts(Translation3::new(p.t[0].at(l), p.t[1].at(l), p.t[2].at(l)), q)
+}
+
+/// A state's joint errors as reported: tool errors, then camera-arm
+/// errors with the reading noise included.
+pub(super) fn reported_errors<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, s: &Particle<T, S>) -> [T; S] {
+    let lay = m.layout;
+    let mut e = [T::zero(); S];
+    for (o, x) in lay.tool_mut(&mut e).iter_mut().zip(lay.tool(&s.errors)) {
+        *o = *x;
+    }
+    if lay.camera_count > 0 {
+        m.camera_offsets(&s.errors, lay.camera_mut(&mut e));
+    }
+    e
+}
+
+/// The weighted estimate of `states` with log-weights `log_w`; `arm` is the
+/// camera arm at the last frame's readings (for the reported Lumped Error).
+pub(super) fn compute<T: Real, K: Kinematics<T>, const S: usize>(
+    m: &Model<'_, T, K>,
+    arm: Option<&ArmFrame<T>>,
+    states: &[Particle<T, S>],
+    log_w: &[T],
+) -> Estimate<T, S> {
+    let n = states.len().min(log_w.len());
+    let (states, log_w) = (&states[..n], &log_w[..n]);
+    let max = log_w.iter().copied().fold(log_w.first().copied().unwrap_or_else(T::zero), |a, b| if b > a { b } else { a });
+    let best = log_w.iter().position(|&w| w == max).unwrap_or(0);
+    let total = super::lanes::exp_sums(n, |i| log_w.get(i).copied().unwrap_or(max), max).0;
+    let k = (m.layout.tool_count + m.layout.camera_count).min(S);
+    let mut rot = [T::zero(); 9];
+    let mut trans = [T::zero(); 3];
+    let mut errors = [T::zero(); S];
+    let mut best_pose = Pose::identity();
+    let mut start = 0;
+    for chunk in states.chunks(L) {
+        let p = reported_lumped(m, arm, &Block::load(chunk));
+        let ws = super::lanes::exp_chunk(log_w, start, max);
+        for (l, s) in chunk.iter().enumerate() {
+            let i = start + l;
+            let w = ws.at(l) / total;
+            for (o, r) in rot.iter_mut().zip(&p.r) {
+                *o += w * r.at(l);
+            }
+            for (o, t) in trans.iter_mut().zip(&p.t) {
+                *o += w * t.at(l);
+            }
+            let e = reported_errors(m, s);
+            for (o, x) in errors.iter_mut().zip(&e).take(k) {
+                *o += w * *x;
+            }
+            if i == best {
+                best_pose = lane_pose(&p, l);
             }
         }
-        mean *= so3_exp(&step);
-        if step.norm() < T::EPSILON {
-            break;
-        }
+        start += chunk.len();
     }
-    mean
+    let mean = Matrix3::from_fn(|i, j| rot[3 * i + j]);
+    let r = UnitQuaternion::from_matrix_eps(&mean, T::EPSILON, 64, best_pose.rotation);
+    let w = so3_log(&r);
+    let best_errors = states.get(best).map_or([T::zero(); S], |s| reported_errors(m, s));
+    Estimate {
+        lumped: [w.x, w.y, w.z, trans[0], trans[1], trans[2]],
+        errors,
+        error_count: k,
+        best_lumped: vector_from_pose(&best_pose),
+        best_errors,
+    }
 }
+
+/// Unit-weight chordal mean of rotations (for the test against the Karcher mean).
+#[cfg(test)]
+fn chordal_mean(rs: &[UnitQuaternion<f64>]) -> UnitQuaternion<f64> {
+    let mut m = Matrix3::zeros();
+    for r in rs {
+        m += r.to_rotation_matrix().matrix() / rs.len() as f64;
+    }
+    UnitQuaternion::from_matrix_eps(&m, f64::EPSILON, 64, rs[0])
+}
+
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::se3::so3_exp;
+    use nalgebra::Vector3;
 
-    #[test]
-    fn mean_of_symmetric_pair_is_the_midpoint_rotation() {
-        // R0 = exp(a), R1 = exp(-a) about the same axis: the geodesic mean is the identity.
-        let a = Vector3::new(0.3, -0.2, 0.1);
-        let rs = [a, -a];
-        let m = rotation_mean(2, |i| rs[i], |_| 0.5, a);
-        assert!(so3_log(&m).norm() < 1e-12);
+    /// The Karcher mean by Gauss-Newton, written independently of the estimate.
+    fn karcher(rs: &[UnitQuaternion<f64>]) -> UnitQuaternion<f64> {
+        let mut m = rs[0];
+        for _ in 0..50 {
+            let step = rs.iter().map(|r| so3_log(&(m.inverse() * r))).sum::<Vector3<f64>>() / rs.len() as f64;
+            m *= so3_exp(&step);
+        }
+        m
     }
 
     #[test]
-    fn mean_is_not_the_axis_angle_average() {
-        // Two rotations about different axes offset from a common rotation:
-        // the Karcher mean satisfies sum log(M^T R_i) = 0, which the naive
-        // average of axis-angle vectors does not.
-        let base = Vector3::new(0.0, 2.5, 0.0);
-        let qb = so3_exp(&base);
-        let r0 = qb * so3_exp(&Vector3::new(0.2, 0.0, 0.0));
-        let r1 = qb * so3_exp(&Vector3::new(0.0, 0.0, 0.2));
-        let rs = [so3_log(&r0), so3_log(&r1)];
-        let m = rotation_mean(2, |i| rs[i], |_| 0.5, rs[0]);
-        let resid = so3_log(&(m.inverse() * r0)) + so3_log(&(m.inverse() * r1));
-        assert!(resid.norm() < 1e-10);
-        let naive = so3_exp(&((rs[0] + rs[1]) * 0.5));
-        let resid_naive = so3_log(&(naive.inverse() * r0)) + so3_log(&(naive.inverse() * r1));
-        assert!(resid_naive.norm() > 1e-4);
+    fn chordal_mean_matches_karcher_for_a_tight_cloud() {
+        // 40 rotations scattered by up to 3 degrees about a base rotation.
+        let base = so3_exp(&Vector3::new(0.4, -1.2, 2.0));
+        let rs: Vec<_> = (0..40)
+            .map(|i| {
+                let a = i as f64 * 2.399;
+                let d = Vector3::new(a.sin(), (1.7 * a).cos(), (0.3 * a).sin()) * 0.05 * ((i % 7) as f64 / 7.0);
+                base * so3_exp(&d)
+            })
+            .collect();
+        let (c, k) = (chordal_mean(&rs), karcher(&rs));
+        assert!(c.angle_to(&k) < 1e-6, "{}", c.angle_to(&k));
+        // And it is not the naive axis-angle average.
+        let naive = so3_exp(&(rs.iter().map(so3_log).sum::<Vector3<f64>>() / rs.len() as f64));
+        assert!(naive.angle_to(&k) > 1e-4);
     }
 }

@@ -1,6 +1,9 @@
-//! The motion model: the initial distribution and the per-frame random walk
-//! (eq:pf_joint_motion_model, eq:lumped_error_prediction), plus the white
-//! noise of a camera arm's readings.
+//! The motion model on a block of particles: the initial distribution and
+//! the per-frame random walk (eq:pf_joint_motion_model,
+//! eq:lumped_error_prediction), plus the white noise of a camera arm's
+//! readings. Every draw comes from a counter-based [`Stream`] at the
+//! particle's index, so a particle's proposal does not depend on which
+//! block or thread computes it.
 //!
 //! ## Camera-reading noise
 //! With the camera on an arm and `camera_joint_noise_std` set, the camera
@@ -14,7 +17,8 @@
 //! (eq:explicit_endoscope_lumped_error): the calibrated camera pose at
 //! readings q~ with noise n is `C(q~ + n) = C(q~) G(q~, n)` with
 //! `G = (T^{c_b}_{b-})^-1 FK_c(q~) FK_c(q~ + n)^-1 T^{c_b}_{b-}`, so the
-//! Lumped Error of the frame is `T_L = G(q~_t, n_t) T_slow` (`Tracker::effective_lumped`).
+//! Lumped Error of the frame is `T_L = G(q~_t, n_t) T_slow` (`estimate`
+//! reports that one). The likelihood evaluates `C(q~ + n) T_slow` directly.
 //!
 //! ## Where the noise is applied
 //! The state is the paper's left Lumped Error T_L at the base
@@ -30,16 +34,15 @@
 //! next to the tool, rotation and translation steps act independently in
 //! the image. Under All Unknowns n_b = 0 and the charts coincide.
 
-use super::config::{PerReading, MAX_READINGS};
-use super::likelihood::FrameData;
-use super::types::Frame;
-use super::{State, Tracker};
+use super::config::MAX_READINGS;
+use super::frame::{FrameData, Model};
+use super::kernel::evaluate;
+use super::lanes::{splat, Block, Points, Rigid, L, V};
+use crate::fastmath::LaneMath;
+use super::storage::Particle;
 use crate::kinematics::Kinematics;
-use crate::lumped::Mount;
-use crate::rng;
-use crate::se3::{pose_from_vector, vector_from_pose, Pose};
+use crate::rng::Stream;
 use crate::Real;
-use rand_core::Rng;
 
 /// A Gaussian for the camera-reading noise, per camera-arm reading.
 #[derive(Debug, Clone, Copy)]
@@ -48,66 +51,135 @@ pub(super) struct NoiseProposal<T> {
     std: [T; MAX_READINGS],
 }
 
-impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N, S> {
-    /// A state drawn from the initial distribution: Lumped Error
-    /// `N(0, diag(lumped_init_std^2))`, joint errors uniform in
+/// Unit quaternions `exp(w)` of axis-angle vectors, lane by lane, with
+/// `sin(t/2)/t` from its Taylor series for tiny angles.
+#[inline(always)]
+fn quaternions_of<T: Real>(w: &Points<T>) -> [V<T>; 4] {
+    let one = splat(T::one());
+    let t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+    let small = t2.lt(splat(T::EPSILON.sqrt() * T::of(1e-2)));
+    let t = V::select(small, one, t2.sqrt());
+    let (s, c) = (t * T::of(0.5)).sin_cos();
+    let k = V::select(small, splat(T::of(0.5)) - t2 / T::of(48.0), s / t);
+    let c = V::select(small, one - t2 / T::of(8.0), c);
+    [c, w[0] * k, w[1] * k, w[2] * k]
+}
+
+/// `v + 2 w (u x v) + 2 u x (u x v)`: the rotation of `v` by the unit
+/// quaternion `(w, u)`, lane by lane.
+#[inline(always)]
+fn rotate<T: Real>(q: &[V<T>; 4], v: &Points<T>) -> Points<T> {
+    let two = T::one() + T::one();
+    let [w, x, y, z] = *q;
+    let [vx, vy, vz] = *v;
+    let (cx, cy, cz) = ((y * vz - z * vy) * two, (z * vx - x * vz) * two, (x * vy - y * vx) * two);
+    [vx + w * cx + (y * cz - z * cy), vy + w * cy + (z * cx - x * cz), vz + w * cz + (x * cy - y * cx)]
+}
+
+/// Normals for particles `first..first + L`: pair `k` of each lane.
+#[inline(always)]
+fn normal_pairs<T: Real>(st: Stream, first: usize, k: u64) -> (V<T>, V<T>) {
+    let (mut u1, mut u2) = (splat(T::zero()), splat(T::zero()));
+    for l in 0..L {
+        u1.0[l] = st.unit(first + l, 2 * k);
+        u2.0[l] = st.unit(first + l, 2 * k + 1);
+    }
+    // Box-Muller: r (cos a, sin a), r = sqrt(-2 ln u1), a = 2 pi u2.
+    let r = (u1.ln() * -(T::one() + T::one())).sqrt();
+    let (s, c) = (u2 * T::two_pi()).sin_cos();
+    (r * c, r * s)
+}
+
+impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
+    /// Fills the block with draws from the initial distribution for
+    /// particles `first..`: Lumped Error `N(0, diag(lumped_init_std^2))`
+    /// (axis-angle and translation), joint errors uniform in
     /// `(-halfwidth, halfwidth)`, camera-reading noise zero.
-    pub(super) fn draw_initial<R: Rng + ?Sized>(&self, rng: &mut R) -> State<T, S> {
-        let c = &self.config;
-        let l = self.layout;
-        let mut s = State { lumped: [T::zero(); 6], errors: [T::zero(); S] };
-        for (k, x) in s.lumped.iter_mut().enumerate() {
-            *x = rng::normal(rng, T::zero(), c.lumped_init_std[k]);
+    #[inline(always)]
+    pub fn draw_initial<const S: usize>(&self, st: Stream, first: usize, b: &mut Block<T, S>) {
+        let c = self.config;
+        let lay = self.layout;
+        let mut x = [splat(T::zero()); 6];
+        for k in 0..3 {
+            let (z0, z1) = normal_pairs::<T>(st, first, k as u64);
+            x[2 * k] = z0 * c.lumped_init_std[2 * k];
+            x[2 * k + 1] = z1 * c.lumped_init_std[2 * k + 1];
         }
-        for (e, h) in l.tool_mut(&mut s.errors).iter_mut().zip(l.tool_readings(&c.joint_init_halfwidth)) {
-            *e = rng::uniform_symmetric(rng, *h);
+        b.q = quaternions_of(&[x[0], x[1], x[2]]);
+        b.t = [x[3], x[4], x[5]];
+        for e in b.e.iter_mut() {
+            *e = splat(T::zero());
         }
-        for (e, h) in l.camera_mut(&mut s.errors).iter_mut().zip(&c.camera_joint_init_halfwidth) {
-            *e = rng::uniform_symmetric(rng, *h);
+        let halfwidths = self.tool_settings(&c.joint_init_halfwidth).iter().chain(c.camera_joint_init_halfwidth.iter().take(lay.camera_count));
+        for (j, (e, h)) in b.e.iter_mut().zip(halfwidths).enumerate() {
+            let mut u = splat(T::zero());
+            for l in 0..L {
+                u.0[l] = st.unit(first + l, 8 + j as u64);
+            }
+            *e = (u + u - T::one()) * *h;
         }
-        s
     }
 
     /// A Wiener-process step of every slowly moving state, each standard
-    /// deviation times `scale` (1 for a frame; [`super::Config::stage_jitter`]
+    /// deviation times `scale` (1 for a frame; `Config::stage_jitter`
     /// between update stages); the Lumped Error's at frame n_b, `m` being the
-    /// frame's `FK_{n_b}(q~)`. The camera-reading noise is left as it is.
-    pub(super) fn draw_walk<R: Rng + ?Sized>(
-        &self,
-        s: &State<T, S>,
-        m: &Pose<T>,
-        scale: T,
-        rng: &mut R,
-    ) -> State<T, S> {
-        let c = &self.config;
-        let l = self.layout;
-        let mut out = *s;
-        let mut xi = [T::zero(); 6];
-        rng::fill_standard_normal(rng, &mut xi);
-        for (k, x) in xi.iter_mut().enumerate() {
-            *x *= c.lumped_walk_std[k] * scale;
+    /// frame's `FK_{n_b}(q~)`:
+    /// `M [exp(w) | v] M^-1 = [exp(R_M w) | R_M v + t_M - exp(R_M w) t_M]`.
+    /// The camera-reading noise is left as it is.
+    #[inline(always)]
+    pub fn draw_walk<const S: usize>(&self, m: &Rigid<T>, scale: T, st: Stream, first: usize, b: &mut Block<T, S>) {
+        let c = self.config;
+        let lay = self.layout;
+        let mut xi = [splat(T::zero()); 6];
+        for k in 0..3 {
+            let (z0, z1) = normal_pairs::<T>(st, first, k as u64);
+            xi[2 * k] = z0 * (c.lumped_walk_std[2 * k] * scale);
+            xi[2 * k + 1] = z1 * (c.lumped_walk_std[2 * k + 1] * scale);
         }
-        let step = m * pose_from_vector(&xi) * m.inverse();
-        out.lumped = vector_from_pose(&(pose_from_vector(&s.lumped) * step));
-        let mut z = [T::zero(); S];
-        let tracked = (l.tool_count + l.camera_count).min(S);
-        rng::fill_standard_normal(rng, &mut z[..tracked]);
-        for ((e, zj), sd) in l.tool_mut(&mut out.errors).iter_mut().zip(l.tool(&z)).zip(l.tool_readings(&c.joint_walk_std)) {
-            *e += *zj * *sd * scale;
+        let r = &m.r;
+        let tm = [splat(m.t[0]), splat(m.t[1]), splat(m.t[2])];
+        let mut w = [splat(T::zero()); 3];
+        let mut step_t = tm;
+        for i in 0..3 {
+            w[i] = xi[0] * r[3 * i] + xi[1] * r[3 * i + 1] + xi[2] * r[3 * i + 2];
+            step_t[i] += xi[3] * r[3 * i] + xi[4] * r[3 * i + 1] + xi[5] * r[3 * i + 2];
         }
-        for ((e, zj), sd) in l.camera_mut(&mut out.errors).iter_mut().zip(l.camera(&z)).zip(&c.camera_joint_walk_std) {
-            *e += *zj * *sd * scale;
+        let qs = quaternions_of(&w);
+        let turned = rotate(&qs, &tm);
+        for i in 0..3 {
+            step_t[i] -= turned[i];
         }
-        out
+        // T_L <- T_L step: t += R_L t_step, q <- q q_step (renormalised).
+        let moved = rotate(&b.q, &step_t);
+        for i in 0..3 {
+            b.t[i] += moved[i];
+        }
+        let [w1, x1, y1, z1] = b.q;
+        let [w2, x2, y2, z2] = qs;
+        let qw = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2;
+        let qx = w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2;
+        let qy = w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2;
+        let qz = w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2;
+        let inv = splat(T::one()) / (qw * qw + qx * qx + qy * qy + qz * qz).sqrt();
+        b.q = [qw * inv, qx * inv, qy * inv, qz * inv];
+        let walks = self.tool_settings(&c.joint_walk_std).iter().chain(c.camera_joint_walk_std.iter().take(lay.camera_count));
+        let tracked = (lay.tool_count + lay.camera_count).min(S);
+        let mut pair = (splat(T::zero()), splat(T::zero()));
+        for (j, (e, sd)) in b.e.iter_mut().take(tracked).zip(walks).enumerate() {
+            if j % 2 == 0 {
+                pair = normal_pairs::<T>(st, first, 3 + (j / 2) as u64);
+            }
+            *e += if j % 2 == 0 { pair.0 } else { pair.1 } * (*sd * scale);
+        }
     }
 
     /// Whether particles carry camera-reading noise.
-    pub(super) fn has_camera_noise(&self) -> bool {
+    pub fn has_camera_noise(&self) -> bool {
         self.layout.noise_count > 0
     }
 
     /// The prior of the camera-reading noise, `N(0, diag(camera_joint_noise_std^2))`.
-    pub(super) fn noise_prior(&self) -> NoiseProposal<T> {
+    pub fn noise_prior(&self) -> NoiseProposal<T> {
         let mut q = NoiseProposal { mean: [T::zero(); MAX_READINGS], std: [T::zero(); MAX_READINGS] };
         for (sd, prior) in q.std.iter_mut().zip(&self.config.camera_joint_noise_std).take(self.layout.noise_count) {
             *sd = *prior;
@@ -115,25 +187,25 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         q
     }
 
-    /// Replaces the camera-reading noise with a draw from `q` and returns the
-    /// importance ratio `ln p(n) - ln q(n)` against the prior, which the
+    /// Replaces the camera-reading noise with a draw from `q` and returns
+    /// the importance ratio `ln p(n) - ln q(n)` against the prior, which the
     /// caller adds to the candidate's log-likelihood (0 when `q` is the prior).
-    pub(super) fn draw_noise<R: Rng + ?Sized>(
-        &self,
-        s: &mut State<T, S>,
-        q: &NoiseProposal<T>,
-        rng: &mut R,
-    ) -> T {
+    #[inline(always)]
+    pub fn draw_noise<const S: usize>(&self, q: &NoiseProposal<T>, st: Stream, first: usize, b: &mut Block<T, S>) -> V<T> {
         let half = T::of(0.5);
-        let mut log_ratio = T::zero();
+        let mut log_ratio = splat(T::zero());
         let proposal = q.mean.iter().zip(&q.std).zip(&self.config.camera_joint_noise_std);
-        for (e, ((&mean, &sd), &prior)) in self.layout.noise_mut(&mut s.errors).iter_mut().zip(proposal) {
-            let n = rng::normal(rng, mean, sd);
+        let mut pair = (splat(T::zero()), splat(T::zero()));
+        for (j, (e, ((&mean, &sd), &prior))) in self.layout.noise_mut(&mut b.e).iter_mut().zip(proposal).enumerate() {
+            if j % 2 == 0 {
+                pair = normal_pairs::<T>(st, first, (j / 2) as u64);
+            }
+            let n = if j % 2 == 0 { pair.0 } else { pair.1 } * sd + mean;
             *e = n;
             if sd != prior || mean != T::zero() {
                 let zp = n / prior;
                 let zq = (n - mean) / sd;
-                log_ratio += half * (zq * zq - zp * zp) + (sd / prior).ln();
+                log_ratio += (zq * zq - zp * zp) * half + (sd / prior).fast_ln();
             }
         }
         log_ratio
@@ -150,47 +222,47 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
     /// Gaussian, widened by half and kept between 0.2 and 1 prior standard
     /// deviation, with [`Self::draw_noise`]'s importance ratio keeping the
     /// weights exact.
-    pub(super) fn noise_proposal<R: Rng + ?Sized>(
-        &self,
-        reference: &State<T, S>,
-        frame: &Frame<'_, T>,
-        data: &FrameData<T>,
-        rng: &mut R,
-    ) -> NoiseProposal<T> {
-        let l = self.layout;
+    pub fn noise_proposal<const S: usize>(&self, reference: &Particle<T, S>, d: &FrameData<T>, st: Stream) -> NoiseProposal<T> {
+        let lay = self.layout;
         let k = self.config.noise_search;
         let mut q = self.noise_prior();
-        if k == 0 || l.noise_count == 0 {
+        if k == 0 || lay.noise_count == 0 {
             return q;
         }
-        for _round in 0..2 {
+        let base = Block::load(core::slice::from_ref(reference));
+        for round in 0..2u64 {
             let mut max = T::zero();
             let mut sum_w = T::zero();
             let mut mean = [T::zero(); MAX_READINGS];
             let mut second = [T::zero(); MAX_READINGS];
-            for i in 0..k {
-                let mut c = *reference;
-                let lr = self.draw_noise(&mut c, &q, rng);
-                let ll = self.evaluate_state(&c, frame, data).log_likelihood + lr;
-                // Running weighted moments with a moving log-scale.
-                if i == 0 || ll > max {
-                    let shrink = if i == 0 { T::zero() } else { (max - ll).exp() };
-                    sum_w *= shrink;
-                    for (m, s2) in mean.iter_mut().zip(second.iter_mut()).take(l.noise_count) {
-                        *m *= shrink;
-                        *s2 *= shrink;
+            let mut i = 0;
+            while i < k {
+                let mut c = base;
+                let lr = self.draw_noise(&q, st.sub(round), i, &mut c);
+                let s = evaluate(self, d, &c);
+                for l in 0..L.min(k - i) {
+                    let ll = s.log_likelihood.at(l) + lr.at(l);
+                    // Running weighted moments with a moving log-scale.
+                    if i + l == 0 || ll > max {
+                        let shrink = if i + l == 0 { T::zero() } else { (max - ll).fast_exp() };
+                        sum_w *= shrink;
+                        for (m, s2) in mean.iter_mut().zip(second.iter_mut()).take(lay.noise_count) {
+                            *m *= shrink;
+                            *s2 *= shrink;
+                        }
+                        max = ll;
                     }
-                    max = ll;
+                    let w = (ll - max).fast_exp();
+                    sum_w += w;
+                    for ((m, s2), n) in mean.iter_mut().zip(second.iter_mut()).zip(lay.noise(&c.e)) {
+                        *m += w * n.at(l);
+                        *s2 += w * n.at(l) * n.at(l);
+                    }
                 }
-                let w = (ll - max).exp();
-                sum_w += w;
-                for ((m, s2), &n) in mean.iter_mut().zip(second.iter_mut()).zip(l.noise(&c.errors)) {
-                    *m += w * n;
-                    *s2 += w * n * n;
-                }
+                i += L;
             }
             let fitted = q.mean.iter_mut().zip(q.std.iter_mut()).zip(mean.iter().zip(&second));
-            for (((qm, qs), (m1, m2)), &prior) in fitted.zip(&self.config.camera_joint_noise_std).take(l.noise_count) {
+            for (((qm, qs), (m1, m2)), &prior) in fitted.zip(&self.config.camera_joint_noise_std).take(lay.noise_count) {
                 let m = *m1 / sum_w;
                 let var = *m2 / sum_w - m * m;
                 let sd = if var > T::zero() { var.sqrt() } else { T::zero() } * T::of(1.5);
@@ -200,57 +272,4 @@ impl<T: Real, K: Kinematics<T>, const N: usize, const S: usize> Tracker<T, K, N,
         }
         q
     }
-
-    /// The state's offsets to the camera-arm readings: tracked errors plus noise.
-    pub(super) fn camera_offsets(&self, s: &State<T, S>, out: &mut [T]) {
-        let l = self.layout;
-        let tracked = l.camera(&s.errors);
-        // Under All Unknowns the noise adds to the tracked errors; in the
-        // Lumped Error modes it enters through `effective_lumped` instead.
-        let noise = if l.camera_count > 0 { l.noise(&s.errors) } else { &[] };
-        for (j, o) in out.iter_mut().enumerate() {
-            let at = |x: &[T]| x.get(j).copied().unwrap_or_else(T::zero);
-            *o = at(tracked) + at(noise);
-        }
-    }
-
-    /// The camera arm's part of `G` for this frame's readings, computed once
-    /// per frame; `None` unless the Lumped Error modes carry camera noise.
-    pub(super) fn noise_frame(&self, camera_joints: &[T]) -> Option<NoiseFrame<T>> {
-        let l = self.layout;
-        match &self.scene.mount {
-            Mount::OnArm(a) if l.noise_count > 0 && l.camera_count == 0 && camera_joints.len() == l.noise_count => {
-                let b = a.camera_base_from_base;
-                Some(NoiseFrame {
-                    q: super::config::per_reading(camera_joints),
-                    b_inv_fk: b.inverse() * a.arm.chain(0, a.arm.joint_count(), camera_joints),
-                    b,
-                })
-            }
-            _ => None,
-        }
-    }
-
-    /// The Lumped Error a state has in the frame `nf` describes:
-    /// `G(q~, n) T_slow` (see the module documentation), else the state's own.
-    pub(super) fn effective_lumped(&self, s: &State<T, S>, nf: Option<&NoiseFrame<T>>) -> Pose<T> {
-        let slow = pose_from_vector(&s.lumped);
-        let Some(nf) = nf else { return slow };
-        let Mount::OnArm(a) = &self.scene.mount else { return slow };
-        let l = self.layout;
-        let mut qn = nf.q.clone();
-        // `nf` exists only with no camera-arm errors tracked: the noise
-        // follows the tool errors.
-        for (x, d) in qn.iter_mut().zip(l.noise(&s.errors)) {
-            *x += *d;
-        }
-        nf.b_inv_fk * a.arm.chain(0, a.arm.joint_count(), &qn).inverse() * nf.b * slow
-    }
-}
-
-/// Per-frame part of `G(q, n) = (T^{c_b}_{b-})^-1 FK_c(q) FK_c(q + n)^-1 T^{c_b}_{b-}`.
-pub(super) struct NoiseFrame<T: Real> {
-    q: PerReading<T>,
-    b_inv_fk: Pose<T>,
-    b: Pose<T>,
 }

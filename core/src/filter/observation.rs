@@ -33,12 +33,9 @@ fn greedy<D, M, T: Real>(
     model: &[Option<M>],
     cost: impl Fn(&D, &M) -> T,
     max_cost: T,
-    mut on_pair: impl FnMut(T),
+    on_pair: impl FnMut(T),
 ) -> usize {
-    // Bit sets of taken indices; capacities are checked by the caller (<= 64).
-    let (mut det_taken, mut mod_taken) = (0u64, 0u64);
-    let mut count = 0;
-    let mut gated: heapless::Vec<(T, u8, u8), GATED> = heapless::Vec::new();
+    let mut gated: Gated<T> = heapless::Vec::new();
     let mut overflow = false;
     for (k, d) in detections.iter().enumerate() {
         for (i, m) in model.iter().enumerate() {
@@ -49,39 +46,70 @@ fn greedy<D, M, T: Real>(
             }
         }
     }
-    if !overflow {
-        // Insertion sort: a handful of entries, no allocation, stable.
-        let g = gated.as_mut_slice();
-        for j in 1..g.len() {
-            let mut i = j;
-            while i > 0 && g[i].0 < g[i - 1].0 {
-                g.swap(i, i - 1);
-                i -= 1;
-            }
-        }
-        for &(c, k, i) in gated.iter() {
-            if det_taken & (1 << k) != 0 || mod_taken & (1 << i) != 0 {
-                continue;
-            }
-            det_taken |= 1 << k;
-            mod_taken |= 1 << i;
-            count += 1;
-            on_pair(c);
-        }
-        return count;
+    if overflow {
+        greedy_scan(detections.len(), model.len(), |k, i| match (detections.get(k), model.get(i)) {
+            (Some(d), Some(Some(m))) => cost(d, m),
+            _ => max_cost + max_cost + T::one(),
+        }, max_cost, on_pair)
+    } else {
+        greedy_gated(&mut gated, on_pair)
     }
+}
+
+/// The pairs under the gate, `(cost, detection, model feature)`.
+pub(super) type Gated<T> = heapless::Vec<(T, u8, u8), GATED>;
+
+/// [`greedy`] on the pairs under the gate, collected by the caller: sorts
+/// them by cost (stable, so ties keep detection-major order) and takes each
+/// pair whose detection and model feature are both still free.
+pub(super) fn greedy_gated<T: Real>(gated: &mut Gated<T>, mut on_pair: impl FnMut(T)) -> usize {
+    let (mut det_taken, mut mod_taken) = (0u64, 0u64);
+    let mut count = 0;
+    // Insertion sort: a handful of entries, no allocation, stable.
+    let g = gated.as_mut_slice();
+    for j in 1..g.len() {
+        let mut i = j;
+        while i > 0 && g[i].0 < g[i - 1].0 {
+            g.swap(i, i - 1);
+            i -= 1;
+        }
+    }
+    for &(c, k, i) in gated.iter() {
+        if det_taken & (1 << k) != 0 || mod_taken & (1 << i) != 0 {
+            continue;
+        }
+        det_taken |= 1 << k;
+        mod_taken |= 1 << i;
+        count += 1;
+        on_pair(c);
+    }
+    count
+}
+
+/// [`greedy`] when more than [`GATED`] pairs pass the gate: scans all
+/// pairs for the cheapest free one, round after round. `cost(k, i)` is the
+/// cost of detection k against model feature i (above `max_cost` when the
+/// feature has no image).
+pub(super) fn greedy_scan<T: Real>(
+    detections: usize,
+    model: usize,
+    cost: impl Fn(usize, usize) -> T,
+    max_cost: T,
+    mut on_pair: impl FnMut(T),
+) -> usize {
+    let (mut det_taken, mut mod_taken) = (0u64, 0u64);
+    let mut count = 0;
     loop {
         let mut best: Option<(usize, usize, T)> = None;
-        for (k, d) in detections.iter().enumerate() {
+        for k in 0..detections.min(64) {
             if det_taken & (1 << k) != 0 {
                 continue;
             }
-            for (i, m) in model.iter().enumerate() {
-                let Some(m) = m else { continue };
+            for i in 0..model.min(64) {
                 if mod_taken & (1 << i) != 0 {
                     continue;
                 }
-                let c = cost(d, m);
+                let c = cost(k, i);
                 if c <= max_cost && best.is_none_or(|(_, _, b)| c < b) {
                     best = Some((k, i, c));
                 }
@@ -96,14 +124,14 @@ fn greedy<D, M, T: Real>(
 }
 
 /// Room for pairs under the gate in [`greedy`]'s fast path.
-const GATED: usize = 48;
+pub(super) const GATED: usize = 48;
 
 /// `ln( (n - |A|) e^{-C_max} + sum_{A} e^{-C} )`, evaluated from the smallest cost.
-fn clipped_gaussian_sum<T: Real>(n_model: usize, costs: &[T], max_cost: T) -> T {
+pub(super) fn clipped_gaussian_sum<T: Real>(n_model: usize, costs: &[T], max_cost: T) -> T {
     let cmin = costs.iter().copied().fold(max_cost, |a, b| if b < a { b } else { a });
-    let floor = T::of((n_model - costs.len()) as f64) * (cmin - max_cost).exp();
-    let sum = costs.iter().fold(floor, |s, &c| s + (cmin - c).exp());
-    sum.ln() - cmin
+    let floor = T::of(n_model.saturating_sub(costs.len()) as f64) * (cmin - max_cost).fast_exp();
+    let sum = costs.iter().fold(floor, |s, &c| s + (cmin - c).fast_exp());
+    sum.fast_ln() - cmin
 }
 
 /// Greedy association, then the clipped Gaussian sum with the
@@ -224,9 +252,9 @@ pub fn keypoints<T: Real>(
         if p.is_some() {
             associated += 1;
         }
-        sum += eta * (cmin - cost(&m, p)).exp();
+        sum += eta * (cmin - cost(&m, p)).fast_exp();
     }
-    Association { log_likelihood: sum.ln() - cmin, associated }
+    Association { log_likelihood: sum.fast_ln() - cmin, associated }
 }
 
 #[cfg(test)]

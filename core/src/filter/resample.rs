@@ -19,13 +19,10 @@ pub fn normalize<T: Real>(log_w: &mut [T]) -> Option<(T, T)> {
     if !max.is_finite() {
         return None;
     }
-    let (mut s, mut s2) = (T::zero(), T::zero());
     for l in log_w.iter_mut() {
         *l -= max;
-        let w = l.exp();
-        s += w;
-        s2 += w * w;
     }
+    let (s, s2) = crate::filter::lanes::exp_sums(log_w.len(), |i| log_w.get(i).copied().unwrap_or_else(T::zero), T::zero());
     // The largest weight is exactly 1, so s >= 1 and s2 >= 1: no division by 0.
     Some((s, s * s / s2))
 }
@@ -37,9 +34,9 @@ pub fn normalize<T: Real>(log_w: &mut [T]) -> Option<(T, T)> {
 /// with at least one copy keeps its own slot, and its extra copies go to
 /// slots whose particle has none, so the caller can copy
 /// `slot <- ancestor[slot]` in place, in any order, with no second particle
-/// buffer. Needs `N <= 32768` (bit 15 marks filled slots while sweeping).
-pub fn systematic<T: Real>(log_w: &[T], sum: T, u: T, ancestor: &mut [u16]) {
-    const FILLED: u16 = 0x8000;
+/// buffer. Needs `N <= 2^31` (bit 31 marks filled slots while sweeping).
+pub fn systematic<T: Real>(log_w: &[T], sum: T, u: T, ancestor: &mut [u32]) {
+    const FILLED: u32 = 0x8000_0000;
     let n = log_w.len().min(ancestor.len());
     let (log_w, ancestor) = (&log_w[..n], &mut ancestor[..n]);
     let step = sum / T::of(n as f64);
@@ -48,9 +45,14 @@ pub fn systematic<T: Real>(log_w: &[T], sum: T, u: T, ancestor: &mut [u16]) {
     let mut target = u * step;
     let mut cum = T::zero();
     let mut j = 0;
-    for ((i, l), count) in log_w.iter().enumerate().zip(ancestor.iter_mut()) {
-        cum += l.exp();
-        let mut c = 0u16;
+    let mut w = crate::filter::lanes::splat(T::zero());
+    for (i, count) in ancestor.iter_mut().enumerate() {
+        let l = i % crate::filter::lanes::L;
+        if l == 0 {
+            w = crate::filter::lanes::exp_chunk(log_w, i, T::zero());
+        }
+        cum += w.at(l);
+        let mut c = 0u32;
         while j < n && (target < cum || i == n - 1) {
             c += 1;
             j += 1;
@@ -61,7 +63,7 @@ pub fn systematic<T: Real>(log_w: &[T], sum: T, u: T, ancestor: &mut [u16]) {
     // Pass 2: sweep the particles with spare copies (count > 1) and hand the
     // spares to empty slots (count 0), left to right.
     let (mut src, mut dst) = (0usize, 0usize);
-    let mut spare = 0u16;
+    let mut spare = 0u32;
     'sweep: loop {
         while dst < n && ancestor[dst] != 0 {
             dst += 1;
@@ -79,12 +81,12 @@ pub fn systematic<T: Real>(log_w: &[T], sum: T, u: T, ancestor: &mut [u16]) {
             }
             src += 1;
         }
-        ancestor[dst] = FILLED | (src - 1) as u16;
+        ancestor[dst] = FILLED | (src - 1) as u32;
         spare -= 1;
     }
     // Decode: a survivor keeps its own value, a filled slot its source's.
     for (i, a) in ancestor.iter_mut().enumerate() {
-        *a = if *a & FILLED != 0 { *a & !FILLED } else { i as u16 };
+        *a = if *a & FILLED != 0 { *a & !FILLED } else { i as u32 };
     }
 }
 
@@ -101,7 +103,7 @@ mod tests {
         let (sum, ess) = normalize(&mut lw).unwrap();
         // ESS = 1 / sum(w^2) for normalised weights = 1 / 0.375.
         assert!((ess - 1.0 / 0.375).abs() < 1e-9);
-        let mut anc = [0u16; 4];
+        let mut anc = [0u32; 4];
         systematic(&lw, sum, 0.5, &mut anc);
         assert_eq!(anc, [0, 0, 2, 3]);
     }
@@ -111,7 +113,7 @@ mod tests {
         let lw: [f32; 7] = [0.0, -1.0, -50.0, -0.1, -3.0, -0.5, -200.0];
         for k in 1..20 {
             let u = k as f32 / 20.0;
-            let mut anc = [0u16; 7];
+            let mut anc = [0u32; 7];
             let mut l = lw;
             let (s, _) = normalize(&mut l).unwrap();
             systematic(&l, s, u, &mut anc);
@@ -119,7 +121,7 @@ mod tests {
                 assert!((a as usize) < 7);
                 // A slot that keeps another particle's value must not hold a survivor.
                 if a as usize != i {
-                    assert!(!anc.contains(&(i as u16)) || anc[i] != i as u16);
+                    assert!(!anc.contains(&(i as u32)) || anc[i] != i as u32);
                 }
                 // Sources are survivors: they keep themselves.
                 assert_eq!(anc[a as usize], a);

@@ -168,6 +168,15 @@ impl<T: Real, const J: usize> Kinematics<T> for DhChain<T, J> {
     fn end_effector_offset(&self) -> Pose<T> {
         self.end_effector
     }
+    fn errors_about_own_z(&self) -> bool {
+        // Row i is T_x(alpha, a) T_z(theta + q, d): R_z and T_z commute, so
+        // T_z(theta + q + w, d) = T_z(theta + q, d) R_z(w); likewise T_z(w) for d.
+        true
+    }
+    fn branch_error_gain(&self, b: usize) -> Option<T> {
+        // jaw_left = R_z(g / 2), jaw_right = R_z(-g / 2).
+        (self.symmetric_jaw && b < 2).then(|| if b == 0 { T::of(0.5) } else { T::of(-0.5) })
+    }
     fn error_transform(&self, i: usize, w: T) -> Pose<T> {
         self.joints.get(i).map_or_else(Pose::identity, |j| j.error_transform(w))
     }

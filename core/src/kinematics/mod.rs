@@ -83,6 +83,23 @@ pub trait Kinematics<T: Real> {
         self.joint_transform(i, w) * self.joint_transform(i, T::zero()).inverse()
     }
 
+    /// Whether a reading error moves every joint about (revolute) or along
+    /// (prismatic) the z axis of the joint's own frame:
+    /// `joint_transform(i, q + w) = joint_transform(i, q) * R_z(w)` (or
+    /// `* T_z(w)`) for all `q`, `w`. True for modified DH rows. The tracker
+    /// then applies each particle's joint errors as that one cheap factor
+    /// to the frame's transforms; otherwise it calls `joint_transform` per
+    /// particle.
+    fn errors_about_own_z(&self) -> bool {
+        false
+    }
+
+    /// `g` with `branch_transform(b, r + w) = branch_transform(b, r) * R_z(g w)`
+    /// for an error `w` of the first branch reading, if branch `b` has that form.
+    fn branch_error_gain(&self, _b: usize) -> Option<T> {
+        None
+    }
+
     /// Frame `from` from frame `to` (`from <= to <= joint_count()`), the
     /// product of joint transforms `from+1 ..= to` for the given readings.
     fn chain(&self, from: usize, to: usize, readings: &[T]) -> Pose<T> {
@@ -142,5 +159,11 @@ impl<T: Real, K: Kinematics<T> + ?Sized> Kinematics<T> for &K {
     }
     fn error_transform(&self, i: usize, w: T) -> Pose<T> {
         (**self).error_transform(i, w)
+    }
+    fn errors_about_own_z(&self) -> bool {
+        (**self).errors_about_own_z()
+    }
+    fn branch_error_gain(&self, b: usize) -> Option<T> {
+        (**self).branch_error_gain(b)
     }
 }

@@ -1,0 +1,455 @@
+//! The observation log-likelihood of a block of particle states: the
+//! paper's observation models (`observation`) evaluated for [`L`]
+//! hypotheses at once.
+//!
+//! For each lane: the Lumped Error's pose, the camera pose (per lane when
+//! the camera arm's readings carry tracked errors or noise), the features
+//! in the tool's base frame (per lane when joint errors move them: the
+//! frame's joint transforms times each lane's `R_z(e)`), then per camera the
+//! projected points, the cylinder's two edges and the keypoints. All of that
+//! is lane-wise arithmetic that vectorises; only the greedy association runs
+//! lane by lane, on the few pairs under the gate.
+//!
+//! Edges are compared as the paper's `(rho, phi)` lines; `phi` of a
+//! projected line comes from [`FastMath::fast_atan2`](crate::fastmath::FastMath)
+//! (libm's `atan2` was 7% of a step).
+
+use super::config::{KeypointCombination, MAX_READINGS};
+use super::frame::{frame_slot, ArmFrame, ErrorChain, FrameData, Model};
+use super::lanes::{and, or, splat, Block, Mask, Points, Poses, Rigid, L, V};
+use crate::fastmath::LaneMath;
+use super::observation::{clipped_gaussian_sum, greedy_gated, greedy_scan, Gated, GATED};
+use crate::camera::{HoughLine, Intrinsics, MIN_DEPTH};
+use crate::features::{MAX_CYLINDERS, MAX_KEYPOINTS, MAX_POINTS};
+use crate::kinematics::{JointKind, Kinematics, Link};
+use crate::Real;
+
+/// One block's observation results, per lane.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Scores<T> {
+    pub log_likelihood: V<T>,
+    pub points: [u16; L],
+    pub edges: [u16; L],
+    pub keypoints: [u16; L],
+}
+
+/// Runs a chain with per-lane errors `errors[j]` on joint `first + j` (the
+/// branch reading's error after the serial joints) and hands every frame
+/// to `visit(slot, frame)` in the order of [`frame_slot`]. Returns the last
+/// serial frame.
+#[inline(always)]
+pub(super) fn run_chain<T: Real, K: Kinematics<T>>(
+    chain: &ErrorChain<T>,
+    robot: &K,
+    errors: &[V<T>],
+    mut visit: impl FnMut(usize, &Poses<T>),
+) -> Poses<T> {
+    let mut f = Poses::splat(&chain.base);
+    visit(0, &f);
+    let zero = splat(T::zero());
+    for (j, (joint, kind)) in chain.joints.iter().enumerate() {
+        let e = errors.get(j).unwrap_or(&zero);
+        if chain.own_z {
+            f = f.then(joint);
+            match kind {
+                JointKind::Revolute => {
+                    let (s, c) = e.sin_cos();
+                    f.turn_z(&c, &s);
+                }
+                JointKind::Prismatic => f.slide_z(e),
+            }
+        } else {
+            // Any other kinematics: its own transform at each lane's reading.
+            let k = chain.first + j;
+            let q = chain.readings.get(k).copied().unwrap_or_else(T::zero);
+            let mut p = Poses::splat(joint);
+            for l in 0..L {
+                p.set_lane(l, &Rigid::of(&robot.joint_transform(k, q + e.at(l))));
+            }
+            f = f.then_each(&p);
+        }
+        visit(j + 1, &f);
+    }
+    let n_joints = chain.joints.len();
+    let jaw = errors.get(n_joints).unwrap_or(&zero);
+    for (b, (branch, gain)) in chain.branches.iter().enumerate() {
+        let mut g = f.then(branch);
+        match gain {
+            Some(gain) if chain.own_z => {
+                let (s, c) = (*jaw * *gain).sin_cos();
+                g.turn_z(&c, &s);
+            }
+            _ => {
+                let n = chain.first + n_joints;
+                let r = chain.readings.get(n..).unwrap_or(&[]);
+                let mut p = Poses::splat(branch);
+                for l in 0..L {
+                    let mut rl = [T::zero(); 2];
+                    for (o, x) in rl.iter_mut().zip(r) {
+                        *o = *x;
+                    }
+                    rl[0] += jaw.at(l);
+                    p.set_lane(l, &Rigid::of(&robot.branch_transform(b, &rl[..r.len().min(2)])));
+                }
+                g = f.then_each(&p);
+            }
+        }
+        visit(n_joints + 1 + b, &g);
+    }
+    f
+}
+
+/// Each lane's camera (rig) from tool base when the camera-arm readings
+/// carry per-lane offsets (tracked errors, noise): `camera_from_last_link
+/// FK_c(q~_c + o)^-1 camera_base_from_base`.
+#[inline(always)]
+pub(super) fn arm_fk_inverse<T: Real, K: Kinematics<T>, const S: usize>(
+    m: &Model<'_, T, K>,
+    arm: &ArmFrame<T>,
+    b: &Block<T, S>,
+) -> Option<Poses<T>> {
+    let crate::lumped::Mount::OnArm(a) = &m.scene.mount else { return None };
+    let lay = m.layout;
+    let count = m.camera_readings().min(MAX_READINGS);
+    let mut offsets = [splat(T::zero()); MAX_READINGS];
+    let tracked = lay.camera(&b.e);
+    let noise = lay.noise(&b.e);
+    let zero = splat(T::zero());
+    for (j, o) in offsets.iter_mut().enumerate().take(count) {
+        *o = *tracked.get(j).unwrap_or(&zero) + *noise.get(j).unwrap_or(&zero);
+    }
+    Some(run_chain(&arm.chain, &a.arm, &offsets[..count], |_, _| {}).inverse())
+}
+
+/// Features of every lane in the tool's base frame, when joint errors move
+/// them (else they are `FrameData::shared`).
+struct Features<T> {
+    points: [Points<T>; MAX_POINTS],
+    cylinders: [(Points<T>, Points<T>); MAX_CYLINDERS],
+    keypoints: [Points<T>; MAX_KEYPOINTS],
+}
+
+#[inline(always)]
+fn features<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>) -> Features<T> {
+    let z = [splat(T::zero()); 3];
+    let mut out = Features { points: [z; MAX_POINTS], cylinders: [(z, z); MAX_CYLINDERS], keypoints: [z; MAX_KEYPOINTS] };
+    let model = &m.scene.model;
+    let Some(chain) = &d.tool_chain else { return out };
+    let robot = &m.scene.robot;
+    let (n_b, n) = (m.layout.n_b, robot.joint_count());
+    let v = |x: &nalgebra::Vector3<T>| [x.x, x.y, x.z];
+    let on = |link: Link, slot: usize| frame_slot(link, n_b, n) == Some(slot);
+    run_chain(chain, robot, m.layout.tool(&b.e), |slot, f| {
+        for (o, p) in out.points.iter_mut().zip(model.points.iter()) {
+            if on(p.link, slot) {
+                *o = f.apply(&v(&p.position));
+            }
+        }
+        for (o, c) in out.cylinders.iter_mut().zip(model.cylinders.iter()) {
+            if on(c.link, slot) {
+                *o = (f.apply(&v(&c.point)), f.rotate(&v(&c.direction)));
+            }
+        }
+        for (o, k) in out.keypoints.iter_mut().zip(model.keypoints.iter()) {
+            if on(k.link, slot) {
+                *o = f.apply(&v(&k.position));
+            }
+        }
+    });
+    out
+}
+
+/// Pixels of points given in a camera's frame; `valid` where in front of it.
+#[inline(always)]
+fn project<T: Real>(k: &Intrinsics<T>, p: &Points<T>) -> (V<T>, V<T>, Mask<T>) {
+    let one = splat(T::one());
+    let ok = splat(T::of(MIN_DEPTH)).le(p[2]);
+    let iz = one / V::select(ok, p[2], one);
+    (p[0] * iz * k.fx + k.cx, p[1] * iz * k.fy + k.cy, ok)
+}
+
+/// A cylinder's two edges in one camera (see [`Intrinsics::cylinder_edges`],
+/// which this computes lane by lane), with `phi` folded into `[0, pi)`.
+#[inline(always)]
+fn cylinder_edges<T: Real>(k: &Intrinsics<T>, p: &Points<T>, d: &Points<T>, r: T) -> [(V<T>, V<T>, Mask<T>); 2] {
+    let (zero, one, pi) = (splat(T::zero()), splat(T::one()), splat(T::pi()));
+    let [px, py, pz] = *p;
+    let [dx, dy, dz] = *d;
+    let along = dx * px + dy * py + dz * pz;
+    let (qx, qy, qz) = (px - dx * along, py - dy * along, pz - dz * along);
+    let h = (qx * qx + qy * qy + qz * qz).sqrt();
+    let front = and(splat(T::of(MIN_DEPTH)).le(pz), splat(r).lt(h));
+    let ih = one / V::select(front, h, one);
+    let (u1x, u1y, u1z) = (qx * ih, qy * ih, qz * ih);
+    // u2 = d x u1.
+    let (u2x, u2y, u2z) = (dy * u1z - dz * u1y, dz * u1x - dx * u1z, dx * u1y - dy * u1x);
+    let c = ih * r;
+    let s = (one - c * c).max(zero).sqrt();
+    let eps = T::EPSILON;
+    let mut out = [(zero, zero, Mask::splat(false)); 2];
+    for (o, ss) in out.iter_mut().zip([s, -s]) {
+        let (nx, ny, nz) = (u1x * c + u2x * ss, u1y * c + u2y * ss, u1z * c + u2z * ss);
+        // n_x (u - cx)/fx + n_y (v - cy)/fy + n_z = 0  =>  a u + b v = rhs.
+        let a = nx / k.fx;
+        let b = ny / k.fy;
+        let rhs = a * k.cx + b * k.cy - nz;
+        let norm = (a * a + b * b).sqrt();
+        let ok = and(front, ((a.abs() + b.abs() + rhs.abs()) * eps).lt(norm));
+        let rho = rhs / V::select(ok, norm, one);
+        let phi = b.atan2(a);
+        // (rho, phi) and (-rho, phi + pi) name one line: fold phi into [0, pi).
+        let below = phi.lt(zero);
+        let above = pi.le(phi);
+        let phi = V::select(below, phi + pi, V::select(above, phi - pi, phi));
+        let flip = or(below, above);
+        let rho = V::select(flip, -rho, rho);
+        let bad = or(phi.lt(zero), pi.le(phi));
+        *o = (rho, V::select(bad, zero, phi), ok);
+    }
+    out
+}
+
+/// The block's log-likelihoods for a prepared frame.
+#[inline(always)]
+pub(super) fn evaluate<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>) -> Scores<T> {
+    let c = m.config;
+    let model = &m.scene.model;
+    let lumped = Poses::from_quaternions(&b.q, &b.t);
+    // Rig from tool base, times the Lumped Error: eq:final_estimation_equation.
+    let per_lane = d.arm.as_ref().and_then(|arm| Some((arm, arm_fk_inverse(m, arm, b)?)));
+    let rig_from_lumped = match per_lane {
+        Some((arm, inv)) => inv.after(&arm.camera_from_last_link).then(&arm.camera_base_from_base).then_each(&lumped),
+        None => lumped.after(&d.camera_from_base),
+    };
+    let own = if d.shared.is_none() { Some(features(m, d, b)) } else { None };
+    // Feature i of each kind in camera frame x, for every lane.
+    let z3 = [splat(T::zero()); 3];
+    let point = |x: &Poses<T>, i: usize| match (&d.shared, &own) {
+        (Some(s), _) => s.points.get(i).map_or(z3, |p| x.apply(p)),
+        (_, Some(f)) => f.points.get(i).map_or(z3, |p| x.apply_each(p)),
+        _ => z3,
+    };
+    let keypoint = |x: &Poses<T>, i: usize| match (&d.shared, &own) {
+        (Some(s), _) => s.keypoints.get(i).map_or(z3, |p| x.apply(p)),
+        (_, Some(f)) => f.keypoints.get(i).map_or(z3, |p| x.apply_each(p)),
+        _ => z3,
+    };
+    let cylinder = |x: &Poses<T>, i: usize| match (&d.shared, &own) {
+        (Some(s), _) => s.cylinders.get(i).map_or((z3, z3), |(p, dir)| (x.apply(p), x.rotate(dir))),
+        (_, Some(f)) => f.cylinders.get(i).map_or((z3, z3), |(p, dir)| (x.apply_each(p), x.rotate_each(dir))),
+        _ => (z3, z3),
+    };
+    let mut s = Scores { log_likelihood: splat(T::zero()), points: [0; L], edges: [0; L], keypoints: [0; L] };
+    let lists = d.points.iter().zip(&d.edges).zip(&d.keypoints).zip(&d.cameras);
+    for (cam, (((points, edges), keypoints), camera_from_rig)) in m.scene.rig.cameras().iter().zip(lists) {
+        let use_points = !points.is_empty() && !model.points.is_empty();
+        let use_edges = !edges.is_empty() && !model.cylinders.is_empty();
+        if !(use_points || use_edges || !keypoints.is_empty()) {
+            continue;
+        }
+        let x = rig_from_lumped.after(camera_from_rig);
+        let k = &cam.intrinsics;
+        if use_points {
+            let n = model.points.len().min(MAX_POINTS);
+            let zero = splat(T::zero());
+            let mut proj = [(zero, zero, Mask::splat(false)); MAX_POINTS];
+            for (i, o) in proj.iter_mut().enumerate().take(n) {
+                *o = project(k, &point(&x, i));
+            }
+            let gamma = c.point_gamma;
+            let cost = |det: &[T; 2], (u, v, ok): &(V<T>, V<T>, Mask<T>)| {
+                let (du, dv) = (splat(det[0]) - *u, splat(det[1]) - *v);
+                ((du * du + dv * dv) * gamma, *ok)
+            };
+            // Each model point's pixels over the block's lanes, widened by
+            // the gate's radius: a detection outside cannot pair with it.
+            let radius = (c.point_max_cost / gamma).sqrt();
+            let mut boxes = [[T::zero(); 4]; MAX_POINTS];
+            for (b, (u, v, ok)) in boxes.iter_mut().zip(&proj[..n]) {
+                let far = splat(T::of(1e30));
+                let (lo_u, hi_u) = (V::select(*ok, *u, far), V::select(*ok, *u, -far));
+                let (lo_v, hi_v) = (V::select(*ok, *v, far), V::select(*ok, *v, -far));
+                let fold = |x: V<T>, f: fn(T, T) -> T| x.0.iter().skip(1).fold(x.0[0], |a, b| f(a, *b));
+                let min = |a: T, b: T| if b < a { b } else { a };
+                let max = |a: T, b: T| if b > a { b } else { a };
+                *b = [fold(lo_u, min) - radius, fold(hi_u, max) + radius, fold(lo_v, min) - radius, fold(hi_v, max) + radius];
+            }
+            let reach = |det: &[T; 2], i: usize| {
+                boxes.get(i).is_some_and(|b| det[0] >= b[0] && det[0] <= b[1] && det[1] >= b[2] && det[1] <= b[3])
+            };
+            associate(points, &proj[..n], c.point_max_cost, cost, reach, &mut s.log_likelihood, &mut s.points);
+        }
+        if use_edges {
+            let n = model.cylinders.len().min(MAX_CYLINDERS);
+            let zero = (splat(T::zero()), splat(T::zero()), Mask::splat(false));
+            let mut proj = [zero; 2 * MAX_CYLINDERS];
+            for (i, (pair, cyl)) in proj.chunks_exact_mut(2).zip(model.cylinders.iter()).enumerate().take(n) {
+                let (p0, dir) = cylinder(&x, i);
+                let e = cylinder_edges(k, &p0, &dir, cyl.radius);
+                pair[0] = e[0];
+                pair[1] = e[1];
+            }
+            let (gr, gp) = (c.edge_gamma_rho, c.edge_gamma_phi);
+            let pi = splat(T::pi());
+            let cost = |det: &HoughLine<T>, (rho, phi, ok): &(V<T>, V<T>, Mask<T>)| {
+                // observation::edge_cost, every lane.
+                let dphi = (splat(det.phi) - *phi).abs();
+                let same = (splat(det.rho) - *rho).abs() * gr + dphi * gp;
+                let flipped = (splat(det.rho) + *rho).abs() * gr + (pi - dphi) * gp;
+                (flipped.min(same), *ok)
+            };
+            associate(edges, &proj[..2 * n], c.edge_max_cost, cost, |_, _| true, &mut s.log_likelihood, &mut s.edges);
+        }
+        if !keypoints.is_empty() {
+            let (gamma, clip) = (c.keypoint_gamma, splat(c.keypoint_max_cost));
+            let mut costs = [clip; crate::filter::MAX_DETECTIONS];
+            let mut cmin = clip;
+            for (kc, &(i, uv, _)) in costs.iter_mut().zip(keypoints.iter()) {
+                let (u, v, ok) = project(k, &keypoint(&x, i as usize));
+                let (du, dv) = (splat(uv[0]) - u, splat(uv[1]) - v);
+                let cl = (du * du + dv * dv).sqrt() * gamma;
+                *kc = V::select(and(ok, cl.lt(clip)), cl, clip);
+                cmin = cmin.min(*kc);
+                for (l, n) in s.keypoints.iter_mut().enumerate() {
+                    *n += u16::from(ok.get(l));
+                }
+            }
+            // eq:pf_observation_model_markers_DNN (Sum) or its product (see
+            // `observation::keypoints`), relative to the smallest cost.
+            let weighted = costs.iter().zip(keypoints.iter());
+            if c.keypoint_combination == KeypointCombination::Product {
+                for (kc, kp) in weighted {
+                    s.log_likelihood -= *kc * kp.2;
+                }
+            } else {
+                let mut sum = splat(T::zero());
+                for (kc, kp) in weighted {
+                    sum += (cmin - *kc).exp() * kp.2;
+                }
+                s.log_likelihood += sum.ln() - cmin;
+            }
+        }
+    }
+    // Cannot happen with finite inputs; never let it poison the weights.
+    s.log_likelihood = V::select(s.log_likelihood.finite(), s.log_likelihood, splat(-T::of(1e30)));
+    s
+}
+
+/// Most pairs one association can make (detections and model features are
+/// matched one to one; model features are at most this many).
+const MAX_PAIRS: usize = if MAX_POINTS > 2 * MAX_CYLINDERS { MAX_POINTS } else { 2 * MAX_CYLINDERS };
+
+/// Greedy association and the clipped Gaussian sum (`observation`) for
+/// every lane: `cost(detection, projection)` gives the pair's cost per lane
+/// and where the model feature has an image.
+///
+/// The gate (a few pixels) is far narrower than the spacing of the
+/// features, so a lane usually has no conflict: no detection and no model
+/// feature in more than one pair under the gate. Greedy association then
+/// takes every gated pair, and the association and the sum run on all lanes
+/// at once. A lane with a conflict is redone exactly, on its own, by the
+/// greedy rule. `reach(detection, i)` may rule out pairs that no lane can
+/// have under the gate, before their costs are computed.
+#[inline(always)]
+fn associate<T: Real, D, P>(
+    detections: &[D],
+    projected: &[P],
+    gate: T,
+    cost: impl Fn(&D, &P) -> (V<T>, Mask<T>),
+    reach: impl Fn(&D, usize) -> bool,
+    log_likelihood: &mut V<T>,
+    counts: &mut [u16; L],
+) {
+    let (zero, one) = (splat(T::zero()), splat(T::one()));
+    let gate_v = splat(gate);
+    // Pairs under the gate in any lane: cost, hit (1 or 0 per lane), indexes.
+    let mut hits: heapless::Vec<(V<T>, V<T>, u8, u8), GATED> = heapless::Vec::new();
+    let mut overflow = false;
+    let mut per_det = [zero; crate::filter::MAX_DETECTIONS];
+    let mut per_model = [zero; MAX_PAIRS];
+    for ((k, det), dn) in detections.iter().enumerate().zip(per_det.iter_mut()) {
+        for ((i, p), mn) in projected.iter().enumerate().zip(per_model.iter_mut()) {
+            if !reach(det, i) {
+                continue;
+            }
+            let (c, ok) = cost(det, p);
+            let hit = and(ok, c.le(gate_v));
+            if hit.any() {
+                let h = hit.0;
+                *dn += h;
+                *mn += h;
+                overflow |= hits.push((c, h, k as u8, i as u8)).is_err();
+            }
+        }
+    }
+    let mut conflict = Mask::splat(overflow);
+    for x in per_det.iter().take(detections.len()).chain(per_model.iter().take(projected.len())) {
+        conflict = or(conflict, one.lt(*x));
+    }
+    // No conflict: every gated pair is associated.
+    let mut cmin = gate_v;
+    for (c, h, _, _) in hits.iter() {
+        cmin = V::select(zero.lt(*h), c.min(cmin), cmin);
+    }
+    let mut matched = zero;
+    let mut sum = zero;
+    for (c, h, _, _) in hits.iter() {
+        matched += *h;
+        sum += V::select(zero.lt(*h), (cmin - *c).exp(), zero);
+    }
+    // ln( (n - |A|) e^{-C_max} + sum_A e^{-C} ), relative to the smallest cost.
+    let n_model = T::of(projected.len() as f64);
+    let mut ll = (sum + (splat(n_model) - matched).max(zero) * (cmin - gate_v).exp()).ln() - cmin;
+    for l in 0..L {
+        if conflict.get(l) {
+            let (c, n) = greedy_lane(detections, projected, &hits, overflow, gate, &cost, l);
+            ll.0[l] = clipped_gaussian_sum(projected.len(), &c[..n.min(MAX_PAIRS)], gate);
+            matched.0[l] = T::of(n as f64);
+        }
+    }
+    *log_likelihood += ll;
+    for (o, m) in counts.iter_mut().zip(matched.0) {
+        *o = o.saturating_add(m.to_f64() as u16);
+    }
+}
+
+/// The greedy association of one lane: its associated costs and their count.
+#[inline(never)]
+fn greedy_lane<T: Real, D, P>(
+    detections: &[D],
+    projected: &[P],
+    hits: &[(V<T>, V<T>, u8, u8)],
+    overflow: bool,
+    gate: T,
+    cost: &impl Fn(&D, &P) -> (V<T>, Mask<T>),
+    l: usize,
+) -> ([T; MAX_PAIRS], usize) {
+    let mut costs = [T::zero(); MAX_PAIRS];
+    let mut n = 0;
+    let mut take = |c: T| {
+        if let Some(slot) = costs.get_mut(n) {
+            *slot = c;
+            n += 1;
+        }
+    };
+    if overflow {
+        let over = gate + gate + T::one();
+        let full = |k: usize, i: usize| match (detections.get(k), projected.get(i)) {
+            (Some(det), Some(p)) => match cost(det, p) {
+                (c, ok) if ok.get(l) => c.at(l),
+                _ => over,
+            },
+            _ => over,
+        };
+        greedy_scan(detections.len(), projected.len(), full, gate, &mut take);
+    } else {
+        let mut gated: Gated<T> = heapless::Vec::new();
+        for (c, h, k, i) in hits {
+            if h.at(l) > T::zero() {
+                let _ = gated.push((c.at(l), *k, *i));
+            }
+        }
+        greedy_gated(&mut gated, &mut take);
+    }
+    (costs, n)
+}

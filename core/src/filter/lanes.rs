@@ -1,0 +1,596 @@
+//! Rigid-transform arithmetic on a block of [`L`] particles at once, in
+//! structure-of-arrays form: every quantity is an array of `L` values, one
+//! per particle, and every operation a loop over the lanes, which the
+//! compiler turns into SIMD instructions (SSE2 everywhere; AVX2 / AVX-512
+//! where the host build dispatches to them, see `kernel`).
+//!
+//! Rotations are 3x3 matrices here, not quaternions: a matrix applies to a
+//! point in 15 flops (a quaternion in about 30), and the many points and
+//! edges of a frame are what a particle's evaluation spends its time on.
+
+use super::storage::Particle;
+use crate::fastmath::LaneMath;
+use crate::se3::Pose;
+use crate::Real;
+
+/// Particles per block: 8 (an AVX-512 register of f64, two AVX2 ones);
+/// 4 on 32-bit Arm, whose FPU is scalar and whose flash is small.
+pub const L: usize = if cfg!(target_arch = "arm") { 4 } else { 8 };
+
+/// One value per lane. Every operation is one loop over the lanes with one
+/// arithmetic operation in its body, which the compiler unrolls and packs
+/// into a single SIMD instruction (a long body per lane it often does not).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct V<T>(pub [T; L]);
+
+/// A per-lane condition, held as 1.0 (true) or 0.0 (false) in a float lane:
+/// a `[bool; L]` would be taken apart lane by lane each time it is stored,
+/// while float lanes stay in vector registers (compare, then blend).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mask<T>(pub V<T>);
+
+impl<T: Real> Mask<T> {
+    /// Every lane `b`.
+    #[inline(always)]
+    pub fn splat(b: bool) -> Self {
+        Mask(splat(if b { T::one() } else { T::zero() }))
+    }
+    /// Lane `l`.
+    #[inline(always)]
+    pub fn get(&self, l: usize) -> bool {
+        self.0.at(l) != T::zero()
+    }
+    /// Sets lane `l`.
+    #[inline(always)]
+    pub fn set(&mut self, l: usize, b: bool) {
+        if l < L {
+            self.0 .0[l] = if b { T::one() } else { T::zero() };
+        }
+    }
+    /// Whether any lane is set.
+    #[inline(always)]
+    pub fn any(&self) -> bool {
+        let mut r = false;
+        for l in 0..L {
+            r |= self.0 .0[l] != T::zero();
+        }
+        r
+    }
+    /// Per lane `self && o`.
+    #[inline(always)]
+    pub fn and(self, o: Self) -> Self {
+        Mask(V::select(self, o.0, splat(T::zero())))
+    }
+    /// Per lane `self || o`.
+    #[inline(always)]
+    pub fn or(self, o: Self) -> Self {
+        Mask(V::select(self, splat(T::one()), o.0))
+    }
+}
+
+/// `[x, y, z]`, one per lane.
+pub type Points<T> = [V<T>; 3];
+
+/// A lane array with every entry `x`.
+#[inline(always)]
+pub fn splat<T: Copy>(x: T) -> V<T> {
+    V([x; L])
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt, $atr:ident, $af:ident) => {
+        impl<T: Real> core::ops::$tr for V<T> {
+            type Output = V<T>;
+            #[inline(always)]
+            fn $f(self, o: V<T>) -> V<T> {
+                let mut out = self;
+                for l in 0..L {
+                    out.0[l] = self.0[l] $op o.0[l];
+                }
+                out
+            }
+        }
+        impl<T: Real> core::ops::$tr<T> for V<T> {
+            type Output = V<T>;
+            #[inline(always)]
+            fn $f(self, o: T) -> V<T> {
+                let mut out = self;
+                for l in 0..L {
+                    out.0[l] = self.0[l] $op o;
+                }
+                out
+            }
+        }
+        impl<T: Real> core::ops::$atr for V<T> {
+            #[inline(always)]
+            fn $af(&mut self, o: V<T>) {
+                *self = *self $op o;
+            }
+        }
+    };
+}
+lane_op!(Add, add, +, AddAssign, add_assign);
+lane_op!(Sub, sub, -, SubAssign, sub_assign);
+lane_op!(Mul, mul, *, MulAssign, mul_assign);
+lane_op!(Div, div, /, DivAssign, div_assign);
+
+impl<T: Real> core::ops::Neg for V<T> {
+    type Output = V<T>;
+    #[inline(always)]
+    fn neg(self) -> V<T> {
+        let mut out = self;
+        for l in 0..L {
+            out.0[l] = -self.0[l];
+        }
+        out
+    }
+}
+
+impl<T: Real> V<T> {
+    /// Lane `l` (the last lane beyond the end).
+    #[inline(always)]
+    pub fn at(&self, l: usize) -> T {
+        self.0[l.min(L - 1)]
+    }
+    /// Square roots.
+    #[inline(always)]
+    pub fn sqrt(self) -> Self {
+        T::lane_sqrt(self)
+    }
+    /// Absolute values.
+    #[inline(always)]
+    pub fn abs(self) -> Self {
+        let mut out = self;
+        for l in 0..L {
+            out.0[l] = self.0[l].abs();
+        }
+        out
+    }
+    /// `self < o`, per lane.
+    #[inline(always)]
+    pub fn lt(self, o: Self) -> Mask<T> {
+        let mut m = self;
+        for l in 0..L {
+            m.0[l] = if self.0[l] < o.0[l] { T::one() } else { T::zero() };
+        }
+        Mask(m)
+    }
+    /// `self <= o`, per lane.
+    #[inline(always)]
+    pub fn le(self, o: Self) -> Mask<T> {
+        let mut m = self;
+        for l in 0..L {
+            m.0[l] = if self.0[l] <= o.0[l] { T::one() } else { T::zero() };
+        }
+        Mask(m)
+    }
+    /// Whether each lane is finite.
+    #[inline(always)]
+    pub fn finite(self) -> Mask<T> {
+        let mut m = self;
+        for l in 0..L {
+            m.0[l] = if self.0[l].is_finite() { T::one() } else { T::zero() };
+        }
+        Mask(m)
+    }
+    /// `a` where `m`, else `b`.
+    #[inline(always)]
+    pub fn select(m: Mask<T>, a: Self, b: Self) -> Self {
+        let mut out = b;
+        for l in 0..L {
+            out.0[l] = if m.0 .0[l] != T::zero() { a.0[l] } else { b.0[l] };
+        }
+        out
+    }
+    /// The smaller per lane (`o` where `self` is NaN).
+    #[inline(always)]
+    pub fn min(self, o: Self) -> Self {
+        Self::select(self.lt(o), self, o)
+    }
+    /// The larger per lane.
+    #[inline(always)]
+    pub fn max(self, o: Self) -> Self {
+        Self::select(o.lt(self), self, o)
+    }
+}
+
+/// `(sum_i w_i, sum_i w_i^2)` with `w_i = e^(x(i) - shift)`, `i < n`, lanes
+/// at a time (the sums of the effective sample size and of normalisation).
+#[inline]
+pub fn exp_sums<T: Real>(n: usize, x: impl Fn(usize) -> T, shift: T) -> (T, T) {
+    let zero = splat(T::zero());
+    let (mut s, mut s2) = (zero, zero);
+    let mut at = 0;
+    while at < n {
+        let mut v = splat(shift);
+        let mut used = Mask::splat(false);
+        for l in 0..L.min(n - at) {
+            v.0[l] = x(at + l);
+            used.set(l, true);
+        }
+        let w = V::select(used, (v - shift).exp(), zero);
+        s += w;
+        s2 += w * w;
+        at += L;
+    }
+    (s.0.iter().fold(T::zero(), |a, b| a + *b), s2.0.iter().fold(T::zero(), |a, b| a + *b))
+}
+
+/// `e^(x_i - shift)` for `i` in `at..at + L` of `x` (0 beyond its end).
+#[inline(always)]
+pub fn exp_chunk<T: Real>(x: &[T], at: usize, shift: T) -> V<T> {
+    let mut v = splat(shift);
+    let mut used = Mask::splat(false);
+    for (l, x) in x.iter().skip(at).take(L).enumerate() {
+        v.0[l] = *x;
+        used.set(l, true);
+    }
+    V::select(used, (v - shift).exp(), splat(T::zero()))
+}
+
+/// `a || b`, per lane.
+#[inline(always)]
+pub fn or<T: Real>(a: Mask<T>, b: Mask<T>) -> Mask<T> {
+    a.or(b)
+}
+
+/// `a && b`, per lane.
+#[inline(always)]
+pub fn and<T: Real>(a: Mask<T>, b: Mask<T>) -> Mask<T> {
+    a.and(b)
+}
+
+/// One rigid transform, the same for every lane: `x -> r x + t`, `r` row-major.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rigid<T> {
+    /// Rotation, row-major.
+    pub r: [T; 9],
+    /// Translation.
+    pub t: [T; 3],
+}
+
+impl<T: Real> Rigid<T> {
+    /// The transform of a pose.
+    pub fn of(p: &Pose<T>) -> Self {
+        let m = p.rotation.to_rotation_matrix();
+        let m = m.matrix();
+        let v = p.translation.vector;
+        Self {
+            r: [m[(0, 0)], m[(0, 1)], m[(0, 2)], m[(1, 0)], m[(1, 1)], m[(1, 2)], m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+            t: [v.x, v.y, v.z],
+        }
+    }
+
+    /// `self * o`.
+    pub fn then(&self, o: &Rigid<T>) -> Self {
+        let (a, b) = (&self.r, &o.r);
+        let mut r = [T::zero(); 9];
+        for i in 0..3 {
+            for j in 0..3 {
+                r[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
+            }
+        }
+        Self { r, t: self.apply(&o.t) }
+    }
+
+    /// `self x`.
+    pub fn apply(&self, x: &[T; 3]) -> [T; 3] {
+        let r = &self.r;
+        [
+            r[0] * x[0] + r[1] * x[1] + r[2] * x[2] + self.t[0],
+            r[3] * x[0] + r[4] * x[1] + r[5] * x[2] + self.t[1],
+            r[6] * x[0] + r[7] * x[1] + r[8] * x[2] + self.t[2],
+        ]
+    }
+
+    /// `self.r d` (a direction).
+    pub fn rotate(&self, d: &[T; 3]) -> [T; 3] {
+        let r = &self.r;
+        [
+            r[0] * d[0] + r[1] * d[1] + r[2] * d[2],
+            r[3] * d[0] + r[4] * d[1] + r[5] * d[2],
+            r[6] * d[0] + r[7] * d[1] + r[8] * d[2],
+        ]
+    }
+}
+
+/// One rigid transform per lane.
+#[derive(Debug, Clone, Copy)]
+pub struct Poses<T> {
+    /// Rotation entries, row-major, each one per lane.
+    pub r: [V<T>; 9],
+    /// Translation entries.
+    pub t: [V<T>; 3],
+}
+
+impl<T: Real> Poses<T> {
+    /// `a` in every lane.
+    #[inline(always)]
+    pub fn splat(a: &Rigid<T>) -> Self {
+        Self { r: a.r.map(splat), t: a.t.map(splat) }
+    }
+
+    /// The transforms of unit quaternions `(w, x, y, z)` and translations.
+    #[inline(always)]
+    pub fn from_quaternions(q: &[V<T>; 4], t: &Points<T>) -> Self {
+        let [w, x, y, z] = *q;
+        let one = splat(T::one());
+        let two = T::one() + T::one();
+        let (xx, yy, zz) = (x * x, y * y, z * z);
+        let (xy, xz, yz, wx, wy, wz) = (x * y, x * z, y * z, w * x, w * y, w * z);
+        Self {
+            r: [
+                one - (yy + zz) * two,
+                (xy - wz) * two,
+                (xz + wy) * two,
+                (xy + wz) * two,
+                one - (xx + zz) * two,
+                (yz - wx) * two,
+                (xz - wy) * two,
+                (yz + wx) * two,
+                one - (xx + yy) * two,
+            ],
+            t: *t,
+        }
+    }
+
+    /// `a * self` (the constant transform on the left).
+    #[inline(always)]
+    pub fn after(&self, a: &Rigid<T>) -> Self {
+        let (x, r) = (self, &a.r);
+        let row = |i: usize, c: [V<T>; 3]| c[0] * r[3 * i] + c[1] * r[3 * i + 1] + c[2] * r[3 * i + 2];
+        let col = |j: usize| [x.r[j], x.r[3 + j], x.r[6 + j]];
+        let mut out = *self;
+        for i in 0..3 {
+            for j in 0..3 {
+                out.r[3 * i + j] = row(i, col(j));
+            }
+            out.t[i] = row(i, x.t) + a.t[i];
+        }
+        out
+    }
+
+    /// `self * b` (the constant transform on the right).
+    #[inline(always)]
+    pub fn then(&self, b: &Rigid<T>) -> Self {
+        let mut out = *self;
+        for i in 0..3 {
+            let (x0, x1, x2) = (self.r[3 * i], self.r[3 * i + 1], self.r[3 * i + 2]);
+            for j in 0..3 {
+                out.r[3 * i + j] = x0 * b.r[j] + x1 * b.r[3 + j] + x2 * b.r[6 + j];
+            }
+            out.t[i] = x0 * b.t[0] + x1 * b.t[1] + x2 * b.t[2] + self.t[i];
+        }
+        out
+    }
+
+    /// `self * o`, lane by lane.
+    #[inline(always)]
+    pub fn then_each(&self, o: &Poses<T>) -> Self {
+        let mut out = *self;
+        for i in 0..3 {
+            let (x0, x1, x2) = (self.r[3 * i], self.r[3 * i + 1], self.r[3 * i + 2]);
+            for j in 0..3 {
+                out.r[3 * i + j] = x0 * o.r[j] + x1 * o.r[3 + j] + x2 * o.r[6 + j];
+            }
+            out.t[i] = x0 * o.t[0] + x1 * o.t[1] + x2 * o.t[2] + self.t[i];
+        }
+        out
+    }
+
+    /// The inverse of every lane's transform.
+    #[inline(always)]
+    pub fn inverse(&self) -> Self {
+        let mut out = *self;
+        for i in 0..3 {
+            for j in 0..3 {
+                out.r[3 * i + j] = self.r[3 * j + i];
+            }
+        }
+        for i in 0..3 {
+            out.t[i] = -(out.r[3 * i] * self.t[0] + out.r[3 * i + 1] * self.t[1] + out.r[3 * i + 2] * self.t[2]);
+        }
+        out
+    }
+
+    /// `self * R_z(angle)` given `cos` and `sin` of each lane's angle: the
+    /// first two columns turn.
+    #[inline(always)]
+    pub fn turn_z(&mut self, c: &V<T>, s: &V<T>) {
+        for i in 0..3 {
+            let (x, y) = (self.r[3 * i], self.r[3 * i + 1]);
+            self.r[3 * i] = x * *c + y * *s;
+            self.r[3 * i + 1] = y * *c - x * *s;
+        }
+    }
+
+    /// `self * T_z(d)`: a move along each lane's z column.
+    #[inline(always)]
+    pub fn slide_z(&mut self, d: &V<T>) {
+        for i in 0..3 {
+            self.t[i] += self.r[3 * i + 2] * *d;
+        }
+    }
+
+    /// Every lane's transform of one point.
+    #[inline(always)]
+    pub fn apply(&self, x: &[T; 3]) -> Points<T> {
+        let mut out = self.t;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o += self.r[3 * i] * x[0] + self.r[3 * i + 1] * x[1] + self.r[3 * i + 2] * x[2];
+        }
+        out
+    }
+
+    /// Each lane's transform of its own point.
+    #[inline(always)]
+    pub fn apply_each(&self, x: &Points<T>) -> Points<T> {
+        let mut out = self.t;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o += self.r[3 * i] * x[0] + self.r[3 * i + 1] * x[1] + self.r[3 * i + 2] * x[2];
+        }
+        out
+    }
+
+    /// Each lane's rotation of its own direction.
+    #[inline(always)]
+    pub fn rotate_each(&self, d: &Points<T>) -> Points<T> {
+        let mut out = [splat(T::zero()); 3];
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.r[3 * i] * d[0] + self.r[3 * i + 1] * d[1] + self.r[3 * i + 2] * d[2];
+        }
+        out
+    }
+
+    /// Every lane's rotation of one direction.
+    #[inline(always)]
+    pub fn rotate(&self, d: &[T; 3]) -> Points<T> {
+        let mut out = [splat(T::zero()); 3];
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.r[3 * i] * d[0] + self.r[3 * i + 1] * d[1] + self.r[3 * i + 2] * d[2];
+        }
+        out
+    }
+
+    /// Sets lane `l` to `a`.
+    #[inline(always)]
+    pub fn set_lane(&mut self, l: usize, a: &Rigid<T>) {
+        if l < L {
+            for (x, v) in self.r.iter_mut().zip(&a.r) {
+                x.0[l] = *v;
+            }
+            for (x, v) in self.t.iter_mut().zip(&a.t) {
+                x.0[l] = *v;
+            }
+        }
+    }
+}
+
+/// The states of a block of particles, one lane each (the SoA form of
+/// [`Particle`]). A block with fewer than `L` particles repeats its last
+/// one in the spare lanes, whose results are dropped.
+#[derive(Debug, Clone, Copy)]
+pub struct Block<T, const S: usize> {
+    /// Lumped Error rotation `(w, x, y, z)`.
+    pub q: [V<T>; 4],
+    /// Lumped Error translation.
+    pub t: Points<T>,
+    /// Joint errors.
+    pub e: [V<T>; S],
+    /// Lanes holding particles (`1..=L`).
+    pub count: usize,
+}
+
+impl<T: Real, const S: usize> Block<T, S> {
+    /// Lanes from `states` (at most `L`, at least one).
+    #[inline(always)]
+    pub fn load(states: &[Particle<T, S>]) -> Self {
+        let z = splat(T::zero());
+        let mut b = Block { q: [z; 4], t: [z; 3], e: [z; S], count: states.len().min(L) };
+        let Some(last) = states.get(b.count.wrapping_sub(1)) else { return b };
+        for l in 0..L {
+            let s = states.get(l).unwrap_or(last);
+            for k in 0..4 {
+                b.q[k].0[l] = s.pose[k];
+            }
+            for k in 0..3 {
+                b.t[k].0[l] = s.pose[4 + k];
+            }
+            for (e, x) in b.e.iter_mut().zip(&s.errors) {
+                e.0[l] = *x;
+            }
+        }
+        b
+    }
+
+    /// Writes the block's particles back.
+    #[inline(always)]
+    pub fn store(&self, states: &mut [Particle<T, S>]) {
+        for (l, s) in states.iter_mut().enumerate().take(self.count) {
+            *s = self.particle(l);
+        }
+    }
+
+    /// Lane `l` as a particle.
+    #[inline(always)]
+    pub fn particle(&self, l: usize) -> Particle<T, S> {
+        let mut s = Particle { pose: [T::zero(); 7], errors: [T::zero(); S] };
+        for k in 0..4 {
+            s.pose[k] = self.q[k].at(l);
+        }
+        for k in 0..3 {
+            s.pose[4 + k] = self.t[k].at(l);
+        }
+        for (x, e) in s.errors.iter_mut().zip(&self.e) {
+            *x = e.at(l);
+        }
+        s
+    }
+
+    /// Lane by lane, `other`'s lane where `take` is set.
+    #[inline(always)]
+    pub fn select(&mut self, take: &Mask<T>, other: &Self) {
+        for k in 0..4 {
+            self.q[k] = V::select(*take, other.q[k], self.q[k]);
+        }
+        for k in 0..3 {
+            self.t[k] = V::select(*take, other.t[k], self.t[k]);
+        }
+        for (e, o) in self.e.iter_mut().zip(&other.e) {
+            *e = V::select(*take, *o, *e);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::se3::pose_from_vector;
+    use nalgebra::Point3;
+
+    fn close(a: &Poses<f64>, l: usize, p: &Pose<f64>) -> bool {
+        let m = Rigid::of(p);
+        (0..9).all(|k| (a.r[k].0[l] - m.r[k]).abs() < 1e-12) && (0..3).all(|k| (a.t[k].0[l] - m.t[k]).abs() < 1e-12)
+    }
+
+    #[test]
+    fn lane_products_match_nalgebra() {
+        let p: [Pose<f64>; L] = core::array::from_fn(|l| pose_from_vector(&[0.1 * l as f64, -0.3, 0.2, 0.01, 0.02 * l as f64, -0.5]));
+        let a = pose_from_vector(&[0.5, 0.1, -0.7, 0.3, -0.1, 0.2]);
+        let mut q = [splat(0.0); 4];
+        let mut t = [splat(0.0); 3];
+        for l in 0..L {
+            let r = p[l].rotation;
+            q[0].0[l] = r.w;
+            q[1].0[l] = r.i;
+            q[2].0[l] = r.j;
+            q[3].0[l] = r.k;
+            for k in 0..3 {
+                t[k].0[l] = p[l].translation.vector[k];
+            }
+        }
+        let x = Poses::from_quaternions(&q, &t);
+        let ra = Rigid::of(&a);
+        let (after, then, each, inv) = (x.after(&ra), x.then(&ra), x.then_each(&x.inverse()), x.inverse());
+        let mut turned = x;
+        let (c, s) = (splat(0.3f64.cos()), splat(0.3f64.sin()));
+        turned.turn_z(&c, &s);
+        let mut slid = x;
+        slid.slide_z(&splat(0.25));
+        let z = nalgebra::Vector3::z_axis();
+        for l in 0..L {
+            assert!(close(&x, l, &p[l]));
+            assert!(close(&after, l, &(a * p[l])));
+            assert!(close(&then, l, &(p[l] * a)));
+            assert!(close(&each, l, &Pose::identity()));
+            assert!(close(&inv, l, &p[l].inverse()));
+            let rz = Pose::from_parts(Default::default(), nalgebra::UnitQuaternion::from_axis_angle(&z, 0.3));
+            assert!(close(&turned, l, &(p[l] * rz)));
+            assert!(close(&slid, l, &(p[l] * Pose::translation(0.0, 0.0, 0.25))));
+            let pt = x.apply(&[0.1, 0.2, 0.3]);
+            let want = p[l] * Point3::new(0.1, 0.2, 0.3);
+            assert!((0..3).all(|k| (pt[k].0[l] - want[k]).abs() < 1e-12));
+        }
+        assert_eq!(Rigid::of(&a).then(&Rigid::of(&a.inverse())).apply(&[1.0, 2.0, 3.0]).map(|v| (v * 1e9).round()), [1e9, 2e9, 3e9]);
+    }
+}

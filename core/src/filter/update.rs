@@ -1,0 +1,287 @@
+//! Weighing the particles by a frame: proposals, the observation models,
+//! progressive correction; block by block, on one thread or several.
+//!
+//! Every particle's work depends only on its own state, the frame and its
+//! index (its random draws come from a counter-based stream), and every sum
+//! over particles runs afterwards, in index order, on one thread: so the
+//! result is the same, bit for bit, for any thread count and SIMD width.
+
+use super::frame::{FrameData, Model};
+use super::kernel::evaluate;
+use super::lanes::{splat, Block, Mask, Rigid, L, V};
+use crate::fastmath::LaneMath;
+use super::motion::NoiseProposal;
+use super::storage::Particle;
+use crate::kinematics::Kinematics;
+use crate::rng::Stream;
+use crate::Real;
+
+/// Where a particle's candidates come from in [`weigh`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Proposal<T> {
+    /// The current state, then fresh draws from the initial distribution.
+    Initial,
+    /// A frame's motion step. With camera-reading noise the tries share one
+    /// walk and differ in the noise (so a slot's weight estimates the
+    /// likelihood of its slow state with the noise averaged out); without,
+    /// each try is a walk of its own.
+    Frame,
+    /// A jitter between update stages: a walk scaled by the value, noise kept.
+    Jitter(T),
+}
+
+/// One weighing pass: what every block needs besides its particles.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Job<T> {
+    pub proposal: Proposal<T>,
+    /// Candidates per particle slot (>= 1).
+    pub tries: usize,
+    pub stream: Stream,
+    pub noise: NoiseProposal<T>,
+    /// The walk's chart `FK_{n_b}(q~)`.
+    pub chart: Rigid<T>,
+}
+
+/// The particle with the highest weight after a pass, and what it matched.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Best<T> {
+    pub index: usize,
+    pub log_weight: T,
+    pub points: u16,
+    pub edges: u16,
+    pub keypoints: u16,
+}
+
+impl<T: Real> Best<T> {
+    /// The better of two: the higher weight, the lower index on a tie (as one
+    /// pass in index order would find).
+    fn or(self, other: Option<Self>) -> Self {
+        match other {
+            Some(o) if o.log_weight > self.log_weight || (o.log_weight == self.log_weight && o.index < self.index) => o,
+            _ => self,
+        }
+    }
+}
+
+/// `ln(e^a + e^b)` without overflow, per lane.
+#[inline(always)]
+fn log_add_exp<T: Real>(a: V<T>, b: V<T>) -> V<T> {
+    let (hi, lo) = (a.max(b), a.min(b));
+    hi + ((lo - hi).exp() + T::one()).ln()
+}
+
+/// Weighs particles `first..first + states.len()`: replaces each by one of
+/// `tries` candidates and writes its log-likelihood to `log_l`.
+///
+/// Each slot draws `tries` candidates, keeps one with probability
+/// proportional to its likelihood, and is weighted by the candidates'
+/// mean likelihood: an unbiased estimate of the slot's marginal
+/// likelihood, so the weighted particles still represent the posterior
+/// (with one try this is the plain bootstrap filter). Several tries buy
+/// a better proposal where memory is scarce: N slots, K-fold work.
+#[inline(always)]
+fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
+    m: &Model<'_, T, K>,
+    d: &FrameData<T>,
+    job: &Job<T>,
+    first: usize,
+    states: &mut [Particle<T, S>],
+    log_w: &[T],
+    log_l: &mut [T],
+) -> Option<Best<T>> {
+    let tries = job.tries.max(1);
+    let ln_tries = T::of(tries as f64).fast_ln();
+    let noise = m.has_camera_noise();
+    let mut best: Option<Best<T>> = None;
+    let mut at = 0;
+    for chunk in states.chunks_mut(L) {
+        let index = first + at;
+        let base = Block::load(chunk);
+        let mut kept = base;
+        let mut scores = None;
+        let mut walked = base;
+        let mut lse = splat(T::zero());
+        for k in 0..tries {
+            let st = job.stream.sub(k as u64);
+            let mut cand = base;
+            let mut log_ratio = splat(T::zero());
+            match job.proposal {
+                Proposal::Initial if k == 0 => {}
+                Proposal::Initial => m.draw_initial(st, index, &mut cand),
+                Proposal::Frame => {
+                    if k == 0 || !noise {
+                        walked = base;
+                        m.draw_walk(&job.chart, T::one(), st, index, &mut walked);
+                    }
+                    cand = walked;
+                    if noise {
+                        log_ratio = m.draw_noise(&job.noise, st.sub(1), index, &mut cand);
+                    }
+                }
+                Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, st, index, &mut cand),
+            }
+            let s = evaluate(m, d, &cand);
+            let lw = s.log_likelihood + log_ratio;
+            let mut take = Mask::splat(true);
+            if k == 0 {
+                lse = lw;
+            } else {
+                lse = log_add_exp(lse, lw);
+                // Keep candidate k with probability w_k / sum_{j<=k} w_j.
+                let mut u = splat(T::zero());
+                for l in 0..L {
+                    u.0[l] = st.sub(2).unit(index + l, 0);
+                }
+                take = u.lt((lw - lse).exp());
+            }
+            kept.select(&take, &cand);
+            let sc = scores.get_or_insert(s);
+            for l in 0..L {
+                if take.get(l) {
+                    sc.points[l] = s.points[l];
+                    sc.edges[l] = s.edges[l];
+                    sc.keypoints[l] = s.keypoints[l];
+                }
+            }
+        }
+        kept.store(chunk);
+        let Some(sc) = scores else { continue };
+        for l in 0..chunk.len() {
+            let i = at + l;
+            let (Some(ll), Some(w)) = (log_l.get_mut(i), log_w.get(i)) else { continue };
+            *ll = lse.at(l) - ln_tries;
+            let lw = *w + *ll;
+            if best.is_none_or(|b| lw > b.log_weight) {
+                best = Some(Best { index: first + i, log_weight: lw, points: sc.points[l], edges: sc.edges[l], keypoints: sc.keypoints[l] });
+            }
+        }
+        at += chunk.len();
+    }
+    best
+}
+
+/// [`weigh_range`] compiled for the host's widest SIMD: the lane loops
+/// become AVX-512 or AVX2 instructions where the processor has them
+/// (checked at run time), SSE2 otherwise. The arithmetic is the same
+/// IEEE operations in every version, so the results are too.
+#[allow(unsafe_code)]
+fn weigh_range_fastest<T: Real, K: Kinematics<T>, const S: usize>(
+    m: &Model<'_, T, K>,
+    d: &FrameData<T>,
+    job: &Job<T>,
+    first: usize,
+    states: &mut [Particle<T, S>],
+    log_w: &[T],
+    log_l: &mut [T],
+) -> Option<Best<T>> {
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    {
+        #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+        fn avx512<T: Real, K: Kinematics<T>, const S: usize>(
+            m: &Model<'_, T, K>,
+            d: &FrameData<T>,
+            job: &Job<T>,
+            first: usize,
+            states: &mut [Particle<T, S>],
+            log_w: &[T],
+            log_l: &mut [T],
+        ) -> Option<Best<T>> {
+            weigh_range(m, d, job, first, states, log_w, log_l)
+        }
+        #[target_feature(enable = "avx2")]
+        fn avx2<T: Real, K: Kinematics<T>, const S: usize>(
+            m: &Model<'_, T, K>,
+            d: &FrameData<T>,
+            job: &Job<T>,
+            first: usize,
+            states: &mut [Particle<T, S>],
+            log_w: &[T],
+            log_l: &mut [T],
+        ) -> Option<Best<T>> {
+            weigh_range(m, d, job, first, states, log_w, log_l)
+        }
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq") && std::is_x86_feature_detected!("avx512vl") {
+            // SAFETY: the processor has the features `avx512` is compiled for.
+            return unsafe { avx512(m, d, job, first, states, log_w, log_l) };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2.
+            return unsafe { avx2(m, d, job, first, states, log_w, log_l) };
+        }
+    }
+    weigh_range(m, d, job, first, states, log_w, log_l)
+}
+
+/// Particles per thread below which a pass stays on the calling thread
+/// (a thread's start costs about as much as this many evaluations).
+const MIN_PER_THREAD: usize = 256;
+
+/// Weighs the particles `states` (see [`weigh_range`]) on `threads`
+/// threads (std builds; one otherwise); returns the particle with the
+/// highest weight `log_w + log_l`.
+pub(super) fn weigh<T: Real, K: Kinematics<T> + Sync, const S: usize>(
+    m: &Model<'_, T, K>,
+    d: &FrameData<T>,
+    job: &Job<T>,
+    threads: usize,
+    states: &mut [Particle<T, S>],
+    log_w: &[T],
+    log_l: &mut [T],
+) -> Option<Best<T>> {
+    let n = states.len();
+    let threads = threads.clamp(1, (n / MIN_PER_THREAD).max(1));
+    #[cfg(feature = "std")]
+    if threads > 1 {
+        // Contiguous ranges, whole blocks each.
+        let per = n.div_ceil(threads).div_ceil(L) * L;
+        return std::thread::scope(|scope| {
+            let mut handles = heapless::Vec::<_, 64>::new();
+            let (mut states, mut log_l) = (states, log_l);
+            let mut first = 0;
+            let mut mine = None;
+            while !states.is_empty() {
+                let take = per.min(states.len());
+                let (s, rest) = states.split_at_mut(take);
+                let (ll, rest_l) = log_l.split_at_mut(take.min(log_l.len()));
+                let w = log_w.get(first..).unwrap_or(&[]);
+                if mine.is_none() {
+                    mine = Some((first, s, ll, w));
+                } else {
+                    let h = scope.spawn(move || weigh_range_fastest(m, d, job, first, s, w, ll));
+                    if let Err(h) = handles.push(h) {
+                        // More ranges than handles cannot happen (threads <= 64).
+                        let _ = h.join();
+                    }
+                }
+                first += take;
+                states = rest;
+                log_l = rest_l;
+            }
+            let mut best = mine.and_then(|(first, s, ll, w)| weigh_range_fastest(m, d, job, first, s, w, ll));
+            for h in handles {
+                if let Ok(Some(b)) = h.join() {
+                    best = Some(b.or(best));
+                }
+            }
+            best
+        });
+    }
+    let _ = threads;
+    weigh_range_fastest(m, d, job, 0, states, log_w, log_l)
+}
+
+/// The motion step alone, for a frame with nothing to weigh by: every
+/// particle walks and draws its camera-reading noise from the prior.
+pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, chart: &Rigid<T>, stream: Stream, states: &mut [Particle<T, S>]) {
+    let prior = m.noise_prior();
+    let mut at = 0;
+    for chunk in states.chunks_mut(L) {
+        let mut b = Block::load(chunk);
+        m.draw_walk(chart, T::one(), stream, at, &mut b);
+        if m.has_camera_noise() {
+            let _ = m.draw_noise(&prior, stream.sub(1), at, &mut b);
+        }
+        b.store(chunk);
+        at += chunk.len();
+    }
+}
