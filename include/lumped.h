@@ -159,6 +159,10 @@ typedef struct LumpedConfig {
   // How one camera's keypoints combine: 0, the paper's sum; 1, the
   // product of independent detections (see `lumped::KeypointCombination`).
   uint32_t keypoint_combination;
+  // Threads one step spreads its particles over (1 to 64; 1 by default,
+  // so a real-time controller is never surprised). The hosted library
+  // only; the estimates are the same for any count.
+  uint32_t threads;
 } LumpedConfig;
 
 // One modified-DH row: `T_x(alpha, a) T_z(theta_i, d_i)` (FORMATS.md).

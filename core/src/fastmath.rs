@@ -225,7 +225,7 @@ macro_rules! fast_math {
                 let mut t = V::select(positive, num / V::select(positive, den, splat(1.0)), zero);
                 let mut h = $atan_halvings;
                 while h > 0 {
-                    t = t / (Self::lane_sqrt(t * t + 1.0) + 1.0);
+                    t = t / ((t * t + 1.0).sqrt() + 1.0);
                     h -= 1;
                 }
                 let t2 = t * t;

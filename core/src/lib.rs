@@ -123,6 +123,7 @@ pub mod kinematics;
 pub mod lumped;
 pub mod rng;
 pub mod fastmath;
+pub mod flops;
 mod scalar;
 pub mod se3;
 mod trig;

@@ -1,6 +1,7 @@
 //! Host tools for `lumped`: the FORMATS.md file formats, the replay of a
 //! recorded sequence, and the `lumped` command-line program.
 
+pub mod bench;
 pub mod blob;
 pub mod dvrk;
 pub mod evaluate;

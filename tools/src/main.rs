@@ -21,7 +21,11 @@ const USAGE: &str = "usage:
   lumped reproduce [--out DIR] [--trials K] [--threads T] [--particles N] [--scenario NAME ...]
       The paper's evaluation: K trials (default 50) of every scenario under calibration
       only, All Unknowns, Lumped Error and Lumped Error + Observable Joints; prints the
-      tables and writes plots (SVG), results.md and trials.csv into DIR (default results).";
+      tables and writes plots (SVG), results.md and trials.csv into DIR (default results).
+  lumped bench [--quick] [--flops FILE] [--count-flops FILE]
+      Time per frame and per particle of every configuration, camera case, precision and
+      N in 100..100,000 on the sample sequences, threads, and the limit ratio against one
+      core's measured vector throughput (flop counts from a `flops` build: scripts/bench.sh).";
 
 fn parse_mode(s: &str) -> Option<Mode> {
     match s {
@@ -82,11 +86,109 @@ fn cmd_replay(args: &[String]) -> Result<(), String> {
     w.flush().map_err(|e| e.to_string())
 }
 
-fn default_sequences() -> Vec<std::path::PathBuf> {
-    let dir = std::env::var("LUMPED_DATA").map(std::path::PathBuf::from).unwrap_or_else(|_| {
+/// `lumped bench`: see `lumped_tools::bench`.
+fn cmd_bench(args: &[String]) -> Result<(), String> {
+    use lumped_tools::bench::{fma_throughput, frame_counts, time_steps};
+    let (mut quick, mut flops_out, mut flops_in) = (false, None, None);
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--quick" => quick = true,
+            "--count-flops" => flops_out = Some(it.next().ok_or("--count-flops needs a file")?.clone()),
+            "--flops" => flops_in = Some(it.next().ok_or("--flops needs a file")?.clone()),
+            s => return Err(format!("unknown option {s}\n{USAGE}")),
+        }
+    }
+    let dir = data_dir();
+    let load = |stem: &str| {
+        let p = dir.join("sequences").join(format!("{stem}.jsonl"));
+        Sequence::load(&p).map_err(|e| format!("{}: {e}", p.display()))
+    };
+    let scenes = [("stationary", load("psm_stationary_seed1")?), ("camera on the ECM", load("psm_eye_in_hand_seed1")?)];
+    let modes = [(Mode::Lumped, "Lumped Error"), (Mode::LumpedJoints, "Lumped Error + Observable Joints"), (Mode::AllUnknowns, "All Unknowns")];
+    let key = |m: &str, s: &str, p: &str| format!("{m} / {s} / {p}");
+    if let Some(out) = flops_out {
+        if !lumped::flops::ENABLED {
+            return Err("--count-flops needs a build with feature `flops` (scripts/bench.sh does it)".into());
+        }
+        let mut map = serde_json::Map::new();
+        for (mode, mname) in modes {
+            for (sname, seq) in &scenes {
+                for single in [false, true] {
+                    let n = 1000;
+                    let t = if single { time_steps::<f32>(seq, mode, n, 1, 10, 10)? } else { time_steps::<f64>(seq, mode, n, 1, 10, 10)? };
+                    let per = t.flops_per_frame.unwrap_or(0.0) / n as f64;
+                    map.insert(key(mname, sname, if single { "f32" } else { "f64" }), serde_json::json!(per));
+                }
+            }
+        }
+        std::fs::write(&out, serde_json::Value::Object(map).to_string()).map_err(|e| format!("{out}: {e}"))?;
+        eprintln!("flops per particle and frame written to {out}");
+        return Ok(());
+    }
+    let flops: serde_json::Map<String, serde_json::Value> = match &flops_in {
+        Some(f) => serde_json::from_str(&std::fs::read_to_string(f).map_err(|e| format!("{f}: {e}"))?).map_err(|e| format!("{f}: {e}"))?,
+        None => Default::default(),
+    };
+    let peak = fma_throughput();
+    println!("One core's vector throughput (fused multiply-adds, widest SIMD): {:.1} Gflop/s\n", peak / 1e9);
+    let counts: &[usize] = if quick { &[100, 1000] } else { &[100, 1000, 10_000, 100_000] };
+    println!("| configuration | camera | precision | N | per frame: median [p10, p90] | per particle | flops per particle | x limit |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for (mode, mname) in modes {
+        for (sname, seq) in &scenes {
+            for single in [false, true] {
+                let prec = if single { "f32" } else { "f64" };
+                for &n in counts {
+                    let (warm, steps) = frame_counts(n);
+                    let (warm, steps) = if quick { (warm / 2, steps / 2) } else { (warm, steps) };
+                    let t = if single { time_steps::<f32>(seq, mode, n, 1, warm, steps)? } else { time_steps::<f64>(seq, mode, n, 1, warm, steps)? };
+                    let med = t.quantile(0.5);
+                    let per_particle = flops.get(&key(mname, sname, prec)).and_then(|v| v.as_f64());
+                    let limit = per_particle.map_or("-".into(), |f| format!("{:.0}x", med / (f * n as f64 / peak)));
+                    println!(
+                        "| {mname} | {sname} | {prec} | {n} | {} [{}, {}] | {:.3} us | {} | {limit} |",
+                        human(med),
+                        human(t.quantile(0.1)),
+                        human(t.quantile(0.9)),
+                        med / n as f64 * 1e6,
+                        per_particle.map_or("-".into(), |f| format!("{f:.0}")),
+                    );
+                }
+            }
+        }
+    }
+    println!("\nThreads (Lumped Error + Observable Joints, stationary, f64; estimates identical for any count):\n");
+    println!("| N | 1 thread | 2 threads | speed-up |");
+    println!("|---|---|---|---|");
+    let seq = &scenes[0].1;
+    for &n in if quick { &[10_000usize][..] } else { &[10_000usize, 100_000][..] } {
+        let (warm, steps) = frame_counts(n);
+        let one = time_steps::<f64>(seq, Mode::LumpedJoints, n, 1, warm, steps)?.quantile(0.5);
+        let two = time_steps::<f64>(seq, Mode::LumpedJoints, n, 2, warm, steps)?.quantile(0.5);
+        println!("| {n} | {} | {} | {:.2}x |", human(one), human(two), one / two);
+    }
+    Ok(())
+}
+
+/// Seconds as us or ms.
+fn human(s: f64) -> String {
+    if s < 1e-3 {
+        format!("{:.0} us", s * 1e6)
+    } else {
+        format!("{:.2} ms", s * 1e3)
+    }
+}
+
+fn data_dir() -> std::path::PathBuf {
+    std::env::var("LUMPED_DATA").map(std::path::PathBuf::from).unwrap_or_else(|_| {
         let d = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
         d.canonicalize().unwrap_or(d)
-    });
+    })
+}
+
+fn default_sequences() -> Vec<std::path::PathBuf> {
+    let dir = data_dir();
     let mut v: Vec<_> = std::fs::read_dir(dir.join("sequences"))
         .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "jsonl")).collect())
         .unwrap_or_default();
@@ -208,6 +310,7 @@ fn main() -> ExitCode {
         Some("evaluate") => cmd_evaluate(&args[1..]),
         Some("simulate") => cmd_simulate(&args[1..]),
         Some("reproduce") => cmd_reproduce(&args[1..]),
+        Some("bench") => cmd_bench(&args[1..]),
         Some("-h" | "--help" | "help") => {
             println!("{USAGE}");
             Ok(())

@@ -10,7 +10,8 @@
 //! Part of Deformations", 2016; nalgebra's `from_matrix_eps`) started at the
 //! best particle. It is O(N) with a closed form per particle, and for a
 //! cloud a few degrees wide it agrees with the geodesic (Karcher) mean to
-//! the cube of the spread (held by a test: well below 1e-6 rad).
+//! the cube of the spread (held by a test: 1e-6 rad for a cloud 2.5 degrees
+//! wide).
 
 use super::frame::{ArmFrame, Model};
 use super::kernel::arm_fk_inverse;
@@ -155,7 +156,10 @@ mod tests {
             })
             .collect();
         let (c, k) = (chordal_mean(&rs), karcher(&rs));
-        assert!(c.angle_to(&k) < 1e-6, "{}", c.angle_to(&k));
+        // They differ at third order in the spread (here up to 0.043 rad):
+        // 1.0e-6 rad, by an independent computation (polar factor of the
+        // mean matrix against Gauss-Newton on the geodesic mean).
+        assert!(c.angle_to(&k) < 1e-5, "{}", c.angle_to(&k));
         // And it is not the naive axis-angle average.
         let naive = so3_exp(&(rs.iter().map(so3_log).sum::<Vector3<f64>>() / rs.len() as f64));
         assert!(naive.angle_to(&k) > 1e-4);

@@ -13,9 +13,11 @@ use crate::fastmath::LaneMath;
 use crate::se3::Pose;
 use crate::Real;
 
-/// Particles per block: 8 (an AVX-512 register of f64, two AVX2 ones);
-/// 4 on 32-bit Arm, whose FPU is scalar and whose flash is small.
-pub const L: usize = if cfg!(target_arch = "arm") { 4 } else { 8 };
+/// Particles per block: 4, an AVX2 register of f64 (two SSE2 ones). Wider
+/// blocks (8, for AVX-512) measured little faster here and made the
+/// optimiser's work on the unrolled lanes, and so build times, several
+/// times longer.
+pub const L: usize = 4;
 
 /// One value per lane. Every operation is one loop over the lanes with one
 /// arithmetic operation in its body, which the compiler unrolls and packs
@@ -83,6 +85,7 @@ macro_rules! lane_op {
             type Output = V<T>;
             #[inline(always)]
             fn $f(self, o: V<T>) -> V<T> {
+                crate::flops::add(L);
                 let mut out = self;
                 for l in 0..L {
                     out.0[l] = self.0[l] $op o.0[l];
@@ -94,6 +97,7 @@ macro_rules! lane_op {
             type Output = V<T>;
             #[inline(always)]
             fn $f(self, o: T) -> V<T> {
+                crate::flops::add(L);
                 let mut out = self;
                 for l in 0..L {
                     out.0[l] = self.0[l] $op o;
@@ -118,6 +122,7 @@ impl<T: Real> core::ops::Neg for V<T> {
     type Output = V<T>;
     #[inline(always)]
     fn neg(self) -> V<T> {
+        crate::flops::add(L);
         let mut out = self;
         for l in 0..L {
             out.0[l] = -self.0[l];
@@ -135,6 +140,7 @@ impl<T: Real> V<T> {
     /// Square roots.
     #[inline(always)]
     pub fn sqrt(self) -> Self {
+        crate::flops::add(L);
         T::lane_sqrt(self)
     }
     /// Absolute values.
@@ -194,26 +200,27 @@ impl<T: Real> V<T> {
     }
 }
 
-/// `(sum_i w_i, sum_i w_i^2)` with `w_i = e^(x(i) - shift)`, `i < n`, lanes
-/// at a time (the sums of the effective sample size and of normalisation).
+/// `(sum_i w_i, sum_i w_i^2)` with `w_i = e^(x(i) - shift)`, `i < n`: the
+/// exponentials lanes at a time, the sums in index order (so the bits do
+/// not depend on the lane count, which differs between targets).
 #[inline]
 pub fn exp_sums<T: Real>(n: usize, x: impl Fn(usize) -> T, shift: T) -> (T, T) {
-    let zero = splat(T::zero());
-    let (mut s, mut s2) = (zero, zero);
+    let (mut s, mut s2) = (T::zero(), T::zero());
     let mut at = 0;
     while at < n {
         let mut v = splat(shift);
-        let mut used = Mask::splat(false);
-        for l in 0..L.min(n - at) {
+        let len = L.min(n - at);
+        for l in 0..len {
             v.0[l] = x(at + l);
-            used.set(l, true);
         }
-        let w = V::select(used, (v - shift).exp(), zero);
-        s += w;
-        s2 += w * w;
+        let w = (v - shift).exp();
+        for w in w.0.iter().take(len) {
+            s += *w;
+            s2 += *w * *w;
+        }
         at += L;
     }
-    (s.0.iter().fold(T::zero(), |a, b| a + *b), s2.0.iter().fold(T::zero(), |a, b| a + *b))
+    (s, s2)
 }
 
 /// `e^(x_i - shift)` for `i` in `at..at + L` of `x` (0 beyond its end).

@@ -160,10 +160,10 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
     best
 }
 
-/// [`weigh_range`] compiled for the host's widest SIMD: the lane loops
-/// become AVX-512 or AVX2 instructions where the processor has them
-/// (checked at run time), SSE2 otherwise. The arithmetic is the same
-/// IEEE operations in every version, so the results are too.
+/// [`weigh_range`] compiled for AVX2 where the processor has it (checked
+/// at run time), SSE2 otherwise: the lane loops become one 4-wide vector
+/// operation each. The arithmetic is the same IEEE operations in both
+/// versions, so the results are too.
 #[allow(unsafe_code)]
 fn weigh_range_fastest<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
@@ -176,18 +176,6 @@ fn weigh_range_fastest<T: Real, K: Kinematics<T>, const S: usize>(
 ) -> Option<Best<T>> {
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     {
-        #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-        fn avx512<T: Real, K: Kinematics<T>, const S: usize>(
-            m: &Model<'_, T, K>,
-            d: &FrameData<T>,
-            job: &Job<T>,
-            first: usize,
-            states: &mut [Particle<T, S>],
-            log_w: &[T],
-            log_l: &mut [T],
-        ) -> Option<Best<T>> {
-            weigh_range(m, d, job, first, states, log_w, log_l)
-        }
         #[target_feature(enable = "avx2")]
         fn avx2<T: Real, K: Kinematics<T>, const S: usize>(
             m: &Model<'_, T, K>,
@@ -199,10 +187,6 @@ fn weigh_range_fastest<T: Real, K: Kinematics<T>, const S: usize>(
             log_l: &mut [T],
         ) -> Option<Best<T>> {
             weigh_range(m, d, job, first, states, log_w, log_l)
-        }
-        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq") && std::is_x86_feature_detected!("avx512vl") {
-            // SAFETY: the processor has the features `avx512` is compiled for.
-            return unsafe { avx512(m, d, job, first, states, log_w, log_l) };
         }
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor has AVX2.
