@@ -326,7 +326,7 @@ mod tests {
         let mut worst = 0.0f64;
         let mut x = 1e-300f64;
         while x < 1e300 {
-            for m in [1.0, 1.2345, 1.41421, 1.41422, 1.9999] {
+            for m in [1.0, 1.2345, core::f64::consts::SQRT_2 * (1.0 - 1e-9), core::f64::consts::SQRT_2 * (1.0 + 1e-9), 1.9999] {
                 let v = x * m;
                 worst = worst.max(((v.fast_ln() - libm::log(v)) / f64::EPSILON).abs().min(ulp_err(v.fast_ln(), libm::log(v))));
             }

@@ -109,6 +109,9 @@
 // `!(x > y)` is deliberate throughout: it is also true when x is NaN, which
 // is how degenerate input is caught before it reaches the filter state.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Lane and matrix loops index several arrays in step (rows, columns,
+// lanes); iterator chains would hide the arithmetic they spell out.
+#![allow(clippy::needless_range_loop)]
 
 #[cfg(feature = "alloc")]
 extern crate alloc;

@@ -53,7 +53,7 @@ impl Stream {
 
     /// An independent stream for purpose `tag` (a try, a kind of draw).
     #[inline(always)]
-    pub fn sub(self, tag: u64) -> Self {
+    pub fn fork(self, tag: u64) -> Self {
         Self { key: mix(self.key ^ mix(tag.wrapping_add(1).wrapping_mul(GOLDEN))) }
     }
 

@@ -10,8 +10,11 @@ use lumped_tools::replay::{replay, FrameInput, Options, HOST_STATE};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+/// One frame's estimate: Lumped Error, joint errors, end-effector pose.
+type Line = (Vec<f64>, Vec<f64>, [[f64; 4]; 4]);
+
 /// Every estimate field of every frame (step times aside).
-fn estimates(stem: &str, mode: Mode, particles: usize, threads: usize) -> Vec<(Vec<f64>, Vec<f64>, [[f64; 4]; 4])> {
+fn estimates(stem: &str, mode: Mode, particles: usize, threads: usize) -> Vec<Line> {
     let seq = sequence(stem);
     let r = replay(&seq, Options { mode, particles: Some(particles), seed: 5, single_precision: false, threads }).unwrap();
     r.estimates.iter().map(|e| (e.lumped.to_vec(), e.joint_errors.clone(), e.camera_from_end_effector)).collect()

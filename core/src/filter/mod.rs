@@ -346,9 +346,17 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let m = Model { scene: &self.scene, config: &self.config, layout: self.layout };
         let parts = self.particles.parts();
         let noise = if proposal == Proposal::Frame && m.has_camera_noise() {
-            let lw = &parts.log_w[..live];
-            let best = (0..live).fold(0, |b, i| if lw[i] > lw[b] { i } else { b });
-            m.noise_proposal(&parts.states[best], data, Stream::new(rng))
+            // The particle with the highest weight (the first of equals).
+            let mut best: Option<(usize, T)> = None;
+            for (i, w) in parts.log_w[..live].iter().enumerate() {
+                if best.is_none_or(|(_, b)| *w > b) {
+                    best = Some((i, *w));
+                }
+            }
+            match best.and_then(|(i, _)| parts.states.get(i)) {
+                Some(reference) => m.noise_proposal(reference, data, Stream::new(rng)),
+                None => m.noise_prior(),
+            }
         } else {
             m.noise_prior()
         };

@@ -238,7 +238,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             let mut i = 0;
             while i < k {
                 let mut c = base;
-                let lr = self.draw_noise(&q, st.sub(round), i, &mut c);
+                let lr = self.draw_noise(&q, st.fork(round), i, &mut c);
                 let s = evaluate(self, d, &c);
                 for l in 0..L.min(k - i) {
                     let ll = s.log_likelihood.at(l) + lr.at(l);

@@ -52,6 +52,7 @@ pub(super) struct Best<T> {
     pub keypoints: u16,
 }
 
+#[cfg(feature = "std")]
 impl<T: Real> Best<T> {
     /// The better of two: the higher weight, the lower index on a tie (as one
     /// pass in index order would find).
@@ -102,7 +103,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
         let mut walked = base;
         let mut lse = splat(T::zero());
         for k in 0..tries {
-            let st = job.stream.sub(k as u64);
+            let st = job.stream.fork(k as u64);
             let mut cand = base;
             let mut log_ratio = splat(T::zero());
             match job.proposal {
@@ -115,7 +116,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
                     }
                     cand = walked;
                     if noise {
-                        log_ratio = m.draw_noise(&job.noise, st.sub(1), index, &mut cand);
+                        log_ratio = m.draw_noise(&job.noise, st.fork(1), index, &mut cand);
                     }
                 }
                 Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, st, index, &mut cand),
@@ -130,7 +131,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
                 // Keep candidate k with probability w_k / sum_{j<=k} w_j.
                 let mut u = splat(T::zero());
                 for l in 0..L {
-                    u.0[l] = st.sub(2).unit(index + l, 0);
+                    u.0[l] = st.fork(2).unit(index + l, 0);
                 }
                 take = u.lt((lw - lse).exp());
             }
@@ -146,7 +147,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
         }
         kept.store(chunk);
         let Some(sc) = scores else { continue };
-        for l in 0..chunk.len() {
+        for l in 0..chunk.len().min(L) {
             let i = at + l;
             let (Some(ll), Some(w)) = (log_l.get_mut(i), log_w.get(i)) else { continue };
             *ll = lse.at(l) - ln_tries;
@@ -263,7 +264,7 @@ pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T
         let mut b = Block::load(chunk);
         m.draw_walk(chart, T::one(), stream, at, &mut b);
         if m.has_camera_noise() {
-            let _ = m.draw_noise(&prior, stream.sub(1), at, &mut b);
+            let _ = m.draw_noise(&prior, stream.fork(1), at, &mut b);
         }
         b.store(chunk);
         at += chunk.len();

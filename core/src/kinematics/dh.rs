@@ -140,7 +140,8 @@ impl<T: Real, const J: usize> Kinematics<T> for DhChain<T, J> {
         self.joints.len()
     }
     fn joint_kind(&self, i: usize) -> JointKind {
-        self.joints[i].kind
+        // Callers keep i < joint_count(); no panic path otherwise.
+        self.joints.get(i).map_or(JointKind::Revolute, |j| j.kind)
     }
     fn joint_transform(&self, i: usize, q: T) -> Pose<T> {
         // The trait's callers keep i < joint_count(); identity otherwise
