@@ -344,15 +344,13 @@ impl<T: Real> Poses<T> {
     /// `a * self` (the constant transform on the left).
     #[inline(always)]
     pub fn after(&self, a: &Rigid<T>) -> Self {
-        let (x, r) = (self, &a.r);
-        let row = |i: usize, c: [V<T>; 3]| c[0] * r[3 * i] + c[1] * r[3 * i + 1] + c[2] * r[3 * i + 2];
-        let col = |j: usize| [x.r[j], x.r[3 + j], x.r[6 + j]];
         let mut out = *self;
         for i in 0..3 {
+            let (a0, a1, a2) = (a.r[3 * i], a.r[3 * i + 1], a.r[3 * i + 2]);
             for j in 0..3 {
-                out.r[3 * i + j] = row(i, col(j));
+                out.r[3 * i + j] = self.r[j] * a0 + self.r[3 + j] * a1 + self.r[6 + j] * a2;
             }
-            out.t[i] = row(i, x.t) + a.t[i];
+            out.t[i] = self.t[0] * a0 + self.t[1] * a1 + self.t[2] * a2 + a.t[i];
         }
         out
     }
