@@ -68,18 +68,6 @@ impl Stream {
     pub fn unit<T: Real>(self, i: usize, k: u64) -> T {
         T::unit_open(self.bits(i as u64 * DRAWS_PER_PARTICLE + k))
     }
-
-    /// Two independent standard normals: pair `k` (draws `2k`, `2k + 1`) of
-    /// particle `i`, by Box-Muller with the vectorising kernels of
-    /// [`crate::fastmath`].
-    #[inline(always)]
-    pub fn normal_pair<T: Real>(self, i: usize, k: u64) -> (T, T) {
-        let u1: T = self.unit(i, 2 * k);
-        let u2: T = self.unit(i, 2 * k + 1);
-        let r = (-(T::one() + T::one()) * u1.fast_ln()).sqrt();
-        let (s, c) = (T::two_pi() * u2).fast_sin_cos();
-        (r * c, r * s)
-    }
 }
 
 /// A standard normal sample (Box-Muller; one of the pair is discarded so the

@@ -68,7 +68,7 @@ use update::{Job, Proposal};
 ///
 /// Use [`Tracker`] (room for `N` particles inside the value: no allocation,
 /// `size_of` is its whole memory) or, with the `alloc` feature,
-/// [`HeapTracker`] (any particle count).
+/// `HeapTracker` (any particle count).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerIn<T: Real, K, P, const S: usize> {
     /// Particles in use (`<= capacity`).

@@ -1,6 +1,6 @@
 //! Where the particles live: in fixed arrays of capacity `N` inside the
 //! tracker ([`Fixed`], no allocation: caller memory, a `static`, firmware),
-//! or in vectors sized at set-up ([`Heap`], with the `alloc` feature: any
+//! or in vectors sized at set-up (`Heap`, with the `alloc` feature: any
 //! particle count on a host).
 
 /// One particle's state: the Lumped Error as a unit quaternion `(w, x, y, z)`
@@ -23,7 +23,7 @@ pub struct Parts<'a, T, const S: usize> {
     pub(super) ancestor: &'a mut [u32],
 }
 
-/// Storage of a tracker's particles. Implemented by [`Fixed`] and [`Heap`];
+/// Storage of a tracker's particles. Implemented by [`Fixed`] and `Heap`;
 /// sealed, since the tracker relies on its slices having equal lengths.
 pub trait Particles<T, const S: usize>: sealed::Sealed {
     /// How many particles fit.
