@@ -42,6 +42,10 @@
 // Link code of the end effector (for `lumped_tracker_forward_kinematics`).
 #define LUMPED_LINK_END_EFFECTOR -3
 
+// How far outside its joint limits a reading may be, as a fraction of the
+// limits' range, before a frame is refused (`LUMPED_STATUS_OUTSIDE_LIMITS`).
+#define LUMPED_LIMIT_MARGIN 0.05
+
 // What a call returned. Every function returns one; outputs are written
 // only with `LUMPED_STATUS_OK`.
 typedef enum LumpedStatus {
@@ -75,6 +79,12 @@ typedef enum LumpedStatus {
   LUMPED_STATUS_PARSE = 13,
   // An internal error was caught before it could reach C (a bug: please report).
   LUMPED_STATUS_PANIC = 14,
+  // A reading is outside its joint's limits (from the robot's files) by
+  // more than `LUMPED_LIMIT_MARGIN` of the range: the frame is refused.
+  LUMPED_STATUS_OUTSIDE_LIMITS = 15,
+  // `lumped_tracker_free` on a tracker from `lumped_tracker_init`: its
+  // memory is the caller's, nothing was freed.
+  LUMPED_STATUS_CALLER_MEMORY = 16,
 } LumpedStatus;
 
 // The paper's particle filter configurations.
@@ -163,6 +173,11 @@ typedef struct LumpedConfig {
   // so a real-time controller is never surprised). The hosted library
   // only; the estimates are the same for any count.
   uint32_t threads;
+  // The largest change of a reading between frames taken as motion,
+  // `{revolute and jaw (rad), prismatic (m)}`; a frame that jumps farther
+  // has its readings set aside as a glitch (`LumpedDiagnostics.outlier_readings`),
+  // up to 3 frames in a row. `INFINITY` turns the check off.
+  double reading_jump[2];
 } LumpedConfig;
 
 // One modified-DH row: `T_x(alpha, a) T_z(theta_i, d_i)` (FORMATS.md).
@@ -341,6 +356,10 @@ typedef struct LumpedDiagnostics {
   uint32_t skipped_detections;
   // 1 if the tool is reported lost.
   int32_t lost;
+  // 1 if the frame's readings were set aside as a glitch
+  // (`LumpedConfig.reading_jump`): the tracker predicted from the last
+  // accepted readings.
+  int32_t outlier_readings;
 } LumpedDiagnostics;
 
 #ifdef __cplusplus
@@ -385,13 +404,14 @@ enum LumpedStatus lumped_tracker_step(struct LumpedTracker *tracker,
 
 // Writes the tracked Lumped Error `[wx, wy, wz, bx, by, bz]` (axis-angle in
 // rad, translation in m) to `out_lumped[6]`.
-enum LumpedStatus lumped_tracker_lumped_error(struct LumpedTracker *tracker, double *out_lumped);
+enum LumpedStatus lumped_tracker_lumped_error(const struct LumpedTracker *tracker,
+                                              double *out_lumped);
 
 // Writes the tracked joint errors (the mode's order: tracked tool readings,
 // then camera-arm readings) to `out_errors[0..capacity]` and their number
 // to `*out_count`. `LUMPED_STATUS_BUFFER_TOO_SMALL` (nothing written but the
 // count) when `capacity` is less. `out_errors` may be NULL when `capacity` is 0.
-enum LumpedStatus lumped_tracker_joint_errors(struct LumpedTracker *tracker,
+enum LumpedStatus lumped_tracker_joint_errors(const struct LumpedTracker *tracker,
                                               double *out_errors,
                                               size_t capacity,
                                               size_t *out_count);
@@ -399,25 +419,25 @@ enum LumpedStatus lumped_tracker_joint_errors(struct LumpedTracker *tracker,
 // Writes the corrected end-effector pose in the (rig) camera frame for the
 // last frame's readings, row-major, to `out_pose[16]`.
 // `LUMPED_STATUS_NO_FRAME_YET` before the first accepted frame.
-enum LumpedStatus lumped_tracker_camera_from_end_effector(struct LumpedTracker *tracker,
+enum LumpedStatus lumped_tracker_camera_from_end_effector(const struct LumpedTracker *tracker,
                                                           double *out_pose);
 
 // Writes the corrected pose of link `link` (k >= 0: frame k; `LUMPED_LINK_JAW_LEFT`,
 // `LUMPED_LINK_JAW_RIGHT`) in the camera frame to `out_pose[16]`.
 // `LUMPED_STATUS_INVALID_ARGUMENT` for a link before frame n_b or not on the robot.
-enum LumpedStatus lumped_tracker_camera_from_link(struct LumpedTracker *tracker,
+enum LumpedStatus lumped_tracker_camera_from_link(const struct LumpedTracker *tracker,
                                                   int32_t link,
                                                   double *out_pose);
 
 // Writes the step's estimate quality and the loss flag: `*out_lost` is 1
 // when the tracker reports the tool lost, else 0.
-enum LumpedStatus lumped_tracker_is_lost(struct LumpedTracker *tracker, int32_t *out_lost);
+enum LumpedStatus lumped_tracker_is_lost(const struct LumpedTracker *tracker, int32_t *out_lost);
 
 // Forward kinematics of the tracker's robot, no correction: writes the pose
 // of `link` (k >= 0: frame k; `LUMPED_LINK_JAW_*`; `LUMPED_LINK_END_EFFECTOR`)
 // in the robot base for the `count` readings at `readings` (one per
 // reading, jaw last) to `out_pose[16]`. For rendering, simulation and checks.
-enum LumpedStatus lumped_tracker_forward_kinematics(struct LumpedTracker *tracker,
+enum LumpedStatus lumped_tracker_forward_kinematics(const struct LumpedTracker *tracker,
                                                     int32_t link,
                                                     const double *readings,
                                                     size_t count,
@@ -428,7 +448,7 @@ enum LumpedStatus lumped_tracker_forward_kinematics(struct LumpedTracker *tracke
 // their numbers to `*out_point_count` and `*out_cylinder_count`.
 // `LUMPED_STATUS_BUFFER_TOO_SMALL` (counts written, nothing else) when a
 // capacity is less. Arrays may be NULL with capacity 0.
-enum LumpedStatus lumped_tracker_features(struct LumpedTracker *tracker,
+enum LumpedStatus lumped_tracker_features(const struct LumpedTracker *tracker,
                                           struct LumpedPointFeature *out_points,
                                           size_t point_capacity,
                                           size_t *out_point_count,
@@ -445,7 +465,7 @@ enum LumpedStatus lumped_tracker_reinitialize(struct LumpedTracker *tracker);
 // `end_effector[3]` that forward kinematics of the raw readings gives in the
 // robot base, writes the next end-effector target in the base, at most
 // `max_step` m away, to `out_target[3]`, and the remaining distance to `*out_error`.
-enum LumpedStatus lumped_tracker_position_step(struct LumpedTracker *tracker,
+enum LumpedStatus lumped_tracker_position_step(const struct LumpedTracker *tracker,
                                                const double *goal,
                                                const double *end_effector,
                                                double max_step,
@@ -455,7 +475,7 @@ enum LumpedStatus lumped_tracker_position_step(struct LumpedTracker *tracker,
 // The orientation controller: from a camera-frame goal rotation
 // `goal_rotation[9]` (row-major 3x3), writes the end-effector rotation to
 // command in the robot base, `(R^c_{b-} R_L)^-1 R^c_g`, to `out_rotation[9]`.
-enum LumpedStatus lumped_tracker_orientation_target(struct LumpedTracker *tracker,
+enum LumpedStatus lumped_tracker_orientation_target(const struct LumpedTracker *tracker,
                                                     const double *goal_rotation,
                                                     double *out_rotation);
 
@@ -465,10 +485,12 @@ enum LumpedStatus lumped_tracker_new(const struct LumpedSetup *setup,
                                      struct LumpedTracker **out_tracker);
 
 // Frees a heap tracker (from any `lumped_tracker_new*` function or
-// `lumped_sequence_new_tracker`). NULL is fine; a pointer that is not a
-// live tracker is left alone.
-// Never pass a tracker from `lumped_tracker_init` (its memory is the caller's).
-void lumped_tracker_free(struct LumpedTracker *tracker);
+// `lumped_sequence_new_tracker`). NULL is fine (`LUMPED_STATUS_OK`). A
+// pointer that is not a live heap tracker is left alone and gets a status,
+// without its memory being read: `LUMPED_STATUS_CALLER_MEMORY` for a
+// tracker from `lumped_tracker_init` (its memory is the caller's),
+// `LUMPED_STATUS_INVALID_HANDLE` for anything else, a second free included.
+enum LumpedStatus lumped_tracker_free(struct LumpedTracker *tracker);
 
 // Creates a heap tracker from a FORMATS.md sequence header (the JSON object
 // of a sequence's first line: robot, cameras, mount, optional `filter`
@@ -497,13 +519,36 @@ enum LumpedStatus lumped_tracker_new_with_robot_json(const char *robot_json,
 // `tool_path`, NUL-terminated; the arm is cut to 3 rows and the tool's rows,
 // tooltip offset and jaw are appended, as the dVRK does) and whose features,
 // cameras and mount come from `setup` (the rows and jaw of `setup->robot`
-// are ignored; its features are used). `tool_path` may be NULL.
+// are ignored; its features are used). `tool_path` may be NULL. The
+// files' joint limits (`qmin`, `qmax`) reach the tracker. Keys the loader
+// does not know are skipped without a report here: use
+// `lumped_tracker_new_with_dvrk_arm`, which counts them.
 // `LUMPED_STATUS_PARSE` for a missing or malformed file.
 enum LumpedStatus lumped_tracker_new_with_dvrk_files(const char *arm_path,
                                                      const char *tool_path,
                                                      const struct LumpedSetup *setup,
                                                      const struct LumpedConfig *config,
                                                      struct LumpedTracker **out_tracker);
+
+// Creates a heap tracker from a dVRK arm configuration file
+// (`share/arm/*.json` of sawIntuitiveResearchKit: its `kinematic` file under
+// `share_dir`, its `tool` (`NAME:MODEL[version]`) through
+// `share_dir/tool/index.json`, an ECM's `endoscope` tip), with the
+// features, cameras and mount of `setup` (as
+// `lumped_tracker_new_with_dvrk_files`). `tool` (may be NULL) names the
+// tool instead of the file's `tool` key: needed for `MANUAL` or
+// `AUTOMATIC` tool detection. `*out_skipped_keys` (may be NULL) receives
+// the number of keys in the files the loader neither uses nor knows as
+// control-only: anything but 0 deserves a look (`lumped dvrk` names them).
+// `LUMPED_STATUS_PARSE` for a missing or malformed file, an unknown tool
+// or a snake-like (5 mm) instrument.
+enum LumpedStatus lumped_tracker_new_with_dvrk_arm(const char *share_dir,
+                                                   const char *arm_config_path,
+                                                   const char *tool,
+                                                   const struct LumpedSetup *setup,
+                                                   const struct LumpedConfig *config,
+                                                   uint32_t *out_skipped_keys,
+                                                   struct LumpedTracker **out_tracker);
 
 // Opens and checks a sequence file (`path` NUL-terminated). Free it with
 // `lumped_sequence_free`. `LUMPED_STATUS_PARSE` for a missing or bad file;
@@ -554,8 +599,10 @@ enum LumpedStatus lumped_sequence_new_tracker(struct LumpedSequence *s,
                                               uint64_t seed,
                                               struct LumpedTracker **out_tracker);
 
-// Frees a sequence; NULL is fine. Frames taken from it become invalid.
-void lumped_sequence_free(struct LumpedSequence *s);
+// Frees a sequence; NULL is fine. Frames taken from it become invalid. A
+// second free (or any pointer that is not a live sequence) gets
+// `LUMPED_STATUS_INVALID_HANDLE` and its memory is not read.
+enum LumpedStatus lumped_sequence_free(struct LumpedSequence *s);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -36,8 +36,13 @@ cargo build -p lumped-ffi --release --no-default-features --target thumbv7em-non
 echo "== docs (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release
 
-echo "== the C library the C/C++ client tests link (cargo test builds only the rlib)"
-cargo build --release -p lumped-ffi
+# The tests build in the `ci` profile (release optimisation, parallel codegen,
+# no LTO: see Cargo.toml). One build of exactly the targets `cargo test`
+# runs, so features unify as they will there and nothing compiles twice; it
+# also writes the static C library the C/C++ client tests link (`cargo test`
+# alone builds only the rlib).
+echo "== build the tests and the C library"
+cargo build --workspace --profile ci --lib --bins --tests --examples
 
 echo "== tests"
-cargo test --workspace --release
+cargo test --workspace --profile ci

@@ -191,6 +191,8 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
             _ => return Err(LumpedStatus::InvalidArgument),
         },
         threads: c.threads as usize,
+        // Infinite is allowed (the check off); NaN is refused by validation.
+        reading_jump: c.reading_jump.map(r),
     };
     let particles = c.particles as usize;
     if particles == 0 || particles > LUMPED_MAX_PARTICLES {
@@ -215,6 +217,7 @@ pub(crate) fn step_status(e: StepError) -> LumpedStatus {
         StepError::NotFinite => LumpedStatus::NotFinite,
         StepError::TooManyDetections => LumpedStatus::TooManyDetections,
         StepError::InvalidConfidence => LumpedStatus::InvalidConfidence,
+        StepError::OutsideLimits => LumpedStatus::OutsideLimits,
     }
 }
 

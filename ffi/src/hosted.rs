@@ -2,7 +2,8 @@
 //! and recorded sequence files for C replays.
 
 use crate::types::*;
-use crate::{guard, handle, make_at, out, parts, parts_with, slice, LumpedTracker, Parts, Scalar};
+use crate::registry::{self, Kind};
+use crate::{guard, make_at, out, parts, parts_with, slice, LumpedTracker, Parts, Scalar, MAGIC_HEAP};
 use core::ffi::c_char;
 use lumped::Mode;
 use lumped_tools::format::Sequence;
@@ -16,28 +17,46 @@ pub extern "C" fn lumped_tracker_new(
 ) -> LumpedStatus {
     guard(|| {
         let o = out(out_tracker)?;
-        *o = Box::into_raw(boxed(parts(setup, config)?)?);
+        *o = heap_handle(boxed(parts(setup, config)?)?);
         Ok(())
     })
 }
 
+/// A heap tracker handed to C: recorded as live (see `registry`).
+fn heap_handle(b: Box<LumpedTracker>) -> *mut LumpedTracker {
+    let p = Box::into_raw(b);
+    registry::add(p, Kind::HeapTracker);
+    p
+}
+
 /// Frees a heap tracker (from any `lumped_tracker_new*` function or
-/// `lumped_sequence_new_tracker`). NULL is fine; a pointer that is not a
-/// live tracker is left alone.
-/// Never pass a tracker from `lumped_tracker_init` (its memory is the caller's).
+/// `lumped_sequence_new_tracker`). NULL is fine (`LUMPED_STATUS_OK`). A
+/// pointer that is not a live heap tracker is left alone and gets a status,
+/// without its memory being read: `LUMPED_STATUS_CALLER_MEMORY` for a
+/// tracker from `lumped_tracker_init` (its memory is the caller's),
+/// `LUMPED_STATUS_INVALID_HANDLE` for anything else, a second free included.
 #[no_mangle]
-pub extern "C" fn lumped_tracker_free(tracker: *mut LumpedTracker) {
-    let _ = guard(|| {
+pub extern "C" fn lumped_tracker_free(tracker: *mut LumpedTracker) -> LumpedStatus {
+    guard(|| {
         if tracker.is_null() {
             return Ok(());
         }
-        let h = handle(tracker)?;
-        h.magic = 0;
-        // SAFETY: a live handle from `Box::into_raw` (the C contract); the
-        // magic is cleared first so a second free is refused by `handle`.
-        drop(unsafe { Box::from_raw(tracker) });
+        match registry::kind(tracker) {
+            Some(Kind::HeapTracker) => {}
+            Some(Kind::CallerTracker) => return Err(LumpedStatus::CallerMemory),
+            _ => return Err(LumpedStatus::InvalidHandle),
+        }
+        registry::remove(tracker, Kind::HeapTracker);
+        // SAFETY: a live heap tracker (the registry says so) from
+        // `Box::into_raw`; it is no longer recorded, so no later call reads
+        // it. The magic is cleared with a write the optimiser keeps, for a
+        // stale pointer that reaches a build without the registry's check.
+        unsafe {
+            core::ptr::addr_of_mut!((*tracker).magic).write_volatile(0);
+            drop(Box::from_raw(tracker));
+        }
         Ok(())
-    });
+    })
 }
 
 fn tracker_from_sequence(
@@ -67,7 +86,7 @@ fn boxed(p: Parts) -> Result<Box<LumpedTracker>, LumpedStatus> {
     // `make_at` succeeds it holds one in full. On error the allocation is
     // freed without dropping anything in it.
     unsafe {
-        make_at(b.as_mut_ptr(), p)?;
+        make_at(b.as_mut_ptr(), p, MAGIC_HEAP)?;
         Ok(b.assume_init())
     }
 }
@@ -91,7 +110,7 @@ pub extern "C" fn lumped_tracker_new_from_json(
         let bytes = slice(header_json.cast::<u8>(), len)?;
         let text = core::str::from_utf8(bytes).map_err(|_| LumpedStatus::Parse)?;
         let seq = Sequence::parse(text).map_err(|_| LumpedStatus::Parse)?;
-        *o = Box::into_raw(tracker_from_sequence(&seq, mode, particles, seed)?);
+        *o = heap_handle(tracker_from_sequence(&seq, mode, particles, seed)?);
         Ok(())
     })
 }
@@ -116,7 +135,7 @@ pub extern "C" fn lumped_tracker_new_with_robot_json(
             lumped_tools::format::parse_json(text, 0).map_err(|_| LumpedStatus::Parse)?;
         let robot = desc.chain::<Scalar>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
         let model = desc.model::<Scalar>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
-        *o = Box::into_raw(boxed(parts_with(setup, config, Some(robot), Some(model))?)?);
+        *o = heap_handle(boxed(parts_with(setup, config, Some(robot), Some(model))?)?);
         Ok(())
     })
 }
@@ -126,7 +145,10 @@ pub extern "C" fn lumped_tracker_new_with_robot_json(
 /// `tool_path`, NUL-terminated; the arm is cut to 3 rows and the tool's rows,
 /// tooltip offset and jaw are appended, as the dVRK does) and whose features,
 /// cameras and mount come from `setup` (the rows and jaw of `setup->robot`
-/// are ignored; its features are used). `tool_path` may be NULL.
+/// are ignored; its features are used). `tool_path` may be NULL. The
+/// files' joint limits (`qmin`, `qmax`) reach the tracker. Keys the loader
+/// does not know are skipped without a report here: use
+/// `lumped_tracker_new_with_dvrk_arm`, which counts them.
 /// `LUMPED_STATUS_PARSE` for a missing or malformed file.
 #[no_mangle]
 pub extern "C" fn lumped_tracker_new_with_dvrk_files(
@@ -149,7 +171,53 @@ pub extern "C" fn lumped_tracker_new_with_dvrk_files(
         let arm = path(arm_path)?;
         let tool = if tool_path.is_null() { None } else { Some(path(tool_path)?) };
         let robot = lumped_tools::dvrk::load::<Scalar>(&arm, tool.as_deref()).map_err(|_| LumpedStatus::Parse)?;
-        *o = Box::into_raw(boxed(parts_with(setup, config, Some(robot), None)?)?);
+        *o = heap_handle(boxed(parts_with(setup, config, Some(robot), None)?)?);
+        Ok(())
+    })
+}
+
+/// Creates a heap tracker from a dVRK arm configuration file
+/// (`share/arm/*.json` of sawIntuitiveResearchKit: its `kinematic` file under
+/// `share_dir`, its `tool` (`NAME:MODEL[version]`) through
+/// `share_dir/tool/index.json`, an ECM's `endoscope` tip), with the
+/// features, cameras and mount of `setup` (as
+/// `lumped_tracker_new_with_dvrk_files`). `tool` (may be NULL) names the
+/// tool instead of the file's `tool` key: needed for `MANUAL` or
+/// `AUTOMATIC` tool detection. `*out_skipped_keys` (may be NULL) receives
+/// the number of keys in the files the loader neither uses nor knows as
+/// control-only: anything but 0 deserves a look (`lumped dvrk` names them).
+/// `LUMPED_STATUS_PARSE` for a missing or malformed file, an unknown tool
+/// or a snake-like (5 mm) instrument.
+#[no_mangle]
+pub extern "C" fn lumped_tracker_new_with_dvrk_arm(
+    share_dir: *const c_char,
+    arm_config_path: *const c_char,
+    tool: *const c_char,
+    setup: *const LumpedSetup,
+    config: *const LumpedConfig,
+    out_skipped_keys: *mut u32,
+    out_tracker: *mut *mut LumpedTracker,
+) -> LumpedStatus {
+    guard(|| {
+        let o = out(out_tracker)?;
+        let text = |p: *const c_char| -> Result<&str, LumpedStatus> {
+            // SAFETY: checked non-null below; C promises NUL termination.
+            let s = unsafe { core::ffi::CStr::from_ptr(p) };
+            s.to_str().map_err(|_| LumpedStatus::Parse)
+        };
+        if share_dir.is_null() || arm_config_path.is_null() {
+            return Err(LumpedStatus::NullPointer);
+        }
+        let share = std::path::PathBuf::from(text(share_dir)?);
+        let arm = std::path::PathBuf::from(text(arm_config_path)?);
+        let tool = if tool.is_null() { None } else { Some(text(tool)?) };
+        let robot = lumped_tools::dvrk::load_arm::<Scalar>(&share, &arm, tool).map_err(|_| LumpedStatus::Parse)?;
+        let skipped = u32::try_from(robot.skipped.len()).unwrap_or(u32::MAX);
+        *o = heap_handle(boxed(parts_with(setup, config, Some(robot.chain), None)?)?);
+        if !out_skipped_keys.is_null() {
+            // SAFETY: non-null; C passes a writable u32.
+            unsafe { *out_skipped_keys = skipped };
+        }
         Ok(())
     })
 }
@@ -177,6 +245,14 @@ pub struct LumpedSequence {
 const SEQUENCE_MAGIC: u64 = 0x4c55_4d50_5345_5101;
 
 fn sequence<'a>(s: *mut LumpedSequence) -> Result<&'a mut LumpedSequence, LumpedStatus> {
+    if s.is_null() {
+        return Err(LumpedStatus::NullPointer);
+    }
+    // Live sequences are recorded (see `registry`): a freed one is refused
+    // before its memory is read.
+    if registry::kind(s) != Some(Kind::Sequence) {
+        return Err(LumpedStatus::InvalidHandle);
+    }
     let h = out(s)?;
     if h.magic != SEQUENCE_MAGIC {
         return Err(LumpedStatus::InvalidHandle);
@@ -241,7 +317,9 @@ pub extern "C" fn lumped_sequence_open(path: *const c_char, out_sequence: *mut *
                 o
             })
             .collect();
-        *o = Box::into_raw(Box::new(LumpedSequence { magic: SEQUENCE_MAGIC, seq, frames }));
+        let p = Box::into_raw(Box::new(LumpedSequence { magic: SEQUENCE_MAGIC, seq, frames }));
+        registry::add(p, Kind::Sequence);
+        *o = p;
         Ok(())
     })
 }
@@ -371,22 +449,28 @@ pub extern "C" fn lumped_sequence_new_tracker(
     guard(|| {
         let h = sequence(s)?;
         let o = out(out_tracker)?;
-        *o = Box::into_raw(tracker_from_sequence(&h.seq, mode, particles, seed)?);
+        *o = heap_handle(tracker_from_sequence(&h.seq, mode, particles, seed)?);
         Ok(())
     })
 }
 
-/// Frees a sequence; NULL is fine. Frames taken from it become invalid.
+/// Frees a sequence; NULL is fine. Frames taken from it become invalid. A
+/// second free (or any pointer that is not a live sequence) gets
+/// `LUMPED_STATUS_INVALID_HANDLE` and its memory is not read.
 #[no_mangle]
-pub extern "C" fn lumped_sequence_free(s: *mut LumpedSequence) {
-    let _ = guard(|| {
+pub extern "C" fn lumped_sequence_free(s: *mut LumpedSequence) -> LumpedStatus {
+    guard(|| {
         if s.is_null() {
             return Ok(());
         }
-        let h = sequence(s)?;
-        h.magic = 0;
-        // SAFETY: a live handle from `Box::into_raw` in `lumped_sequence_open`.
-        drop(unsafe { Box::from_raw(s) });
+        sequence(s)?;
+        registry::remove(s, Kind::Sequence);
+        // SAFETY: a live handle from `Box::into_raw` in `lumped_sequence_open`
+        // (the registry says so), no longer recorded.
+        unsafe {
+            core::ptr::addr_of_mut!((*s).magic).write_volatile(0);
+            drop(Box::from_raw(s));
+        }
         Ok(())
-    });
+    })
 }

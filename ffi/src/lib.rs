@@ -19,6 +19,8 @@
 mod convert;
 #[cfg(feature = "std")]
 mod hosted;
+#[cfg(feature = "std")]
+mod registry;
 mod types;
 
 pub use types::*;
@@ -43,8 +45,14 @@ pub type Scalar = f32;
 /// The tracker behind a `LumpedTracker*`.
 type Core = Tracker<Scalar, DhChain<Scalar>, LUMPED_MAX_PARTICLES, LUMPED_MAX_STATE>;
 
-/// Tells a live handle from garbage or a freed one.
-const MAGIC: u64 = 0x4c55_4d50_4544_0001;
+/// The first word of a tracker in caller memory (`lumped_tracker_init`):
+/// tells a live handle from garbage. Heap trackers carry [`MAGIC_HEAP`]; in
+/// hosted builds the registry of live handles is checked first, so a freed
+/// heap tracker's memory is never read.
+const MAGIC_CALLER: u64 = 0x4c55_4d50_4544_0001;
+/// The first word of a heap tracker (`lumped_tracker_new*`).
+#[cfg(feature = "std")]
+pub(crate) const MAGIC_HEAP: u64 = 0x4c55_4d50_4544_0002;
 
 /// An opaque tracker. Create it with `lumped_tracker_init` (caller memory) or
 /// `lumped_tracker_new` (heap, hosted builds).
@@ -88,22 +96,47 @@ fn guard(f: impl FnOnce() -> Result<(), LumpedStatus>) -> LumpedStatus {
     }
 }
 
-/// A checked `&mut LumpedTracker` from C.
-fn handle<'a>(t: *mut LumpedTracker) -> Result<&'a mut LumpedTracker, LumpedStatus> {
+/// Checks that `t` is a live tracker before any reference to it exists:
+/// null and alignment, then (hosted builds) the registry of live handles,
+/// then its magic, read through the raw pointer.
+fn check(t: *const LumpedTracker) -> Result<(), LumpedStatus> {
     if t.is_null() {
         return Err(LumpedStatus::NullPointer);
     }
     if !t.is_aligned() {
         return Err(LumpedStatus::Misaligned);
     }
+    #[cfg(feature = "std")]
+    let want = match registry::kind(t) {
+        Some(registry::Kind::HeapTracker) => MAGIC_HEAP,
+        Some(registry::Kind::CallerTracker) => MAGIC_CALLER,
+        _ => return Err(LumpedStatus::InvalidHandle),
+    };
+    #[cfg(not(feature = "std"))]
+    let want = MAGIC_CALLER;
     // SAFETY: non-null and aligned; the C contract is that `t` came from
-    // init/new and is used from one thread. The magic number catches
-    // pointers that never were or no longer are trackers.
-    let h = unsafe { &mut *t };
-    if h.magic != MAGIC {
+    // init/new (hosted builds: the registry says it did and it is live). No
+    // reference exists yet, and the read is volatile so it is never
+    // assumed from an earlier one.
+    let magic = unsafe { core::ptr::addr_of!((*t).magic).read_volatile() };
+    if magic != want {
         return Err(LumpedStatus::InvalidHandle);
     }
-    Ok(h)
+    Ok(())
+}
+
+/// A checked `&mut LumpedTracker` from C.
+fn handle<'a>(t: *mut LumpedTracker) -> Result<&'a mut LumpedTracker, LumpedStatus> {
+    check(t)?;
+    // SAFETY: a live tracker (checked), used from one thread (the C contract).
+    Ok(unsafe { &mut *t })
+}
+
+/// A checked `&LumpedTracker` from C, for the queries that only read.
+fn handle_ref<'a>(t: *const LumpedTracker) -> Result<&'a LumpedTracker, LumpedStatus> {
+    check(t)?;
+    // SAFETY: as in `handle`.
+    Ok(unsafe { &*t })
 }
 
 /// A checked `&mut T` output from C.
@@ -216,7 +249,7 @@ pub(crate) struct Parts {
 /// `at` is valid for writes of one `LumpedTracker` and aligned. On error
 /// the memory holds no tracker (and its magic is not written).
 #[allow(unsafe_code)]
-pub(crate) unsafe fn make_at(at: *mut LumpedTracker, p: Parts) -> Result<(), LumpedStatus> {
+pub(crate) unsafe fn make_at(at: *mut LumpedTracker, p: Parts, magic: u64) -> Result<(), LumpedStatus> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(p.seed);
     // SAFETY: the field lies inside `*at` (valid and aligned, by the
     // contract); `MaybeUninit` has no validity requirement.
@@ -226,7 +259,7 @@ pub(crate) unsafe fn make_at(at: *mut LumpedTracker, p: Parts) -> Result<(), Lum
     // failed never looks live.
     unsafe {
         core::ptr::addr_of_mut!((*at).rng).write(rng);
-        core::ptr::addr_of_mut!((*at).magic).write(MAGIC);
+        core::ptr::addr_of_mut!((*at).magic).write(magic);
     }
     Ok(())
 }
@@ -285,7 +318,9 @@ pub extern "C" fn lumped_tracker_init(
         let p = mem.cast::<LumpedTracker>();
         // SAFETY: `mem` is non-null, aligned and large enough (checked above);
         // the caller hands it over for the tracker's lifetime.
-        unsafe { make_at(p, parts(setup, config)?)? };
+        unsafe { make_at(p, parts(setup, config)?, MAGIC_CALLER)? };
+        #[cfg(feature = "std")]
+        registry::add(p, registry::Kind::CallerTracker);
         *o = p;
         Ok(())
     })
@@ -319,9 +354,9 @@ pub extern "C" fn lumped_tracker_step(
 /// Writes the tracked Lumped Error `[wx, wy, wz, bx, by, bz]` (axis-angle in
 /// rad, translation in m) to `out_lumped[6]`.
 #[no_mangle]
-pub extern "C" fn lumped_tracker_lumped_error(tracker: *mut LumpedTracker, out_lumped: *mut f64) -> LumpedStatus {
+pub extern "C" fn lumped_tracker_lumped_error(tracker: *const LumpedTracker, out_lumped: *mut f64) -> LumpedStatus {
     guard(|| {
-        let h = handle(tracker)?;
+        let h = handle_ref(tracker)?;
         let o = out(out_lumped.cast::<[f64; 6]>())?;
         *o = h.tracker.estimate().lumped.map(Real::to_f64);
         Ok(())
@@ -334,13 +369,13 @@ pub extern "C" fn lumped_tracker_lumped_error(tracker: *mut LumpedTracker, out_l
 /// count) when `capacity` is less. `out_errors` may be NULL when `capacity` is 0.
 #[no_mangle]
 pub extern "C" fn lumped_tracker_joint_errors(
-    tracker: *mut LumpedTracker,
+    tracker: *const LumpedTracker,
     out_errors: *mut f64,
     capacity: usize,
     out_count: *mut usize,
 ) -> LumpedStatus {
     guard(|| {
-        let h = handle(tracker)?;
+        let h = handle_ref(tracker)?;
         let count = out(out_count)?;
         let e = h.tracker.estimate().joint_errors();
         *count = e.len();
@@ -358,9 +393,9 @@ pub extern "C" fn lumped_tracker_joint_errors(
 /// last frame's readings, row-major, to `out_pose[16]`.
 /// `LUMPED_STATUS_NO_FRAME_YET` before the first accepted frame.
 #[no_mangle]
-pub extern "C" fn lumped_tracker_camera_from_end_effector(tracker: *mut LumpedTracker, out_pose: *mut f64) -> LumpedStatus {
+pub extern "C" fn lumped_tracker_camera_from_end_effector(tracker: *const LumpedTracker, out_pose: *mut f64) -> LumpedStatus {
     guard(|| {
-        let h = handle(tracker)?;
+        let h = handle_ref(tracker)?;
         let o = out(out_pose.cast::<[f64; 16]>())?;
         let p = h.tracker.camera_from_end_effector().ok_or(LumpedStatus::NoFrameYet)?;
         *o = rows16(&p);
@@ -372,9 +407,9 @@ pub extern "C" fn lumped_tracker_camera_from_end_effector(tracker: *mut LumpedTr
 /// `LUMPED_LINK_JAW_RIGHT`) in the camera frame to `out_pose[16]`.
 /// `LUMPED_STATUS_INVALID_ARGUMENT` for a link before frame n_b or not on the robot.
 #[no_mangle]
-pub extern "C" fn lumped_tracker_camera_from_link(tracker: *mut LumpedTracker, link: i32, out_pose: *mut f64) -> LumpedStatus {
+pub extern "C" fn lumped_tracker_camera_from_link(tracker: *const LumpedTracker, link: i32, out_pose: *mut f64) -> LumpedStatus {
     guard(|| {
-        let h = handle(tracker)?;
+        let h = handle_ref(tracker)?;
         let o = out(out_pose.cast::<[f64; 16]>())?;
         let l = convert::link(link)?;
         if h.tracker.camera_from_end_effector().is_none() {
@@ -389,9 +424,9 @@ pub extern "C" fn lumped_tracker_camera_from_link(tracker: *mut LumpedTracker, l
 /// Writes the step's estimate quality and the loss flag: `*out_lost` is 1
 /// when the tracker reports the tool lost, else 0.
 #[no_mangle]
-pub extern "C" fn lumped_tracker_is_lost(tracker: *mut LumpedTracker, out_lost: *mut i32) -> LumpedStatus {
+pub extern "C" fn lumped_tracker_is_lost(tracker: *const LumpedTracker, out_lost: *mut i32) -> LumpedStatus {
     guard(|| {
-        let h = handle(tracker)?;
+        let h = handle_ref(tracker)?;
         *out(out_lost)? = i32::from(h.tracker.is_lost());
         Ok(())
     })
@@ -403,7 +438,7 @@ pub extern "C" fn lumped_tracker_is_lost(tracker: *mut LumpedTracker, out_lost: 
 /// reading, jaw last) to `out_pose[16]`. For rendering, simulation and checks.
 #[no_mangle]
 pub extern "C" fn lumped_tracker_forward_kinematics(
-    tracker: *mut LumpedTracker,
+    tracker: *const LumpedTracker,
     link: i32,
     readings: *const f64,
     count: usize,
@@ -411,7 +446,7 @@ pub extern "C" fn lumped_tracker_forward_kinematics(
 ) -> LumpedStatus {
     use lumped::Kinematics;
     guard(|| {
-        let h = handle(tracker)?;
+        let h = handle_ref(tracker)?;
         let q = slice(readings, count)?;
         let o = out(out_pose.cast::<[f64; 16]>())?;
         let robot = &h.tracker.scene().robot;
@@ -439,7 +474,7 @@ pub extern "C" fn lumped_tracker_forward_kinematics(
 /// capacity is less. Arrays may be NULL with capacity 0.
 #[no_mangle]
 pub extern "C" fn lumped_tracker_features(
-    tracker: *mut LumpedTracker,
+    tracker: *const LumpedTracker,
     out_points: *mut LumpedPointFeature,
     point_capacity: usize,
     out_point_count: *mut usize,
@@ -448,7 +483,7 @@ pub extern "C" fn lumped_tracker_features(
     out_cylinder_count: *mut usize,
 ) -> LumpedStatus {
     guard(|| {
-        let h = handle(tracker)?;
+        let h = handle_ref(tracker)?;
         let m = &h.tracker.scene().model;
         let (np, nc) = (out(out_point_count)?, out(out_cylinder_count)?);
         *np = m.points.len();
@@ -490,7 +525,7 @@ pub extern "C" fn lumped_tracker_reinitialize(tracker: *mut LumpedTracker) -> Lu
 /// `max_step` m away, to `out_target[3]`, and the remaining distance to `*out_error`.
 #[no_mangle]
 pub extern "C" fn lumped_tracker_position_step(
-    tracker: *mut LumpedTracker,
+    tracker: *const LumpedTracker,
     goal: *const f64,
     end_effector: *const f64,
     max_step: f64,
@@ -498,7 +533,7 @@ pub extern "C" fn lumped_tracker_position_step(
     out_error: *mut f64,
 ) -> LumpedStatus {
     guard(|| {
-        let h = handle(tracker)?;
+        let h = handle_ref(tracker)?;
         let g = input(goal.cast::<[f64; 3]>())?;
         let e = input(end_effector.cast::<[f64; 3]>())?;
         let ot = out(out_target.cast::<[f64; 3]>())?;
@@ -517,12 +552,12 @@ pub extern "C" fn lumped_tracker_position_step(
 /// command in the robot base, `(R^c_{b-} R_L)^-1 R^c_g`, to `out_rotation[9]`.
 #[no_mangle]
 pub extern "C" fn lumped_tracker_orientation_target(
-    tracker: *mut LumpedTracker,
+    tracker: *const LumpedTracker,
     goal_rotation: *const f64,
     out_rotation: *mut f64,
 ) -> LumpedStatus {
     guard(|| {
-        let h = handle(tracker)?;
+        let h = handle_ref(tracker)?;
         let g = input(goal_rotation.cast::<[f64; 9]>())?;
         let o = out(out_rotation.cast::<[f64; 9]>())?;
         let base = h.tracker.camera_from_virtual_base().ok_or(LumpedStatus::NoFrameYet)?;

@@ -68,13 +68,25 @@ pub enum LumpedStatus {
     Parse = 13,
     /// An internal error was caught before it could reach C (a bug: please report).
     Panic = 14,
+    /// A reading is outside its joint's limits (from the robot's files) by
+    /// more than `LUMPED_LIMIT_MARGIN` of the range: the frame is refused.
+    OutsideLimits = 15,
+    /// `lumped_tracker_free` on a tracker from `lumped_tracker_init`: its
+    /// memory is the caller's, nothing was freed.
+    CallerMemory = 16,
 }
+
+/// How far outside its joint limits a reading may be, as a fraction of the
+/// limits' range, before a frame is refused (`LUMPED_STATUS_OUTSIDE_LIMITS`).
+pub const LUMPED_LIMIT_MARGIN: f64 = 0.05;
+// Written as a literal for cbindgen; the core's value is the one that acts.
+const _: () = assert!(LUMPED_LIMIT_MARGIN == lumped::kinematics::LIMIT_MARGIN);
 
 impl LumpedStatus {
     /// The status for an integer code from C.
     pub fn from_code(c: i32) -> Option<Self> {
         use LumpedStatus::*;
-        [Ok, NullPointer, Misaligned, InvalidHandle, InvalidLength, NotFinite, NotRigid, InvalidArgument, BufferTooSmall, Setup, TooManyDetections, InvalidConfidence, NoFrameYet, Parse, Panic]
+        [Ok, NullPointer, Misaligned, InvalidHandle, InvalidLength, NotFinite, NotRigid, InvalidArgument, BufferTooSmall, Setup, TooManyDetections, InvalidConfidence, NoFrameYet, Parse, Panic, OutsideLimits, CallerMemory]
             .into_iter()
             .find(|s| *s as i32 == c)
     }
@@ -98,6 +110,8 @@ impl LumpedStatus {
             NoFrameYet => "no frame has been accepted yet\0",
             Parse => "a JSON text or file could not be read\0",
             Panic => "internal error (please report)\0",
+            OutsideLimits => "a reading is outside its joint limits\0",
+            CallerMemory => "the tracker is in caller memory: nothing to free\0",
         }
     }
 }
@@ -312,6 +326,11 @@ pub struct LumpedConfig {
     /// so a real-time controller is never surprised). The hosted library
     /// only; the estimates are the same for any count.
     pub threads: u32,
+    /// The largest change of a reading between frames taken as motion,
+    /// `{revolute and jaw (rad), prismatic (m)}`; a frame that jumps farther
+    /// has its readings set aside as a glitch (`LumpedDiagnostics.outlier_readings`),
+    /// up to 3 frames in a row. `INFINITY` turns the check off.
+    pub reading_jump: [f64; 2],
 }
 
 fn pad(v: &[f64]) -> [f64; LUMPED_MAX_READINGS] {
@@ -362,6 +381,7 @@ impl LumpedConfig {
                 KeypointCombination::Product => 1,
             },
             threads: c.threads as u32,
+            reading_jump: c.reading_jump,
         }
     }
 }
@@ -439,6 +459,10 @@ pub struct LumpedDiagnostics {
     pub skipped_detections: u32,
     /// 1 if the tool is reported lost.
     pub lost: i32,
+    /// 1 if the frame's readings were set aside as a glitch
+    /// (`LumpedConfig.reading_jump`): the tracker predicted from the last
+    /// accepted readings.
+    pub outlier_readings: i32,
 }
 
 impl LumpedDiagnostics {
@@ -454,6 +478,7 @@ impl LumpedDiagnostics {
             stages: d.stages.into(),
             skipped_detections: d.skipped_detections.into(),
             lost: d.lost.into(),
+            outlier_readings: d.outlier_readings.into(),
         }
     }
 }

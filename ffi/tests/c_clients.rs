@@ -26,7 +26,7 @@ fn static_lib() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let profile_dir = exe.parent().unwrap().parent().unwrap();
     let lib = profile_dir.join("liblumped_ffi.a");
-    assert!(lib.is_file(), "{} not built: run `cargo build --release -p lumped-ffi` first (scripts/test.sh does)", lib.display());
+    assert!(lib.is_file(), "{} not built: build it in the same profile first (`cargo build --workspace --profile ci --lib --bins --tests --examples`, as scripts/test.sh does)", lib.display());
     lib
 }
 
@@ -102,7 +102,8 @@ fn misuse_gets_the_documented_statuses_under_sanitizers() {
     let out = run(Command::new(&exe)
         .arg(data("psm_stationary_seed1"))
         .arg(dvrk.join("psm_arm.json"))
-        .arg(dvrk.join("large_needle_driver.json")));
+        .arg(dvrk.join("large_needle_driver.json"))
+        .arg(dvrk.join("share")));
     assert!(out.contains(" passed, 0 failed"), "{out}");
 }
 

@@ -253,3 +253,86 @@ fn a_tracker_built_in_place_over_garbage_equals_one_built_by_value() {
         assert_eq!(in_place.estimate().lumped.map(f64::to_bits), by_value.estimate().lumped.map(f64::to_bits));
     }
 }
+
+/// One implausible reading (issue 15's cases: the insertion in the wrong
+/// unit, 0.2 m too far, 1e308; a revolute reading 3 rad off) does not ruin
+/// the run: the frame's readings are set aside (`outlier_readings`), and the
+/// error 5-10 frames later stays within 1.5x of the clean run's. "Clean"
+/// here is the sequence with that one frame's detections dropped: the
+/// glitched frame costs what a frame without detections costs, and the two
+/// runs then draw the same random numbers (a run that weighs frame 100
+/// draws others, and All Unknowns' orientation then differs by up to 3x
+/// from seed noise alone). Plus 0.05 mm and 0.05 degree for the chart of
+/// the held readings.
+#[test]
+fn a_single_glitched_reading_is_set_aside() {
+    let seq = sequence("psm_stationary_seed1");
+    let truth = lumped_tools::evaluate::truth_poses(&seq).unwrap();
+    let at = 100;
+    type Glitch = (&'static str, usize, fn(f64) -> f64);
+    let glitches: [Glitch; 4] = [
+        ("insertion in mm", 2, |q| q * 1000.0),
+        ("insertion +0.2 m", 2, |q| q + 0.2),
+        ("insertion 1e308", 2, |_| 1e308),
+        ("roll 3 rad off", 3, |q| q + 3.0),
+    ];
+    for mode in [Mode::Lumped, Mode::LumpedJoints, Mode::AllUnknowns] {
+        let opts = Options { mode, particles: Some(500), seed: 3, single_precision: false, threads: 1 };
+        let mut blind = seq.clone();
+        let f = &mut blind.frames[at];
+        f.points.iter_mut().chain(f.edges.iter_mut()).for_each(Vec::clear);
+        f.keypoints.iter_mut().for_each(Vec::clear);
+        let clean = replay(&blind, opts).unwrap();
+        let (clean_mm, clean_rad) = lumped_tools::evaluate::converged_error(&truth, &replay_poses(&clean), at + 5..at + 11);
+        for (name, k, f) in glitches {
+            let mut bad = seq.clone();
+            bad.frames[at].joints[k] = f(bad.frames[at].joints[k]);
+            let r = replay(&bad, opts).unwrap();
+            let d = r.diagnostics[at].expect("the glitched frame is accepted, its readings set aside");
+            assert!(d.outlier_readings && !d.updated, "{mode:?} {name}: {d:?}");
+            assert!(r.diagnostics.iter().enumerate().all(|(i, d)| i == at || !d.unwrap().outlier_readings), "{mode:?} {name}: only that frame");
+            let poses = replay_poses(&r);
+            assert!(poses.iter().all(|p| p.translation.vector.iter().all(|x| x.is_finite())), "{mode:?} {name}: a non-finite estimate");
+            let (mm, rad) = lumped_tools::evaluate::converged_error(&truth, &poses, at + 5..at + 11);
+            assert!(mm <= 1.5 * clean_mm + 5e-5, "{mode:?} {name}: {mm} m vs clean {clean_mm} m");
+            assert!(rad <= 1.5 * clean_rad + 0.05f64.to_radians(), "{mode:?} {name}: {rad} rad vs clean {clean_rad} rad");
+        }
+    }
+}
+
+/// A real jump is taken after `OUTLIER_PATIENCE` frames: readings that stay
+/// where they jumped to are the arm's motion, not a glitch.
+#[test]
+fn a_lasting_jump_is_taken_after_the_patience() {
+    let seq = sequence("psm_stationary_seed1");
+    let mut moved = seq.clone();
+    for f in moved.frames.iter_mut().skip(50) {
+        f.joints[3] += 0.8; // roll: every later frame, 0.8 rad on
+    }
+    let opts = Options { mode: Mode::LumpedJoints, particles: Some(200), seed: 1, single_precision: false, threads: 1 };
+    let r = replay(&moved, opts).unwrap();
+    let outliers: Vec<usize> = (0..r.diagnostics.len()).filter(|&i| r.diagnostics[i].unwrap().outlier_readings).collect();
+    let patience = lumped::filter::OUTLIER_PATIENCE as usize;
+    assert_eq!(outliers, (50..50 + patience).collect::<Vec<_>>());
+}
+
+/// The check above can fail: with the jump bound off (a sequence's filter
+/// settings may set it), the same one-frame glitch ruins the run, as it did
+/// before the bound existed.
+#[test]
+fn without_the_jump_bound_one_glitch_ruins_the_run() {
+    let seq = sequence("psm_stationary_seed1");
+    let truth = lumped_tools::evaluate::truth_poses(&seq).unwrap();
+    let mut bad = seq.clone();
+    bad.frames[100].joints[2] *= 1000.0;
+    let mut filter = bad.header.filter.clone().unwrap_or_default();
+    filter.reading_jump = Some([f64::INFINITY; 2]);
+    bad.header.filter = Some(filter);
+    let opts = Options { mode: Mode::LumpedJoints, particles: Some(500), seed: 3, single_precision: false, threads: 1 };
+    let good = replay(&seq, opts).unwrap();
+    let r = replay(&bad, opts).unwrap();
+    let (clean_mm, _) = lumped_tools::evaluate::converged_error(&truth, &replay_poses(&good), 105..111);
+    let (mm, _) = lumped_tools::evaluate::converged_error(&truth, &replay_poses(&r), 105..111);
+    assert!(!r.diagnostics[100].unwrap().outlier_readings);
+    assert!(mm.is_nan() || mm >= 10.0 * clean_mm, "{mm} m vs clean {clean_mm} m: the glitch should have been folded in");
+}

@@ -320,6 +320,9 @@ pub struct FilterDesc {
     pub max_stages: Option<usize>,
     /// Extension (optional): see `lumped::Config::stage_jitter`.
     pub stage_jitter: Option<f64>,
+    /// Extension (optional): `[rad, m]`, see `lumped::Config::reading_jump`.
+    #[serde(default)]
+    pub reading_jump: Option<[f64; 2]>,
     /// Extension (optional): see `lumped::Config::init_tries`.
     pub init_tries: Option<usize>,
     /// Extension (optional): see `lumped::Config::step_tries`.
@@ -588,6 +591,9 @@ impl Sequence {
         set(&mut c.keypoint_gamma, f.keypoint_gamma);
         set(&mut c.keypoint_max_cost, f.keypoint_max_cost);
         set(&mut c.stage_jitter, f.stage_jitter);
+        if let Some(j) = f.reading_jump {
+            c.reading_jump = j.map(T::of);
+        }
         c.max_stages = f.max_stages.unwrap_or(c.max_stages);
         c.init_tries = f.init_tries.unwrap_or(c.init_tries);
         c.step_tries = f.step_tries.unwrap_or(c.step_tries);

@@ -25,7 +25,12 @@ const USAGE: &str = "usage:
   lumped bench [--quick] [--flops FILE] [--count-flops FILE]
       Time per frame and per particle of every configuration, camera case, precision and
       N in 100..100,000 on the sample sequences, threads, and the limit ratio against one
-      core's measured vector throughput (flop counts from a `flops` build: scripts/bench.sh).";
+      core's measured vector throughput (flop counts from a `flops` build: scripts/bench.sh).
+  lumped dvrk ARM_CONFIG.json [--share DIR] [--tool NAME:MODEL[version]]
+      Loads a dVRK arm configuration (share/arm/*.json: its kinematic file, its tool through
+      share/tool/index.json; --share defaults to the file's folder's parent) and prints the
+      chain: DH rows, joint limits, the end effector at zero readings. Keys the loader
+      skipped go to standard error, and make the exit status 2.";
 
 fn parse_mode(s: &str) -> Option<Mode> {
     match s {
@@ -303,6 +308,43 @@ fn cmd_reproduce(args: &[String]) -> Result<(), String> {
     Ok(())
 }
 
+fn cmd_dvrk(args: &[String]) -> Result<bool, String> {
+    use lumped::kinematics::Kinematics;
+    let (mut arm, mut share, mut tool) = (None, None, None);
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--share" => share = Some(std::path::PathBuf::from(it.next().ok_or("--share needs a folder")?)),
+            "--tool" => tool = Some(it.next().ok_or("--tool needs NAME:MODEL")?.clone()),
+            s if s.starts_with("--") => return Err(format!("unknown option {s:?}")),
+            s => arm = Some(std::path::PathBuf::from(s)),
+        }
+    }
+    let arm = arm.ok_or("dvrk needs an arm configuration file")?;
+    let share = share.unwrap_or_else(|| lumped_tools::dvrk::share_of(&arm));
+    let r = lumped_tools::dvrk::load_arm::<f64>(&share, &arm, tool.as_deref()).map_err(|e| e.to_string())?;
+    println!("{} DH rows, {} readings", r.chain.joint_count(), r.chain.reading_count());
+    for (k, row) in r.chain.rows().iter().enumerate() {
+        let lim = r.chain.reading_limits(k).map_or("unbounded".to_string(), |(a, b)| format!("[{a}, {b}]"));
+        println!("  {k}: {:?} alpha {} a {} theta {} d {} offset {}  limits {lim}", row.kind, row.alpha, row.a, row.theta, row.d, row.offset);
+    }
+    if r.chain.has_symmetric_jaw() {
+        let k = r.chain.joint_count();
+        let lim = r.chain.reading_limits(k).map_or("unbounded".to_string(), |(a, b)| format!("[{a}, {b}]"));
+        println!("  {k}: jaw (symmetric)  limits {lim}");
+    }
+    let zero = vec![0.0; r.chain.reading_count()];
+    let ee = lumped::se3::rows_from_pose(&r.chain.end_effector_pose(0, &zero));
+    println!("end effector at zero readings (base frame, rows):");
+    for row in ee {
+        println!("  {row:?}");
+    }
+    for k in &r.skipped {
+        eprintln!("skipped key {k}");
+    }
+    Ok(r.skipped.is_empty())
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
@@ -311,6 +353,11 @@ fn main() -> ExitCode {
         Some("simulate") => cmd_simulate(&args[1..]),
         Some("reproduce") => cmd_reproduce(&args[1..]),
         Some("bench") => cmd_bench(&args[1..]),
+        Some("dvrk") => match cmd_dvrk(&args[1..]) {
+            Ok(true) => Ok(()),
+            Ok(false) => return ExitCode::from(2),
+            Err(e) => Err(e),
+        },
         Some("-h" | "--help" | "help") => {
             println!("{USAGE}");
             Ok(())

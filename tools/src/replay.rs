@@ -180,6 +180,7 @@ fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Rep
                 updated: d.updated,
                 skipped_detections: d.skipped_detections,
                 lost: d.lost,
+                outlier_readings: d.outlier_readings,
             }),
             Err(e) => {
                 out.refused.push((i, e));

@@ -110,7 +110,20 @@ pub struct Config<T> {
     /// threads per pass, and gives each at least 256 particles. The
     /// estimates are the same for every thread count.
     pub threads: usize,
+    /// The largest change of a reading between consecutive frames taken as
+    /// motion: `[revolute and branch readings (rad), prismatic (m)]`. A frame
+    /// with a reading farther from the last accepted one is a glitch (a
+    /// unit mix-up, a stale or corrupted word): its readings are set aside,
+    /// the particles only predict, and `Diagnostics::outlier_readings` says
+    /// so, for up to [`OUTLIER_PATIENCE`] frames in a row; after that the
+    /// readings are taken (the arm really moved, e.g. while the tracker was
+    /// paused). Infinite values turn the check off.
+    pub reading_jump: [T; 2],
 }
+
+/// Frames in a row whose readings may be set aside as outliers (see
+/// [`Config::reading_jump`]) before they are taken as the arm's motion.
+pub const OUTLIER_PATIENCE: u8 = 3;
 
 /// Why a configuration was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -161,6 +174,10 @@ impl<T: Real> Config<T> {
             step_tries: 1,
             noise_search: 64,
             threads: 1,
+            // 15 rad/s and 1.5 m/s at 30 frames/s: beyond the da Vinci's
+            // joint speeds (the sample sequences move at most 0.08 rad and
+            // 5 mm per frame), far below a glitch's size.
+            reading_jump: [T::of(0.5), T::of(0.05)],
         }
     }
 
@@ -193,7 +210,9 @@ impl<T: Real> Config<T> {
             && self.max_stages >= 1
             && self.init_tries >= 1
             && self.step_tries >= 1
-            && (1..=MAX_THREADS).contains(&self.threads);
+            && (1..=MAX_THREADS).contains(&self.threads)
+            // Infinite turns the check off; NaN and <= 0 are mistakes.
+            && self.reading_jump.iter().all(|x| *x > T::zero());
         if !(lists_ok && scalars_ok) {
             return Err(ConfigError::Invalid);
         }

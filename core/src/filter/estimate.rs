@@ -75,7 +75,7 @@ pub(super) fn compute<T: Real, K: Kinematics<T>, const S: usize>(
     let (states, log_w) = (&states[..n], &log_w[..n]);
     let max = log_w.iter().copied().fold(log_w.first().copied().unwrap_or_else(T::zero), |a, b| if b > a { b } else { a });
     let best = log_w.iter().position(|&w| w == max).unwrap_or(0);
-    let total = super::lanes::exp_sums(n, |i| log_w.get(i).copied().unwrap_or(max), max).0;
+    let total = super::lanes::exp_sums(log_w, None, max).0;
     let k = (m.layout.tool_count + m.layout.camera_count).min(S);
     let mut rot = [T::zero(); 9];
     let mut trans = [T::zero(); 3];

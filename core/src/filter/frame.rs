@@ -156,6 +156,23 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         if frame.joints.iter().chain(frame.camera_joints).any(|x| !x.is_finite()) {
             return Err(StepError::NotFinite);
         }
+        let outside = |limits: &dyn Fn(usize) -> Option<(T, T)>, readings: &[T]| {
+            readings.iter().enumerate().any(|(k, q)| match limits(k) {
+                Some((lo, hi)) => {
+                    let width = hi - lo;
+                    let margin = if width.is_finite() { width * T::of(crate::kinematics::LIMIT_MARGIN) } else { T::zero() };
+                    *q < lo - margin || *q > hi + margin
+                }
+                None => false,
+            })
+        };
+        let arm_outside = match &scene.mount {
+            crate::lumped::Mount::OnArm(a) => outside(&|k| a.arm.reading_limits(k), frame.camera_joints),
+            crate::lumped::Mount::Stationary { .. } => false,
+        };
+        if outside(&|k| robot.reading_limits(k), frame.joints) || arm_outside {
+            return Err(StepError::OutsideLimits);
+        }
         let cams = scene.rig.cameras();
         if frame.cameras.len() > cams.len() {
             return Err(StepError::TooManyCameras);

@@ -200,27 +200,63 @@ impl<T: Real> V<T> {
     }
 }
 
-/// `(sum_i w_i, sum_i w_i^2)` with `w_i = e^(x(i) - shift)`, `i < n`: the
-/// exponentials lanes at a time, the sums in index order (so the bits do
-/// not depend on the lane count, which differs between targets).
-#[inline]
-pub fn exp_sums<T: Real>(n: usize, x: impl Fn(usize) -> T, shift: T) -> (T, T) {
-    let (mut s, mut s2) = (T::zero(), T::zero());
+/// `x_i + a y_i` for the lanes of one chunk (`y` absent: `x_i`); never
+/// `0 * y_i`, which would be NaN for a weight of `-inf`.
+#[inline(always)]
+fn lane_sum<T: Real>(x: &[T], y: Option<(&[T], T)>) -> V<T> {
+    let mut v = splat(T::zero());
+    for (o, x) in v.0.iter_mut().zip(x) {
+        *o = *x;
+    }
+    if let Some((y, a)) = y {
+        for (o, y) in v.0.iter_mut().zip(y) {
+            *o += a * *y;
+        }
+    }
+    v
+}
+
+/// The largest `x_i + a y_i` over `i < x.len()` (`-inf` when empty), with
+/// `plus = Some((y, a))`, else of `x_i`; `y` as long as `x`.
+pub fn max_of<T: Real>(x: &[T], plus: Option<(&[T], T)>) -> T {
+    let low = -T::of(f64::INFINITY);
+    let mut m = splat(low);
     let mut at = 0;
-    while at < n {
-        let mut v = splat(shift);
-        let len = L.min(n - at);
-        for l in 0..len {
-            v.0[l] = x(at + l);
+    for c in x.chunks(L) {
+        let y = plus.map(|(y, a)| (y.get(at..).unwrap_or(&[]), a));
+        let v = lane_sum(c, y);
+        // Unused lanes of the last chunk hold 0: mask them out.
+        let mut used = Mask::splat(false);
+        for l in 0..c.len() {
+            used.set(l, true);
         }
-        let w = (v - shift).exp();
-        for w in w.0.iter().take(len) {
-            s += *w;
-            s2 += *w * *w;
-        }
+        m = m.max(V::select(used, v, splat(low)));
         at += L;
     }
-    (s, s2)
+    m.0.iter().fold(low, |a, b| if *b > a { *b } else { a })
+}
+
+/// `(sum_i w_i, sum_i w_i^2)` with `w_i = e^(x_i + a y_i - shift)`
+/// (`plus = Some((y, a))`, else `e^(x_i - shift)`), `i < x.len()`. Lane `l`
+/// sums indexes `l, l + L, ...`, and the lanes are added in order at the
+/// end: vectorised, and the same bits on every target (`L` is one constant)
+/// and for any thread count (this runs on the calling thread).
+pub fn exp_sums<T: Real>(x: &[T], plus: Option<(&[T], T)>, shift: T) -> (T, T) {
+    let (mut s, mut s2) = (splat(T::zero()), splat(T::zero()));
+    let mut at = 0;
+    for c in x.chunks(L) {
+        let y = plus.map(|(y, a)| (y.get(at..).unwrap_or(&[]), a));
+        let mut used = Mask::splat(false);
+        for l in 0..c.len() {
+            used.set(l, true);
+        }
+        let w = V::select(used, (lane_sum(c, y) - shift).exp(), splat(T::zero()));
+        s += w;
+        s2 += w * w;
+        at += L;
+    }
+    let add = |v: V<T>| v.0.iter().fold(T::zero(), |a, b| a + *b);
+    (add(s), add(s2))
 }
 
 /// `e^(x_i - shift)` for `i` in `at..at + L` of `x` (0 beyond its end).

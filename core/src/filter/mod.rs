@@ -42,7 +42,7 @@ pub mod storage;
 pub mod types;
 mod update;
 
-pub use config::{Config, ConfigError, KeypointCombination, Mode, PerReading, MAX_READINGS, MAX_THREADS};
+pub use config::{Config, ConfigError, KeypointCombination, Mode, PerReading, MAX_READINGS, MAX_THREADS, OUTLIER_PATIENCE};
 #[cfg(feature = "alloc")]
 pub use storage::Heap;
 pub use storage::{Fixed, Particle, Particles};
@@ -50,7 +50,7 @@ pub use types::{
     CameraObservations, Diagnostics, Estimate, Frame, KeypointDetection, Scene, SetupError, StepError, MAX_DETECTIONS,
 };
 
-use crate::kinematics::{Kinematics, Link};
+use crate::kinematics::{JointKind, Kinematics, Link};
 use crate::rng::{self, Stream};
 use crate::se3::{pose_from_vector, so3_exp, so3_log, Pose};
 use crate::Real;
@@ -81,6 +81,8 @@ pub struct TrackerIn<T: Real, K, P, const S: usize> {
     /// No frame has updated the particles since the initial draw.
     fresh: bool,
     lost_frames: u16,
+    /// Frames in a row whose readings were set aside (`Config::reading_jump`).
+    outlier_frames: u8,
     last_joints: PerReading<T>,
     last_camera_joints: PerReading<T>,
 }
@@ -170,6 +172,7 @@ impl<T: Real, K: Kinematics<T> + Sync, const N: usize, const S: usize> Tracker<T
             addr_of_mut!((*p).estimate).write(empty_estimate());
             addr_of_mut!((*p).fresh).write(true);
             addr_of_mut!((*p).lost_frames).write(0);
+            addr_of_mut!((*p).outlier_frames).write(0);
             addr_of_mut!((*p).last_joints).write(Vec::new());
             addr_of_mut!((*p).last_camera_joints).write(Vec::new());
         }
@@ -186,6 +189,7 @@ impl<T: Real, K: Kinematics<T> + Sync, const N: usize, const S: usize> Tracker<T
             estimate: _,
             fresh: _,
             lost_frames: _,
+            outlier_frames: _,
             last_joints: _,
             last_camera_joints: _,
         } = t;
@@ -221,6 +225,7 @@ impl<T: Real + Default, K: Kinematics<T> + Sync, const S: usize> HeapTracker<T, 
             estimate: empty_estimate(),
             fresh: true,
             lost_frames: 0,
+            outlier_frames: 0,
             last_joints: Vec::new(),
             last_camera_joints: Vec::new(),
         };
@@ -308,8 +313,22 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
     ///
     /// A refused frame (`Err`) leaves the tracker exactly as it was.
     pub fn step<R: Rng + ?Sized>(&mut self, frame: &Frame<'_, T>, rng: &mut R) -> Result<Diagnostics<T>, StepError> {
-        let data = self.model().prepare(frame)?;
+        let mut data = self.model().prepare(frame)?;
+        let outlier = self.jumps(frame);
+        let (last_joints, last_camera_joints) = (self.last_joints.clone(), self.last_camera_joints.clone());
+        let held;
+        let frame = if outlier {
+            // Predict from the last accepted readings, weigh by nothing.
+            held = Frame { joints: &last_joints, camera_joints: &last_camera_joints, cameras: &[] };
+            data = self.model().prepare(&held)?;
+            self.outlier_frames = self.outlier_frames.saturating_add(1);
+            &held
+        } else {
+            self.outlier_frames = 0;
+            frame
+        };
         let mut diag = Diagnostics::empty(data.skipped);
+        diag.outlier_readings = outlier;
         if data.any {
             self.update(&data, &mut diag, rng);
         } else if !self.fresh {
@@ -338,6 +357,41 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         }
         diag.lost = self.is_lost();
         Ok(diag)
+    }
+
+    /// Whether `frame`'s readings jump from the last accepted ones by more
+    /// than `Config::reading_jump` (and fewer than `OUTLIER_PATIENCE` frames
+    /// in a row were set aside already). A fresh tracker has nothing to
+    /// compare with.
+    fn jumps(&self, frame: &Frame<'_, T>) -> bool {
+        if self.last_joints.is_empty() || self.outlier_frames >= config::OUTLIER_PATIENCE {
+            return false;
+        }
+        let [rev, pri] = self.config.reading_jump;
+        let far = |kind: JointKind, now: T, before: T| {
+            let d = (now - before).abs();
+            match kind {
+                JointKind::Revolute => d > rev,
+                JointKind::Prismatic => d > pri,
+            }
+        };
+        let robot = &self.scene.robot;
+        let n = robot.joint_count();
+        let tool = frame.joints.iter().zip(&self.last_joints).enumerate().any(|(k, (q, p))| {
+            // Branch readings (the jaw) are angles.
+            let kind = if k < n { robot.joint_kind(k) } else { JointKind::Revolute };
+            far(kind, *q, *p)
+        });
+        let arm = match &self.scene.mount {
+            crate::lumped::Mount::OnArm(a) => frame
+                .camera_joints
+                .iter()
+                .zip(&self.last_camera_joints)
+                .enumerate()
+                .any(|(k, (q, p))| far(if k < a.arm.joint_count() { a.arm.joint_kind(k) } else { JointKind::Revolute }, *q, *p)),
+            crate::lumped::Mount::Stationary { .. } => false,
+        };
+        tool || arm
     }
 
     /// One weighing pass over every particle (see `update::weigh`).
@@ -371,9 +425,9 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let live = self.live();
         let parts = self.particles.parts();
         let (lw, ll) = (&parts.log_w[..live], &parts.log_l[..live]);
-        let x = |i: usize| lw.get(i).copied().unwrap_or_else(T::zero) + a * ll.get(i).copied().unwrap_or_else(T::zero);
-        let max = (0..live).map(x).fold(-T::of(f64::INFINITY), |m, v| if v > m { v } else { m });
-        let (s, s2) = lanes::exp_sums(live, x, max);
+        let plus = Some((ll, a));
+        let max = lanes::max_of(lw, plus);
+        let (s, s2) = lanes::exp_sums(lw, plus, max);
         s * s / s2
     }
 
@@ -542,5 +596,5 @@ fn log_sum_exp<T: Real>(x: &[T]) -> T {
         // Empty (-inf) or NaN / +inf: nothing to add.
         return max;
     }
-    max + lanes::exp_sums(x.len(), |i| x.get(i).copied().unwrap_or(max), max).0.fast_ln()
+    max + lanes::exp_sums(x, None, max).0.fast_ln()
 }

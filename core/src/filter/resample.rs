@@ -22,7 +22,7 @@ pub fn normalize<T: Real>(log_w: &mut [T]) -> Option<(T, T)> {
     for l in log_w.iter_mut() {
         *l -= max;
     }
-    let (s, s2) = crate::filter::lanes::exp_sums(log_w.len(), |i| log_w.get(i).copied().unwrap_or_else(T::zero), T::zero());
+    let (s, s2) = crate::filter::lanes::exp_sums(log_w, None, T::zero());
     // The largest weight is exactly 1, so s >= 1 and s2 >= 1: no division by 0.
     Some((s, s * s / s2))
 }

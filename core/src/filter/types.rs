@@ -102,6 +102,10 @@ pub enum StepError {
     TooManyDetections,
     /// A keypoint confidence is outside [0, 1].
     InvalidConfidence,
+    /// A reading (of the tool or of the camera's arm) is outside its
+    /// robot's [`Kinematics::reading_limits`](crate::kinematics::Kinematics::reading_limits)
+    /// by more than [`LIMIT_MARGIN`](crate::kinematics::LIMIT_MARGIN) of the range.
+    OutsideLimits,
 }
 
 /// What happened in one step.
@@ -128,6 +132,10 @@ pub struct Diagnostics<T> {
     pub skipped_detections: u16,
     /// Whether the tool is reported lost (see [`super::Config::lost_after`]).
     pub lost: bool,
+    /// Whether the frame's readings were set aside as a glitch (see
+    /// `Config::reading_jump`): the step predicted from the last accepted
+    /// readings, and the estimate's poses use those.
+    pub outlier_readings: bool,
 }
 
 impl<T: Real> Diagnostics<T> {
@@ -143,6 +151,7 @@ impl<T: Real> Diagnostics<T> {
             updated: false,
             skipped_detections: skipped,
             lost: false,
+            outlier_readings: false,
         }
     }
 }

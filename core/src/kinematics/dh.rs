@@ -71,6 +71,10 @@ pub enum DhError {
     TooManyJoints,
     /// A parameter is NaN or infinite.
     NotFinite,
+    /// [`DhChain::with_limits`] needs one range per reading.
+    LimitCount,
+    /// A range with `min > max` (or NaN).
+    EmptyLimits,
 }
 
 /// A modified-DH serial chain with an optional symmetric two-jaw gripper and
@@ -78,22 +82,51 @@ pub enum DhError {
 #[derive(Debug, Clone, PartialEq)]
 pub struct DhChain<T: Real, const J: usize = MAX_JOINTS> {
     joints: Vec<DhJoint<T>, J>,
+    /// `(min, max)` of each row's reading (unbounded: infinite).
+    limits: Vec<(T, T), J>,
     symmetric_jaw: bool,
+    jaw_limits: (T, T),
     end_effector: Pose<T>,
+}
+
+fn unbounded<T: Real>() -> (T, T) {
+    (-T::of(f64::INFINITY), T::of(f64::INFINITY))
 }
 
 impl<T: Real, const J: usize> DhChain<T, J> {
     /// A chain of the given rows, without gripper, end effector at the last frame.
     pub fn new(rows: &[DhJoint<T>]) -> Result<Self, DhError> {
         let mut joints = Vec::new();
+        let mut limits = Vec::new();
         for r in rows {
             let vals = [r.alpha, r.a, r.theta, r.d, r.offset];
             if vals.iter().any(|x| !x.is_finite()) {
                 return Err(DhError::NotFinite);
             }
             joints.push(*r).map_err(|_| DhError::TooManyJoints)?;
+            limits.push(unbounded()).map_err(|_| DhError::TooManyJoints)?;
         }
-        Ok(Self { joints, symmetric_jaw: false, end_effector: Pose::identity() })
+        Ok(Self { joints, limits, symmetric_jaw: false, jaw_limits: unbounded(), end_effector: Pose::identity() })
+    }
+
+    /// Sets the range `(min, max)` of every reading (rows, then the jaw;
+    /// infinite ends for none), as a robot's files give them (the dVRK's
+    /// `qmin` / `qmax`). See [`Kinematics::reading_limits`].
+    pub fn with_limits(mut self, limits: &[(T, T)]) -> Result<Self, DhError> {
+        if limits.len() != self.reading_count() {
+            return Err(DhError::LimitCount);
+        }
+        // NaN fails `lo <= hi` too.
+        if limits.iter().any(|(lo, hi)| !(lo <= hi)) {
+            return Err(DhError::EmptyLimits);
+        }
+        for (o, l) in self.limits.iter_mut().zip(limits) {
+            *o = *l;
+        }
+        if self.symmetric_jaw {
+            self.jaw_limits = limits.last().copied().unwrap_or_else(unbounded);
+        }
+        Ok(self)
     }
 
     /// Adds a symmetric two-jaw gripper: one more reading, the full opening
@@ -122,14 +155,17 @@ impl<T: Real, const J: usize> DhChain<T, J> {
     /// Keeps the first `n` rows (the dVRK loader cuts the arm before appending a tool).
     pub fn truncate(&mut self, n: usize) {
         self.joints.truncate(n);
+        self.limits.truncate(n);
     }
 
     /// Appends another chain's rows, gripper and end effector (arm + tool).
     pub fn append(&mut self, tool: &DhChain<T, J>) -> Result<(), DhError> {
-        for r in tool.rows() {
+        for (r, l) in tool.rows().iter().zip(&tool.limits) {
             self.joints.push(*r).map_err(|_| DhError::TooManyJoints)?;
+            self.limits.push(*l).map_err(|_| DhError::TooManyJoints)?;
         }
         self.symmetric_jaw = tool.symmetric_jaw;
+        self.jaw_limits = tool.jaw_limits;
         self.end_effector = tool.end_effector;
         Ok(())
     }
@@ -150,6 +186,14 @@ impl<T: Real, const J: usize> Kinematics<T> for DhChain<T, J> {
     }
     fn reading_count(&self) -> usize {
         self.joints.len() + usize::from(self.symmetric_jaw)
+    }
+    fn reading_limits(&self, k: usize) -> Option<(T, T)> {
+        let l = match self.limits.get(k) {
+            Some(l) => *l,
+            None if self.symmetric_jaw && k == self.joints.len() => self.jaw_limits,
+            None => return None,
+        };
+        (l.0.is_finite() || l.1.is_finite()).then_some(l)
     }
     fn branch_count(&self) -> usize {
         if self.symmetric_jaw {

@@ -39,6 +39,13 @@ impl Link {
     pub const JAW_RIGHT: Link = Link::Branch(1);
 }
 
+/// How far outside its [`Kinematics::reading_limits`] a reading may be, as
+/// a fraction of the range's width, before a frame is refused: measured
+/// positions overshoot the limits a controller enforces (tracking error,
+/// encoder noise), a glitch (metres read as millimetres, a stale word) does
+/// not stay this close.
+pub const LIMIT_MARGIN: f64 = 0.05;
+
 /// A serial robot as the tracker sees it.
 ///
 /// Implement the four required methods for your own robot; the chain
@@ -56,6 +63,14 @@ pub trait Kinematics<T: Real> {
 
     /// Number of readings: the serial joints plus the branch readings.
     fn reading_count(&self) -> usize;
+
+    /// The range `(min, max)` of reading `k` (serial joints, then branch
+    /// readings), if the robot has one: the tracker refuses a frame with a
+    /// reading farther outside it than [`LIMIT_MARGIN`] of its width
+    /// (`StepError::OutsideLimits`). Unbounded by default.
+    fn reading_limits(&self, _k: usize) -> Option<(T, T)> {
+        None
+    }
 
     /// Number of branch links after the last serial frame.
     fn branch_count(&self) -> usize {

@@ -237,8 +237,18 @@ int main(int argc, char **argv) {
     LumpedTracker *h = NULL;
     EXPECT_STATUS(lumped_tracker_new(&setup, &config, &h), LUMPED_STATUS_OK);
     EXPECT_STATUS(lumped_tracker_step(h, &frame, &d), LUMPED_STATUS_OK);
-    lumped_tracker_free(h);
-    lumped_tracker_free(NULL);
+    EXPECT_STATUS(lumped_tracker_free(h), LUMPED_STATUS_OK);
+    EXPECT_STATUS(lumped_tracker_free(NULL), LUMPED_STATUS_OK);
+
+    /* Lifetimes: misuse gets a status and reads no freed memory (this
+       program also runs under valgrind). */
+    double lum_after[6];
+    EXPECT_STATUS(lumped_tracker_free(h), LUMPED_STATUS_INVALID_HANDLE);                 /* double free */
+    EXPECT_STATUS(lumped_tracker_step(h, &frame, &d), LUMPED_STATUS_INVALID_HANDLE);     /* step after free */
+    EXPECT_STATUS(lumped_tracker_lumped_error(h, lum_after), LUMPED_STATUS_INVALID_HANDLE);
+    EXPECT_STATUS(lumped_tracker_free(t), LUMPED_STATUS_CALLER_MEMORY);                  /* caller memory */
+    EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_OK);                 /* still live */
+    EXPECT_STATUS(lumped_tracker_free((LumpedTracker *)&config), LUMPED_STATUS_INVALID_HANDLE); /* never a tracker */
     const char *not_json = "{\"format\": 3}";
     EXPECT_STATUS(lumped_tracker_new_from_json(not_json, strlen(not_json), LUMPED_MODE_LUMPED, 0, 0, &h), LUMPED_STATUS_PARSE);
     EXPECT_STATUS(lumped_sequence_new_tracker(seq, 9, 0, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
@@ -259,8 +269,30 @@ int main(int argc, char **argv) {
         EXPECT_STATUS(lumped_tracker_step(dv, &frame, &d), LUMPED_STATUS_OK);
         lumped_tracker_free(dv);
     }
-    lumped_sequence_free(seq);
-    lumped_sequence_free(NULL);
+    /* A dVRK arm configuration in the current layout (share folder, tool
+       index, `tooltip_offset`): loads with nothing skipped; the insertion
+       read in millimetres is refused by the file's limits. */
+    if (argc > 4) {
+        char arm[4096];
+        snprintf(arm, sizeof arm, "%s/arm/PSM_LARGE_NEEDLE_DRIVER_400006.json", argv[4]);
+        LumpedTracker *dv = NULL;
+        uint32_t skipped = 99;
+        EXPECT_STATUS(lumped_tracker_new_with_dvrk_arm(NULL, arm, NULL, &setup, &config, &skipped, &dv), LUMPED_STATUS_NULL_POINTER);
+        EXPECT_STATUS(lumped_tracker_new_with_dvrk_arm(argv[4], arm, "NO_SUCH_TOOL:1", &setup, &config, &skipped, &dv), LUMPED_STATUS_PARSE);
+        EXPECT_STATUS(lumped_tracker_new_with_dvrk_arm(argv[4], arm, NULL, &setup, &config, &skipped, &dv), LUMPED_STATUS_OK);
+        EXPECT(skipped == 0);
+        double q_mm[7];
+        memcpy(q_mm, frame.joints, sizeof q_mm);
+        q_mm[2] *= 1000.0;
+        LumpedFrame mm = frame;
+        mm.joints = q_mm;
+        EXPECT_STATUS(lumped_tracker_step(dv, &mm, &d), LUMPED_STATUS_OUTSIDE_LIMITS);
+        EXPECT_STATUS(lumped_tracker_step(dv, &frame, &d), LUMPED_STATUS_OK);
+        lumped_tracker_free(dv);
+    }
+    EXPECT_STATUS(lumped_sequence_free(seq), LUMPED_STATUS_OK);
+    EXPECT_STATUS(lumped_sequence_free(seq), LUMPED_STATUS_INVALID_HANDLE);              /* double free */
+    EXPECT_STATUS(lumped_sequence_free(NULL), LUMPED_STATUS_OK);
     free(mem);
 
     printf("%d passed, %d failed\n", passed, failed);

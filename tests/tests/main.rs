@@ -1,0 +1,19 @@
+//! The integration tests, as one test binary: every module below would
+//! otherwise be its own executable, linking and instantiating the tracker
+//! again (the test command is compile-bound). Run one group with
+//! `cargo test -p lumped-tests --profile ci -- claim1::`.
+
+mod blob;
+mod claim1;
+mod cylinder_edges;
+mod dvrk_files;
+mod firmware_c_qemu;
+mod firmware_qemu;
+mod keypoints;
+mod kinematics_reference;
+mod lumped_truth;
+mod reproduction;
+mod robustness;
+mod simulator;
+mod threads_and_storage;
+mod tracking_accuracy;
