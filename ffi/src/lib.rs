@@ -250,6 +250,11 @@ pub(crate) struct Parts {
 /// the memory holds no tracker (and its magic is not written).
 #[allow(unsafe_code)]
 pub(crate) unsafe fn make_at(at: *mut LumpedTracker, p: Parts, magic: u64) -> Result<(), LumpedStatus> {
+    // SAFETY: the field lies inside `*at` (valid and aligned, by the
+    // contract). Memory reused for a new tracker stops looking live before
+    // anything in it changes, so a failed set-up leaves no stale handle to
+    // a half-written tracker.
+    unsafe { core::ptr::addr_of_mut!((*at).magic).write_volatile(0) };
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(p.seed);
     // SAFETY: the field lies inside `*at` (valid and aligned, by the
     // contract); `MaybeUninit` has no validity requirement.

@@ -25,7 +25,7 @@ fn keypoints_with_confidences_track_the_tool() {
     config.keypoint_gamma = 1.0; // 1/px: a detector with about 1 px spread
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
     let mut noise = Xoshiro256PlusPlus::seed_from_u64(99);
-    let mut tracker = Box::new(Tracker::<f64, DhChain<f64>, 1000, 8>::new(scene.clone(), config, &mut rng).unwrap());
+    let mut tracker = Box::new(Tracker::<f64, DhChain<f64>, 1000, 16>::new(scene.clone(), config, &mut rng).unwrap());
     let mut poses = Vec::new();
     let unit = |r: &mut Xoshiro256PlusPlus| (r.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
     for f in &seq.frames {

@@ -84,7 +84,7 @@ fn a_million_f32_steps_stay_finite() {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
     let mut c = seq.config::<f32>(Mode::LumpedJoints).unwrap();
     c.max_stages = 1;
-    let mut t = Tracker::<f32, DhChain<f32>, 2, 4>::new(seq.scene().unwrap(), c, &mut rng).unwrap();
+    let mut t = Tracker::<f32, DhChain<f32>, 2, 16>::new(seq.scene().unwrap(), c, &mut rng).unwrap();
     let frames: Vec<FrameInput<f32>> = seq.frames.iter().take(20).map(|f| owned(&seq, f)).collect();
     for i in 0..1_000_000usize {
         let d = &frames[i % frames.len()];

@@ -51,9 +51,19 @@ pub fn frame_counts(n: usize) -> (usize, usize) {
     }
 }
 
-/// Times `steps` of a tracker with `n` particles on `seq`, after `warm`
-/// untimed frames; frames repeat from the start if the sequence is short.
-pub fn time_steps<T: Real + Default>(seq: &Sequence, mode: Mode, n: usize, threads: usize, warm: usize, steps: usize) -> Result<Timing, String> {
+/// Times `steps` of a tracker with `n` particles on `seq` (in f32 when
+/// `single`, else f64), after `warm` untimed frames; frames repeat from the
+/// start if the sequence is short. Not generic on purpose: the program
+/// calling it would otherwise compile the whole filter again.
+pub fn time_steps(seq: &Sequence, mode: Mode, single: bool, n: usize, threads: usize, warm: usize, steps: usize) -> Result<Timing, String> {
+    if single {
+        time_steps_in::<f32>(seq, mode, n, threads, warm, steps)
+    } else {
+        time_steps_in::<f64>(seq, mode, n, threads, warm, steps)
+    }
+}
+
+fn time_steps_in<T: Real + Default>(seq: &Sequence, mode: Mode, n: usize, threads: usize, warm: usize, steps: usize) -> Result<Timing, String> {
     let scene = seq.scene::<T>().map_err(|e| e.to_string())?;
     let mut config = seq.config::<T>(mode).map_err(|e| e.to_string())?;
     config.threads = threads;

@@ -508,37 +508,3 @@ pub fn load_arm<T: Real>(share: &Path, arm_config: &Path, tool: Option<&str>) ->
 pub fn share_of(arm_config: &Path) -> PathBuf {
     arm_config.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."))
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn comments_go_strings_stay() {
-        let t = "{ // a\n \"u\": \"http://x\", /* b\n c */ \"v\": 1 }";
-        let v: Value = serde_json::from_str(&strip_comments(t)).unwrap();
-        assert_eq!(v["u"], "http://x");
-        assert_eq!(v["v"], 1);
-    }
-
-    #[test]
-    #[allow(clippy::approx_constant)] // the dVRK's 4-decimal pi is the input here
-    fn only_near_half_pi_multiples_snap() {
-        assert_eq!(snap_half_pi(1.5708), std::f64::consts::FRAC_PI_2);
-        assert_eq!(snap_half_pi(-3.1416), -std::f64::consts::PI);
-        assert_eq!(snap_half_pi(1.56), 1.56);
-        assert_eq!(snap_half_pi(0.00005), 0.00005);
-    }
-
-    #[test]
-    fn tool_names_as_the_dvrk_writes_them() {
-        let t = ToolName::parse("LARGE_NEEDLE_DRIVER:420006[12]").unwrap();
-        assert_eq!((t.name.as_deref(), t.model.as_str(), t.version), (Some("LARGE_NEEDLE_DRIVER"), "420006", Some(12)));
-        assert_eq!(ToolName::parse(":400006").unwrap().name, None);
-        assert_eq!(ToolName::parse("X:1[3..7]").unwrap().version, Some(3));
-        assert_eq!(ToolName::parse("X:1[..7]").unwrap().version, Some(7));
-        assert_eq!(ToolName::parse("X:1[..]").unwrap().version, None);
-        assert!(ToolName::parse("X:1[3").is_err());
-        assert!(ToolName::parse("LARGE_NEEDLE_DRIVER").is_err());
-    }
-}

@@ -121,7 +121,7 @@ fn cmd_bench(args: &[String]) -> Result<(), String> {
             for (sname, seq) in &scenes {
                 for single in [false, true] {
                     let n = 1000;
-                    let t = if single { time_steps::<f32>(seq, mode, n, 1, 10, 10)? } else { time_steps::<f64>(seq, mode, n, 1, 10, 10)? };
+                    let t = time_steps(seq, mode, single, n, 1, 10, 10)?;
                     let per = t.flops_per_frame.unwrap_or(0.0) / n as f64;
                     map.insert(key(mname, sname, if single { "f32" } else { "f64" }), serde_json::json!(per));
                 }
@@ -147,7 +147,7 @@ fn cmd_bench(args: &[String]) -> Result<(), String> {
                 for &n in counts {
                     let (warm, steps) = frame_counts(n);
                     let (warm, steps) = if quick { (warm / 2, steps / 2) } else { (warm, steps) };
-                    let t = if single { time_steps::<f32>(seq, mode, n, 1, warm, steps)? } else { time_steps::<f64>(seq, mode, n, 1, warm, steps)? };
+                    let t = time_steps(seq, mode, single, n, 1, warm, steps)?;
                     let med = t.quantile(0.5);
                     let per_particle = flops.get(&key(mname, sname, prec)).and_then(|v| v.as_f64());
                     let limit = per_particle.map_or("-".into(), |f| format!("{:.0}x", med / (f * n as f64 / peak)));
@@ -169,8 +169,8 @@ fn cmd_bench(args: &[String]) -> Result<(), String> {
     let seq = &scenes[0].1;
     for &n in if quick { &[10_000usize][..] } else { &[10_000usize, 100_000][..] } {
         let (warm, steps) = frame_counts(n);
-        let one = time_steps::<f64>(seq, Mode::LumpedJoints, n, 1, warm, steps)?.quantile(0.5);
-        let two = time_steps::<f64>(seq, Mode::LumpedJoints, n, 2, warm, steps)?.quantile(0.5);
+        let one = time_steps(seq, Mode::LumpedJoints, false, n, 1, warm, steps)?.quantile(0.5);
+        let two = time_steps(seq, Mode::LumpedJoints, false, n, 2, warm, steps)?.quantile(0.5);
         println!("| {n} | {} | {} | {:.2}x |", human(one), human(two), one / two);
     }
     Ok(())

@@ -55,7 +55,7 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
 }
 
 /// Round tick positions covering `[lo, hi]`.
-fn ticks(lo: f64, hi: f64) -> Vec<f64> {
+pub fn ticks(lo: f64, hi: f64) -> Vec<f64> {
     let span = (hi - lo).max(1e-12);
     let raw = span / 5.0;
     let mag = 10f64.powf(raw.log10().floor());
@@ -202,35 +202,4 @@ pub fn figure(panels: &[Panel]) -> String {
     }
     s.push_str("</svg>\n");
     s
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn quartiles_of_one_to_five() {
-        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
-        assert_eq!((quantile(&v, 0.25), quantile(&v, 0.5), quantile(&v, 0.75)), (2.0, 3.0, 4.0));
-    }
-
-    #[test]
-    fn ticks_are_round_and_cover_the_range() {
-        let t = ticks(0.0, 7.3);
-        assert_eq!(t, vec![0.0, 2.0, 4.0, 6.0]);
-        let t = ticks(-0.013, 0.021);
-        assert!(t.iter().all(|x| (x * 1000.0).round() % 5.0 == 0.0), "{t:?}");
-    }
-
-    #[test]
-    fn figure_is_one_svg_document_with_a_box_per_group() {
-        let svg = figure(&[Panel::Boxes {
-            title: "a < b".into(),
-            y_label: "mm".into(),
-            groups: vec![("x".into(), 0, vec![1.0, 2.0, 3.0]), ("y".into(), 1, vec![2.0, 9.0])],
-        }]);
-        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
-        assert_eq!(svg.matches("<rect").count(), 4, "background, frame, two boxes");
-        assert!(svg.contains("a &lt; b"));
-    }
 }

@@ -249,6 +249,11 @@ int main(int argc, char **argv) {
     EXPECT_STATUS(lumped_tracker_free(t), LUMPED_STATUS_CALLER_MEMORY);                  /* caller memory */
     EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_OK);                 /* still live */
     EXPECT_STATUS(lumped_tracker_free((LumpedTracker *)&config), LUMPED_STATUS_INVALID_HANDLE); /* never a tracker */
+    setup.n_b = 5; /* reusing the memory for a set-up that fails ... */
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_SETUP);
+    setup.n_b = 4;
+    EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_INVALID_HANDLE);     /* ... ends the old tracker */
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_OK);
     const char *not_json = "{\"format\": 3}";
     EXPECT_STATUS(lumped_tracker_new_from_json(not_json, strlen(not_json), LUMPED_MODE_LUMPED, 0, 0, &h), LUMPED_STATUS_PARSE);
     EXPECT_STATUS(lumped_sequence_new_tracker(seq, 9, 0, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
