@@ -24,16 +24,19 @@ if [ ${#need[@]} -gt 0 ]; then
     DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends "${need[@]}"
 fi
 
-echo "== clippy (all targets, warnings are errors)"
+# Each stage prints the minutes since the start, so a slow one shows.
+stage() { echo "== [$((SECONDS / 60)) min] $*"; }
+
+stage "clippy (all targets, warnings are errors)"
 cargo clippy --workspace --all-targets --release -- -D warnings
 
-echo "== no_std core for thumbv7em-none-eabihf (f32 and f64, host-identical libm)"
+stage "no_std core for thumbv7em-none-eabihf (f32 and f64, host-identical libm)"
 cargo build -p lumped --release --target thumbv7em-none-eabihf
 cargo build -p lumped --release --target thumbv7em-none-eabihf --features libm-force
-echo "== C ABI as a no_std static library for thumbv7em-none-eabihf (caller memory, no allocator)"
+stage "C ABI as a no_std static library for thumbv7em-none-eabihf (caller memory, no allocator)"
 cargo build -p lumped-ffi --release --no-default-features --target thumbv7em-none-eabihf
 
-echo "== docs (warnings are errors)"
+stage "docs (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release
 
 # The tests build in the `ci` profile (release optimisation, parallel codegen,
@@ -41,8 +44,9 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release
 # runs, so features unify as they will there and nothing compiles twice; it
 # also writes the static C library the C/C++ client tests link (`cargo test`
 # alone builds only the rlib).
-echo "== build the tests and the C library"
+stage "build the tests and the C library"
 cargo build --workspace --profile ci --lib --bins --tests --examples
 
-echo "== tests"
+stage "tests"
 cargo test --workspace --profile ci
+stage "done"

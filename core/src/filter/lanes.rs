@@ -200,61 +200,64 @@ impl<T: Real> V<T> {
     }
 }
 
-/// `x_i + a y_i` for the lanes of one chunk (`y` absent: `x_i`); never
-/// `0 * y_i`, which would be NaN for a weight of `-inf`.
+/// Calls `f` with `x_i + a y_i` (`plus = Some((y, a))`, else `x_i`) for
+/// lanes `i = k L .. k L + L`, `k` = 0, 1, ..., and a mask of the lanes in
+/// range: full chunks as fixed-size arrays (so each lane loop is one SIMD
+/// operation), then the tail once. With `y`, `i` runs to the shorter
+/// length. Never `0 * y_i`, which would be NaN for a weight of `-inf`.
 #[inline(always)]
-fn lane_sum<T: Real>(x: &[T], y: Option<(&[T], T)>) -> V<T> {
-    let mut v = splat(T::zero());
-    for (o, x) in v.0.iter_mut().zip(x) {
-        *o = *x;
-    }
-    if let Some((y, a)) = y {
-        for (o, y) in v.0.iter_mut().zip(y) {
-            *o += a * *y;
+fn for_lanes<T: Real>(x: &[T], plus: Option<(&[T], T)>, mut f: impl FnMut(V<T>, Mask<T>)) {
+    let n = plus.map_or(x.len(), |(y, _)| x.len().min(y.len()));
+    let (x, y) = (x.get(..n).unwrap_or(&[]), plus.map(|(y, a)| (y.get(..n).unwrap_or(&[]), a)));
+    let all = Mask::splat(true);
+    let mut xs = x.chunks_exact(L);
+    let mut at = 0;
+    for c in xs.by_ref() {
+        let Ok(c) = <&[T; L]>::try_from(c) else { continue };
+        let mut v = V(*c);
+        if let Some((y, a)) = y {
+            if let Some(Ok(d)) = y.get(at..at + L).map(<&[T; L]>::try_from) {
+                v += V(*d) * a;
+            }
         }
+        f(v, all);
+        at += L;
     }
-    v
+    let rest = xs.remainder();
+    if !rest.is_empty() {
+        let (mut v, mut used) = (splat(T::zero()), Mask::splat(false));
+        for (l, x) in rest.iter().enumerate() {
+            let yl = y.and_then(|(y, a)| y.get(at + l).map(|y| a * *y)).unwrap_or_else(T::zero);
+            v.0[l] = *x + yl;
+            used.set(l, true);
+        }
+        f(v, used);
+    }
 }
 
-/// The largest `x_i + a y_i` over `i < x.len()` (`-inf` when empty), with
-/// `plus = Some((y, a))`, else of `x_i`; `y` as long as `x`.
+/// The largest `x_i + a y_i` (`plus = Some((y, a))`, else `x_i`; `i` up to
+/// the shorter length; `-inf` when empty).
+#[inline]
 pub fn max_of<T: Real>(x: &[T], plus: Option<(&[T], T)>) -> T {
     let low = -T::of(f64::INFINITY);
     let mut m = splat(low);
-    let mut at = 0;
-    for c in x.chunks(L) {
-        let y = plus.map(|(y, a)| (y.get(at..).unwrap_or(&[]), a));
-        let v = lane_sum(c, y);
-        // Unused lanes of the last chunk hold 0: mask them out.
-        let mut used = Mask::splat(false);
-        for l in 0..c.len() {
-            used.set(l, true);
-        }
-        m = m.max(V::select(used, v, splat(low)));
-        at += L;
-    }
+    for_lanes(x, plus, |v, used| m = m.max(V::select(used, v, splat(low))));
     m.0.iter().fold(low, |a, b| if *b > a { *b } else { a })
 }
 
-/// `(sum_i w_i, sum_i w_i^2)` with `w_i = e^(x_i + a y_i - shift)`
-/// (`plus = Some((y, a))`, else `e^(x_i - shift)`), `i < x.len()`. Lane `l`
-/// sums indexes `l, l + L, ...`, and the lanes are added in order at the
-/// end: vectorised, and the same bits on every target (`L` is one constant)
-/// and for any thread count (this runs on the calling thread).
+/// `(sum_i w_i, sum_i w_i^2)` with `w_i = e^(x_i + a y_i - shift)` (see
+/// `for_lanes`). Lane `l` sums indexes `l, l + L, ...`, and the lanes are
+/// added in order at the end: vectorised, and the same bits on every target
+/// (`L` is one constant) and for any thread count (this runs on the calling
+/// thread).
+#[inline]
 pub fn exp_sums<T: Real>(x: &[T], plus: Option<(&[T], T)>, shift: T) -> (T, T) {
     let (mut s, mut s2) = (splat(T::zero()), splat(T::zero()));
-    let mut at = 0;
-    for c in x.chunks(L) {
-        let y = plus.map(|(y, a)| (y.get(at..).unwrap_or(&[]), a));
-        let mut used = Mask::splat(false);
-        for l in 0..c.len() {
-            used.set(l, true);
-        }
-        let w = V::select(used, (lane_sum(c, y) - shift).exp(), splat(T::zero()));
+    for_lanes(x, plus, |v, used| {
+        let w = V::select(used, (v - shift).exp(), splat(T::zero()));
         s += w;
         s2 += w * w;
-        at += L;
-    }
+    });
     let add = |v: V<T>| v.0.iter().fold(T::zero(), |a, b| a + *b);
     (add(s), add(s2))
 }
