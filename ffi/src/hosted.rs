@@ -22,6 +22,25 @@ pub extern "C" fn lumped_tracker_new(
     })
 }
 
+/// A NUL-terminated UTF-8 string from C: `NullPointer` for NULL, `Parse`
+/// for bytes that are not UTF-8.
+fn c_str<'a>(p: *const c_char) -> Result<&'a str, LumpedStatus> {
+    if p.is_null() {
+        return Err(LumpedStatus::NullPointer);
+    }
+    // SAFETY: non-null; C promises a NUL-terminated string that outlives the call.
+    unsafe { core::ffi::CStr::from_ptr(p) }.to_str().map_err(|_| LumpedStatus::Parse)
+}
+
+/// `c_str`, with NULL meaning "not given".
+fn c_str_or_null<'a>(p: *const c_char) -> Result<Option<&'a str>, LumpedStatus> {
+    if p.is_null() {
+        Ok(None)
+    } else {
+        c_str(p).map(Some)
+    }
+}
+
 /// A heap tracker handed to C: recorded as live (see `registry`).
 fn heap_handle(b: Box<LumpedTracker>) -> *mut LumpedTracker {
     let p = Box::into_raw(b);
@@ -160,17 +179,9 @@ pub extern "C" fn lumped_tracker_new_with_dvrk_files(
 ) -> LumpedStatus {
     guard(|| {
         let o = out(out_tracker)?;
-        let path = |p: *const c_char| -> Result<std::path::PathBuf, LumpedStatus> {
-            // SAFETY: checked non-null by the caller of this closure; C promises NUL termination.
-            let s = unsafe { core::ffi::CStr::from_ptr(p) };
-            Ok(std::path::PathBuf::from(s.to_str().map_err(|_| LumpedStatus::Parse)?))
-        };
-        if arm_path.is_null() {
-            return Err(LumpedStatus::NullPointer);
-        }
-        let arm = path(arm_path)?;
-        let tool = if tool_path.is_null() { None } else { Some(path(tool_path)?) };
-        let robot = lumped_tools::dvrk::load::<Scalar>(&arm, tool.as_deref()).map_err(|_| LumpedStatus::Parse)?;
+        let arm = std::path::Path::new(c_str(arm_path)?);
+        let tool = c_str_or_null(tool_path)?.map(std::path::Path::new);
+        let robot = lumped_tools::dvrk::load::<Scalar>(arm, tool).map_err(|_| LumpedStatus::Parse)?;
         *o = heap_handle(boxed(parts_with(setup, config, Some(robot), None)?)?);
         Ok(())
     })
@@ -200,18 +211,10 @@ pub extern "C" fn lumped_tracker_new_with_dvrk_arm(
 ) -> LumpedStatus {
     guard(|| {
         let o = out(out_tracker)?;
-        let text = |p: *const c_char| -> Result<&str, LumpedStatus> {
-            // SAFETY: checked non-null below; C promises NUL termination.
-            let s = unsafe { core::ffi::CStr::from_ptr(p) };
-            s.to_str().map_err(|_| LumpedStatus::Parse)
-        };
-        if share_dir.is_null() || arm_config_path.is_null() {
-            return Err(LumpedStatus::NullPointer);
-        }
-        let share = std::path::PathBuf::from(text(share_dir)?);
-        let arm = std::path::PathBuf::from(text(arm_config_path)?);
-        let tool = if tool.is_null() { None } else { Some(text(tool)?) };
-        let robot = lumped_tools::dvrk::load_arm::<Scalar>(&share, &arm, tool).map_err(|_| LumpedStatus::Parse)?;
+        let share = std::path::Path::new(c_str(share_dir)?);
+        let arm = std::path::Path::new(c_str(arm_config_path)?);
+        let tool = c_str_or_null(tool)?;
+        let robot = lumped_tools::dvrk::load_arm::<Scalar>(share, arm, tool).map_err(|_| LumpedStatus::Parse)?;
         let skipped = u32::try_from(robot.skipped.len()).unwrap_or(u32::MAX);
         *o = heap_handle(boxed(parts_with(setup, config, Some(robot.chain), None)?)?);
         if !out_skipped_keys.is_null() {
@@ -267,13 +270,7 @@ fn sequence<'a>(s: *mut LumpedSequence) -> Result<&'a mut LumpedSequence, Lumped
 pub extern "C" fn lumped_sequence_open(path: *const c_char, out_sequence: *mut *mut LumpedSequence) -> LumpedStatus {
     guard(|| {
         let o = out(out_sequence)?;
-        if path.is_null() {
-            return Err(LumpedStatus::NullPointer);
-        }
-        // SAFETY: non-null; C promises a NUL-terminated string.
-        let p = unsafe { core::ffi::CStr::from_ptr(path) };
-        let p = p.to_str().map_err(|_| LumpedStatus::Parse)?;
-        let seq = Sequence::load(std::path::Path::new(p)).map_err(|_| LumpedStatus::Parse)?;
+        let seq = Sequence::load(std::path::Path::new(c_str(path)?)).map_err(|_| LumpedStatus::Parse)?;
         let cams = seq.header.cameras.len();
         let frames = seq
             .frames

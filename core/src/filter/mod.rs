@@ -315,11 +315,11 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
     pub fn step<R: Rng + ?Sized>(&mut self, frame: &Frame<'_, T>, rng: &mut R) -> Result<Diagnostics<T>, StepError> {
         let mut data = self.model().prepare(frame)?;
         let outlier = self.jumps(frame);
-        let (last_joints, last_camera_joints) = (self.last_joints.clone(), self.last_camera_joints.clone());
-        let held;
+        let (last, held);
         let frame = if outlier {
             // Predict from the last accepted readings, weigh by nothing.
-            held = Frame { joints: &last_joints, camera_joints: &last_camera_joints, cameras: &[] };
+            last = (self.last_joints.clone(), self.last_camera_joints.clone());
+            held = Frame { joints: &last.0, camera_joints: &last.1, cameras: &[] };
             data = self.model().prepare(&held)?;
             self.outlier_frames = self.outlier_frames.saturating_add(1);
             &held
@@ -368,30 +368,22 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             return false;
         }
         let [rev, pri] = self.config.reading_jump;
-        let far = |kind: JointKind, now: T, before: T| {
-            let d = (now - before).abs();
-            match kind {
-                JointKind::Revolute => d > rev,
-                JointKind::Prismatic => d > pri,
-            }
+        // Any reading of `robot` farther from its last accepted value than
+        // the bound of its kind; branch readings (the jaw) are angles.
+        let far = |robot: &K, now: &[T], before: &[T]| {
+            now.iter().zip(before).enumerate().any(|(k, (q, p))| {
+                let d = (*q - *p).abs();
+                match (k < robot.joint_count()).then(|| robot.joint_kind(k)) {
+                    Some(JointKind::Prismatic) => d > pri,
+                    _ => d > rev,
+                }
+            })
         };
-        let robot = &self.scene.robot;
-        let n = robot.joint_count();
-        let tool = frame.joints.iter().zip(&self.last_joints).enumerate().any(|(k, (q, p))| {
-            // Branch readings (the jaw) are angles.
-            let kind = if k < n { robot.joint_kind(k) } else { JointKind::Revolute };
-            far(kind, *q, *p)
-        });
         let arm = match &self.scene.mount {
-            crate::lumped::Mount::OnArm(a) => frame
-                .camera_joints
-                .iter()
-                .zip(&self.last_camera_joints)
-                .enumerate()
-                .any(|(k, (q, p))| far(if k < a.arm.joint_count() { a.arm.joint_kind(k) } else { JointKind::Revolute }, *q, *p)),
+            crate::lumped::Mount::OnArm(a) => far(&a.arm, frame.camera_joints, &self.last_camera_joints),
             crate::lumped::Mount::Stationary { .. } => false,
         };
-        tool || arm
+        far(&self.scene.robot, frame.joints, &self.last_joints) || arm
     }
 
     /// One weighing pass over every particle (see `update::weigh`).
