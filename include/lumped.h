@@ -85,6 +85,9 @@ typedef enum LumpedStatus {
   // `lumped_tracker_free` on a tracker from `lumped_tracker_init`: its
   // memory is the caller's, nothing was freed.
   LUMPED_STATUS_CALLER_MEMORY = 16,
+  // The frame has a time (`has_time`) that is not after the last
+  // accepted frame's, or is NaN or infinite: the frame is refused.
+  LUMPED_STATUS_TIME_NOT_INCREASING = 17,
 } LumpedStatus;
 
 // The paper's particle filter configurations.
@@ -176,8 +179,15 @@ typedef struct LumpedConfig {
   // The largest change of a reading between frames taken as motion,
   // `{revolute and jaw (rad), prismatic (m)}`; a frame that jumps farther
   // has its readings set aside as a glitch (`LumpedDiagnostics.outlier_readings`),
-  // up to 3 frames in a row. `INFINITY` turns the check off.
+  // up to 3 frames in a row. `INFINITY` turns the check off. Per
+  // `frame_period`: frames `dt` apart may move `dt / frame_period` times
+  // as far (at least the bound itself).
   double reading_jump[2];
+  // Seconds the walk deviations and `reading_jump` are given for (one
+  // frame at the camera's rate; 1/30 s by default, 1e-6 to 1000). Frames
+  // with times (`LumpedFrame.has_time`) walk with variance
+  // `dt / frame_period` times the per-frame one, at most 100 times.
+  double frame_period;
 } LumpedConfig;
 
 // One modified-DH row: `T_x(alpha, a) T_z(theta_i, d_i)` (FORMATS.md).
@@ -334,6 +344,14 @@ typedef struct LumpedFrame {
   const struct LumpedCameraFrame *cameras;
   // Number of lists.
   size_t camera_count;
+  // 1 when `time` holds the frame's time, 0 when the frame has none (a
+  // zero-initialised frame has none). With times, frames must come in
+  // increasing time (else `LUMPED_STATUS_TIME_NOT_INCREASING`) and the
+  // random walk spreads with the time since the last frame
+  // (`LumpedConfig.frame_period`); without, each frame is one period.
+  uint32_t has_time;
+  // When the frame was taken (s, any clock that does not go back).
+  double time;
 } LumpedFrame;
 
 // What happened in one step.

@@ -3,7 +3,8 @@
 //! sequence in flash. The host tools write it from a FORMATS.md sequence
 //! (`lumped_tools::blob`). Keypoints are not carried.
 //!
-//! Little-endian; every real an `f32`. In order: `"LMPD"`, version `u16` (2);
+//! Little-endian; every real an `f32` (but frame times, `f64`). In order:
+//! `"LMPD"`, version `u16` (3);
 //! mode `u8` (0 Lumped, 1 Lumped + joints, 2 All Unknowns), n_b `u8`,
 //! particles `u16`, seed `u64`; the robot as a *chain*: row count `u8`, per
 //! row kind `u8` (0 revolute, 1 prismatic) and alpha, a, theta, d, offset;
@@ -19,9 +20,10 @@
 //! camera-joint walk std and camera-joint noise std, point gamma, point
 //! gate, edge gamma rho, edge gamma phi, edge gate, keypoint gamma,
 //! keypoint clip, lost-after `u16`, max stages `u8`, stage jitter, init
-//! tries `u8`, step tries `u8`, noise search `u8`; then the frame count
-//! `u16` and per frame the readings and the camera-arm readings (lists)
-//! and, per camera, points and edges (each count `u8` + 2 values per item).
+//! tries `u8`, step tries `u8`, noise search `u8`, frame period; then the
+//! frame count `u16` and per frame its time (`f64`, s), the readings and the
+//! camera-arm readings (lists) and, per camera, points and edges (each
+//! count `u8` + 2 values per item).
 
 use crate::camera::{Camera, Intrinsics, Rig, MAX_CAMERAS};
 use crate::features::{Cylinder, PointFeature, ToolModel};
@@ -36,7 +38,7 @@ use nalgebra::Vector3;
 /// Why a blob was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BlobError {
-    /// Not a lumped blob of version 2.
+    /// Not a lumped blob of version 3.
     Magic,
     /// It ends early, or a count exceeds a capacity.
     Truncated,
@@ -70,6 +72,14 @@ impl<'a> Reader<'a> {
         let mut a = [0u8; 8];
         a.copy_from_slice(self.take(8)?);
         Ok(u64::from_le_bytes(a))
+    }
+    fn time(&mut self) -> Result<f64, BlobError> {
+        let x = f64::from_bits(self.u64()?);
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(BlobError::Invalid)
+        }
     }
     fn real<T: Real>(&mut self) -> Result<T, BlobError> {
         let s = self.take(4)?;
@@ -142,7 +152,7 @@ impl<'a> Blob<'a> {
     /// Checks the whole blob once (scene, settings and every frame).
     pub fn parse(bytes: &'a [u8]) -> Result<Self, BlobError> {
         let mut r = Reader { b: bytes };
-        if r.take(4)? != b"LMPD" || r.u16()? != 2 {
+        if r.take(4)? != b"LMPD" || r.u16()? != 3 {
             return Err(BlobError::Magic);
         }
         let mode = match r.u8()? {
@@ -258,6 +268,7 @@ fn read_config<T: Real>(r: &mut Reader<'_>, mode: Mode) -> Result<Config<T>, Blo
     c.init_tries = r.u8()? as usize;
     c.step_tries = r.u8()? as usize;
     c.noise_search = r.u8()? as usize;
+    c.frame_period = r.real()?;
     Ok(c)
 }
 
@@ -274,6 +285,8 @@ pub struct BlobFrame<T> {
     pub edges: [Vec<[T; 2], MAX_DETECTIONS>; MAX_CAMERAS],
     /// Cameras in use.
     pub cameras: usize,
+    /// The frame's time (s).
+    pub time: Option<f64>,
 }
 
 impl<T: Real> BlobFrame<T> {
@@ -301,9 +314,11 @@ impl<T: Real> Iterator for Frames<'_, T> {
         }
         self.left -= 1;
         let mut read = || -> Result<BlobFrame<T>, BlobError> {
+            let time = Some(self.r.time()?);
             let joints = self.r.list()?;
             let camera_joints = self.r.list()?;
-            let mut f = BlobFrame { joints, camera_joints, points: Default::default(), edges: Default::default(), cameras: self.cameras };
+            let mut f =
+                BlobFrame { joints, camera_joints, points: Default::default(), edges: Default::default(), cameras: self.cameras, time };
             // `cameras` is the rig's count, at most MAX_CAMERAS.
             for (points, edges) in f.points.iter_mut().zip(f.edges.iter_mut()).take(self.cameras) {
                 *points = self.r.pairs()?;

@@ -90,7 +90,7 @@
 //!         CameraObservations { points: &left_pts, ..Default::default() },
 //!         CameraObservations { points: &right_pts, ..Default::default() },
 //!     ];
-//!     tracker.step(&Frame { joints: &q, camera_joints: &[], cameras: &cams }, &mut rng).unwrap();
+//!     tracker.step(&Frame { joints: &q, camera_joints: &[], cameras: &cams, time: None }, &mut rng).unwrap();
 //! }
 //! let q = [0.1 * (2.9f64).sin(), 0.3];
 //! use lumped::Kinematics;

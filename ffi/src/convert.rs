@@ -193,6 +193,7 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         threads: c.threads as usize,
         // Infinite is allowed (the check off); NaN is refused by validation.
         reading_jump: c.reading_jump.map(r),
+        frame_period: r(c.frame_period),
     };
     let particles = c.particles as usize;
     if particles == 0 || particles > LUMPED_MAX_PARTICLES {
@@ -218,6 +219,7 @@ pub(crate) fn step_status(e: StepError) -> LumpedStatus {
         StepError::TooManyDetections => LumpedStatus::TooManyDetections,
         StepError::InvalidConfidence => LumpedStatus::InvalidConfidence,
         StepError::OutsideLimits => LumpedStatus::OutsideLimits,
+        StepError::TimeNotIncreasing => LumpedStatus::TimeNotIncreasing,
     }
 }
 

@@ -356,6 +356,8 @@ pub extern "C" fn lumped_sequence_frame(
             camera_joint_count: f.camera_joints.len(),
             cameras: f.cameras.as_ptr(),
             camera_count: f.cameras.len(),
+            has_time: 1,
+            time: f.t,
         };
         if !out_time.is_null() {
             *out(out_time)? = f.t;

@@ -346,8 +346,13 @@ pub extern "C" fn lumped_tracker_step(
         let diag_out = if out_diagnostics.is_null() { None } else { Some(out(out_diagnostics)?) };
         let mut det = Detections::new();
         let (joints, camera_joints) = frame_from_c(f, &mut det)?;
+        let time = match f.has_time {
+            0 => None,
+            1 => Some(f.time),
+            _ => return Err(LumpedStatus::InvalidArgument),
+        };
         let obs = det.observations();
-        let core_frame = lumped::Frame { joints: &joints, camera_joints: &camera_joints, cameras: &obs };
+        let core_frame = lumped::Frame { joints: &joints, camera_joints: &camera_joints, cameras: &obs, time };
         let d = h.tracker.step(&core_frame, &mut h.rng).map_err(convert::step_status)?;
         if let Some(o) = diag_out {
             *o = LumpedDiagnostics::from_core(&d);

@@ -74,6 +74,9 @@ pub enum LumpedStatus {
     /// `lumped_tracker_free` on a tracker from `lumped_tracker_init`: its
     /// memory is the caller's, nothing was freed.
     CallerMemory = 16,
+    /// The frame has a time (`has_time`) that is not after the last
+    /// accepted frame's, or is NaN or infinite: the frame is refused.
+    TimeNotIncreasing = 17,
 }
 
 /// How far outside its joint limits a reading may be, as a fraction of the
@@ -86,7 +89,7 @@ impl LumpedStatus {
     /// The status for an integer code from C.
     pub fn from_code(c: i32) -> Option<Self> {
         use LumpedStatus::*;
-        [Ok, NullPointer, Misaligned, InvalidHandle, InvalidLength, NotFinite, NotRigid, InvalidArgument, BufferTooSmall, Setup, TooManyDetections, InvalidConfidence, NoFrameYet, Parse, Panic, OutsideLimits, CallerMemory]
+        [Ok, NullPointer, Misaligned, InvalidHandle, InvalidLength, NotFinite, NotRigid, InvalidArgument, BufferTooSmall, Setup, TooManyDetections, InvalidConfidence, NoFrameYet, Parse, Panic, OutsideLimits, CallerMemory, TimeNotIncreasing]
             .into_iter()
             .find(|s| *s as i32 == c)
     }
@@ -112,6 +115,7 @@ impl LumpedStatus {
             Panic => "internal error (please report)\0",
             OutsideLimits => "a reading is outside its joint limits\0",
             CallerMemory => "the tracker is in caller memory: nothing to free\0",
+            TimeNotIncreasing => "the frame's time is not after the last frame's\0",
         }
     }
 }
@@ -329,8 +333,15 @@ pub struct LumpedConfig {
     /// The largest change of a reading between frames taken as motion,
     /// `{revolute and jaw (rad), prismatic (m)}`; a frame that jumps farther
     /// has its readings set aside as a glitch (`LumpedDiagnostics.outlier_readings`),
-    /// up to 3 frames in a row. `INFINITY` turns the check off.
+    /// up to 3 frames in a row. `INFINITY` turns the check off. Per
+    /// `frame_period`: frames `dt` apart may move `dt / frame_period` times
+    /// as far (at least the bound itself).
     pub reading_jump: [f64; 2],
+    /// Seconds the walk deviations and `reading_jump` are given for (one
+    /// frame at the camera's rate; 1/30 s by default, 1e-6 to 1000). Frames
+    /// with times (`LumpedFrame.has_time`) walk with variance
+    /// `dt / frame_period` times the per-frame one, at most 100 times.
+    pub frame_period: f64,
 }
 
 fn pad(v: &[f64]) -> [f64; LUMPED_MAX_READINGS] {
@@ -382,6 +393,7 @@ impl LumpedConfig {
             },
             threads: c.threads as u32,
             reading_jump: c.reading_jump,
+            frame_period: c.frame_period,
         }
     }
 }
@@ -435,6 +447,14 @@ pub struct LumpedFrame {
     pub cameras: *const LumpedCameraFrame,
     /// Number of lists.
     pub camera_count: usize,
+    /// 1 when `time` holds the frame's time, 0 when the frame has none (a
+    /// zero-initialised frame has none). With times, frames must come in
+    /// increasing time (else `LUMPED_STATUS_TIME_NOT_INCREASING`) and the
+    /// random walk spreads with the time since the last frame
+    /// (`LumpedConfig.frame_period`); without, each frame is one period.
+    pub has_time: u32,
+    /// When the frame was taken (s, any clock that does not go back).
+    pub time: f64,
 }
 
 /// What happened in one step.

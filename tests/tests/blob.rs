@@ -31,7 +31,7 @@ fn blob_round_trips_and_runs_like_the_sequence() {
         for f in blob.frames::<f32>() {
             let f = f.unwrap();
             let obs = f.observations();
-            t.step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs }, &mut rng).unwrap();
+            t.step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time: f.time }, &mut rng).unwrap();
             from_blob.push(t.estimate().lumped);
         }
         seq.frames.truncate(20);

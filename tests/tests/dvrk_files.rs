@@ -209,7 +209,7 @@ fn readings_outside_the_files_limits_are_refused() {
     let obs = input.observations();
     let mut q = input.joints.clone();
     let step = |t: &mut Tracker<f64, lumped::DhChain<f64>, 64, 16>, q: &[f64], rng: &mut rand_xoshiro::Xoshiro256PlusPlus| {
-        t.step(&Frame { joints: q, camera_joints: &[], cameras: &obs }, rng).map(|_| ())
+        t.step(&Frame { joints: q, camera_joints: &[], cameras: &obs, time: None }, rng).map(|_| ())
     };
     for bad in [115.0, q[2] + 0.2, 0.24 + 0.02] {
         q[2] = bad;

@@ -52,7 +52,7 @@ fn keypoints_with_confidences_track_the_tool() {
             per_cam.push(dets);
         }
         let obs: Vec<_> = per_cam.iter().map(|k| CameraObservations { keypoints: k, ..Default::default() }).collect();
-        let d = tracker.step(&Frame { joints: &f.joints, camera_joints: &[], cameras: &obs }, &mut rng).unwrap();
+        let d = tracker.step(&Frame { joints: &f.joints, camera_joints: &[], cameras: &obs, time: Some(f.t) }, &mut rng).unwrap();
         assert!(d.skipped_detections >= 2 && d.keypoints_used > 0);
         poses.push(tracker.camera_from_end_effector().unwrap());
     }

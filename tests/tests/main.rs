@@ -16,4 +16,5 @@ mod reproduction;
 mod robustness;
 mod simulator;
 mod threads_and_storage;
+mod time;
 mod tracking_accuracy;

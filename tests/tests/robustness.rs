@@ -56,8 +56,8 @@ fn f32_and_f64_agree() {
         let d64 = owned::<f64>(&seq, f);
         let d32 = owned::<f32>(&seq, f);
         let (o64, o32) = (d64.observations(), d32.observations());
-        let fr64 = Frame { joints: &d64.joints, camera_joints: &d64.camera_joints, cameras: &o64 };
-        let fr32 = Frame { joints: &d32.joints, camera_joints: &d32.camera_joints, cameras: &o32 };
+        let fr64 = Frame { joints: &d64.joints, camera_joints: &d64.camera_joints, cameras: &o64, time: d64.time };
+        let fr32 = Frame { joints: &d32.joints, camera_joints: &d32.camera_joints, cameras: &o32, time: d32.time };
         let a = t64.log_likelihood_of(&fr64, &lumped, &e).unwrap();
         let b = t32.log_likelihood_of(&fr32, &lumped.map(|x| x as f32), &e.iter().map(|&x| x as f32).collect::<Vec<_>>()).unwrap();
         assert!((a - b as f64).abs() < 2e-3 * (1.0 + a.abs()), "{a} vs {b}");
@@ -91,7 +91,9 @@ fn a_million_f32_steps_stay_finite() {
         let obs = d.observations();
         // Every third frame sees nothing: prediction only, the walk keeps going.
         let cams = if i % 3 == 0 { &obs[..0] } else { &obs[..] };
-        let diag = t.step(&Frame { joints: &d.joints, camera_joints: &d.camera_joints, cameras: cams }, &mut rng).unwrap();
+        // Times at 30 frames/s on, while the frames cycle.
+        let time = Some(i as f64 / 30.0);
+        let diag = t.step(&Frame { joints: &d.joints, camera_joints: &d.camera_joints, cameras: cams, time }, &mut rng).unwrap();
         assert!(diag.effective_particles.is_finite() && diag.log_likelihood.is_finite(), "step {i}");
         if i % 100_000 == 0 || i == 999_999 {
             let e = t.estimate();
@@ -108,7 +110,7 @@ fn bad_frames_are_refused_and_leave_the_tracker_untouched() {
     let (mut t, mut rng) = tracker::<f64>(&seq, Mode::LumpedJoints, 9);
     let good = owned::<f64>(&seq, &seq.frames[0]);
     let obs = good.observations();
-    t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &obs }, &mut rng).unwrap();
+    t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &obs, time: good.time }, &mut rng).unwrap();
     let before = t.clone();
     let check = |t: &Small<f64>, r: Result<_, StepError>, want: StepError| {
         assert_eq!(r.map(|_| ()), Err(want));
@@ -116,37 +118,44 @@ fn bad_frames_are_refused_and_leave_the_tracker_untouched() {
     };
     let mut nan = good.joints.clone();
     nan[3] = f64::NAN;
-    let r = t.step(&Frame { joints: &nan, camera_joints: &[], cameras: &obs }, &mut rng);
+    let r = t.step(&Frame { joints: &nan, camera_joints: &[], cameras: &obs, time: None }, &mut rng);
     check(&t, r, StepError::NotFinite);
-    let r = t.step(&Frame { joints: &good.joints[..6], camera_joints: &[], cameras: &obs }, &mut rng);
+    let r = t.step(&Frame { joints: &good.joints[..6], camera_joints: &[], cameras: &obs, time: good.time }, &mut rng);
     check(&t, r, StepError::WrongReadingCount);
-    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[0.0], cameras: &obs }, &mut rng);
+    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[0.0], cameras: &obs, time: good.time }, &mut rng);
     check(&t, r, StepError::WrongCameraReadingCount);
     let many = vec![[100.0, 100.0]; 33];
     let crowd = [CameraObservations { points: &many, ..Default::default() }];
-    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &crowd }, &mut rng);
+    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &crowd, time: good.time }, &mut rng);
     check(&t, r, StepError::TooManyDetections);
     let inf = [[f64::INFINITY, 3.0]];
     let bad_edge = [CameraObservations { edges: &inf, ..Default::default() }];
-    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &bad_edge }, &mut rng);
+    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &bad_edge, time: good.time }, &mut rng);
     check(&t, r, StepError::NotFinite);
     let kp = [KeypointDetection { id: 0, uv: [10.0, 10.0], confidence: 1.5 }];
     let bad_kp = [CameraObservations { keypoints: &kp, ..Default::default() }];
-    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &bad_kp }, &mut rng);
+    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &bad_kp, time: good.time }, &mut rng);
     check(&t, r, StepError::InvalidConfidence);
     let three = [obs[0], obs[1], obs[0]];
-    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &three }, &mut rng);
+    let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &three, time: good.time }, &mut rng);
     check(&t, r, StepError::TooManyCameras);
+    // Times: not after the last accepted frame's, or not finite.
+    let t0 = good.time.unwrap();
+    for bad in [t0, t0 - 1.0, f64::NAN, f64::INFINITY, -f64::INFINITY] {
+        let r = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &obs, time: Some(bad) }, &mut rng);
+        check(&t, r, StepError::TimeNotIncreasing);
+    }
 
     // An empty frame is not an error: it predicts and carries on.
-    let d = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &[] }, &mut rng).unwrap();
+    let period = t.config().frame_period;
+    let d = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &[], time: Some(t0 + period) }, &mut rng).unwrap();
     assert!(!d.updated && d.stages == 0);
     // Detections outside the image are skipped and counted, the rest used.
     let mut pts = good.points[0].clone();
     pts.push([-5.0, 10.0]);
     pts.push([10.0, 900.0]);
     let mixed = [CameraObservations { points: &pts, edges: &good.edges[0], keypoints: &[] }];
-    let d = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &mixed }, &mut rng).unwrap();
+    let d = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &mixed, time: Some(t0 + 2.0 * period) }, &mut rng).unwrap();
     assert_eq!(d.skipped_detections, 2);
     assert!(d.updated && d.points_associated > 0);
 }
@@ -184,7 +193,7 @@ fn a_lost_tool_is_reported_and_reinitialisation_recovers() {
     let joints = &seq.frames[0].joints;
     let mut lost_at = None;
     for i in 0..lost_after + 5 {
-        let d = t.step(&Frame { joints, camera_joints: &[], cameras: &far }, &mut rng).unwrap();
+        let d = t.step(&Frame { joints, camera_joints: &[], cameras: &far, time: None }, &mut rng).unwrap();
         assert_eq!(d.points_associated, 0);
         if d.lost && lost_at.is_none() {
             lost_at = Some(i + 1);
@@ -198,7 +207,7 @@ fn a_lost_tool_is_reported_and_reinitialisation_recovers() {
     for f in seq.frames.iter().take(30) {
         let d = owned::<f64>(&seq, f);
         let o = d.observations();
-        let diag = t.step(&Frame { joints: &d.joints, camera_joints: &[], cameras: &o }, &mut rng).unwrap();
+        let diag = t.step(&Frame { joints: &d.joints, camera_joints: &[], cameras: &o, time: d.time }, &mut rng).unwrap();
         assert!(!diag.lost);
     }
 }
@@ -247,7 +256,7 @@ fn a_tracker_built_in_place_over_garbage_equals_one_built_by_value() {
     for f in seq.frames.iter().take(20) {
         let input = owned::<f64>(&seq, f);
         let obs = input.observations();
-        let frame = Frame { joints: &input.joints, camera_joints: &input.camera_joints, cameras: &obs };
+        let frame = Frame { joints: &input.joints, camera_joints: &input.camera_joints, cameras: &obs, time: input.time };
         by_value.step(&frame, &mut rng_a).unwrap();
         in_place.step(&frame, &mut rng_b).unwrap();
         assert_eq!(in_place.estimate().lumped.map(f64::to_bits), by_value.estimate().lumped.map(f64::to_bits));
@@ -335,4 +344,53 @@ fn without_the_jump_bound_one_glitch_ruins_the_run() {
     let (mm, _) = lumped_tools::evaluate::converged_error(&truth, &replay_poses(&r), 105..111);
     assert!(!r.diagnostics[100].unwrap().outlier_readings);
     assert!(mm.is_nan() || mm >= 10.0 * clean_mm, "{mm} m vs clean {clean_mm} m: the glitch should have been folded in");
+}
+
+#[test]
+fn every_setting_has_a_bound_and_a_bad_one_is_named() {
+    use lumped::filter::{ConfigError, MAX_NOISE_SEARCH, MAX_STAGES, MAX_TRIES};
+    use lumped::Config;
+    let base = Config::<f64>::paper_dvrk(Mode::LumpedJoints);
+    assert_eq!(base.validate(7, 0), Ok(()));
+    type Edit = fn(&mut Config<f64>);
+    // The unbounded cases (10^9 tries, 1e300 deviations, 1e308 and
+    // 1e-300 gains), and the rest of the settings past their ranges.
+    let cases: [(&str, Edit); 18] = [
+        ("init_tries", |c| c.init_tries = 1_000_000_000),
+        ("step_tries", |c| c.step_tries = u32::MAX as usize),
+        ("max_stages", |c| c.max_stages = 1_000_000_000),
+        ("noise_search", |c| c.noise_search = 1_000_000_000),
+        ("threads", |c| c.threads = 1000),
+        ("lumped_init_std", |c| c.lumped_init_std[0] = 1e300),
+        ("lumped_walk_std", |c| c.lumped_walk_std[5] = 1e300),
+        ("joint_walk_std", |c| c.joint_walk_std[2] = 1e300),
+        ("joint_init_halfwidth", |c| c.joint_init_halfwidth[0] = -1.0),
+        ("camera_joint_noise_std", |c| c.camera_joint_noise_std[0] = f64::NAN),
+        ("point_gamma", |c| c.point_gamma = 1e308),
+        ("point_max_cost", |c| c.point_max_cost = 0.0),
+        ("edge_gamma_phi", |c| c.edge_gamma_phi = f64::INFINITY),
+        ("keypoint_gamma", |c| c.keypoint_gamma = -5.0),
+        ("stage_jitter", |c| c.stage_jitter = 1e300),
+        ("resample_threshold", |c| c.resample_threshold = 1.5),
+        ("frame_period", |c| c.frame_period = 1e-300),
+        ("reading_jump", |c| c.reading_jump[1] = f64::NAN),
+    ];
+    for (name, edit) in cases {
+        let mut c = base.clone();
+        edit(&mut c);
+        assert_eq!(c.validate(7, 0), Err(ConfigError::Invalid(name)), "{name}");
+    }
+    let mut c = base.clone();
+    c.joint_walk_std.pop();
+    assert_eq!(c.validate(7, 0), Err(ConfigError::WrongLength("joint_walk_std")));
+    // The bounds themselves are allowed.
+    let mut c = base;
+    (c.init_tries, c.step_tries, c.max_stages, c.noise_search) = (MAX_TRIES, MAX_TRIES, MAX_STAGES, MAX_NOISE_SEARCH);
+    assert_eq!(c.validate(7, 0), Ok(()));
+
+    // From a file, the message names the line and the field.
+    let mut seq = sequence("psm_stationary_seed1");
+    seq.header.filter.get_or_insert_with(Default::default).init_tries = Some(1_000_000_000);
+    let e = seq.config::<f64>(Mode::Lumped).unwrap_err().to_string();
+    assert!(e.contains("line 1") && e.contains("filter.init_tries"), "{e}");
 }

@@ -46,7 +46,7 @@ fn run_frames<P: lumped::filter::Particles<f64, HOST_STATE>>(
         .iter()
         .map(|f| {
             let obs = f.observations();
-            tracker.step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs }, rng).unwrap();
+            tracker.step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time: f.time }, rng).unwrap();
             *tracker.estimate()
         })
         .collect()

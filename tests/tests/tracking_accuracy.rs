@@ -16,7 +16,8 @@ fn run(stem: &str, mode: Mode, seed: u64, particles: Option<usize>) -> (f64, f64
 
 #[test]
 fn every_configuration_beats_calibration_only_on_every_sequence() {
-    // Medians over three seeds, so that no single lucky seed decides.
+    // Medians over three seeds (seven for the widest case), so that no
+    // single lucky seed decides.
     for stem in SEQUENCES {
         let seq = sequence(stem);
         let (cal_t, cal_r) = converged_error(&seq, &calibration_only(&seq), CONVERGED);
@@ -24,7 +25,12 @@ fn every_configuration_beats_calibration_only_on_every_sequence() {
         // and degrees away; tracking must remove most of that.
         assert!(cal_t > 3e-3 && cal_r > 0.05, "{stem}: calibration-only {cal_t} m {cal_r} rad");
         for mode in MODES {
-            let (t, r) = over_seeds(stem, mode, 0..3, None);
+            // All Unknowns with the camera on an arm spreads widely over
+            // seeds in orientation (0.7-4.4 degrees over seeds 0-9 where the
+            // calibration is 4 degrees off; issue 12): its median needs more
+            // seeds to say something.
+            let seeds = if mode == Mode::AllUnknowns && stem.contains("eye_in_hand") { 0..7 } else { 0..3 };
+            let (t, r) = over_seeds(stem, mode, seeds, None);
             let (t, r) = (t * 1e-3, r.to_radians());
             eprintln!("{stem} {mode:?}: median {:.2} mm {:.2} deg (calibration only {:.2} mm {:.2} deg)", t * 1e3, r.to_degrees(), cal_t * 1e3, cal_r.to_degrees());
             assert!(t < cal_t / 3.0, "{stem} {mode:?}: {t} m vs calibration-only {cal_t} m");

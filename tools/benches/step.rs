@@ -32,7 +32,7 @@ fn bench_one<T: Real, const N: usize>(c: &mut Criterion, group: &str, stem: &str
             let f = &data[i % data.len()];
             i += 1;
             let obs = f.observations();
-            let frame = Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs };
+            let frame = Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time: f.time };
             tracker.step(&frame, &mut rng).unwrap()
         })
     });

@@ -79,7 +79,7 @@ fn time_steps_in<T: Real + Default>(seq: &Sequence, mode: Mode, n: usize, thread
     for i in 0..warm + steps {
         let f = &inputs[i % inputs.len()];
         let obs = f.observations();
-        let frame = Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs };
+        let frame = Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time: f.time };
         let before = lumped::flops::count();
         let start = Instant::now();
         tracker.step(&frame, &mut rng).map_err(|e| format!("frame {i}: {e:?}"))?;
@@ -93,59 +93,95 @@ fn time_steps_in<T: Real + Default>(seq: &Sequence, mode: Mode, n: usize, thread
     Ok(Timing { frames, flops_per_frame })
 }
 
+/// One core's vector floating-point throughput, per precision.
+#[derive(Debug, Clone, Copy)]
+pub struct Peak {
+    /// f64 operations per second.
+    pub f64: f64,
+    /// f32 operations per second.
+    pub f32: f64,
+    /// The instruction set the kernel ran in.
+    pub isa: &'static str,
+}
+
 /// One core's vector floating-point throughput (operations per second):
-/// independent chains of fused multiply-adds on lane vectors, in the widest
-/// SIMD this processor has (the same run-time choice the step makes), two
-/// operations per multiply-add. A ceiling the step's code, which has no
-/// fused operations and must also load, compare and branch, cannot reach.
-pub fn fma_throughput() -> f64 {
-    const CHAINS: usize = 8;
-    const LANES: usize = 8;
-    const ROUNDS: usize = 20_000_000;
-    #[inline(always)]
-    fn kernel(seed: f64) -> f64 {
-        let mut acc = [[seed; LANES]; CHAINS];
-        let (a, b) = (std::hint::black_box(0.999_999_9), std::hint::black_box(1e-7));
-        for _ in 0..ROUNDS / LANES / CHAINS {
-            for c in acc.iter_mut() {
-                for x in c.iter_mut() {
-                    *x = x.mul_add(a, b);
+/// twelve independent chains of fused multiply-adds, written with the
+/// processor's vector intrinsics in the widest SIMD it has (AVX-512, else
+/// AVX2 with FMA), two operations per multiply-add and lane. Twelve chains
+/// cover the multiply-add's latency on both ports, so this is the peak: a
+/// ceiling the step's code, which must also load, compare and branch,
+/// cannot reach. (A version in plain Rust lane loops was not vectorised by
+/// the compiler and measured 5.4 Gflop/s, an eighth of the f64 peak.)
+pub fn fma_throughput() -> Peak {
+    // Multiply-adds per chain and run.
+    const ROUNDS: usize = 2_000_000;
+    #[cfg(target_arch = "x86_64")]
+    mod x86 {
+        use std::arch::x86_64::*;
+        macro_rules! chains {
+            ($name:ident, $feat:literal, $ty:ty, $set1:ident, $fma:ident, $add:ident, $store:ident, $el:ty, $lanes:expr) => {
+                #[target_feature(enable = $feat)]
+                pub fn $name(seed: $el, rounds: usize) -> $el {
+                    let (a, b) = ($set1(std::hint::black_box(0.999_999 as $el)), $set1(std::hint::black_box(1e-7 as $el)));
+                    let mut acc: [$ty; 12] = [$set1(seed); 12];
+                    for _ in 0..rounds {
+                        for x in acc.iter_mut() {
+                            *x = $fma(*x, a, b);
+                        }
+                    }
+                    let mut s = acc[0];
+                    for x in &acc[1..] {
+                        s = $add(s, *x);
+                    }
+                    let mut out = [0 as $el; $lanes];
+                    // SAFETY: `out` has the vector's size.
+                    unsafe { $store(out.as_mut_ptr(), s) };
+                    out.iter().sum()
                 }
-            }
+            };
         }
-        acc.iter().flatten().sum()
+        chains!(f64_512, "avx512f", __m512d, _mm512_set1_pd, _mm512_fmadd_pd, _mm512_add_pd, _mm512_storeu_pd, f64, 8);
+        chains!(f32_512, "avx512f", __m512, _mm512_set1_ps, _mm512_fmadd_ps, _mm512_add_ps, _mm512_storeu_ps, f32, 16);
+        chains!(f64_256, "avx2,fma", __m256d, _mm256_set1_pd, _mm256_fmadd_pd, _mm256_add_pd, _mm256_storeu_pd, f64, 4);
+        chains!(f32_256, "avx2,fma", __m256, _mm256_set1_ps, _mm256_fmadd_ps, _mm256_add_ps, _mm256_storeu_ps, f32, 8);
     }
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,fma")]
-    fn avx512(seed: f64) -> f64 {
-        kernel(seed)
-    }
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn avx2(seed: f64) -> f64 {
-        kernel(seed)
-    }
-    let run = |seed: f64| -> f64 {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
-                // SAFETY: the processor has the features.
-                return unsafe { avx512(seed) };
-            }
-            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                // SAFETY: the processor has the features.
-                return unsafe { avx2(seed) };
-            }
+    // Operations per second of `run(seed)` doing `ops` operations: best of
+    // five (the machine is shared; the peak is what it can do).
+    let best = |ops: f64, run: &dyn Fn(f64)| {
+        let mut best = 0.0f64;
+        for k in 0..5 {
+            let start = Instant::now();
+            run(1.0 + k as f64);
+            best = best.max(ops / start.elapsed().as_secs_f64());
         }
-        kernel(seed)
+        best
     };
-    // Best of five (the machine is shared; the peak is what it can do).
-    let mut best = 0.0f64;
-    for k in 0..5 {
-        let start = Instant::now();
-        std::hint::black_box(run(std::hint::black_box(1.0 + k as f64)));
-        let s = start.elapsed().as_secs_f64();
-        best = best.max(2.0 * (ROUNDS / LANES / CHAINS * LANES * CHAINS) as f64 / s);
+    let ops = |lanes: usize| (2 * 12 * lanes * ROUNDS) as f64;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor has the features (checked above).
+            let f64 = best(ops(8), &|s| { std::hint::black_box(unsafe { x86::f64_512(s, ROUNDS) }); });
+            let f32 = best(ops(16), &|s| { std::hint::black_box(unsafe { x86::f32_512(s as f32, ROUNDS) }); });
+            return Peak { f64, f32, isa: "AVX-512" };
+        }
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the processor has the features (checked above).
+            let f64 = best(ops(4), &|s| { std::hint::black_box(unsafe { x86::f64_256(s, ROUNDS) }); });
+            let f32 = best(ops(8), &|s| { std::hint::black_box(unsafe { x86::f32_256(s as f32, ROUNDS) }); });
+            return Peak { f64, f32, isa: "AVX2+FMA" };
+        }
     }
-    best
+    // No vector kernel for this processor: scalar multiply-adds.
+    let scalar = |s: f64| {
+        let mut acc = [s; 12];
+        for _ in 0..ROUNDS {
+            for x in acc.iter_mut() {
+                *x = x.mul_add(std::hint::black_box(0.999_999), 1e-7);
+            }
+        }
+        std::hint::black_box(acc);
+    };
+    let f64 = best(ops(1), &scalar);
+    Peak { f64, f32: f64, isa: "scalar" }
 }

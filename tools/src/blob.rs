@@ -93,7 +93,7 @@ pub fn encode(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usi
     // Validate the scene as the tracker will see it.
     seq.scene::<f64>()?;
     let mut o = Out(b"LMPD".to_vec());
-    o.0.extend_from_slice(&2u16.to_le_bytes());
+    o.0.extend_from_slice(&3u16.to_le_bytes());
     o.0.push(mode_code(mode));
     o.u8(h.n_b, "n_b")?;
     o.0.extend_from_slice(&particles.to_le_bytes());
@@ -153,9 +153,11 @@ pub fn encode(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usi
     o.u8(config.init_tries, "init_tries")?;
     o.u8(config.step_tries, "step_tries")?;
     o.u8(config.noise_search, "noise_search")?;
+    o.f(config.frame_period);
     let n = frames.min(seq.frames.len());
     o.0.extend_from_slice(&u16::try_from(n).map_err(|_| err("frames", "more than 65535 frames"))?.to_le_bytes());
     for f in &seq.frames[..n] {
+        o.0.extend_from_slice(&f.t.to_le_bytes());
         o.list(&f.joints, "joints")?;
         o.list(&f.camera_joints, "camera_joints")?;
         for c in 0..h.cameras.len() {
@@ -170,6 +172,11 @@ pub fn encode(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usi
 /// parses back to exactly that value.
 fn c_real(x: f64) -> String {
     format!("{:?}", x as f32 as f64)
+}
+
+/// A frame time as the blob stores it (f64), exactly.
+fn c_time(t: f64) -> String {
+    format!("{t:?}")
 }
 
 fn c_reals(xs: &[f64]) -> String {
@@ -267,6 +274,7 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
         ("keypoint_gamma", config.keypoint_gamma),
         ("keypoint_max_cost", config.keypoint_max_cost),
         ("stage_jitter", config.stage_jitter),
+        ("frame_period", config.frame_period),
     ] {
         let _ = writeln!(w, "    c->{name} = {};", c_real(x));
     }
@@ -296,7 +304,7 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
     }
     let _ = writeln!(w, "\nstatic const LumpedFrame seq_frames[SEQ_FRAMES] = {{");
     for (i, f) in seq.frames[..n].iter().enumerate() {
-        let _ = writeln!(w, "    {{seq_joints_{i}, {}, 0, 0, seq_cameras_{i}, {}}},", f.joints.len(), h.cameras.len());
+        let _ = writeln!(w, "    {{seq_joints_{i}, {}, 0, 0, seq_cameras_{i}, {}, 1, {}}},", f.joints.len(), h.cameras.len(), c_time(f.t));
     }
     let _ = writeln!(w, "}};");
     Ok(s)

@@ -323,6 +323,9 @@ pub struct FilterDesc {
     /// Extension (optional): `[rad, m]`, see `lumped::Config::reading_jump`.
     #[serde(default)]
     pub reading_jump: Option<[f64; 2]>,
+    /// Extension (optional): seconds, see `lumped::Config::frame_period`.
+    #[serde(default)]
+    pub frame_period: Option<f64>,
     /// Extension (optional): see `lumped::Config::init_tries`.
     pub init_tries: Option<usize>,
     /// Extension (optional): see `lumped::Config::step_tries`.
@@ -591,6 +594,7 @@ impl Sequence {
         set(&mut c.keypoint_gamma, f.keypoint_gamma);
         set(&mut c.keypoint_max_cost, f.keypoint_max_cost);
         set(&mut c.stage_jitter, f.stage_jitter);
+        set(&mut c.frame_period, f.frame_period);
         if let Some(j) = f.reading_jump {
             c.reading_jump = j.map(T::of);
         }
@@ -605,7 +609,12 @@ impl Sequence {
                 return Err(err(1, "filter.keypoint_combination", format!("unknown combination {other:?} (sum or product)")))
             }
         }
-        c.validate(n, nc).map_err(|e| err(1, "filter", format!("{e:?}: every per-joint list must have one entry per reading")))?;
+        c.validate(n, nc).map_err(|e| {
+            let name = match e {
+                lumped::filter::ConfigError::Invalid(name) | lumped::filter::ConfigError::WrongLength(name) => name,
+            };
+            err(1, format!("filter.{name}"), e.to_string())
+        })?;
         Ok(c)
     }
 }

@@ -136,7 +136,12 @@ fn cmd_bench(args: &[String]) -> Result<(), String> {
         None => Default::default(),
     };
     let peak = fma_throughput();
-    println!("One core's vector throughput (fused multiply-adds, widest SIMD): {:.1} Gflop/s\n", peak / 1e9);
+    println!(
+        "One core's peak vector throughput (fused multiply-adds, {}): {:.1} Gflop/s in f64, {:.1} Gflop/s in f32\n",
+        peak.isa,
+        peak.f64 / 1e9,
+        peak.f32 / 1e9
+    );
     let counts: &[usize] = if quick { &[100, 1000] } else { &[100, 1000, 10_000, 100_000] };
     println!("| configuration | camera | precision | N | per frame: median [p10, p90] | per particle | flops per particle | x limit |");
     println!("|---|---|---|---|---|---|---|---|");
@@ -150,6 +155,7 @@ fn cmd_bench(args: &[String]) -> Result<(), String> {
                     let t = time_steps(seq, mode, single, n, 1, warm, steps)?;
                     let med = t.quantile(0.5);
                     let per_particle = flops.get(&key(mname, sname, prec)).and_then(|v| v.as_f64());
+                    let peak = if single { peak.f32 } else { peak.f64 };
                     let limit = per_particle.map_or("-".into(), |f| format!("{:.0}x", med / (f * n as f64 / peak)));
                     println!(
                         "| {mname} | {sname} | {prec} | {n} | {} [{}, {}] | {:.3} us | {} | {limit} |",

@@ -105,6 +105,8 @@ pub struct FrameInput<T> {
     pub edges: Vec<Vec<[T; 2]>>,
     /// Keypoints per camera.
     pub keypoints: Vec<Vec<KeypointDetection<T>>>,
+    /// The frame's time `t` (s).
+    pub time: Option<f64>,
 }
 
 impl<T: Real> FrameInput<T> {
@@ -133,6 +135,7 @@ impl<T: Real> FrameInput<T> {
             points: per(&f.points),
             edges: per(&f.edges),
             keypoints,
+            time: Some(f.t),
         }
     }
 
@@ -164,7 +167,7 @@ fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Rep
     for (i, f) in seq.frames.iter().enumerate() {
         let input = FrameInput::<T>::of(f, cameras);
         let obs = input.observations();
-        let frame = Frame { joints: &input.joints, camera_joints: &input.camera_joints, cameras: &obs };
+        let frame = Frame { joints: &input.joints, camera_joints: &input.camera_joints, cameras: &obs, time: input.time };
         let start = Instant::now();
         let result = tracker.step(&frame, &mut rng);
         let step_us = start.elapsed().as_secs_f64() * 1e6;

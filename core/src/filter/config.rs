@@ -119,19 +119,79 @@ pub struct Config<T> {
     /// readings are taken (the arm really moved, e.g. while the tracker was
     /// paused). Infinite values turn the check off.
     pub reading_jump: [T; 2],
+    /// The time, in seconds, that the walk deviations (`*_walk_std`) and
+    /// `reading_jump` are given for: one frame at the camera's rate (1/30 s,
+    /// the paper's). A frame with a time `dt` after the last one walks with
+    /// variance `dt / frame_period` times the per-frame one (see
+    /// [`Frame::time`](crate::filter::Frame::time)). Between
+    /// [`MIN_FRAME_PERIOD`] and [`MAX_FRAME_PERIOD`].
+    pub frame_period: T,
 }
 
 /// Frames in a row whose readings may be set aside as outliers (see
 /// [`Config::reading_jump`]) before they are taken as the arm's motion.
 pub const OUTLIER_PATIENCE: u8 = 3;
 
-/// Why a configuration was rejected.
+/// The most frame periods one step's walk spans: a longer gap between two
+/// frames walks as this many (standard deviations 10 times the per-frame
+/// ones), which spreads the particles about as widely as the initial draw
+/// for the paper's settings; beyond that, a wider walk only scatters them.
+pub const MAX_WALK_PERIODS: f64 = 100.0;
+
+/// Bounds of [`Config::frame_period`], in seconds.
+pub const MIN_FRAME_PERIOD: f64 = 1e-6;
+/// See [`MIN_FRAME_PERIOD`].
+pub const MAX_FRAME_PERIOD: f64 = 1e3;
+
+/// Most update stages per frame ([`Config::max_stages`]).
+pub const MAX_STAGES: usize = 16;
+/// Most candidates per particle slot ([`Config::init_tries`], [`Config::step_tries`]).
+pub const MAX_TRIES: usize = 64;
+/// Most draws per round of the camera-noise fit ([`Config::noise_search`]).
+pub const MAX_NOISE_SEARCH: usize = 1024;
+/// Largest standard deviation or half-width of any state (rad or m): far
+/// beyond any calibration or reading error, small enough that sums of
+/// squares of draws stay finite in f32.
+pub const MAX_SPREAD: f64 = 10.0;
+/// Largest gain (`*_gamma`) or gate (`*_max_cost`) of the observation models.
+pub const MAX_GAIN: f64 = 1e6;
+/// Largest [`Config::stage_jitter`].
+pub const MAX_STAGE_JITTER: f64 = 10.0;
+
+/// Why a configuration was rejected; each names the setting (as the
+/// sequence format's `filter` block and the C header spell it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ConfigError {
-    /// A value is NaN, infinite or negative (gains and gates must be positive).
-    Invalid,
+    /// The setting's value is NaN, infinite, or outside its documented
+    /// range (the `MAX_*` and `MIN_*` bounds of this module; gains and
+    /// gates must be positive, deviations non-negative).
+    Invalid(&'static str),
     /// A per-reading list's length differs from the robot's reading count.
-    WrongLength,
+    WrongLength(&'static str),
+}
+
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Invalid(name) => write!(f, "filter setting `{name}` is NaN, infinite or outside its range"),
+            Self::WrongLength(name) => write!(f, "filter setting `{name}` needs one value per reading of its robot"),
+        }
+    }
+}
+
+/// The worst-case work of one step under a configuration, in particle
+/// evaluations (the observation models on one particle), counted from the
+/// settings: the first frame after (re-)initialisation weighs `init_tries`
+/// candidates per particle, a later one `step_tries` (each with up to
+/// `noise_search` noise draws on a camera arm, two rounds, on the best
+/// particle only), and every further stage one more evaluation per
+/// particle. A step's time is this count times one evaluation's (see the
+/// benchmark), so bounded settings bound the step.
+pub fn worst_case_evaluations<T>(config: &Config<T>, particles: usize) -> u64 {
+    let first = config.init_tries.max(config.step_tries) as u64;
+    let stages = config.max_stages.saturating_sub(1) as u64;
+    let noise = 2 * config.noise_search as u64;
+    (particles as u64).saturating_mul(first + stages).saturating_add(noise)
 }
 
 impl<T: Real> Config<T> {
@@ -178,62 +238,55 @@ impl<T: Real> Config<T> {
             // joint speeds (the sample sequences move at most 0.08 rad and
             // 5 mm per frame), far below a glitch's size.
             reading_jump: [T::of(0.5), T::of(0.05)],
+            // The experiments' camera rate (30 frames/s).
+            frame_period: T::of(1.0 / 30.0),
         }
     }
 
-    /// Checks values and list lengths against the robot and camera arm.
+    /// Checks values and list lengths against the robot and camera arm;
+    /// the error names the first setting that fails.
     pub fn validate(&self, tool_readings: usize, camera_readings: usize) -> Result<(), ConfigError> {
-        let nonneg = |x: &T| x.is_finite() && *x >= T::zero();
-        let pos = |x: T| x.is_finite() && x > T::zero();
-        let lists_ok = self.lumped_init_std.iter().all(nonneg)
-            && self.lumped_walk_std.iter().all(nonneg)
-            && self.joint_init_halfwidth.iter().all(nonneg)
-            && self.joint_walk_std.iter().all(nonneg)
-            && self.camera_joint_init_halfwidth.iter().all(nonneg)
-            && self.camera_joint_walk_std.iter().all(nonneg)
-            && self.camera_joint_noise_std.iter().all(nonneg);
-        let scalars_ok = [
-            self.point_gamma,
-            self.point_max_cost,
-            self.edge_gamma_rho,
-            self.edge_gamma_phi,
-            self.edge_max_cost,
-            self.keypoint_gamma,
-            self.keypoint_max_cost,
-        ]
-        .into_iter()
-        .all(pos)
-            && pos(self.resample_threshold)
-            && self.resample_threshold <= T::one()
-            && self.stage_jitter.is_finite()
-            && self.stage_jitter >= T::zero()
-            && self.max_stages >= 1
-            && self.init_tries >= 1
-            && self.step_tries >= 1
-            && (1..=MAX_THREADS).contains(&self.threads)
-            // Infinite turns the check off; NaN and <= 0 are mistakes.
-            && self.reading_jump.iter().all(|x| *x > T::zero());
-        if !(lists_ok && scalars_ok) {
-            return Err(ConfigError::Invalid);
-        }
-        let tool_needed = self.mode != Mode::Lumped;
-        if tool_needed
-            && (self.joint_init_halfwidth.len() != tool_readings
-                || self.joint_walk_std.len() != tool_readings)
-        {
-            return Err(ConfigError::WrongLength);
+        let spread = |x: &T| x.is_finite() && *x >= T::zero() && x.to_f64() <= MAX_SPREAD;
+        let gain = |x: &T| x.is_finite() && *x > T::zero() && x.to_f64() <= MAX_GAIN;
+        let check = |ok: bool, name: &'static str| if ok { Ok(()) } else { Err(ConfigError::Invalid(name)) };
+        check(self.lumped_init_std.iter().all(spread), "lumped_init_std")?;
+        check(self.lumped_walk_std.iter().all(spread), "lumped_walk_std")?;
+        check(self.joint_init_halfwidth.iter().all(spread), "joint_init_halfwidth")?;
+        check(self.joint_walk_std.iter().all(spread), "joint_walk_std")?;
+        check(self.camera_joint_init_halfwidth.iter().all(spread), "camera_joint_init_halfwidth")?;
+        check(self.camera_joint_walk_std.iter().all(spread), "camera_joint_walk_std")?;
+        check(self.camera_joint_noise_std.iter().all(spread), "camera_joint_noise_std")?;
+        check(gain(&self.point_gamma), "point_gamma")?;
+        check(gain(&self.point_max_cost), "point_max_cost")?;
+        check(gain(&self.edge_gamma_rho), "edge_gamma_rho")?;
+        check(gain(&self.edge_gamma_phi), "edge_gamma_phi")?;
+        check(gain(&self.edge_max_cost), "edge_max_cost")?;
+        check(gain(&self.keypoint_gamma), "keypoint_gamma")?;
+        check(gain(&self.keypoint_max_cost), "keypoint_max_cost")?;
+        let fraction = self.resample_threshold;
+        check(fraction.is_finite() && fraction > T::zero() && fraction <= T::one(), "resample_threshold")?;
+        let jitter = self.stage_jitter;
+        check(jitter.is_finite() && jitter >= T::zero() && jitter.to_f64() <= MAX_STAGE_JITTER, "stage_jitter")?;
+        check((1..=MAX_STAGES).contains(&self.max_stages), "max_stages")?;
+        check((1..=MAX_TRIES).contains(&self.init_tries), "init_tries")?;
+        check((1..=MAX_TRIES).contains(&self.step_tries), "step_tries")?;
+        check(self.noise_search <= MAX_NOISE_SEARCH, "noise_search")?;
+        check((1..=MAX_THREADS).contains(&self.threads), "threads")?;
+        // Infinite turns the check off; NaN and <= 0 are mistakes.
+        check(self.reading_jump.iter().all(|x| *x > T::zero()), "reading_jump")?;
+        let period = self.frame_period.to_f64();
+        check((MIN_FRAME_PERIOD..=MAX_FRAME_PERIOD).contains(&period), "frame_period")?;
+        let length = |ok: bool, name: &'static str| if ok { Ok(()) } else { Err(ConfigError::WrongLength(name)) };
+        if self.mode != Mode::Lumped {
+            length(self.joint_init_halfwidth.len() == tool_readings, "joint_init_halfwidth")?;
+            length(self.joint_walk_std.len() == tool_readings, "joint_walk_std")?;
         }
         // On an arm every mode uses the camera-arm walk (see `Tracker::predict`).
-        let cam_needed = camera_readings > 0;
-        let noise_ok = self.camera_joint_noise_std.is_empty()
-            || self.camera_joint_noise_std.len() == camera_readings
-            || camera_readings == 0;
-        if !noise_ok
-            || cam_needed
-                && (self.camera_joint_init_halfwidth.len() != camera_readings
-                    || self.camera_joint_walk_std.len() != camera_readings)
-        {
-            return Err(ConfigError::WrongLength);
+        if camera_readings > 0 {
+            let noise = &self.camera_joint_noise_std;
+            length(noise.is_empty() || noise.len() == camera_readings, "camera_joint_noise_std")?;
+            length(self.camera_joint_init_halfwidth.len() == camera_readings, "camera_joint_init_halfwidth")?;
+            length(self.camera_joint_walk_std.len() == camera_readings, "camera_joint_walk_std")?;
         }
         Ok(())
     }

@@ -123,18 +123,29 @@ pub(super) fn arm_fk_inverse<T: Real, K: Kinematics<T>, const S: usize>(
 
 /// Features of every lane in the tool's base frame, when joint errors move
 /// them (else they are `FrameData::shared`).
-struct Features<T> {
+///
+/// 4 KiB at f64: a caller that evaluates many blocks keeps one (see
+/// [`evaluate_in`]) instead of zeroing and returning a new one per block,
+/// which cost 6% of a step in `memset` and `memmove`. [`features`] writes
+/// every entry the model has on every call (the model does not change
+/// between blocks), and the rest are never read.
+pub(super) struct Features<T> {
     points: [Points<T>; MAX_POINTS],
     cylinders: [(Points<T>, Points<T>); MAX_CYLINDERS],
     keypoints: [Points<T>; MAX_KEYPOINTS],
 }
 
+impl<T: Real> Features<T> {
+    pub(super) fn new() -> Self {
+        let z = [splat(T::zero()); 3];
+        Features { points: [z; MAX_POINTS], cylinders: [(z, z); MAX_CYLINDERS], keypoints: [z; MAX_KEYPOINTS] }
+    }
+}
+
 #[inline(always)]
-fn features<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>) -> Features<T> {
-    let z = [splat(T::zero()); 3];
-    let mut out = Features { points: [z; MAX_POINTS], cylinders: [(z, z); MAX_CYLINDERS], keypoints: [z; MAX_KEYPOINTS] };
+fn features<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>, out: &mut Features<T>) {
     let model = &m.scene.model;
-    let Some(chain) = &d.tool_chain else { return out };
+    let Some(chain) = &d.tool_chain else { return };
     let robot = &m.scene.robot;
     let (n_b, n) = (m.layout.n_b, robot.joint_count());
     let v = |x: &nalgebra::Vector3<T>| [x.x, x.y, x.z];
@@ -156,7 +167,6 @@ fn features<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &
             }
         }
     });
-    out
 }
 
 /// Pixels of points given in a camera's frame; `valid` where in front of it.
@@ -212,6 +222,17 @@ fn cylinder_edges<T: Real>(k: &Intrinsics<T>, p: &Points<T>, d: &Points<T>, r: T
 /// The block's log-likelihoods for a prepared frame.
 #[inline(always)]
 pub(super) fn evaluate<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>) -> Scores<T> {
+    evaluate_in(m, d, b, &mut Features::new())
+}
+
+/// [`evaluate`] with the caller's scratch space for the moved features.
+#[inline(always)]
+pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
+    m: &Model<'_, T, K>,
+    d: &FrameData<T>,
+    b: &Block<T, S>,
+    scratch: &mut Features<T>,
+) -> Scores<T> {
     let c = m.config;
     let model = &m.scene.model;
     let lumped = Poses::from_quaternions(&b.q, &b.t);
@@ -221,7 +242,12 @@ pub(super) fn evaluate<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, 
         Some((arm, inv)) => inv.after(&arm.camera_from_last_link).then(&arm.camera_base_from_base).then_each(&lumped),
         None => lumped.after(&d.camera_from_base),
     };
-    let own = if d.shared.is_none() { Some(features(m, d, b)) } else { None };
+    let own = if d.shared.is_none() {
+        features(m, d, b, scratch);
+        Some(&*scratch)
+    } else {
+        None
+    };
     // Feature i of each kind in camera frame x, for every lane.
     let z3 = [splat(T::zero()); 3];
     let point = |x: &Poses<T>, i: usize| match (&d.shared, &own) {

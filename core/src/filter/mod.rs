@@ -42,7 +42,10 @@ pub mod storage;
 pub mod types;
 mod update;
 
-pub use config::{Config, ConfigError, KeypointCombination, Mode, PerReading, MAX_READINGS, MAX_THREADS, OUTLIER_PATIENCE};
+pub use config::{
+    worst_case_evaluations, Config, ConfigError, KeypointCombination, Mode, PerReading, MAX_FRAME_PERIOD, MAX_GAIN, MAX_NOISE_SEARCH, MAX_READINGS,
+    MAX_SPREAD, MAX_STAGES, MAX_STAGE_JITTER, MAX_THREADS, MAX_TRIES, MAX_WALK_PERIODS, MIN_FRAME_PERIOD, OUTLIER_PATIENCE,
+};
 #[cfg(feature = "alloc")]
 pub use storage::Heap;
 pub use storage::{Fixed, Particle, Particles};
@@ -85,6 +88,8 @@ pub struct TrackerIn<T: Real, K, P, const S: usize> {
     outlier_frames: u8,
     last_joints: PerReading<T>,
     last_camera_joints: PerReading<T>,
+    /// The last accepted frame's time, if it had one.
+    last_time: Option<f64>,
 }
 
 /// The tracker with capacity for `N` particles and `S` joint errors, all
@@ -175,6 +180,7 @@ impl<T: Real, K: Kinematics<T> + Sync, const N: usize, const S: usize> Tracker<T
             addr_of_mut!((*p).outlier_frames).write(0);
             addr_of_mut!((*p).last_joints).write(Vec::new());
             addr_of_mut!((*p).last_camera_joints).write(Vec::new());
+            addr_of_mut!((*p).last_time).write(None);
         }
         // SAFETY: every field of `*p` was written above.
         let t = unsafe { slot.assume_init_mut() };
@@ -192,6 +198,7 @@ impl<T: Real, K: Kinematics<T> + Sync, const N: usize, const S: usize> Tracker<T
             outlier_frames: _,
             last_joints: _,
             last_camera_joints: _,
+            last_time: _,
         } = t;
         t.reinitialize(rng);
         Ok(t)
@@ -228,6 +235,7 @@ impl<T: Real + Default, K: Kinematics<T> + Sync, const S: usize> HeapTracker<T, 
             outlier_frames: 0,
             last_joints: Vec::new(),
             last_camera_joints: Vec::new(),
+            last_time: None,
         };
         t.reinitialize(rng);
         Ok(t)
@@ -314,12 +322,13 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
     /// A refused frame (`Err`) leaves the tracker exactly as it was.
     pub fn step<R: Rng + ?Sized>(&mut self, frame: &Frame<'_, T>, rng: &mut R) -> Result<Diagnostics<T>, StepError> {
         let mut data = self.model().prepare(frame)?;
-        let outlier = self.jumps(frame);
+        let periods = self.periods_since(frame.time)?;
+        let outlier = self.jumps(frame, periods);
         let (last, held);
         let frame = if outlier {
             // Predict from the last accepted readings, weigh by nothing.
             last = (self.last_joints.clone(), self.last_camera_joints.clone());
-            held = Frame { joints: &last.0, camera_joints: &last.1, cameras: &[] };
+            held = Frame { joints: &last.0, camera_joints: &last.1, cameras: &[], time: frame.time };
             data = self.model().prepare(&held)?;
             self.outlier_frames = self.outlier_frames.saturating_add(1);
             &held
@@ -329,18 +338,22 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         };
         let mut diag = Diagnostics::empty(data.skipped);
         diag.outlier_readings = outlier;
+        // The walk's standard deviations grow with the square root of the
+        // time since the last frame (its variance with the time).
+        let walk = T::of(periods).sqrt();
         if data.any {
-            self.update(&data, &mut diag, rng);
+            self.update(&data, walk, &mut diag, rng);
         } else if !self.fresh {
             // Nothing to weigh by: predict only. (A fresh tracker keeps its
             // initial draw for the first frame that shows the tool.)
             let st = Stream::new(rng);
             let live = self.live();
             let m = Model { scene: &self.scene, config: &self.config, layout: self.layout };
-            update::predict(&m, &Rigid::of(&data.fk_nb), st, &mut self.particles.parts().states[..live]);
+            update::predict(&m, &Rigid::of(&data.fk_nb), walk, st, &mut self.particles.parts().states[..live]);
         }
         self.last_joints = config::per_reading(frame.joints);
         self.last_camera_joints = config::per_reading(frame.camera_joints);
+        self.last_time = frame.time;
         let live = self.live();
         let nf = T::of(live as f64);
         let parts = self.particles.parts();
@@ -359,15 +372,32 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         Ok(diag)
     }
 
+    /// Frame periods since the last accepted frame (`Config::frame_period`;
+    /// at most [`MAX_WALK_PERIODS`]): 1 when this frame or the last has no
+    /// time. A time that is not after the last one refuses the frame.
+    fn periods_since(&self, time: Option<f64>) -> Result<f64, StepError> {
+        let Some(t) = time else { return Ok(1.0) };
+        if !t.is_finite() {
+            return Err(StepError::TimeNotIncreasing);
+        }
+        let Some(last) = self.last_time else { return Ok(1.0) };
+        if !(t > last) {
+            return Err(StepError::TimeNotIncreasing);
+        }
+        Ok(((t - last) / self.config.frame_period.to_f64()).min(MAX_WALK_PERIODS))
+    }
+
     /// Whether `frame`'s readings jump from the last accepted ones by more
-    /// than `Config::reading_jump` (and fewer than `OUTLIER_PATIENCE` frames
-    /// in a row were set aside already). A fresh tracker has nothing to
-    /// compare with.
-    fn jumps(&self, frame: &Frame<'_, T>) -> bool {
+    /// than `Config::reading_jump` per frame period (`periods` of them have
+    /// passed, at least one is allowed; and fewer than `OUTLIER_PATIENCE`
+    /// frames in a row were set aside already). A fresh tracker has nothing
+    /// to compare with.
+    fn jumps(&self, frame: &Frame<'_, T>, periods: f64) -> bool {
         if self.last_joints.is_empty() || self.outlier_frames >= config::OUTLIER_PATIENCE {
             return false;
         }
-        let [rev, pri] = self.config.reading_jump;
+        let reach = T::of(periods.max(1.0));
+        let [rev, pri] = self.config.reading_jump.map(|x| x * reach);
         // Any reading of `robot` farther from its last accepted value than
         // the bound of its kind; branch readings (the jaw) are angles.
         let far = |robot: &K, now: &[T], before: &[T]| {
@@ -391,7 +421,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let live = self.live();
         let m = Model { scene: &self.scene, config: &self.config, layout: self.layout };
         let parts = self.particles.parts();
-        let noise = if proposal == Proposal::Frame && m.has_camera_noise() {
+        let noise = if matches!(proposal, Proposal::Frame(_)) && m.has_camera_noise() {
             // The particle with the highest weight (the first of equals).
             let mut best: Option<(usize, T)> = None;
             for (i, w) in parts.log_w[..live].iter().enumerate() {
@@ -433,11 +463,11 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
     /// the copies apart with a motion step scaled by [`Config::stage_jitter`],
     /// and evaluates the frame afresh. The fractions add up to 1, so the
     /// frame counts exactly once.
-    fn update<R: Rng + ?Sized>(&mut self, data: &FrameData<T>, diag: &mut Diagnostics<T>, rng: &mut R) {
+    fn update<R: Rng + ?Sized>(&mut self, data: &FrameData<T>, walk: T, diag: &mut Diagnostics<T>, rng: &mut R) {
         let (first, tries) = if self.fresh {
             (Proposal::Initial, self.config.init_tries)
         } else {
-            (Proposal::Frame, self.config.step_tries)
+            (Proposal::Frame(walk), self.config.step_tries)
         };
         self.fresh = false;
         let live = self.live();
@@ -446,23 +476,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let mut stage = 1;
         let mut best = self.weigh(data, first, tries, rng);
         loop {
-            let mut a = remaining;
-            if stage < self.config.max_stages && self.ess_with(a) < target {
-                // ESS falls (roughly monotonically) with a: bisect for the
-                // largest fraction that keeps it at the target, and always
-                // make some progress.
-                let (mut lo, mut hi) = (T::zero(), remaining);
-                for _ in 0..12 {
-                    let mid = (lo + hi) * T::of(0.5);
-                    if self.ess_with(mid) >= target {
-                        lo = mid;
-                    } else {
-                        hi = mid;
-                    }
-                }
-                let least = remaining * T::of(0.05);
-                a = if lo > least { lo } else { least };
-            }
+            let a = if stage < self.config.max_stages { self.stage_fraction(remaining, target) } else { remaining };
             let parts = self.particles.parts();
             let (lw, ll) = (&mut parts.log_w[..live], &parts.log_l[..live]);
             let before = log_sum_exp(lw);
@@ -486,6 +500,59 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         diag.keypoints_used = best.keypoints;
         diag.stages = stage as u8;
         diag.updated = true;
+    }
+
+    /// The largest fraction `a` of the `remaining` log-likelihood that keeps
+    /// the effective sample size of `log_w + a log_l` at `target` (all of
+    /// it when that does not fall below the target), and at least 5% of it.
+    ///
+    /// Each evaluation is a pass with an `exp` per particle, so the search
+    /// is a safeguarded secant method rather than bisection: for weights
+    /// whose log-likelihood spread is Gaussian, `ln ESS(a)` falls as `-a^2`
+    /// (the weights are log-normal), so `g = ln ESS - ln target` is close
+    /// to linear in `a^2` and a secant step in `a^2` lands near the root;
+    /// the bracket `[lo, hi]` always holds it, and the step is kept inside
+    /// it. It stops once the ESS is within 1% above the target: typically
+    /// 3 to 5 passes where the 12-step bisection took 13.
+    fn stage_fraction(&mut self, remaining: T, target: T) -> T {
+        let ln_target = target.ln();
+        let g = |s: &mut Self, a: T| s.ess_with(a).ln() - ln_target;
+        let g_hi0 = g(self, remaining);
+        if !(g_hi0 < T::zero()) {
+            return remaining;
+        }
+        let least = remaining * T::of(0.05);
+        let g_lo0 = g(self, T::zero());
+        if !(g_lo0 > T::zero()) {
+            return least;
+        }
+        // Bracket in b = a^2: g(lo) > 0 > g(hi).
+        let (mut lo, mut hi) = (T::zero(), remaining * remaining);
+        let (mut g_lo, mut g_hi) = (g_lo0, g_hi0);
+        let tolerance = T::of(0.01);
+        let width = hi;
+        for _ in 0..12 {
+            // Secant in b, kept a tenth of the bracket away from its ends.
+            let mut b = hi - g_hi * (hi - lo) / (g_hi - g_lo);
+            let margin = (hi - lo) * T::of(0.1);
+            b = if b < lo + margin { lo + margin } else if b > hi - margin { hi - margin } else { b };
+            let gb = g(self, b.sqrt());
+            if !(gb < T::zero()) {
+                lo = b;
+                g_lo = gb;
+                if gb <= tolerance {
+                    break;
+                }
+            } else {
+                hi = b;
+                g_hi = gb;
+            }
+            if hi - lo < width * T::of(1e-6) {
+                break;
+            }
+        }
+        let a = lo.sqrt();
+        if a > least { a } else { least }
     }
 
     fn resample<R: Rng + ?Sized>(&mut self, sum: T, rng: &mut R) {

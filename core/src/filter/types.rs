@@ -55,6 +55,9 @@ impl<T> Default for CameraObservations<'_, T> {
 }
 
 /// One frame of input.
+///
+/// `Frame { joints: &q, ..Default::default() }` is a frame with readings
+/// only (no time, nothing seen).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Frame<'a, T> {
     /// The tool's readings q~ (jaw last).
@@ -64,6 +67,22 @@ pub struct Frame<'a, T> {
     /// Detections per camera, in rig order; fewer lists than cameras means
     /// the rest saw nothing.
     pub cameras: &'a [CameraObservations<'a, T>],
+    /// When the frame was taken, in seconds on any clock that does not go
+    /// back (the sequence format's `t`), or `None`. Always `f64`, whatever
+    /// the tracker's precision, so that a clock's reading (seconds since
+    /// 1970, say) keeps its resolution: only differences are used. With times, frames must
+    /// come in increasing time (else [`StepError::TimeNotIncreasing`]) and
+    /// the random walk spreads with the time since the last frame: its
+    /// variance is `dt / Config::frame_period` times the per-frame one (a
+    /// Wiener process), so dropped frames and uneven rates are tracked as
+    /// what they are. A frame without a time counts as one frame period.
+    pub time: Option<f64>,
+}
+
+impl<T> Default for Frame<'_, T> {
+    fn default() -> Self {
+        Self { joints: &[], camera_joints: &[], cameras: &[], time: None }
+    }
 }
 
 /// Why a tracker could not be set up.
@@ -106,6 +125,9 @@ pub enum StepError {
     /// robot's [`Kinematics::reading_limits`](crate::kinematics::Kinematics::reading_limits)
     /// by more than [`LIMIT_MARGIN`](crate::kinematics::LIMIT_MARGIN) of the range.
     OutsideLimits,
+    /// The frame's time is not after the last accepted frame's (or is NaN
+    /// or infinite).
+    TimeNotIncreasing,
 }
 
 /// What happened in one step.

@@ -7,7 +7,7 @@
 //! result is the same, bit for bit, for any thread count and SIMD width.
 
 use super::frame::{FrameData, Model};
-use super::kernel::evaluate;
+use super::kernel::{evaluate_in, Features};
 use super::lanes::{splat, Block, Mask, Rigid, L, V};
 use crate::fastmath::LaneMath;
 use super::motion::NoiseProposal;
@@ -21,11 +21,12 @@ use crate::Real;
 pub(super) enum Proposal<T> {
     /// The current state, then fresh draws from the initial distribution.
     Initial,
-    /// A frame's motion step. With camera-reading noise the tries share one
-    /// walk and differ in the noise (so a slot's weight estimates the
-    /// likelihood of its slow state with the noise averaged out); without,
-    /// each try is a walk of its own.
-    Frame,
+    /// A frame's motion step, the walk scaled by the value (the square
+    /// root of the frame periods since the last frame). With camera-reading
+    /// noise the tries share one walk and differ in the noise (so a slot's
+    /// weight estimates the likelihood of its slow state with the noise
+    /// averaged out); without, each try is a walk of its own.
+    Frame(T),
     /// A jitter between update stages: a walk scaled by the value, noise kept.
     Jitter(T),
 }
@@ -95,6 +96,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
     let noise = m.has_camera_noise();
     let mut best: Option<Best<T>> = None;
     let mut at = 0;
+    let mut scratch = Features::new();
     for chunk in states.chunks_mut(L) {
         let index = first + at;
         let base = Block::load(chunk);
@@ -109,10 +111,10 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
             match job.proposal {
                 Proposal::Initial if k == 0 => {}
                 Proposal::Initial => m.draw_initial(st, index, &mut cand),
-                Proposal::Frame => {
+                Proposal::Frame(scale) => {
                     if k == 0 || !noise {
                         walked = base;
-                        m.draw_walk(&job.chart, T::one(), st, index, &mut walked);
+                        m.draw_walk(&job.chart, scale, st, index, &mut walked);
                     }
                     cand = walked;
                     if noise {
@@ -121,7 +123,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
                 }
                 Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, st, index, &mut cand),
             }
-            let s = evaluate(m, d, &cand);
+            let s = evaluate_in(m, d, &cand, &mut scratch);
             let lw = s.log_likelihood + log_ratio;
             let mut take = Mask::splat(true);
             if k == 0 {
@@ -256,13 +258,20 @@ pub(super) fn weigh<T: Real, K: Kinematics<T> + Sync, const S: usize>(
 }
 
 /// The motion step alone, for a frame with nothing to weigh by: every
-/// particle walks and draws its camera-reading noise from the prior.
-pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, chart: &Rigid<T>, stream: Stream, states: &mut [Particle<T, S>]) {
+/// particle walks (scaled by `walk`, see [`Proposal::Frame`]) and draws its
+/// camera-reading noise from the prior.
+pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(
+    m: &Model<'_, T, K>,
+    chart: &Rigid<T>,
+    walk: T,
+    stream: Stream,
+    states: &mut [Particle<T, S>],
+) {
     let prior = m.noise_prior();
     let mut at = 0;
     for chunk in states.chunks_mut(L) {
         let mut b = Block::load(chunk);
-        m.draw_walk(chart, T::one(), stream, at, &mut b);
+        m.draw_walk(chart, walk, stream, at, &mut b);
         if m.has_camera_noise() {
             let _ = m.draw_noise(&prior, stream.fork(1), at, &mut b);
         }

@@ -186,6 +186,19 @@ int main(int argc, char **argv) {
 
     /* And a good frame still works, with NULL diagnostics allowed. */
     EXPECT_STATUS(lumped_tracker_step(t, &frame, NULL), LUMPED_STATUS_OK);
+    /* Times: the sequence's frames carry theirs; the same time again is
+       refused (the tracker unchanged), a frame without one is one period on. */
+    EXPECT(frame.has_time == 1);
+    EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_TIME_NOT_INCREASING);
+    bad = frame;
+    bad.time = frame.time - 1.0;
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_TIME_NOT_INCREASING);
+    bad.time = NAN;
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_TIME_NOT_INCREASING);
+    bad = frame;
+    bad.has_time = 2;
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_ARGUMENT);
+    frame.has_time = 0;
     EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_OK);
     EXPECT(d.stages >= 1);
     EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, NULL), LUMPED_STATUS_NULL_POINTER);
@@ -235,6 +248,18 @@ int main(int argc, char **argv) {
 
     /* Heap trackers, JSON, free. */
     LumpedTracker *h = NULL;
+    /* Unbounded work is refused at set-up (UINT32_MAX tries or stages). */
+    LumpedConfig huge = config;
+    huge.init_tries = UINT32_MAX;
+    EXPECT_STATUS(lumped_tracker_new(&setup, &huge, &h), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT(h == NULL);
+    huge = config;
+    huge.max_stages = UINT32_MAX;
+    EXPECT_STATUS(lumped_tracker_new(&setup, &huge, &h), LUMPED_STATUS_INVALID_ARGUMENT);
+    huge = config;
+    huge.frame_period = 0.0;
+    EXPECT_STATUS(lumped_tracker_new(&setup, &huge, &h), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT(h == NULL);
     EXPECT_STATUS(lumped_tracker_new(&setup, &config, &h), LUMPED_STATUS_OK);
     EXPECT_STATUS(lumped_tracker_step(h, &frame, &d), LUMPED_STATUS_OK);
     EXPECT_STATUS(lumped_tracker_free(h), LUMPED_STATUS_OK);

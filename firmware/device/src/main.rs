@@ -105,7 +105,7 @@ fn run(slot: &'static mut MaybeUninit<Tracker32>) -> Result<(), &'static str> {
         let obs = f.observations();
         let t0 = SYST::get_current();
         tracker
-            .step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs }, &mut rng)
+            .step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time: f.time }, &mut rng)
             .map_err(|_| "frame refused")?;
         let t1 = SYST::get_current();
         hprintln!("ticks {}", t0.wrapping_sub(t1) & 0x00FF_FFFF);

@@ -22,7 +22,7 @@ fn run<T: Real>(blob: &Blob<'_>, bits: impl Fn(T) -> String) {
     for (i, frame) in blob.frames::<T>().enumerate() {
         let f = frame.expect("bad frame");
         let obs = f.observations();
-        tracker.step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs }, &mut rng).expect("frame refused");
+        tracker.step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time: f.time }, &mut rng).expect("frame refused");
         let l: Vec<String> = tracker.estimate().lumped.iter().map(|&x| bits(x)).collect();
         println!("frame {} {}", i, l.join(" "));
     }
