@@ -394,3 +394,30 @@ fn every_setting_has_a_bound_and_a_bad_one_is_named() {
     let e = seq.config::<f64>(Mode::Lumped).unwrap_err().to_string();
     assert!(e.contains("line 1") && e.contains("filter.init_tries"), "{e}");
 }
+
+#[test]
+fn replay_output_is_never_null_and_says_what_each_frame_did() {
+    // The first frame's readings are NaN (refused before anything was
+    // tracked), frame 10's time goes back (refused), frame 20 shows nothing.
+    let mut seq = sequence("psm_stationary_seed1");
+    seq.frames.truncate(30);
+    seq.frames[0].joints[2] = f64::NAN;
+    seq.frames[10].t = seq.frames[9].t - 0.01;
+    let blind = &mut seq.frames[20];
+    blind.points.clear();
+    blind.edges.clear();
+    let r = replay(&seq, Options { mode: Mode::LumpedJoints, particles: Some(200), seed: 1, single_precision: false, threads: 1 }).unwrap();
+    let refused: Vec<usize> = r.refused.iter().map(|(i, _)| *i).collect();
+    assert_eq!(refused, [0, 10]);
+    assert_eq!(r.refused[1].1, StepError::TimeNotIncreasing);
+    for (i, e) in r.estimates.iter().enumerate() {
+        let line = serde_json::to_string(e).unwrap();
+        assert!(!line.contains("null"), "frame {i}: {line}");
+        assert_eq!(e.updated, !matches!(i, 0 | 10 | 20), "frame {i}");
+    }
+    // Before the first accepted frame: lost, at the calibration's pose
+    // (identity here: the readings are NaN). Frame 10 keeps frame 9's ESS.
+    assert!(r.estimates[0].lost && r.estimates[0].effective_particles == 200.0);
+    assert!(!r.estimates[1].lost && !r.estimates[29].lost);
+    assert_eq!(r.estimates[10].effective_particles, r.estimates[9].effective_particles);
+}

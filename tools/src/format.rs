@@ -630,8 +630,18 @@ pub struct EstimateLine {
     pub lumped: [f64; 6],
     /// Tracked joint errors in the mode's order.
     pub joint_errors: Vec<f64>,
-    /// Effective sample size after the update.
+    /// Effective sample size after the update (of the tracker as it stands
+    /// when the frame was refused).
     pub effective_particles: f64,
     /// Time in predict + update (us).
     pub step_us: f64,
+    /// Addition: whether the frame's detections weighed the particles
+    /// (false for a refused frame, one that showed nothing or whose
+    /// readings were set aside as a glitch).
+    #[serde(default)]
+    pub updated: bool,
+    /// Addition: whether the tracker reports the tool lost (also before its
+    /// first accepted frame, when the pose is the calibration's).
+    #[serde(default)]
+    pub lost: bool,
 }

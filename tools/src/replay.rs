@@ -1,9 +1,9 @@
 //! Replaying a sequence through the tracker (`lumped replay`).
 
-use crate::format::{EstimateLine, FormatError, FrameDesc, Sequence};
+use crate::format::{EstimateLine, FormatError, FrameDesc, Rows, Sequence};
 use lumped::filter::{CameraObservations, Diagnostics, Frame, KeypointDetection, StepError};
 use lumped::se3::rows_from_pose;
-use lumped::{DhChain, HeapTracker, Mode, Real};
+use lumped::{DhChain, HeapTracker, Kinematics, Mode, Mount, Real};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use std::time::Instant;
@@ -155,6 +155,21 @@ fn to64<T: Real>(x: T) -> f64 {
     x.to_f64()
 }
 
+/// Calibration only at frame `f`'s readings, as rows; identity when the
+/// readings give no finite pose.
+fn calibration_rows(scene: &lumped::Scene<f64, DhChain<f64>>, f: &FrameDesc) -> Rows {
+    let arm_readings = match &scene.mount {
+        Mount::OnArm(a) => a.arm.reading_count(),
+        Mount::Stationary { .. } => f.camera_joints.len(),
+    };
+    let finite = f.joints.len() == scene.robot.reading_count()
+        && f.camera_joints.len() == arm_readings
+        && f.joints.iter().chain(&f.camera_joints).all(|x| x.is_finite());
+    let pose = finite.then(|| scene.mount.camera_from_base(&f.camera_joints) * scene.robot.end_effector_pose(0, &f.joints));
+    let rows = pose.map(|p| rows_from_pose(&p)).filter(|r| r.iter().flatten().all(|x| x.is_finite()));
+    rows.unwrap_or([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+}
+
 fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Replay, ReplayError> {
     let scene = seq.scene::<T>()?;
     let mut config = seq.config::<T>(opts.mode)?;
@@ -164,6 +179,9 @@ fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Rep
     let mut tracker =
         HeapTracker::<T, DhChain<T>, HOST_STATE>::on_heap(scene, config, n, &mut rng).map_err(ReplayError::Setup)?;
     let mut out = Replay { estimates: Vec::new(), diagnostics: Vec::new(), refused: Vec::new() };
+    let scene64 = seq.scene::<f64>()?;
+    // Equal weights before the first frame.
+    let mut ess = n as f64;
     for (i, f) in seq.frames.iter().enumerate() {
         let input = FrameInput::<T>::of(f, cameras);
         let obs = input.observations();
@@ -191,15 +209,24 @@ fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Rep
             }
         };
         let est = tracker.estimate();
-        let pose = tracker.camera_from_end_effector();
-        let rows = pose.map(|p| rows_from_pose(&p).map(|r| r.map(to64)));
+        // No output is NaN (JSON null): before the first accepted frame the
+        // pose is the calibration's at this frame's readings (identity if
+        // they are not finite either), reported lost.
+        let pose = tracker.camera_from_end_effector().map(|p| rows_from_pose(&p).map(|r| r.map(to64)));
+        let started = pose.is_some();
+        let rows = pose.unwrap_or_else(|| calibration_rows(&scene64, f));
+        if let Some(d) = &diag {
+            ess = d.effective_particles;
+        }
         out.estimates.push(EstimateLine {
             t: f.t,
-            camera_from_end_effector: rows.unwrap_or([[f64::NAN; 4]; 4]),
+            camera_from_end_effector: rows,
             lumped: est.lumped.map(to64),
             joint_errors: est.joint_errors().iter().map(|&x| to64(x)).collect(),
-            effective_particles: diag.map_or(f64::NAN, |d| d.effective_particles),
+            effective_particles: ess,
             step_us,
+            updated: diag.is_some_and(|d| d.updated),
+            lost: !started || tracker.is_lost(),
         });
         out.diagnostics.push(diag);
     }

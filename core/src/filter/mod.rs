@@ -512,8 +512,10 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
     /// (the weights are log-normal), so `g = ln ESS - ln target` is close
     /// to linear in `a^2` and a secant step in `a^2` lands near the root;
     /// the bracket `[lo, hi]` always holds it, and the step is kept inside
-    /// it. It stops once the ESS is within 1% above the target: typically
-    /// 3 to 5 passes where the 12-step bisection took 13.
+    /// it (Illinois rule against one-sided stalls). It stops once the ESS
+    /// is within 1% above the target: on the sample sequences 5.4 to 6.6
+    /// passes per search on average, the two ends included, where the
+    /// 12-step bisection took 13.
     fn stage_fraction(&mut self, remaining: T, target: T) -> T {
         let ln_target = target.ln();
         let g = |s: &mut Self, a: T| s.ess_with(a).ln() - ln_target;
@@ -531,10 +533,13 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let (mut g_lo, mut g_hi) = (g_lo0, g_hi0);
         let tolerance = T::of(0.01);
         let width = hi;
+        // Which end the last step replaced (Illinois: an end kept twice
+        // has its value halved, so the secant cannot stall against it).
+        let mut side = 0i8;
         for _ in 0..12 {
-            // Secant in b, kept a tenth of the bracket away from its ends.
+            // Secant in b, kept 1% of the bracket away from its ends.
             let mut b = hi - g_hi * (hi - lo) / (g_hi - g_lo);
-            let margin = (hi - lo) * T::of(0.1);
+            let margin = (hi - lo) * T::of(0.01);
             b = if b < lo + margin { lo + margin } else if b > hi - margin { hi - margin } else { b };
             let gb = g(self, b.sqrt());
             if !(gb < T::zero()) {
@@ -543,9 +548,17 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
                 if gb <= tolerance {
                     break;
                 }
+                if side == 1 {
+                    g_hi *= T::of(0.5);
+                }
+                side = 1;
             } else {
                 hi = b;
                 g_hi = gb;
+                if side == -1 {
+                    g_lo *= T::of(0.5);
+                }
+                side = -1;
             }
             if hi - lo < width * T::of(1e-6) {
                 break;
