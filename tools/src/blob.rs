@@ -2,7 +2,7 @@
 //! sequence (stationary camera or camera on an arm; no keypoints), for
 //! firmware to keep in flash.
 
-use crate::format::{FormatError, LinkRef, RobotDescription, Rows, Sequence};
+use crate::format::{FormatError, LinkRef, RobotDescription, Rows, Sequence, IDENTITY};
 use lumped::{JointKind, Mode};
 
 fn err(field: &str, message: &str) -> FormatError {
@@ -78,9 +78,6 @@ fn mode_code(mode: Mode) -> u8 {
         Mode::AllUnknowns => 2,
     }
 }
-
-/// The end-effector offset when a robot has none.
-const IDENTITY: Rows = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
 
 /// The blob of the first `frames` frames of a sequence without keypoints,
 /// run in `mode` with `particles` particles and `seed`.

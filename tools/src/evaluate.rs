@@ -1,7 +1,7 @@
 //! The paper's error metrics against a sequence's ground truth, and the
 //! comparison of configurations that `lumped evaluate` prints.
 
-use crate::format::{pose, Sequence};
+use crate::format::{pose, FrameDesc, Sequence};
 use crate::replay::{replay, Options, Replay, ReplayError};
 use lumped::kinematics::Kinematics;
 use lumped::se3::rotation_distance;
@@ -65,11 +65,13 @@ pub fn replay_poses(r: &Replay) -> Vec<Pose<f64>> {
 /// Calibration only: the header calibration and the raw readings, no tracking.
 pub fn calibration_only(seq: &Sequence) -> Result<Vec<Pose<f64>>, ReplayError> {
     let scene = seq.scene::<f64>()?;
-    Ok(seq
-        .frames
-        .iter()
-        .map(|f| scene.mount.camera_from_base(&f.camera_joints) * scene.robot.end_effector_pose(0, &f.joints))
-        .collect())
+    Ok(seq.frames.iter().map(|f| calibration_pose(&scene, f)).collect())
+}
+
+/// The end effector in the rig camera by the calibration and frame `f`'s
+/// raw readings (which must fit the scene's robots).
+pub fn calibration_pose(scene: &lumped::Scene<f64, lumped::DhChain<f64>>, f: &FrameDesc) -> Pose<f64> {
+    scene.mount.camera_from_base(&f.camera_joints) * scene.robot.end_effector_pose(0, &f.joints)
 }
 
 /// One row of the comparison.

@@ -18,6 +18,9 @@ use std::fmt;
 /// A row-major 4x4 matrix as written in the files.
 pub type Rows = [[f64; 4]; 4];
 
+/// The identity as [`Rows`].
+pub const IDENTITY: Rows = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+
 /// An error in an input file: where, which field, what.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FormatError {
@@ -609,12 +612,7 @@ impl Sequence {
                 return Err(err(1, "filter.keypoint_combination", format!("unknown combination {other:?} (sum or product)")))
             }
         }
-        c.validate(n, nc).map_err(|e| {
-            let name = match e {
-                lumped::filter::ConfigError::Invalid(name) | lumped::filter::ConfigError::WrongLength(name) => name,
-            };
-            err(1, format!("filter.{name}"), e.to_string())
-        })?;
+        c.validate(n, nc).map_err(|e| err(1, format!("filter.{}", e.setting()), e.to_string()))?;
         Ok(c)
     }
 }

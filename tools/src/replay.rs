@@ -1,6 +1,6 @@
 //! Replaying a sequence through the tracker (`lumped replay`).
 
-use crate::format::{EstimateLine, FormatError, FrameDesc, Rows, Sequence};
+use crate::format::{EstimateLine, FormatError, FrameDesc, Rows, Sequence, IDENTITY};
 use lumped::filter::{CameraObservations, Diagnostics, Frame, KeypointDetection, StepError};
 use lumped::se3::rows_from_pose;
 use lumped::{DhChain, HeapTracker, Kinematics, Mode, Mount, Real};
@@ -165,9 +165,9 @@ fn calibration_rows(scene: &lumped::Scene<f64, DhChain<f64>>, f: &FrameDesc) -> 
     let finite = f.joints.len() == scene.robot.reading_count()
         && f.camera_joints.len() == arm_readings
         && f.joints.iter().chain(&f.camera_joints).all(|x| x.is_finite());
-    let pose = finite.then(|| scene.mount.camera_from_base(&f.camera_joints) * scene.robot.end_effector_pose(0, &f.joints));
+    let pose = finite.then(|| crate::evaluate::calibration_pose(scene, f));
     let rows = pose.map(|p| rows_from_pose(&p)).filter(|r| r.iter().flatten().all(|x| x.is_finite()));
-    rows.unwrap_or([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    rows.unwrap_or(IDENTITY)
 }
 
 fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Replay, ReplayError> {

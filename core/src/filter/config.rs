@@ -170,11 +170,21 @@ pub enum ConfigError {
     WrongLength(&'static str),
 }
 
+impl ConfigError {
+    /// The setting's name.
+    pub fn setting(self) -> &'static str {
+        match self {
+            Self::Invalid(name) | Self::WrongLength(name) => name,
+        }
+    }
+}
+
 impl core::fmt::Display for ConfigError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let name = self.setting();
         match self {
-            Self::Invalid(name) => write!(f, "filter setting `{name}` is NaN, infinite or outside its range"),
-            Self::WrongLength(name) => write!(f, "filter setting `{name}` needs one value per reading of its robot"),
+            Self::Invalid(_) => write!(f, "filter setting `{name}` is NaN, infinite or outside its range"),
+            Self::WrongLength(_) => write!(f, "filter setting `{name}` needs one value per reading of its robot"),
         }
     }
 }

@@ -36,7 +36,7 @@
 
 use super::config::MAX_READINGS;
 use super::frame::{FrameData, Model};
-use super::kernel::evaluate;
+use super::kernel::{evaluate_in, Features};
 use super::lanes::{splat, Block, Points, Rigid, L, V};
 use crate::fastmath::LaneMath;
 use super::storage::Particle;
@@ -230,6 +230,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             return q;
         }
         let base = Block::load(core::slice::from_ref(reference));
+        let mut scratch = Features::new();
         for round in 0..2u64 {
             let mut max = T::zero();
             let mut sum_w = T::zero();
@@ -239,7 +240,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             while i < k {
                 let mut c = base;
                 let lr = self.draw_noise(&q, st.fork(round), i, &mut c);
-                let s = evaluate(self, d, &c);
+                let s = evaluate_in(self, d, &c, &mut scratch);
                 for l in 0..L.min(k - i) {
                     let ll = s.log_likelihood.at(l) + lr.at(l);
                     // Running weighted moments with a moving log-scale.

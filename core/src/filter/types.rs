@@ -70,12 +70,13 @@ pub struct Frame<'a, T> {
     /// When the frame was taken, in seconds on any clock that does not go
     /// back (the sequence format's `t`), or `None`. Always `f64`, whatever
     /// the tracker's precision, so that a clock's reading (seconds since
-    /// 1970, say) keeps its resolution: only differences are used. With times, frames must
-    /// come in increasing time (else [`StepError::TimeNotIncreasing`]) and
-    /// the random walk spreads with the time since the last frame: its
-    /// variance is `dt / Config::frame_period` times the per-frame one (a
-    /// Wiener process), so dropped frames and uneven rates are tracked as
-    /// what they are. A frame without a time counts as one frame period.
+    /// 1970, say) keeps its resolution: only differences are used. With
+    /// times, frames must come in increasing time (else
+    /// [`StepError::TimeNotIncreasing`]) and the random walk spreads with
+    /// the time since the last frame: its variance is
+    /// `dt / Config::frame_period` times the per-frame one (a Wiener
+    /// process), so dropped frames and uneven rates are tracked as what they
+    /// are. A frame without a time counts as one frame period.
     pub time: Option<f64>,
 }
 
