@@ -170,7 +170,9 @@ typedef struct LumpedConfig {
   // Draws per round when fitting the camera-reading noise (0: prior).
   uint32_t noise_search;
   // How one camera's keypoints combine: 0, the paper's sum; 1, the
-  // product of independent detections (see `lumped::KeypointCombination`).
+  // product of independent detections; 2 (the default), a learned
+  // detector's detections, right with probability their confidence and
+  // noisier as it falls (see `lumped::KeypointCombination`).
   uint32_t keypoint_combination;
   // Threads one step spreads its particles over (1 to 64; 1 by default,
   // so a real-time controller is never surprised). The hosted library
@@ -188,6 +190,13 @@ typedef struct LumpedConfig {
   // with times (`LumpedFrame.has_time`) walk with variance
   // `dt / frame_period` times the per-frame one, at most 100 times.
   double frame_period;
+  // How one camera's associated points, and its edges, combine: 0, the
+  // paper's sum; 1 (the default), independent detections (see
+  // `lumped::FeatureCombination`).
+  uint32_t feature_combination;
+  // Pixel noise (px, per axis) of a keypoint detected with confidence 1,
+  // for `keypoint_combination` 2 (1.5 by default; 1e-3 to 1e4).
+  double keypoint_std;
 } LumpedConfig;
 
 // One modified-DH row: `T_x(alpha, a) T_z(theta_i, d_i)` (FORMATS.md).

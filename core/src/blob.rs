@@ -4,7 +4,7 @@
 //! (`lumped_tools::blob`). Keypoints are not carried.
 //!
 //! Little-endian; every real an `f32` (but frame times, `f64`). In order:
-//! `"LMPD"`, version `u16` (3);
+//! `"LMPD"`, version `u16` (4);
 //! mode `u8` (0 Lumped, 1 Lumped + joints, 2 All Unknowns), n_b `u8`,
 //! particles `u16`, seed `u64`; the robot as a *chain*: row count `u8`, per
 //! row kind `u8` (0 revolute, 1 prismatic) and alpha, a, theta, d, offset;
@@ -20,7 +20,8 @@
 //! camera-joint walk std and camera-joint noise std, point gamma, point
 //! gate, edge gamma rho, edge gamma phi, edge gate, keypoint gamma,
 //! keypoint clip, lost-after `u16`, max stages `u8`, stage jitter, init
-//! tries `u8`, step tries `u8`, noise search `u8`, frame period; then the
+//! tries `u8`, step tries `u8`, noise search `u8`, frame period, feature
+//! combination `u8` (0 the paper's sum, 1 independent detections); then the
 //! frame count `u16` and per frame its time (`f64`, s), the readings and the
 //! camera-arm readings (lists) and, per camera, points and edges (each
 //! count `u8` + 2 values per item).
@@ -152,7 +153,7 @@ impl<'a> Blob<'a> {
     /// Checks the whole blob once (scene, settings and every frame).
     pub fn parse(bytes: &'a [u8]) -> Result<Self, BlobError> {
         let mut r = Reader { b: bytes };
-        if r.take(4)? != b"LMPD" || r.u16()? != 3 {
+        if r.take(4)? != b"LMPD" || r.u16()? != 4 {
             return Err(BlobError::Magic);
         }
         let mode = match r.u8()? {
@@ -217,11 +218,7 @@ fn read_scene<T: Real>(r: &mut Reader<'_>, n_b: usize) -> Result<Scene<T, DhChai
     }
     let mount = match r.u8()? {
         0 => Mount::Stationary { camera_from_base: r.pose()? },
-        1 => Mount::OnArm(CameraArm {
-            arm: read_chain(r)?,
-            camera_from_last_link: r.pose()?,
-            camera_base_from_base: r.pose()?,
-        }),
+        1 => Mount::OnArm(CameraArm { arm: read_chain(r)?, camera_from_last_link: r.pose()?, camera_base_from_base: r.pose()? }),
         _ => return Err(BlobError::Invalid),
     };
     Ok(Scene { robot, model, rig, mount, n_b })
@@ -269,6 +266,11 @@ fn read_config<T: Real>(r: &mut Reader<'_>, mode: Mode) -> Result<Config<T>, Blo
     c.step_tries = r.u8()? as usize;
     c.noise_search = r.u8()? as usize;
     c.frame_period = r.real()?;
+    c.feature_combination = match r.u8()? {
+        0 => crate::FeatureCombination::Sum,
+        1 => crate::FeatureCombination::Product,
+        _ => return Err(BlobError::Invalid),
+    };
     Ok(c)
 }
 

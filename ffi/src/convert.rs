@@ -9,7 +9,7 @@ use lumped::filter::{CameraObservations, KeypointDetection, PerReading, SetupErr
 use lumped::lumped::{CameraArm, Mount};
 use lumped::nalgebra::Vector3;
 use lumped::se3::{pose_from_rows, rows_from_pose};
-use lumped::{bounded, Config, DhChain, DhJoint, JointKind, KeypointCombination, Link, Mode, Pose, Real, Scene};
+use lumped::{bounded, Config, DhChain, DhJoint, FeatureCombination, JointKind, KeypointCombination, Link, Mode, Pose, Real, Scene};
 
 pub(crate) fn mode(m: i32) -> Result<Mode, LumpedStatus> {
     match m {
@@ -151,8 +151,16 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         Ok(bounded::collect(v.iter().map(|x| Scalar::of(*x))))
     };
     let scalars = [
-        c.resample_threshold, c.point_gamma, c.point_max_cost, c.edge_gamma_rho, c.edge_gamma_phi,
-        c.edge_max_cost, c.keypoint_gamma, c.keypoint_max_cost, c.stage_jitter,
+        c.resample_threshold,
+        c.point_gamma,
+        c.point_max_cost,
+        c.edge_gamma_rho,
+        c.edge_gamma_phi,
+        c.edge_max_cost,
+        c.keypoint_gamma,
+        c.keypoint_max_cost,
+        c.stage_jitter,
+        c.keypoint_std,
     ];
     finite(&scalars)?;
     finite(&c.lumped_init_std)?;
@@ -188,8 +196,15 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         keypoint_combination: match c.keypoint_combination {
             0 => KeypointCombination::Sum,
             1 => KeypointCombination::Product,
+            2 => KeypointCombination::Detector,
             _ => return Err(LumpedStatus::InvalidArgument),
         },
+        feature_combination: match c.feature_combination {
+            0 => FeatureCombination::Sum,
+            1 => FeatureCombination::Product,
+            _ => return Err(LumpedStatus::InvalidArgument),
+        },
+        keypoint_std: r(c.keypoint_std),
         threads: c.threads as usize,
         // Infinite is allowed (the check off); NaN is refused by validation.
         reading_jump: c.reading_jump.map(r),
@@ -212,9 +227,7 @@ pub(crate) fn setup_status(e: SetupError) -> LumpedStatus {
 
 pub(crate) fn step_status(e: StepError) -> LumpedStatus {
     match e {
-        StepError::WrongReadingCount | StepError::WrongCameraReadingCount | StepError::TooManyCameras => {
-            LumpedStatus::InvalidLength
-        }
+        StepError::WrongReadingCount | StepError::WrongCameraReadingCount | StepError::TooManyCameras => LumpedStatus::InvalidLength,
         StepError::NotFinite => LumpedStatus::NotFinite,
         StepError::TooManyDetections => LumpedStatus::TooManyDetections,
         StepError::InvalidConfidence => LumpedStatus::InvalidConfidence,
@@ -243,10 +256,7 @@ impl Detections {
 }
 
 /// Checks and copies a frame; returns the readings.
-pub(crate) fn frame_from_c(
-    f: &LumpedFrame,
-    d: &mut Detections,
-) -> Result<(PerReading<Scalar>, PerReading<Scalar>), LumpedStatus> {
+pub(crate) fn frame_from_c(f: &LumpedFrame, d: &mut Detections) -> Result<(PerReading<Scalar>, PerReading<Scalar>), LumpedStatus> {
     let j = slice(f.joints, f.joint_count)?;
     let cj = slice(f.camera_joints, f.camera_joint_count)?;
     if j.len() > LUMPED_MAX_READINGS || cj.len() > LUMPED_MAX_READINGS {

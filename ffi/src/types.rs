@@ -1,6 +1,6 @@
 //! The C-visible types: status codes, constants and plain structs.
 
-use lumped::{Config, Diagnostics, KeypointCombination, Mode};
+use lumped::{Config, Diagnostics, FeatureCombination, KeypointCombination, Mode};
 
 /// Particle capacity of a tracker (the `particles` of a `LumpedConfig` may be less).
 #[cfg(not(feature = "embedded"))]
@@ -89,9 +89,28 @@ impl LumpedStatus {
     /// The status for an integer code from C.
     pub fn from_code(c: i32) -> Option<Self> {
         use LumpedStatus::*;
-        [Ok, NullPointer, Misaligned, InvalidHandle, InvalidLength, NotFinite, NotRigid, InvalidArgument, BufferTooSmall, Setup, TooManyDetections, InvalidConfidence, NoFrameYet, Parse, Panic, OutsideLimits, CallerMemory, TimeNotIncreasing]
-            .into_iter()
-            .find(|s| *s as i32 == c)
+        [
+            Ok,
+            NullPointer,
+            Misaligned,
+            InvalidHandle,
+            InvalidLength,
+            NotFinite,
+            NotRigid,
+            InvalidArgument,
+            BufferTooSmall,
+            Setup,
+            TooManyDetections,
+            InvalidConfidence,
+            NoFrameYet,
+            Parse,
+            Panic,
+            OutsideLimits,
+            CallerMemory,
+            TimeNotIncreasing,
+        ]
+        .into_iter()
+        .find(|s| *s as i32 == c)
     }
 
     /// A NUL-terminated message.
@@ -324,7 +343,9 @@ pub struct LumpedConfig {
     /// Draws per round when fitting the camera-reading noise (0: prior).
     pub noise_search: u32,
     /// How one camera's keypoints combine: 0, the paper's sum; 1, the
-    /// product of independent detections (see `lumped::KeypointCombination`).
+    /// product of independent detections; 2 (the default), a learned
+    /// detector's detections, right with probability their confidence and
+    /// noisier as it falls (see `lumped::KeypointCombination`).
     pub keypoint_combination: u32,
     /// Threads one step spreads its particles over (1 to 64; 1 by default,
     /// so a real-time controller is never surprised). The hosted library
@@ -342,6 +363,13 @@ pub struct LumpedConfig {
     /// with times (`LumpedFrame.has_time`) walk with variance
     /// `dt / frame_period` times the per-frame one, at most 100 times.
     pub frame_period: f64,
+    /// How one camera's associated points, and its edges, combine: 0, the
+    /// paper's sum; 1 (the default), independent detections (see
+    /// `lumped::FeatureCombination`).
+    pub feature_combination: u32,
+    /// Pixel noise (px, per axis) of a keypoint detected with confidence 1,
+    /// for `keypoint_combination` 2 (1.5 by default; 1e-3 to 1e4).
+    pub keypoint_std: f64,
 }
 
 fn pad(v: &[f64]) -> [f64; LUMPED_MAX_READINGS] {
@@ -390,10 +418,16 @@ impl LumpedConfig {
             keypoint_combination: match c.keypoint_combination {
                 KeypointCombination::Sum => 0,
                 KeypointCombination::Product => 1,
+                KeypointCombination::Detector => 2,
             },
             threads: c.threads as u32,
             reading_jump: c.reading_jump,
             frame_period: c.frame_period,
+            feature_combination: match c.feature_combination {
+                FeatureCombination::Sum => 0,
+                FeatureCombination::Product => 1,
+            },
+            keypoint_std: c.keypoint_std,
         }
     }
 }

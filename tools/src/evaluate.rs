@@ -37,10 +37,7 @@ pub fn pose_of_rows(m: &[[f64; 4]; 4]) -> Option<Pose<f64>> {
 
 /// The true end-effector poses of a sequence (`None` without truth).
 pub fn truth_poses(seq: &Sequence) -> Option<Vec<Pose<f64>>> {
-    seq.frames
-        .iter()
-        .map(|f| f.truth.as_ref()?.camera_from_end_effector.as_ref().and_then(pose_of_rows))
-        .collect()
+    seq.frames.iter().map(|f| f.truth.as_ref()?.camera_from_end_effector.as_ref().and_then(pose_of_rows)).collect()
 }
 
 /// Median end-effector errors over `frames` (position m, orientation rad).
@@ -87,8 +84,39 @@ pub struct Row {
     pub step_us: f64,
 }
 
-/// Calibration only, then each configuration over `seeds`.
-pub fn compare(seq: &Sequence, seeds: Range<u64>, particles: Option<usize>) -> Result<Vec<Row>, ReplayError> {
+/// `seq` with its filter settings (the header's over the defaults) scaled
+/// for a sensitivity study: every gain by `gammas` (`point_gamma`,
+/// `edge_gamma_rho`, `edge_gamma_phi`, `keypoint_gamma`, and
+/// `keypoint_std` by `1 / sqrt(gammas)`, its equivalent for the detector
+/// model), every walk deviation by `walk` (`lumped_walk_std`,
+/// `joint_walk_std`, `camera_joint_walk_std`).
+pub fn with_scaled_settings(seq: &Sequence, gammas: f64, walk: f64) -> Result<Sequence, ReplayError> {
+    let c = seq.config::<f64>(Mode::Lumped)?;
+    let mut out = seq.clone();
+    let f = out.header.filter.get_or_insert_with(Default::default);
+    f.point_gamma = Some(c.point_gamma * gammas);
+    f.edge_gamma_rho = Some(c.edge_gamma_rho * gammas);
+    f.edge_gamma_phi = Some(c.edge_gamma_phi * gammas);
+    f.keypoint_gamma = Some(c.keypoint_gamma * gammas);
+    f.keypoint_std = Some(c.keypoint_std / gammas.sqrt());
+    f.lumped_walk_std = Some(c.lumped_walk_std.map(|x| x * walk));
+    f.joint_walk_std = Some(c.joint_walk_std.iter().map(|x| x * walk).collect());
+    f.camera_joint_walk_std = Some(c.camera_joint_walk_std.iter().map(|x| x * walk).collect());
+    Ok(out)
+}
+
+/// The settings a sensitivity study runs: the tuned ones, then each
+/// group halved and doubled, `(name, gammas, walk)`.
+pub const SENSITIVITY: [(&str, f64, f64); 5] =
+    [("tuned", 1.0, 1.0), ("gammas x 0.5", 0.5, 1.0), ("gammas x 2", 2.0, 1.0), ("walk x 0.5", 1.0, 0.5), ("walk x 2", 1.0, 2.0)];
+
+/// The paper's three configurations, in the order `compare` runs them.
+pub const CONFIGURATIONS: [(&str, Mode); 3] =
+    [("All Unknowns", Mode::AllUnknowns), ("Lumped Error", Mode::Lumped), ("Lumped Error + Observable Joints", Mode::LumpedJoints)];
+
+/// Calibration only, then each of `modes` (in [`CONFIGURATIONS`] order)
+/// over `seeds`.
+pub fn compare(seq: &Sequence, seeds: Range<u64>, particles: Option<usize>, modes: &[Mode]) -> Result<Vec<Row>, ReplayError> {
     let truth = truth_poses(seq).ok_or_else(|| {
         ReplayError::Format(crate::format::FormatError {
             line: 0,
@@ -97,17 +125,9 @@ pub fn compare(seq: &Sequence, seeds: Range<u64>, particles: Option<usize>) -> R
         })
     })?;
     let (t, r) = converged_error(&truth, &calibration_only(seq)?, CONVERGED);
-    let mut rows = vec![Row {
-        name: "calibration only".into(),
-        position_mm: vec![t * 1e3],
-        orientation_deg: vec![r.to_degrees()],
-        step_us: 0.0,
-    }];
-    for (name, mode) in [
-        ("All Unknowns", Mode::AllUnknowns),
-        ("Lumped Error", Mode::Lumped),
-        ("Lumped Error + Observable Joints", Mode::LumpedJoints),
-    ] {
+    let mut rows =
+        vec![Row { name: "calibration only".into(), position_mm: vec![t * 1e3], orientation_deg: vec![r.to_degrees()], step_us: 0.0 }];
+    for (name, mode) in CONFIGURATIONS.into_iter().filter(|(_, m)| modes.contains(m)) {
         let mut row = Row { name: name.into(), position_mm: vec![], orientation_deg: vec![], step_us: 0.0 };
         let mut us = Vec::new();
         for seed in seeds.clone() {

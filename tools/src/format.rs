@@ -11,7 +11,9 @@ use lumped::filter::PerReading;
 use lumped::lumped::{CameraArm, Mount};
 use lumped::nalgebra::Vector3;
 use lumped::se3::pose_from_rows;
-use lumped::{Camera, Config, DhChain, DhJoint, Intrinsics, JointKind, KeypointCombination, Link, Mode, Pose, Real, Rig, Scene};
+use lumped::{
+    Camera, Config, DhChain, DhJoint, FeatureCombination, Intrinsics, JointKind, KeypointCombination, Link, Mode, Pose, Real, Rig, Scene,
+};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -227,25 +229,18 @@ impl RobotDescription {
         for (i, p) in self.points.iter().enumerate() {
             let field = format!("{at}.points[{i}]");
             let link = link(&p.link, line, &field)?;
-            m.add_point(PointFeature { link, position: v(&p.position) })
-                .map_err(|e| err(line, &field, format!("{e:?}")))?;
+            m.add_point(PointFeature { link, position: v(&p.position) }).map_err(|e| err(line, &field, format!("{e:?}")))?;
         }
         for (i, c) in self.cylinders.iter().enumerate() {
             let field = format!("{at}.cylinders[{i}]");
             let link = link(&c.link, line, &field)?;
-            m.add_cylinder(Cylinder {
-                link,
-                point: v(&c.point),
-                direction: v(&c.direction),
-                radius: T::of(c.radius),
-            })
-            .map_err(|e| err(line, &field, format!("{e:?}")))?;
+            m.add_cylinder(Cylinder { link, point: v(&c.point), direction: v(&c.direction), radius: T::of(c.radius) })
+                .map_err(|e| err(line, &field, format!("{e:?}")))?;
         }
         for (i, k) in self.keypoints.iter().enumerate() {
             let field = format!("{at}.keypoints[{i}]");
             let link = link(&k.link, line, &field)?;
-            m.add_keypoint(Keypoint { id: k.id, link, position: v(&k.position) })
-                .map_err(|e| err(line, &field, format!("{e:?}")))?;
+            m.add_keypoint(Keypoint { id: k.id, link, position: v(&k.position) }).map_err(|e| err(line, &field, format!("{e:?}")))?;
         }
         Ok(m)
     }
@@ -335,9 +330,16 @@ pub struct FilterDesc {
     pub step_tries: Option<usize>,
     /// Extension (optional): see `lumped::Config::noise_search`.
     pub noise_search: Option<usize>,
-    /// Extension (optional): `"sum"` (the paper's, default) or `"product"`;
-    /// see `lumped::KeypointCombination`.
+    /// Extension (optional): `"detector"` (default), `"product"` or `"sum"`
+    /// (the paper's); see `lumped::KeypointCombination`.
     pub keypoint_combination: Option<String>,
+    /// Extension (optional): px, see `lumped::Config::keypoint_std`.
+    #[serde(default)]
+    pub keypoint_std: Option<f64>,
+    /// Extension (optional): `"product"` (default) or `"sum"` (the paper's);
+    /// see `lumped::FeatureCombination`.
+    #[serde(default)]
+    pub feature_combination: Option<String>,
 }
 
 /// A sequence header (line 1).
@@ -454,8 +456,7 @@ impl Sequence {
 
     /// Reads and parses a file.
     pub fn load(path: &std::path::Path) -> Result<Self, FormatError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| err(0, "", format!("cannot read {}: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path).map_err(|e| err(0, "", format!("cannot read {}: {e}", path.display())))?;
         Self::parse(&text)
     }
 
@@ -596,6 +597,7 @@ impl Sequence {
         set(&mut c.edge_max_cost, f.edge_max_cost);
         set(&mut c.keypoint_gamma, f.keypoint_gamma);
         set(&mut c.keypoint_max_cost, f.keypoint_max_cost);
+        set(&mut c.keypoint_std, f.keypoint_std);
         set(&mut c.stage_jitter, f.stage_jitter);
         set(&mut c.frame_period, f.frame_period);
         if let Some(j) = f.reading_jump {
@@ -606,11 +608,19 @@ impl Sequence {
         c.step_tries = f.step_tries.unwrap_or(c.step_tries);
         c.noise_search = f.noise_search.unwrap_or(c.noise_search);
         match f.keypoint_combination.as_deref() {
-            None | Some("sum") => {}
+            None => {}
+            Some("sum") => c.keypoint_combination = KeypointCombination::Sum,
             Some("product") => c.keypoint_combination = KeypointCombination::Product,
+            Some("detector") => c.keypoint_combination = KeypointCombination::Detector,
             Some(other) => {
-                return Err(err(1, "filter.keypoint_combination", format!("unknown combination {other:?} (sum or product)")))
+                return Err(err(1, "filter.keypoint_combination", format!("unknown combination {other:?} (sum, product or detector)")))
             }
+        }
+        match f.feature_combination.as_deref() {
+            None => {}
+            Some("sum") => c.feature_combination = FeatureCombination::Sum,
+            Some("product") => c.feature_combination = FeatureCombination::Product,
+            Some(other) => return Err(err(1, "filter.feature_combination", format!("unknown combination {other:?} (sum or product)"))),
         }
         c.validate(n, nc).map_err(|e| err(1, format!("filter.{}", e.setting()), e.to_string()))?;
         Ok(c)

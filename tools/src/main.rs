@@ -11,10 +11,12 @@ const USAGE: &str = "usage:
   lumped replay SEQUENCE.jsonl [--mode lumped|lumped-joints|all-unknowns] [--particles N] [--seed S] [--f32] [--threads T]
       Reads a FORMATS.md sequence and writes one estimate per frame (JSON Lines) to standard output.
       Any particle count up to 2,000,000; --threads spreads each step over T threads (same estimates).
-  lumped evaluate [SEQUENCE.jsonl ...] [--seeds K] [--particles N]
+  lumped evaluate [SEQUENCE.jsonl ...] [--seeds K] [--particles N] [--mode M ...] [--sensitivity]
       Compares calibration only and the paper's three configurations on sequences with
       ground truth (default: the sample sequences in $LUMPED_DATA or ../shared/data):
-      median end-effector error over frames 100-139, per seed.
+      median end-effector error over frames 100-139, per seed, with the median and the worst
+      seed (--mode, repeatable: only those configurations). --sensitivity repeats it with the
+      header's gains (gammas) and walk deviations each halved and doubled.
   lumped simulate [--scenario stationary|eye-in-hand|baxter|baxter-paper-sum] [--seed S] [--steps N] [--out FILE]
       Writes one simulated trial of the paper's experiments as a FORMATS.md sequence
       with ground truth (default: stationary, seed 1, 140 frames, standard output).
@@ -110,7 +112,8 @@ fn cmd_bench(args: &[String]) -> Result<(), String> {
         Sequence::load(&p).map_err(|e| format!("{}: {e}", p.display()))
     };
     let scenes = [("stationary", load("psm_stationary_seed1")?), ("camera on the ECM", load("psm_eye_in_hand_seed1")?)];
-    let modes = [(Mode::Lumped, "Lumped Error"), (Mode::LumpedJoints, "Lumped Error + Observable Joints"), (Mode::AllUnknowns, "All Unknowns")];
+    let modes =
+        [(Mode::Lumped, "Lumped Error"), (Mode::LumpedJoints, "Lumped Error + Observable Joints"), (Mode::AllUnknowns, "All Unknowns")];
     let key = |m: &str, s: &str, p: &str| format!("{m} / {s} / {p}");
     if let Some(out) = flops_out {
         if !lumped::flops::ENABLED {
@@ -210,11 +213,18 @@ fn default_sequences() -> Vec<std::path::PathBuf> {
 fn cmd_evaluate(args: &[String]) -> Result<(), String> {
     let mut paths = Vec::new();
     let (mut seeds, mut particles) = (3u64, None);
+    let mut modes = Vec::new();
+    let mut sensitivity = false;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
             "--seeds" => seeds = positive("--seeds", it.next())? as u64,
+            "--mode" => {
+                let v = it.next().ok_or("--mode needs a value")?;
+                modes.push(parse_mode(v).ok_or(format!("unknown mode {v:?} (lumped, lumped-joints or all-unknowns)"))?);
+            }
             "--particles" => particles = Some(positive("--particles", it.next())?),
+            "--sensitivity" => sensitivity = true,
             s if s.starts_with("--") => return Err(format!("unknown option {s}\n{USAGE}")),
             s => paths.push(std::path::PathBuf::from(s)),
         }
@@ -225,16 +235,58 @@ fn cmd_evaluate(args: &[String]) -> Result<(), String> {
             return Err("no sequences given and none found in $LUMPED_DATA or ../shared/data/sequences".into());
         }
     }
+    if modes.is_empty() {
+        modes = lumped_tools::evaluate::CONFIGURATIONS.iter().map(|(_, m)| *m).collect();
+    }
     let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" ");
+    let worst = |v: &[f64]| v.iter().copied().fold(f64::NAN, f64::max);
+    if sensitivity {
+        println!("| sequence | settings | configuration | position median / worst (mm) | orientation median / worst (deg) |");
+        println!("|---|---|---|---|---|");
+    }
     for path in paths {
         let seq = Sequence::load(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let rows = lumped_tools::evaluate::compare(&seq, 0..seeds, particles).map_err(|e| format!("{}: {e}", path.display()))?;
+        if sensitivity {
+            let name = path.file_stem().map_or(String::new(), |s| s.to_string_lossy().into_owned());
+            for (label, gammas, walk) in lumped_tools::evaluate::SENSITIVITY {
+                let scaled =
+                    lumped_tools::evaluate::with_scaled_settings(&seq, gammas, walk).map_err(|e| format!("{}: {e}", path.display()))?;
+                let rows = lumped_tools::evaluate::compare(&scaled, 0..seeds, particles, &modes)
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
+                for r in rows.iter().skip(1) {
+                    let med = lumped_tools::evaluate::median;
+                    let (p, o) = (&r.position_mm, &r.orientation_deg);
+                    println!(
+                        "| {name} | {label} | {} | {:.2} / {:.2} | {:.2} / {:.2} |",
+                        r.name,
+                        med(p.clone()),
+                        worst(p),
+                        med(o.clone()),
+                        worst(o)
+                    );
+                }
+            }
+            continue;
+        }
+        let rows = lumped_tools::evaluate::compare(&seq, 0..seeds, particles, &modes).map_err(|e| format!("{}: {e}", path.display()))?;
         println!("\n{} (n_b = {}, median over frames 100-139; one value per seed)\n", path.display(), seq.header.n_b);
-        println!("| configuration | position error (mm) | orientation error (deg) | time per frame (ms) |");
-        println!("|---|---|---|---|");
+        println!("| configuration | position median / worst (mm) | orientation median / worst (deg) | position per seed (mm) | orientation per seed (deg) | time per frame (ms) |");
+        println!("|---|---|---|---|---|---|");
         for r in rows {
             let ms = if r.step_us > 0.0 { format!("{:.1}", r.step_us / 1e3) } else { "-".into() };
-            println!("| {} | {} | {} | {} |", r.name, fmt(&r.position_mm), fmt(&r.orientation_deg), ms);
+            let (p, o) = (&r.position_mm, &r.orientation_deg);
+            let med = lumped_tools::evaluate::median;
+            println!(
+                "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {} | {} | {} |",
+                r.name,
+                med(p.clone()),
+                worst(p),
+                med(o.clone()),
+                worst(o),
+                fmt(p),
+                fmt(o),
+                ms
+            );
         }
     }
     Ok(())
@@ -332,7 +384,10 @@ fn cmd_dvrk(args: &[String]) -> Result<bool, String> {
     println!("{} DH rows, {} readings", r.chain.joint_count(), r.chain.reading_count());
     for (k, row) in r.chain.rows().iter().enumerate() {
         let lim = r.chain.reading_limits(k).map_or("unbounded".to_string(), |(a, b)| format!("[{a}, {b}]"));
-        println!("  {k}: {:?} alpha {} a {} theta {} d {} offset {}  limits {lim}", row.kind, row.alpha, row.a, row.theta, row.d, row.offset);
+        println!(
+            "  {k}: {:?} alpha {} a {} theta {} d {} offset {}  limits {lim}",
+            row.kind, row.alpha, row.a, row.theta, row.d, row.offset
+        );
     }
     if r.chain.has_symmetric_jaw() {
         let k = r.chain.joint_count();

@@ -20,6 +20,24 @@ pub enum Mode {
     AllUnknowns,
 }
 
+/// How one camera's associated points, and its associated edges, combine
+/// into a likelihood ([`Config::feature_combination`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FeatureCombination {
+    /// The paper's eq:pf_observation_model_markers as printed:
+    /// `ln( (n - |A|) e^{-C_max} + sum_A e^{-C} )`. A mixture: the
+    /// likelihood is about that of the best-fitting pair times the number
+    /// of pairs, so seven markers that fit say little more than one.
+    Sum,
+    /// Independent detections (the default): each detection is its model
+    /// feature's image with Gaussian noise, or a false detection, so
+    /// `ln P = -sum_k min(C_k, C_max)` up to a constant, i.e. each pair under
+    /// the gate credits `C_max - C`. Every feature in view must fit. Over
+    /// ten seeds of the eight sample sequences this halves the worst
+    /// orientation errors of the sum (see the README).
+    Product,
+}
+
 /// How the labelled keypoints of one camera combine into a likelihood.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum KeypointCombination {
@@ -34,6 +52,14 @@ pub enum KeypointCombination {
     /// with each cost clipped at `keypoint_max_cost` (a detection far from
     /// every hypothesis then weighs all alike). Every keypoint must fit.
     Product,
+    /// A learned detector's detections (the default): detection k is right
+    /// with probability `c_k`, its confidence, and then off by Gaussian
+    /// noise of standard deviation `keypoint_std / c_k` per axis (noise
+    /// grows as confidence falls); otherwise it is anywhere in the image.
+    /// `ln P = sum_k ln( c_k N(m_k; m^_k, sigma_k^2) + (1 - c_k) / A )`,
+    /// `A` the image's area. `keypoint_gamma` and `keypoint_max_cost` are
+    /// not used.
+    Detector,
 }
 
 /// The most threads one step spreads its particles over ([`Config::threads`]).
@@ -84,8 +110,17 @@ pub struct Config<T> {
     pub keypoint_gamma: T,
     /// Clip of a keypoint's cost `gamma |m - m^|` (see `observation::keypoints`).
     pub keypoint_max_cost: T,
-    /// How one camera's keypoints combine (the paper's sum by default).
+    /// Pixel noise (px, per axis) of a keypoint detected with confidence 1
+    /// ([`KeypointCombination::Detector`]); between [`MIN_KEYPOINT_STD`]
+    /// and [`MAX_SPREAD_PX`].
+    pub keypoint_std: T,
+    /// How one camera's keypoints combine (a learned detector's model by
+    /// default; the paper's sum is [`KeypointCombination::Sum`]).
     pub keypoint_combination: KeypointCombination,
+    /// How one camera's associated points, and its edges, combine
+    /// (independent detections by default; the paper's sum is
+    /// [`FeatureCombination::Sum`]).
+    pub feature_combination: FeatureCombination,
     /// Frames in a row with detections but no association before the tracker
     /// reports the tool as lost.
     pub lost_after: u16,
@@ -94,7 +129,9 @@ pub struct Config<T> {
     /// narrower than the prediction be applied in parts, re-sampling between
     /// them, instead of collapsing onto a handful of particles.
     pub max_stages: usize,
-    /// Motion-model step between update stages, as a fraction of the walk.
+    /// The move between update stages and after re-sampling: the bandwidth
+    /// `h` of the regularisation kernel, as a fraction of the cloud's own
+    /// spread (see `filter::regularize`), 0 to 1. 0 moves nothing.
     pub stage_jitter: T,
     /// Candidates per particle slot on the first frame after
     /// (re-)initialisation (see `Tracker::weigh`); 1 is the plain filter.
@@ -155,8 +192,13 @@ pub const MAX_NOISE_SEARCH: usize = 1024;
 pub const MAX_SPREAD: f64 = 10.0;
 /// Largest gain (`*_gamma`) or gate (`*_max_cost`) of the observation models.
 pub const MAX_GAIN: f64 = 1e6;
-/// Largest [`Config::stage_jitter`].
-pub const MAX_STAGE_JITTER: f64 = 10.0;
+/// Largest [`Config::stage_jitter`]: at 1 the kernel replaces the cloud by
+/// draws from a Gaussian of its mean and covariance.
+pub const MAX_STAGE_JITTER: f64 = 1.0;
+/// Smallest [`Config::keypoint_std`] (px).
+pub const MIN_KEYPOINT_STD: f64 = 1e-3;
+/// Largest [`Config::keypoint_std`] (px).
+pub const MAX_SPREAD_PX: f64 = 1e4;
 
 /// Why a configuration was rejected; each names the setting (as the
 /// sequence format's `filter` block and the C header spell it).
@@ -214,6 +256,10 @@ impl<T: Real> Config<T> {
     ///   joint's, in m.
     ///
     /// Per-reading lists are for the PSM with its jaw (7 readings) and the ECM (4).
+    /// The observation models and the stage move are this project's
+    /// defaults, not the paper's (see [`FeatureCombination`],
+    /// [`KeypointCombination`], [`Config::stage_jitter`]); the paper's sums
+    /// are one setting away.
     pub fn paper_dvrk(mode: Mode) -> Self {
         let mm = 1e-3;
         let list = |v: &[f64]| v.iter().map(|&x| T::of(x)).collect::<PerReading<T>>();
@@ -236,10 +282,12 @@ impl<T: Real> Config<T> {
             edge_max_cost: T::of(0.1 * 40.0 + 25.0 * 0.1),
             keypoint_gamma: T::of(5.0),
             keypoint_max_cost: T::of(50.0),
-            keypoint_combination: KeypointCombination::Sum,
+            keypoint_std: T::of(1.5),
+            keypoint_combination: KeypointCombination::Detector,
+            feature_combination: FeatureCombination::Product,
             lost_after: 15,
             max_stages: 4,
-            stage_jitter: T::of(0.5),
+            stage_jitter: T::of(0.7),
             init_tries: 8,
             step_tries: 1,
             noise_search: 64,
@@ -258,7 +306,13 @@ impl<T: Real> Config<T> {
     pub fn validate(&self, tool_readings: usize, camera_readings: usize) -> Result<(), ConfigError> {
         let spread = |x: &T| x.is_finite() && *x >= T::zero() && x.to_f64() <= MAX_SPREAD;
         let gain = |x: &T| x.is_finite() && *x > T::zero() && x.to_f64() <= MAX_GAIN;
-        let check = |ok: bool, name: &'static str| if ok { Ok(()) } else { Err(ConfigError::Invalid(name)) };
+        let check = |ok: bool, name: &'static str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid(name))
+            }
+        };
         check(self.lumped_init_std.iter().all(spread), "lumped_init_std")?;
         check(self.lumped_walk_std.iter().all(spread), "lumped_walk_std")?;
         check(self.joint_init_halfwidth.iter().all(spread), "joint_init_halfwidth")?;
@@ -273,6 +327,8 @@ impl<T: Real> Config<T> {
         check(gain(&self.edge_max_cost), "edge_max_cost")?;
         check(gain(&self.keypoint_gamma), "keypoint_gamma")?;
         check(gain(&self.keypoint_max_cost), "keypoint_max_cost")?;
+        let px = self.keypoint_std.to_f64();
+        check(self.keypoint_std.is_finite() && (MIN_KEYPOINT_STD..=MAX_SPREAD_PX).contains(&px), "keypoint_std")?;
         let fraction = self.resample_threshold;
         check(fraction.is_finite() && fraction > T::zero() && fraction <= T::one(), "resample_threshold")?;
         let jitter = self.stage_jitter;
@@ -286,7 +342,13 @@ impl<T: Real> Config<T> {
         check(self.reading_jump.iter().all(|x| *x > T::zero()), "reading_jump")?;
         let period = self.frame_period.to_f64();
         check((MIN_FRAME_PERIOD..=MAX_FRAME_PERIOD).contains(&period), "frame_period")?;
-        let length = |ok: bool, name: &'static str| if ok { Ok(()) } else { Err(ConfigError::WrongLength(name)) };
+        let length = |ok: bool, name: &'static str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ConfigError::WrongLength(name))
+            }
+        };
         if self.mode != Mode::Lumped {
             length(self.joint_init_halfwidth.len() == tool_readings, "joint_init_halfwidth")?;
             length(self.joint_walk_std.len() == tool_readings, "joint_walk_std")?;

@@ -14,12 +14,12 @@
 //! projected line comes from [`FastMath::fast_atan2`](crate::fastmath::FastMath)
 //! (libm's `atan2` was 7% of a step).
 
-use super::config::{KeypointCombination, MAX_READINGS};
+use super::config::{FeatureCombination, KeypointCombination, MAX_READINGS};
 use super::frame::{frame_slot, ArmFrame, ErrorChain, FrameData, Model};
 use super::lanes::{and, or, splat, Block, Mask, Points, Poses, Rigid, L, V};
-use crate::fastmath::LaneMath;
 use super::observation::{clipped_gaussian_sum, greedy_gated, greedy_scan, Gated, GATED};
 use crate::camera::{HoughLine, Intrinsics, MIN_DEPTH};
+use crate::fastmath::LaneMath;
 use crate::features::{MAX_CYLINDERS, MAX_KEYPOINTS, MAX_POINTS};
 use crate::kinematics::{JointKind, Kinematics, Link};
 use crate::Real;
@@ -108,7 +108,9 @@ pub(super) fn arm_fk_inverse<T: Real, K: Kinematics<T>, const S: usize>(
     arm: &ArmFrame<T>,
     b: &Block<T, S>,
 ) -> Option<Poses<T>> {
-    let crate::lumped::Mount::OnArm(a) = &m.scene.mount else { return None };
+    let crate::lumped::Mount::OnArm(a) = &m.scene.mount else {
+        return None;
+    };
     let lay = m.layout;
     let count = m.camera_readings().min(MAX_READINGS);
     let mut offsets = [splat(T::zero()); MAX_READINGS];
@@ -300,10 +302,10 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
                 let max = |a: T, b: T| if b > a { b } else { a };
                 *b = [fold(lo_u, min) - radius, fold(hi_u, max) + radius, fold(lo_v, min) - radius, fold(hi_v, max) + radius];
             }
-            let reach = |det: &[T; 2], i: usize| {
-                boxes.get(i).is_some_and(|b| det[0] >= b[0] && det[0] <= b[1] && det[1] >= b[2] && det[1] <= b[3])
-            };
-            associate(points, &proj[..n], c.point_max_cost, cost, reach, &mut s.log_likelihood, &mut s.points);
+            let reach =
+                |det: &[T; 2], i: usize| boxes.get(i).is_some_and(|b| det[0] >= b[0] && det[0] <= b[1] && det[1] >= b[2] && det[1] <= b[3]);
+            let rule = Rule { gate: c.point_max_cost, combination: c.feature_combination };
+            associate(points, &proj[..n], rule, cost, reach, &mut s.log_likelihood, &mut s.points);
         }
         if use_edges {
             let n = model.cylinders.len().min(MAX_CYLINDERS);
@@ -324,7 +326,8 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
                 let flipped = (splat(det.rho) + *rho).abs() * gr + (pi - dphi) * gp;
                 (flipped.min(same), *ok)
             };
-            associate(edges, &proj[..2 * n], c.edge_max_cost, cost, |_, _| true, &mut s.log_likelihood, &mut s.edges);
+            let rule = Rule { gate: c.edge_max_cost, combination: c.feature_combination };
+            associate(edges, &proj[..2 * n], rule, cost, |_, _| true, &mut s.log_likelihood, &mut s.edges);
         }
         if !keypoints.is_empty() {
             let (gamma, clip) = (c.keypoint_gamma, splat(c.keypoint_max_cost));
@@ -343,7 +346,9 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
             // eq:pf_observation_model_markers_DNN (Sum) or its product (see
             // `observation::keypoints`), relative to the smallest cost.
             let weighted = costs.iter().zip(keypoints.iter());
-            if c.keypoint_combination == KeypointCombination::Product {
+            if c.keypoint_combination == KeypointCombination::Detector {
+                detector_keypoints(k, c.keypoint_std, keypoints, |i| project(k, &keypoint(&x, i)), &mut s.log_likelihood);
+            } else if c.keypoint_combination == KeypointCombination::Product {
                 for (kc, kp) in weighted {
                     s.log_likelihood -= *kc * kp.2;
                 }
@@ -359,6 +364,49 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
     // Cannot happen with finite inputs; never let it poison the weights.
     s.log_likelihood = V::select(s.log_likelihood.finite(), s.log_likelihood, splat(-T::of(1e30)));
     s
+}
+
+/// Labelled keypoints as a learned detector reports them
+/// ([`KeypointCombination::Detector`]): detection k is right with
+/// probability `c_k` (its confidence), and then off by Gaussian noise whose
+/// standard deviation grows as the confidence falls, `sigma_k = s / c_k`;
+/// otherwise it is anywhere in the image. Per keypoint
+/// `ln( c_k / (2 pi sigma_k^2) exp(-r^2 / (2 sigma_k^2)) + (1 - c_k) / A )`,
+/// summed over keypoints (independent detections), evaluated as a
+/// log-sum-exp so that nothing underflows. A keypoint whose model point has
+/// no image must be a wrong detection.
+#[inline(always)]
+fn detector_keypoints<T: Real>(
+    k: &Intrinsics<T>,
+    std: T,
+    keypoints: &[(u8, [T; 2], T)],
+    project: impl Fn(usize) -> (V<T>, V<T>, Mask<T>),
+    log_likelihood: &mut V<T>,
+) {
+    let area = k.width * k.height;
+    let two_pi = T::of(2.0 * core::f64::consts::PI);
+    for &(i, uv, conf) in keypoints {
+        // Confidences of exactly 0 or 1 would make one branch -inf.
+        let c = conf.max(T::of(1e-3)).min(T::of(1.0 - 1e-3));
+        let sigma = std / c;
+        let inv = T::one() / (sigma * sigma);
+        let right = splat((c * inv / two_pi).ln());
+        let wrong = splat(((T::one() - c) / area).ln());
+        let (u, v, ok) = project(i as usize);
+        let (du, dv) = (splat(uv[0]) - u, splat(uv[1]) - v);
+        let a = right - (du * du + dv * dv) * (inv * T::of(0.5));
+        let a = V::select(ok, a, wrong);
+        let (hi, lo) = (a.max(wrong), a.min(wrong));
+        *log_likelihood += hi + ((lo - hi).exp() + splat(T::one())).ln();
+    }
+}
+
+/// How [`associate`] gates pairs and combines them.
+#[derive(Clone, Copy)]
+struct Rule<T> {
+    /// The association gate C_max.
+    gate: T,
+    combination: FeatureCombination,
 }
 
 /// Most pairs one association can make (detections and model features are
@@ -380,13 +428,14 @@ const MAX_PAIRS: usize = if MAX_POINTS > 2 * MAX_CYLINDERS { MAX_POINTS } else {
 fn associate<T: Real, D, P>(
     detections: &[D],
     projected: &[P],
-    gate: T,
+    rule: Rule<T>,
     cost: impl Fn(&D, &P) -> (V<T>, Mask<T>),
     reach: impl Fn(&D, usize) -> bool,
     log_likelihood: &mut V<T>,
     counts: &mut [u16; L],
 ) {
     let (zero, one) = (splat(T::zero()), splat(T::one()));
+    let (gate, product) = (rule.gate, rule.combination == FeatureCombination::Product);
     let gate_v = splat(gate);
     // Pairs under the gate in any lane: cost, hit (1 or 0 per lane), indexes.
     let mut hits: heapless::Vec<(V<T>, V<T>, u8, u8), GATED> = heapless::Vec::new();
@@ -425,11 +474,23 @@ fn associate<T: Real, D, P>(
     }
     // ln( (n - |A|) e^{-C_max} + sum_A e^{-C} ), relative to the smallest cost.
     let n_model = T::of(projected.len() as f64);
-    let mut ll = (sum + (splat(n_model) - matched).max(zero) * (cmin - gate_v).exp()).ln() - cmin;
+    let mut ll = if product {
+        // Independent detections: each associated pair credits its margin
+        // under the gate (`-sum_k min(C_k, C_max)` up to a constant).
+        let mut credit = zero;
+        for (c, h, _, _) in hits.iter() {
+            credit += V::select(zero.lt(*h), gate_v - *c, zero);
+        }
+        credit
+    } else {
+        (sum + (splat(n_model) - matched).max(zero) * (cmin - gate_v).exp()).ln() - cmin
+    };
     for l in 0..L {
         if conflict.get(l) {
             let (c, n) = greedy_lane(detections, projected, &hits, overflow, gate, &cost, l);
-            ll.0[l] = clipped_gaussian_sum(projected.len(), &c[..n.min(MAX_PAIRS)], gate);
+            let c = &c[..n.min(MAX_PAIRS)];
+            ll.0[l] =
+                if product { c.iter().fold(T::zero(), |s, &x| s + (gate - x)) } else { clipped_gaussian_sum(projected.len(), c, gate) };
             matched.0[l] = T::of(n as f64);
         }
     }

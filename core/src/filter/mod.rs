@@ -37,21 +37,21 @@ pub mod lanes;
 mod layout;
 pub mod motion;
 pub mod observation;
+mod regularize;
 pub mod resample;
 pub mod storage;
 pub mod types;
 mod update;
 
 pub use config::{
-    worst_case_evaluations, Config, ConfigError, KeypointCombination, Mode, PerReading, MAX_FRAME_PERIOD, MAX_GAIN, MAX_NOISE_SEARCH, MAX_READINGS,
-    MAX_SPREAD, MAX_STAGES, MAX_STAGE_JITTER, MAX_THREADS, MAX_TRIES, MAX_WALK_PERIODS, MIN_FRAME_PERIOD, OUTLIER_PATIENCE,
+    worst_case_evaluations, Config, ConfigError, FeatureCombination, KeypointCombination, Mode, PerReading, MAX_FRAME_PERIOD, MAX_GAIN,
+    MAX_NOISE_SEARCH, MAX_READINGS, MAX_SPREAD, MAX_SPREAD_PX, MAX_STAGES, MAX_STAGE_JITTER, MAX_THREADS, MAX_TRIES, MAX_WALK_PERIODS,
+    MIN_FRAME_PERIOD, MIN_KEYPOINT_STD, OUTLIER_PATIENCE,
 };
 #[cfg(feature = "alloc")]
 pub use storage::Heap;
 pub use storage::{Fixed, Particle, Particles};
-pub use types::{
-    CameraObservations, Diagnostics, Estimate, Frame, KeypointDetection, Scene, SetupError, StepError, MAX_DETECTIONS,
-};
+pub use types::{CameraObservations, Diagnostics, Estimate, Frame, KeypointDetection, Scene, SetupError, StepError, MAX_DETECTIONS};
 
 use crate::kinematics::{JointKind, Kinematics, Link};
 use crate::rng::{self, Stream};
@@ -213,12 +213,7 @@ impl<T: Real + Default, K: Kinematics<T> + Sync, const S: usize> HeapTracker<T, 
 
     /// Sets up a tracker with `particles` particles on the heap and draws
     /// them from the initial distribution.
-    pub fn on_heap<R: Rng + ?Sized>(
-        scene: Scene<T, K>,
-        config: Config<T>,
-        particles: usize,
-        rng: &mut R,
-    ) -> Result<Self, SetupError> {
+    pub fn on_heap<R: Rng + ?Sized>(scene: Scene<T, K>, config: Config<T>, particles: usize, rng: &mut R) -> Result<Self, SetupError> {
         if particles == 0 || particles > Self::MAX_PARTICLES {
             return Err(SetupError::ParticleCount);
         }
@@ -362,6 +357,9 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         if ess < self.config.resample_threshold * nf {
             self.resample(sum, rng);
             diag.resampled = true;
+            if data.any {
+                self.regularize(&data, rng);
+            }
         }
         self.compute_estimate();
         if data.any {
@@ -380,7 +378,9 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         if !t.is_finite() {
             return Err(StepError::TimeNotIncreasing);
         }
-        let Some(last) = self.last_time else { return Ok(1.0) };
+        let Some(last) = self.last_time else {
+            return Ok(1.0);
+        };
         if !(t > last) {
             return Err(StepError::TimeNotIncreasing);
         }
@@ -464,11 +464,8 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
     /// and evaluates the frame afresh. The fractions add up to 1, so the
     /// frame counts exactly once.
     fn update<R: Rng + ?Sized>(&mut self, data: &FrameData<T>, walk: T, diag: &mut Diagnostics<T>, rng: &mut R) {
-        let (first, tries) = if self.fresh {
-            (Proposal::Initial, self.config.init_tries)
-        } else {
-            (Proposal::Frame(walk), self.config.step_tries)
-        };
+        let (first, tries) =
+            if self.fresh { (Proposal::Initial, self.config.init_tries) } else { (Proposal::Frame(walk), self.config.step_tries) };
         self.fresh = false;
         let live = self.live();
         let target = self.config.resample_threshold * T::of(live as f64);
@@ -492,7 +489,11 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             let (sum, _) = resample::normalize(lw).unwrap_or((n, n));
             self.resample(sum, rng);
             diag.resampled = true;
-            best = self.weigh(data, Proposal::Jitter(self.config.stage_jitter), 1, rng);
+            // The copies move apart by the cloud's own kernel; where it
+            // cannot (a state too large, no spread), by the walk.
+            let moved = self.regularize(data, rng);
+            let walk = if moved { T::zero() } else { self.config.stage_jitter };
+            best = self.weigh(data, Proposal::Jitter(walk), 1, rng);
             stage += 1;
         }
         diag.points_associated = best.points;
@@ -540,7 +541,13 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             // Secant in b, kept 1% of the bracket away from its ends.
             let mut b = hi - g_hi * (hi - lo) / (g_hi - g_lo);
             let margin = (hi - lo) * T::of(0.01);
-            b = if b < lo + margin { lo + margin } else if b > hi - margin { hi - margin } else { b };
+            b = if b < lo + margin {
+                lo + margin
+            } else if b > hi - margin {
+                hi - margin
+            } else {
+                b
+            };
             let gb = g(self, b.sqrt());
             if !(gb < T::zero()) {
                 lo = b;
@@ -565,7 +572,20 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             }
         }
         let a = lo.sqrt();
-        if a > least { a } else { least }
+        if a > least {
+            a
+        } else {
+            least
+        }
+    }
+
+    /// Moves the just re-sampled particles apart by the regularisation
+    /// kernel (`regularize`); false if it could not.
+    fn regularize<R: Rng + ?Sized>(&mut self, data: &FrameData<T>, rng: &mut R) -> bool {
+        let live = self.live();
+        let errors = self.layout.tool_count + self.layout.camera_count;
+        let st = Stream::new(rng);
+        regularize::regularize(&mut self.particles.parts().states[..live], errors, &data.fk_nb, self.config.stage_jitter, st)
     }
 
     fn resample<R: Rng + ?Sized>(&mut self, sum: T, rng: &mut R) {

@@ -114,7 +114,7 @@ const CAMERA_DISTANCE: f64 = 0.5;
 /// The suggested filter: Table "Parameters used for particle filter to track
 /// Baxter robot" in SI, its entries read as standard deviations as for the
 /// da Vinci table (`lumped::Config::paper_dvrk`), Sigma_0 = 10 Sigma_t; the
-/// keypoints combined as independent detections (`"product"`, see
+/// keypoints read as a learned detector's (the default, `"detector"`, see
 /// `lumped::KeypointCombination`): with the paper's sum and gamma = 5 / px a
 /// frame hardly constrains the pose, and the reproduction shows both.
 pub fn filter() -> FilterDesc {
@@ -127,7 +127,6 @@ pub fn filter() -> FilterDesc {
         joint_init_halfwidth: Some(vec![0.01; 7]),
         joint_walk_std: Some(vec![0.001; 7]),
         keypoint_gamma: Some(5.0),
-        keypoint_combination: Some("product".into()),
         ..FilterDesc::default()
     }
 }
@@ -191,7 +190,8 @@ pub fn simulate(p: &Params, seed: u64, steps: usize) -> Sequence {
             .collect();
         let keypoints = p.detector.detect(&mut rng, &cam, &truth_px);
         let ee_true = camera_from_base_true * chain.end_effector_pose(0, &q);
-        let lumped = lumped_error_from_truth(&calibrated, &camera_from_base_true, &chain.chain(0, n_b, &q), &chain.chain(0, n_b, &readings));
+        let lumped =
+            lumped_error_from_truth(&calibrated, &camera_from_base_true, &chain.chain(0, n_b, &q), &chain.chain(0, n_b, &readings));
         frames.push(FrameDesc {
             t: t as f64 * super::DT,
             joints: readings,

@@ -68,7 +68,7 @@ impl Scenario {
         match self {
             Scenario::Stationary => "da Vinci, stationary camera",
             Scenario::EyeInHand => "da Vinci, camera on the ECM",
-            Scenario::Baxter => "Baxter-like arm, keypoints as independent detections",
+            Scenario::Baxter => "Baxter-like arm, keypoints as a learned detector's",
             Scenario::BaxterPaperSum => "Baxter-like arm, keypoints by the paper's sum",
         }
     }
