@@ -218,7 +218,11 @@ fn read_scene<T: Real>(r: &mut Reader<'_>, n_b: usize) -> Result<Scene<T, DhChai
     }
     let mount = match r.u8()? {
         0 => Mount::Stationary { camera_from_base: r.pose()? },
-        1 => Mount::OnArm(CameraArm { arm: read_chain(r)?, camera_from_last_link: r.pose()?, camera_base_from_base: r.pose()? }),
+        1 => Mount::OnArm(CameraArm {
+            arm: read_chain(r)?,
+            camera_from_last_link: r.pose()?,
+            camera_base_from_base: r.pose()?,
+        }),
         _ => return Err(BlobError::Invalid),
     };
     Ok(Scene { robot, model, rig, mount, n_b })

@@ -120,25 +120,25 @@ pub mod blob;
 pub mod bounded;
 pub mod camera;
 pub mod control;
-pub mod fastmath;
 pub mod features;
 pub mod filter;
-pub mod flops;
 pub mod kinematics;
 pub mod lumped;
 pub mod rng;
+pub mod fastmath;
+pub mod flops;
 mod scalar;
 pub mod se3;
 mod trig;
 
 pub use camera::{Camera, HoughLine, Intrinsics, Rig};
 pub use features::{Cylinder, Keypoint, PointFeature, ToolModel};
-#[cfg(feature = "alloc")]
-pub use filter::HeapTracker;
 pub use filter::{
     CameraObservations, Config, Diagnostics, Estimate, FeatureCombination, Frame, KeypointCombination, KeypointDetection, Mode, Scene,
     SetupError, StepError, Tracker, TrackerIn,
 };
+#[cfg(feature = "alloc")]
+pub use filter::HeapTracker;
 pub use kinematics::{DhChain, DhJoint, JointKind, Kinematics, Link};
 pub use lumped::{CameraArm, Mount};
 pub use scalar::Real;

@@ -151,16 +151,8 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         Ok(bounded::collect(v.iter().map(|x| Scalar::of(*x))))
     };
     let scalars = [
-        c.resample_threshold,
-        c.point_gamma,
-        c.point_max_cost,
-        c.edge_gamma_rho,
-        c.edge_gamma_phi,
-        c.edge_max_cost,
-        c.keypoint_gamma,
-        c.keypoint_max_cost,
-        c.stage_jitter,
-        c.keypoint_std,
+        c.resample_threshold, c.point_gamma, c.point_max_cost, c.edge_gamma_rho, c.edge_gamma_phi,
+        c.edge_max_cost, c.keypoint_gamma, c.keypoint_max_cost, c.stage_jitter, c.keypoint_std,
     ];
     finite(&scalars)?;
     finite(&c.lumped_init_std)?;
@@ -227,7 +219,9 @@ pub(crate) fn setup_status(e: SetupError) -> LumpedStatus {
 
 pub(crate) fn step_status(e: StepError) -> LumpedStatus {
     match e {
-        StepError::WrongReadingCount | StepError::WrongCameraReadingCount | StepError::TooManyCameras => LumpedStatus::InvalidLength,
+        StepError::WrongReadingCount | StepError::WrongCameraReadingCount | StepError::TooManyCameras => {
+            LumpedStatus::InvalidLength
+        }
         StepError::NotFinite => LumpedStatus::NotFinite,
         StepError::TooManyDetections => LumpedStatus::TooManyDetections,
         StepError::InvalidConfidence => LumpedStatus::InvalidConfidence,
@@ -256,7 +250,10 @@ impl Detections {
 }
 
 /// Checks and copies a frame; returns the readings.
-pub(crate) fn frame_from_c(f: &LumpedFrame, d: &mut Detections) -> Result<(PerReading<Scalar>, PerReading<Scalar>), LumpedStatus> {
+pub(crate) fn frame_from_c(
+    f: &LumpedFrame,
+    d: &mut Detections,
+) -> Result<(PerReading<Scalar>, PerReading<Scalar>), LumpedStatus> {
     let j = slice(f.joints, f.joint_count)?;
     let cj = slice(f.camera_joints, f.camera_joint_count)?;
     if j.len() > LUMPED_MAX_READINGS || cj.len() > LUMPED_MAX_READINGS {

@@ -89,28 +89,9 @@ impl LumpedStatus {
     /// The status for an integer code from C.
     pub fn from_code(c: i32) -> Option<Self> {
         use LumpedStatus::*;
-        [
-            Ok,
-            NullPointer,
-            Misaligned,
-            InvalidHandle,
-            InvalidLength,
-            NotFinite,
-            NotRigid,
-            InvalidArgument,
-            BufferTooSmall,
-            Setup,
-            TooManyDetections,
-            InvalidConfidence,
-            NoFrameYet,
-            Parse,
-            Panic,
-            OutsideLimits,
-            CallerMemory,
-            TimeNotIncreasing,
-        ]
-        .into_iter()
-        .find(|s| *s as i32 == c)
+        [Ok, NullPointer, Misaligned, InvalidHandle, InvalidLength, NotFinite, NotRigid, InvalidArgument, BufferTooSmall, Setup, TooManyDetections, InvalidConfidence, NoFrameYet, Parse, Panic, OutsideLimits, CallerMemory, TimeNotIncreasing]
+            .into_iter()
+            .find(|s| *s as i32 == c)
     }
 
     /// A NUL-terminated message.

@@ -49,7 +49,7 @@ pub fn rows(m: &[[f64; 4]; 4]) -> Pose<f64> {
     lumped_tools::evaluate::pose_of_rows(m).expect("rigid rows")
 }
 
-pub use lumped_tools::evaluate::{median, pose_error, replay_poses, CONVERGED};
+pub use lumped_tools::evaluate::{median, pose_error, replay_poses, worst, CONVERGED};
 
 /// Median end-effector (position m, orientation rad) errors over `frames`
 /// of a list of estimated poses against the sequence's truth.

@@ -2,7 +2,7 @@
 //! with ground truth): the convergence criteria.
 
 use lumped::Mode;
-use lumped_tests::{calibration_only, converged_error, replay_poses, sequence, CONVERGED};
+use lumped_tests::{calibration_only, converged_error, replay_poses, sequence, worst, CONVERGED};
 use lumped_tools::replay::{replay, Options};
 
 fn run(stem: &str, mode: Mode, seed: u64, particles: Option<usize>) -> (f64, f64) {
@@ -112,10 +112,6 @@ fn lumped_and_observable_joints_meet_the_targets_with_the_camera_on_an_arm() {
 #[test]
 fn lumped_and_observable_joints_meet_the_targets_on_other_robots() {
     meets_targets(&["ur5_stationary_seed1", "baxter_keypoints_seed1"]);
-}
-
-fn worst(v: &[f64]) -> f64 {
-    v.iter().copied().fold(f64::NAN, f64::max)
 }
 
 /// The converged errors of each seed, in mm and degrees.

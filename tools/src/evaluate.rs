@@ -30,6 +30,11 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
+/// The largest value (the worst seed's error); NaN for none.
+pub fn worst(v: &[f64]) -> f64 {
+    v.iter().copied().fold(f64::NAN, f64::max)
+}
+
 /// A pose from rows, rigid to f64 or (for f32 runs) to f32 precision.
 pub fn pose_of_rows(m: &[[f64; 4]; 4]) -> Option<Pose<f64>> {
     pose::<f64>(m, 0, "").ok().or_else(|| pose::<f32>(m, 0, "").ok().map(|p| p.cast::<f64>()))
@@ -37,7 +42,10 @@ pub fn pose_of_rows(m: &[[f64; 4]; 4]) -> Option<Pose<f64>> {
 
 /// The true end-effector poses of a sequence (`None` without truth).
 pub fn truth_poses(seq: &Sequence) -> Option<Vec<Pose<f64>>> {
-    seq.frames.iter().map(|f| f.truth.as_ref()?.camera_from_end_effector.as_ref().and_then(pose_of_rows)).collect()
+    seq.frames
+        .iter()
+        .map(|f| f.truth.as_ref()?.camera_from_end_effector.as_ref().and_then(pose_of_rows))
+        .collect()
 }
 
 /// Median end-effector errors over `frames` (position m, orientation rad).
@@ -107,12 +115,29 @@ pub fn with_scaled_settings(seq: &Sequence, gammas: f64, walk: f64) -> Result<Se
 
 /// The settings a sensitivity study runs: the tuned ones, then each
 /// group halved and doubled, `(name, gammas, walk)`.
-pub const SENSITIVITY: [(&str, f64, f64); 5] =
-    [("tuned", 1.0, 1.0), ("gammas x 0.5", 0.5, 1.0), ("gammas x 2", 2.0, 1.0), ("walk x 0.5", 1.0, 0.5), ("walk x 2", 1.0, 2.0)];
+pub const SENSITIVITY: [(&str, f64, f64); 5] = [
+    ("tuned", 1.0, 1.0),
+    ("gammas x 0.5", 0.5, 1.0),
+    ("gammas x 2", 2.0, 1.0),
+    ("walk x 0.5", 1.0, 0.5),
+    ("walk x 2", 1.0, 2.0),
+];
 
 /// The paper's three configurations, in the order `compare` runs them.
-pub const CONFIGURATIONS: [(&str, Mode); 3] =
-    [("All Unknowns", Mode::AllUnknowns), ("Lumped Error", Mode::Lumped), ("Lumped Error + Observable Joints", Mode::LumpedJoints)];
+pub const CONFIGURATIONS: [(&str, Mode); 3] = [
+    ("All Unknowns", Mode::AllUnknowns),
+    ("Lumped Error", Mode::Lumped),
+    ("Lumped Error + Observable Joints", Mode::LumpedJoints),
+];
+
+impl Row {
+    /// The table cells `position median / worst | orientation median / worst`
+    /// (mm, deg) over the row's seeds.
+    pub fn summary(&self) -> String {
+        let (p, o) = (&self.position_mm, &self.orientation_deg);
+        format!("{:.2} / {:.2} | {:.2} / {:.2}", median(p.clone()), worst(p), median(o.clone()), worst(o))
+    }
+}
 
 /// Calibration only, then each of `modes` (in [`CONFIGURATIONS`] order)
 /// over `seeds`.
@@ -125,8 +150,12 @@ pub fn compare(seq: &Sequence, seeds: Range<u64>, particles: Option<usize>, mode
         })
     })?;
     let (t, r) = converged_error(&truth, &calibration_only(seq)?, CONVERGED);
-    let mut rows =
-        vec![Row { name: "calibration only".into(), position_mm: vec![t * 1e3], orientation_deg: vec![r.to_degrees()], step_us: 0.0 }];
+    let mut rows = vec![Row {
+        name: "calibration only".into(),
+        position_mm: vec![t * 1e3],
+        orientation_deg: vec![r.to_degrees()],
+        step_us: 0.0,
+    }];
     for (name, mode) in CONFIGURATIONS.into_iter().filter(|(_, m)| modes.contains(m)) {
         let mut row = Row { name: name.into(), position_mm: vec![], orientation_deg: vec![], step_us: 0.0 };
         let mut us = Vec::new();

@@ -11,9 +11,7 @@ use lumped::filter::PerReading;
 use lumped::lumped::{CameraArm, Mount};
 use lumped::nalgebra::Vector3;
 use lumped::se3::pose_from_rows;
-use lumped::{
-    Camera, Config, DhChain, DhJoint, FeatureCombination, Intrinsics, JointKind, KeypointCombination, Link, Mode, Pose, Real, Rig, Scene,
-};
+use lumped::{Camera, Config, DhChain, DhJoint, FeatureCombination, Intrinsics, JointKind, KeypointCombination, Link, Mode, Pose, Real, Rig, Scene};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -229,18 +227,25 @@ impl RobotDescription {
         for (i, p) in self.points.iter().enumerate() {
             let field = format!("{at}.points[{i}]");
             let link = link(&p.link, line, &field)?;
-            m.add_point(PointFeature { link, position: v(&p.position) }).map_err(|e| err(line, &field, format!("{e:?}")))?;
+            m.add_point(PointFeature { link, position: v(&p.position) })
+                .map_err(|e| err(line, &field, format!("{e:?}")))?;
         }
         for (i, c) in self.cylinders.iter().enumerate() {
             let field = format!("{at}.cylinders[{i}]");
             let link = link(&c.link, line, &field)?;
-            m.add_cylinder(Cylinder { link, point: v(&c.point), direction: v(&c.direction), radius: T::of(c.radius) })
-                .map_err(|e| err(line, &field, format!("{e:?}")))?;
+            m.add_cylinder(Cylinder {
+                link,
+                point: v(&c.point),
+                direction: v(&c.direction),
+                radius: T::of(c.radius),
+            })
+            .map_err(|e| err(line, &field, format!("{e:?}")))?;
         }
         for (i, k) in self.keypoints.iter().enumerate() {
             let field = format!("{at}.keypoints[{i}]");
             let link = link(&k.link, line, &field)?;
-            m.add_keypoint(Keypoint { id: k.id, link, position: v(&k.position) }).map_err(|e| err(line, &field, format!("{e:?}")))?;
+            m.add_keypoint(Keypoint { id: k.id, link, position: v(&k.position) })
+                .map_err(|e| err(line, &field, format!("{e:?}")))?;
         }
         Ok(m)
     }
@@ -456,7 +461,8 @@ impl Sequence {
 
     /// Reads and parses a file.
     pub fn load(path: &std::path::Path) -> Result<Self, FormatError> {
-        let text = std::fs::read_to_string(path).map_err(|e| err(0, "", format!("cannot read {}: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| err(0, "", format!("cannot read {}: {e}", path.display())))?;
         Self::parse(&text)
     }
 
@@ -620,7 +626,9 @@ impl Sequence {
             None => {}
             Some("sum") => c.feature_combination = FeatureCombination::Sum,
             Some("product") => c.feature_combination = FeatureCombination::Product,
-            Some(other) => return Err(err(1, "filter.feature_combination", format!("unknown combination {other:?} (sum or product)"))),
+            Some(other) => {
+                return Err(err(1, "filter.feature_combination", format!("unknown combination {other:?} (sum or product)")))
+            }
         }
         c.validate(n, nc).map_err(|e| err(1, format!("filter.{}", e.setting()), e.to_string()))?;
         Ok(c)

@@ -112,8 +112,7 @@ fn cmd_bench(args: &[String]) -> Result<(), String> {
         Sequence::load(&p).map_err(|e| format!("{}: {e}", p.display()))
     };
     let scenes = [("stationary", load("psm_stationary_seed1")?), ("camera on the ECM", load("psm_eye_in_hand_seed1")?)];
-    let modes =
-        [(Mode::Lumped, "Lumped Error"), (Mode::LumpedJoints, "Lumped Error + Observable Joints"), (Mode::AllUnknowns, "All Unknowns")];
+    let modes = [(Mode::Lumped, "Lumped Error"), (Mode::LumpedJoints, "Lumped Error + Observable Joints"), (Mode::AllUnknowns, "All Unknowns")];
     let key = |m: &str, s: &str, p: &str| format!("{m} / {s} / {p}");
     if let Some(out) = flops_out {
         if !lumped::flops::ENABLED {
@@ -239,7 +238,6 @@ fn cmd_evaluate(args: &[String]) -> Result<(), String> {
         modes = lumped_tools::evaluate::CONFIGURATIONS.iter().map(|(_, m)| *m).collect();
     }
     let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" ");
-    let worst = |v: &[f64]| v.iter().copied().fold(f64::NAN, f64::max);
     if sensitivity {
         println!("| sequence | settings | configuration | position median / worst (mm) | orientation median / worst (deg) |");
         println!("|---|---|---|---|---|");
@@ -254,16 +252,7 @@ fn cmd_evaluate(args: &[String]) -> Result<(), String> {
                 let rows = lumped_tools::evaluate::compare(&scaled, 0..seeds, particles, &modes)
                     .map_err(|e| format!("{}: {e}", path.display()))?;
                 for r in rows.iter().skip(1) {
-                    let med = lumped_tools::evaluate::median;
-                    let (p, o) = (&r.position_mm, &r.orientation_deg);
-                    println!(
-                        "| {name} | {label} | {} | {:.2} / {:.2} | {:.2} / {:.2} |",
-                        r.name,
-                        med(p.clone()),
-                        worst(p),
-                        med(o.clone()),
-                        worst(o)
-                    );
+                    println!("| {name} | {label} | {} | {} |", r.name, r.summary());
                 }
             }
             continue;
@@ -274,19 +263,7 @@ fn cmd_evaluate(args: &[String]) -> Result<(), String> {
         println!("|---|---|---|---|---|---|");
         for r in rows {
             let ms = if r.step_us > 0.0 { format!("{:.1}", r.step_us / 1e3) } else { "-".into() };
-            let (p, o) = (&r.position_mm, &r.orientation_deg);
-            let med = lumped_tools::evaluate::median;
-            println!(
-                "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {} | {} | {} |",
-                r.name,
-                med(p.clone()),
-                worst(p),
-                med(o.clone()),
-                worst(o),
-                fmt(p),
-                fmt(o),
-                ms
-            );
+            println!("| {} | {} | {} | {} | {} |", r.name, r.summary(), fmt(&r.position_mm), fmt(&r.orientation_deg), ms);
         }
     }
     Ok(())
@@ -384,10 +361,7 @@ fn cmd_dvrk(args: &[String]) -> Result<bool, String> {
     println!("{} DH rows, {} readings", r.chain.joint_count(), r.chain.reading_count());
     for (k, row) in r.chain.rows().iter().enumerate() {
         let lim = r.chain.reading_limits(k).map_or("unbounded".to_string(), |(a, b)| format!("[{a}, {b}]"));
-        println!(
-            "  {k}: {:?} alpha {} a {} theta {} d {} offset {}  limits {lim}",
-            row.kind, row.alpha, row.a, row.theta, row.d, row.offset
-        );
+        println!("  {k}: {:?} alpha {} a {} theta {} d {} offset {}  limits {lim}", row.kind, row.alpha, row.a, row.theta, row.d, row.offset);
     }
     if r.chain.has_symmetric_jaw() {
         let k = r.chain.joint_count();

@@ -306,13 +306,7 @@ impl<T: Real> Config<T> {
     pub fn validate(&self, tool_readings: usize, camera_readings: usize) -> Result<(), ConfigError> {
         let spread = |x: &T| x.is_finite() && *x >= T::zero() && x.to_f64() <= MAX_SPREAD;
         let gain = |x: &T| x.is_finite() && *x > T::zero() && x.to_f64() <= MAX_GAIN;
-        let check = |ok: bool, name: &'static str| {
-            if ok {
-                Ok(())
-            } else {
-                Err(ConfigError::Invalid(name))
-            }
-        };
+        let check = |ok: bool, name: &'static str| if ok { Ok(()) } else { Err(ConfigError::Invalid(name)) };
         check(self.lumped_init_std.iter().all(spread), "lumped_init_std")?;
         check(self.lumped_walk_std.iter().all(spread), "lumped_walk_std")?;
         check(self.joint_init_halfwidth.iter().all(spread), "joint_init_halfwidth")?;
@@ -342,13 +336,7 @@ impl<T: Real> Config<T> {
         check(self.reading_jump.iter().all(|x| *x > T::zero()), "reading_jump")?;
         let period = self.frame_period.to_f64();
         check((MIN_FRAME_PERIOD..=MAX_FRAME_PERIOD).contains(&period), "frame_period")?;
-        let length = |ok: bool, name: &'static str| {
-            if ok {
-                Ok(())
-            } else {
-                Err(ConfigError::WrongLength(name))
-            }
-        };
+        let length = |ok: bool, name: &'static str| if ok { Ok(()) } else { Err(ConfigError::WrongLength(name)) };
         if self.mode != Mode::Lumped {
             length(self.joint_init_halfwidth.len() == tool_readings, "joint_init_halfwidth")?;
             length(self.joint_walk_std.len() == tool_readings, "joint_walk_std")?;

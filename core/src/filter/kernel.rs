@@ -17,9 +17,9 @@
 use super::config::{FeatureCombination, KeypointCombination, MAX_READINGS};
 use super::frame::{frame_slot, ArmFrame, ErrorChain, FrameData, Model};
 use super::lanes::{and, or, splat, Block, Mask, Points, Poses, Rigid, L, V};
+use crate::fastmath::LaneMath;
 use super::observation::{clipped_gaussian_sum, greedy_gated, greedy_scan, Gated, GATED};
 use crate::camera::{HoughLine, Intrinsics, MIN_DEPTH};
-use crate::fastmath::LaneMath;
 use crate::features::{MAX_CYLINDERS, MAX_KEYPOINTS, MAX_POINTS};
 use crate::kinematics::{JointKind, Kinematics, Link};
 use crate::Real;
@@ -108,9 +108,7 @@ pub(super) fn arm_fk_inverse<T: Real, K: Kinematics<T>, const S: usize>(
     arm: &ArmFrame<T>,
     b: &Block<T, S>,
 ) -> Option<Poses<T>> {
-    let crate::lumped::Mount::OnArm(a) = &m.scene.mount else {
-        return None;
-    };
+    let crate::lumped::Mount::OnArm(a) = &m.scene.mount else { return None };
     let lay = m.layout;
     let count = m.camera_readings().min(MAX_READINGS);
     let mut offsets = [splat(T::zero()); MAX_READINGS];
@@ -302,8 +300,9 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
                 let max = |a: T, b: T| if b > a { b } else { a };
                 *b = [fold(lo_u, min) - radius, fold(hi_u, max) + radius, fold(lo_v, min) - radius, fold(hi_v, max) + radius];
             }
-            let reach =
-                |det: &[T; 2], i: usize| boxes.get(i).is_some_and(|b| det[0] >= b[0] && det[0] <= b[1] && det[1] >= b[2] && det[1] <= b[3]);
+            let reach = |det: &[T; 2], i: usize| {
+                boxes.get(i).is_some_and(|b| det[0] >= b[0] && det[0] <= b[1] && det[1] >= b[2] && det[1] <= b[3])
+            };
             let rule = Rule { gate: c.point_max_cost, combination: c.feature_combination };
             associate(points, &proj[..n], rule, cost, reach, &mut s.log_likelihood, &mut s.points);
         }
@@ -330,34 +329,42 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
             associate(edges, &proj[..2 * n], rule, cost, |_, _| true, &mut s.log_likelihood, &mut s.edges);
         }
         if !keypoints.is_empty() {
-            let (gamma, clip) = (c.keypoint_gamma, splat(c.keypoint_max_cost));
-            let mut costs = [clip; crate::filter::MAX_DETECTIONS];
-            let mut cmin = clip;
-            for (kc, &(i, uv, _)) in costs.iter_mut().zip(keypoints.iter()) {
+            // Each keypoint's squared pixel residual per lane, and where its
+            // model point has an image.
+            let mut residuals = [(splat(T::zero()), Mask::splat(false)); crate::filter::MAX_DETECTIONS];
+            for (o, &(i, uv, _)) in residuals.iter_mut().zip(keypoints.iter()) {
                 let (u, v, ok) = project(k, &keypoint(&x, i as usize));
                 let (du, dv) = (splat(uv[0]) - u, splat(uv[1]) - v);
-                let cl = (du * du + dv * dv).sqrt() * gamma;
-                *kc = V::select(and(ok, cl.lt(clip)), cl, clip);
-                cmin = cmin.min(*kc);
+                *o = (du * du + dv * dv, ok);
                 for (l, n) in s.keypoints.iter_mut().enumerate() {
                     *n += u16::from(ok.get(l));
                 }
             }
-            // eq:pf_observation_model_markers_DNN (Sum) or its product (see
-            // `observation::keypoints`), relative to the smallest cost.
-            let weighted = costs.iter().zip(keypoints.iter());
             if c.keypoint_combination == KeypointCombination::Detector {
-                detector_keypoints(k, c.keypoint_std, keypoints, |i| project(k, &keypoint(&x, i)), &mut s.log_likelihood);
-            } else if c.keypoint_combination == KeypointCombination::Product {
-                for (kc, kp) in weighted {
-                    s.log_likelihood -= *kc * kp.2;
-                }
+                detector_keypoints(k, c.keypoint_std, keypoints, &residuals, &mut s.log_likelihood);
             } else {
-                let mut sum = splat(T::zero());
-                for (kc, kp) in weighted {
-                    sum += (cmin - *kc).exp() * kp.2;
+                let (gamma, clip) = (c.keypoint_gamma, splat(c.keypoint_max_cost));
+                let mut costs = [clip; crate::filter::MAX_DETECTIONS];
+                let mut cmin = clip;
+                for (kc, ((r2, ok), _)) in costs.iter_mut().zip(residuals.iter().zip(keypoints.iter())) {
+                    let cl = r2.sqrt() * gamma;
+                    *kc = V::select(and(*ok, cl.lt(clip)), cl, clip);
+                    cmin = cmin.min(*kc);
                 }
-                s.log_likelihood += sum.ln() - cmin;
+                // eq:pf_observation_model_markers_DNN (Sum) or its product (see
+                // `observation::keypoints`), relative to the smallest cost.
+                let weighted = costs.iter().zip(keypoints.iter());
+                if c.keypoint_combination == KeypointCombination::Product {
+                    for (kc, kp) in weighted {
+                        s.log_likelihood -= *kc * kp.2;
+                    }
+                } else {
+                    let mut sum = splat(T::zero());
+                    for (kc, kp) in weighted {
+                        sum += (cmin - *kc).exp() * kp.2;
+                    }
+                    s.log_likelihood += sum.ln() - cmin;
+                }
             }
         }
     }
@@ -374,27 +381,26 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
 /// `ln( c_k / (2 pi sigma_k^2) exp(-r^2 / (2 sigma_k^2)) + (1 - c_k) / A )`,
 /// summed over keypoints (independent detections), evaluated as a
 /// log-sum-exp so that nothing underflows. A keypoint whose model point has
-/// no image must be a wrong detection.
+/// no image must be a wrong detection. `residuals[k]` is detection k's
+/// squared pixel residual per lane and where its model point has an image.
 #[inline(always)]
 fn detector_keypoints<T: Real>(
     k: &Intrinsics<T>,
     std: T,
     keypoints: &[(u8, [T; 2], T)],
-    project: impl Fn(usize) -> (V<T>, V<T>, Mask<T>),
+    residuals: &[(V<T>, Mask<T>)],
     log_likelihood: &mut V<T>,
 ) {
     let area = k.width * k.height;
     let two_pi = T::of(2.0 * core::f64::consts::PI);
-    for &(i, uv, conf) in keypoints {
+    for (&(_, _, conf), &(r2, ok)) in keypoints.iter().zip(residuals) {
         // Confidences of exactly 0 or 1 would make one branch -inf.
         let c = conf.max(T::of(1e-3)).min(T::of(1.0 - 1e-3));
         let sigma = std / c;
         let inv = T::one() / (sigma * sigma);
         let right = splat((c * inv / two_pi).ln());
         let wrong = splat(((T::one() - c) / area).ln());
-        let (u, v, ok) = project(i as usize);
-        let (du, dv) = (splat(uv[0]) - u, splat(uv[1]) - v);
-        let a = right - (du * du + dv * dv) * (inv * T::of(0.5));
+        let a = right - r2 * (inv * T::of(0.5));
         let a = V::select(ok, a, wrong);
         let (hi, lo) = (a.max(wrong), a.min(wrong));
         *log_likelihood += hi + ((lo - hi).exp() + splat(T::one())).ln();

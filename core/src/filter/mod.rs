@@ -51,7 +51,9 @@ pub use config::{
 #[cfg(feature = "alloc")]
 pub use storage::Heap;
 pub use storage::{Fixed, Particle, Particles};
-pub use types::{CameraObservations, Diagnostics, Estimate, Frame, KeypointDetection, Scene, SetupError, StepError, MAX_DETECTIONS};
+pub use types::{
+    CameraObservations, Diagnostics, Estimate, Frame, KeypointDetection, Scene, SetupError, StepError, MAX_DETECTIONS,
+};
 
 use crate::kinematics::{JointKind, Kinematics, Link};
 use crate::rng::{self, Stream};
@@ -213,7 +215,12 @@ impl<T: Real + Default, K: Kinematics<T> + Sync, const S: usize> HeapTracker<T, 
 
     /// Sets up a tracker with `particles` particles on the heap and draws
     /// them from the initial distribution.
-    pub fn on_heap<R: Rng + ?Sized>(scene: Scene<T, K>, config: Config<T>, particles: usize, rng: &mut R) -> Result<Self, SetupError> {
+    pub fn on_heap<R: Rng + ?Sized>(
+        scene: Scene<T, K>,
+        config: Config<T>,
+        particles: usize,
+        rng: &mut R,
+    ) -> Result<Self, SetupError> {
         if particles == 0 || particles > Self::MAX_PARTICLES {
             return Err(SetupError::ParticleCount);
         }
@@ -378,9 +385,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         if !t.is_finite() {
             return Err(StepError::TimeNotIncreasing);
         }
-        let Some(last) = self.last_time else {
-            return Ok(1.0);
-        };
+        let Some(last) = self.last_time else { return Ok(1.0) };
         if !(t > last) {
             return Err(StepError::TimeNotIncreasing);
         }
@@ -464,8 +469,11 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
     /// and evaluates the frame afresh. The fractions add up to 1, so the
     /// frame counts exactly once.
     fn update<R: Rng + ?Sized>(&mut self, data: &FrameData<T>, walk: T, diag: &mut Diagnostics<T>, rng: &mut R) {
-        let (first, tries) =
-            if self.fresh { (Proposal::Initial, self.config.init_tries) } else { (Proposal::Frame(walk), self.config.step_tries) };
+        let (first, tries) = if self.fresh {
+            (Proposal::Initial, self.config.init_tries)
+        } else {
+            (Proposal::Frame(walk), self.config.step_tries)
+        };
         self.fresh = false;
         let live = self.live();
         let target = self.config.resample_threshold * T::of(live as f64);
@@ -541,13 +549,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             // Secant in b, kept 1% of the bracket away from its ends.
             let mut b = hi - g_hi * (hi - lo) / (g_hi - g_lo);
             let margin = (hi - lo) * T::of(0.01);
-            b = if b < lo + margin {
-                lo + margin
-            } else if b > hi - margin {
-                hi - margin
-            } else {
-                b
-            };
+            b = if b < lo + margin { lo + margin } else if b > hi - margin { hi - margin } else { b };
             let gb = g(self, b.sqrt());
             if !(gb < T::zero()) {
                 lo = b;
@@ -572,11 +574,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             }
         }
         let a = lo.sqrt();
-        if a > least {
-            a
-        } else {
-            least
-        }
+        if a > least { a } else { least }
     }
 
     /// Moves the just re-sampled particles apart by the regularisation

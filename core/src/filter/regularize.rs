@@ -65,9 +65,7 @@ fn coordinates<T: Real, const S: usize>(s: &Particle<T, S>, to_chart: &Pose<T>, 
 /// `FK_{n_b}(q~)`. Returns false (and moves nothing) when the state is
 /// larger than [`MAX_DIM`] or the cloud's covariance is degenerate.
 pub(super) fn regularize<T: Real, const S: usize>(states: &mut [Particle<T, S>], errors: usize, m: &Pose<T>, h: T, st: Stream) -> bool {
-    let Some(first) = states.first() else {
-        return false;
-    };
+    let Some(first) = states.first() else { return false };
     if 6 + errors > MAX_DIM || errors > S || !(h > T::zero()) {
         return false;
     }

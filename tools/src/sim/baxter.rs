@@ -190,8 +190,7 @@ pub fn simulate(p: &Params, seed: u64, steps: usize) -> Sequence {
             .collect();
         let keypoints = p.detector.detect(&mut rng, &cam, &truth_px);
         let ee_true = camera_from_base_true * chain.end_effector_pose(0, &q);
-        let lumped =
-            lumped_error_from_truth(&calibrated, &camera_from_base_true, &chain.chain(0, n_b, &q), &chain.chain(0, n_b, &readings));
+        let lumped = lumped_error_from_truth(&calibrated, &camera_from_base_true, &chain.chain(0, n_b, &q), &chain.chain(0, n_b, &readings));
         frames.push(FrameDesc {
             t: t as f64 * super::DT,
             joints: readings,
