@@ -68,6 +68,18 @@ impl Stream {
     pub fn unit<T: Real>(self, i: usize, k: u64) -> T {
         T::unit_open(self.bits(i as u64 * DRAWS_PER_PARTICLE + k))
     }
+
+    /// Two uniforms in (0, 1) from the 64 bits of draw `k` of particle `i`:
+    /// the high 32 bits and the low 32 (at f32, the 23 top bits of each).
+    /// One hash for two: the hash is two 64-bit multiplies per lane with no
+    /// vector instruction for them, and 32 bits are plenty for a
+    /// Box-Muller pair (the smallest radius draw, 2^-53 at f64 and 2^-24
+    /// at f32, caps a normal at 8.6 and 5.8 standard deviations).
+    #[inline(always)]
+    pub fn unit_pair<T: Real>(self, i: usize, k: u64) -> (T, T) {
+        let bits = self.bits(i as u64 * DRAWS_PER_PARTICLE + k);
+        (T::unit_open(bits & 0xFFFF_FFFF_0000_0000), T::unit_open(bits << 32))
+    }
 }
 
 /// A standard normal sample (Box-Muller; one of the pair is discarded so the

@@ -15,12 +15,12 @@
 //! (libm's `atan2` was 7% of a step).
 
 use super::config::{FeatureCombination, KeypointCombination, MAX_READINGS};
-use super::frame::{frame_slot, ArmFrame, ErrorChain, FrameData, Model};
+use super::frame::{frame_slot, ArmFrame, ErrorChain, FrameData, Model, SharedFeatures};
 use super::lanes::{and, or, splat, Block, Mask, Points, Poses, Rigid, L, V};
 use crate::fastmath::LaneMath;
 use super::observation::{clipped_gaussian_sum, greedy_gated, greedy_scan, Gated, GATED};
 use crate::camera::{HoughLine, Intrinsics, MIN_DEPTH};
-use crate::features::{MAX_CYLINDERS, MAX_KEYPOINTS, MAX_POINTS};
+use crate::features::{ToolModel, MAX_CYLINDERS, MAX_KEYPOINTS, MAX_POINTS};
 use crate::kinematics::{JointKind, Kinematics, Link};
 use crate::Real;
 
@@ -33,19 +33,34 @@ pub(super) struct Scores<T> {
     pub keypoints: [u16; L],
 }
 
+/// What [`run_chain`] hands each frame to. A trait with an
+/// `#[inline(always)]` method rather than a closure: a closure called from
+/// the chain's three places would stay a function of its own, compiled
+/// without the pass's AVX2 (see [`fastest`](super::lanes::fastest)).
+pub(super) trait Visit<T> {
+    /// Frame `slot` (in the order of [`frame_slot`]) of every lane.
+    fn visit(&mut self, slot: usize, frame: &Poses<T>);
+}
+
+/// Visits nothing.
+impl<T> Visit<T> for () {
+    #[inline(always)]
+    fn visit(&mut self, _: usize, _: &Poses<T>) {}
+}
+
 /// Runs a chain with per-lane errors `errors[j]` on joint `first + j` (the
 /// branch reading's error after the serial joints) and hands every frame
-/// to `visit(slot, frame)` in the order of [`frame_slot`]. Returns the last
-/// serial frame.
+/// to `visit` in the order of [`frame_slot`]. Returns the last serial
+/// frame.
 #[inline(always)]
 pub(super) fn run_chain<T: Real, K: Kinematics<T>>(
     chain: &ErrorChain<T>,
     robot: &K,
     errors: &[V<T>],
-    mut visit: impl FnMut(usize, &Poses<T>),
+    visit: &mut impl Visit<T>,
 ) -> Poses<T> {
     let mut f = Poses::splat(&chain.base);
-    visit(0, &f);
+    visit.visit(0, &f);
     let zero = splat(T::zero());
     for (j, (joint, kind)) in chain.joints.iter().enumerate() {
         let e = errors.get(j).unwrap_or(&zero);
@@ -68,7 +83,7 @@ pub(super) fn run_chain<T: Real, K: Kinematics<T>>(
             }
             f = f.then_each(&p);
         }
-        visit(j + 1, &f);
+        visit.visit(j + 1, &f);
     }
     let n_joints = chain.joints.len();
     let jaw = errors.get(n_joints).unwrap_or(&zero);
@@ -94,7 +109,7 @@ pub(super) fn run_chain<T: Real, K: Kinematics<T>>(
                 g = f.then_each(&p);
             }
         }
-        visit(n_joints + 1 + b, &g);
+        visit.visit(n_joints + 1 + b, &g);
     }
     f
 }
@@ -118,7 +133,7 @@ pub(super) fn arm_fk_inverse<T: Real, K: Kinematics<T>, const S: usize>(
     for (j, o) in offsets.iter_mut().enumerate().take(count) {
         *o = *tracked.get(j).unwrap_or(&zero) + *noise.get(j).unwrap_or(&zero);
     }
-    Some(run_chain(&arm.chain, &a.arm, &offsets[..count], |_, _| {}).inverse())
+    Some(run_chain(&arm.chain, &a.arm, &offsets[..count], &mut ()).inverse())
 }
 
 /// Features of every lane in the tool's base frame, when joint errors move
@@ -142,31 +157,86 @@ impl<T: Real> Features<T> {
     }
 }
 
-#[inline(always)]
-fn features<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>, out: &mut Features<T>) {
-    let model = &m.scene.model;
-    let Some(chain) = &d.tool_chain else { return };
-    let robot = &m.scene.robot;
-    let (n_b, n) = (m.layout.n_b, robot.joint_count());
-    let v = |x: &nalgebra::Vector3<T>| [x.x, x.y, x.z];
-    let on = |link: Link, slot: usize| frame_slot(link, n_b, n) == Some(slot);
-    run_chain(chain, robot, m.layout.tool(&b.e), |slot, f| {
-        for (o, p) in out.points.iter_mut().zip(model.points.iter()) {
-            if on(p.link, slot) {
+/// Places each model feature in the frame of its link, as [`run_chain`]
+/// passes that frame.
+struct Attach<'a, T: Real> {
+    model: &'a ToolModel<T>,
+    out: &'a mut Features<T>,
+    n_b: usize,
+    n: usize,
+}
+
+impl<T: Real> Visit<T> for Attach<'_, T> {
+    #[inline(always)]
+    fn visit(&mut self, slot: usize, f: &Poses<T>) {
+        let v = |x: &nalgebra::Vector3<T>| [x.x, x.y, x.z];
+        let (n_b, n) = (self.n_b, self.n);
+        let on = |link: Link| frame_slot(link, n_b, n) == Some(slot);
+        for (o, p) in self.out.points.iter_mut().zip(self.model.points.iter()) {
+            if on(p.link) {
                 *o = f.apply(&v(&p.position));
             }
         }
-        for (o, c) in out.cylinders.iter_mut().zip(model.cylinders.iter()) {
-            if on(c.link, slot) {
+        for (o, c) in self.out.cylinders.iter_mut().zip(self.model.cylinders.iter()) {
+            if on(c.link) {
                 *o = (f.apply(&v(&c.point)), f.rotate(&v(&c.direction)));
             }
         }
-        for (o, k) in out.keypoints.iter_mut().zip(model.keypoints.iter()) {
-            if on(k.link, slot) {
+        for (o, k) in self.out.keypoints.iter_mut().zip(self.model.keypoints.iter()) {
+            if on(k.link) {
                 *o = f.apply(&v(&k.position));
             }
         }
-    });
+    }
+}
+
+#[inline(always)]
+fn features<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>, out: &mut Features<T>) {
+    let Some(chain) = &d.tool_chain else { return };
+    let robot = &m.scene.robot;
+    let mut attach = Attach { model: &m.scene.model, out, n_b: m.layout.n_b, n: robot.joint_count() };
+    run_chain(chain, robot, m.layout.tool(&b.e), &mut attach);
+}
+
+/// The model's features in the tool's base frame: the frame's, the same
+/// for every lane (`shared`), or each lane's own (`own`, when joint errors
+/// move them).
+struct Placed<'a, T> {
+    shared: Option<&'a SharedFeatures<T>>,
+    own: Option<&'a Features<T>>,
+}
+
+impl<T: Real> Placed<'_, T> {
+    /// Point `i` in frame `x` (camera from base), for every lane.
+    #[inline(always)]
+    fn point(&self, x: &Poses<T>, i: usize) -> Points<T> {
+        let z3 = [splat(T::zero()); 3];
+        match (self.shared, self.own) {
+            (Some(s), _) => s.points.get(i).map_or(z3, |p| x.apply(p)),
+            (_, Some(f)) => f.points.get(i).map_or(z3, |p| x.apply_each(p)),
+            _ => z3,
+        }
+    }
+    /// Keypoint `i` in frame `x`.
+    #[inline(always)]
+    fn keypoint(&self, x: &Poses<T>, i: usize) -> Points<T> {
+        let z3 = [splat(T::zero()); 3];
+        match (self.shared, self.own) {
+            (Some(s), _) => s.keypoints.get(i).map_or(z3, |p| x.apply(p)),
+            (_, Some(f)) => f.keypoints.get(i).map_or(z3, |p| x.apply_each(p)),
+            _ => z3,
+        }
+    }
+    /// Cylinder `i`'s axis point and direction in frame `x`.
+    #[inline(always)]
+    fn cylinder(&self, x: &Poses<T>, i: usize) -> (Points<T>, Points<T>) {
+        let z3 = [splat(T::zero()); 3];
+        match (self.shared, self.own) {
+            (Some(s), _) => s.cylinders.get(i).map_or((z3, z3), |(p, dir)| (x.apply(p), x.rotate(dir))),
+            (_, Some(f)) => f.cylinders.get(i).map_or((z3, z3), |(p, dir)| (x.apply_each(p), x.rotate_each(dir))),
+            _ => (z3, z3),
+        }
+    }
 }
 
 /// Pixels of points given in a camera's frame; `valid` where in front of it.
@@ -248,23 +318,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
     } else {
         None
     };
-    // Feature i of each kind in camera frame x, for every lane.
-    let z3 = [splat(T::zero()); 3];
-    let point = |x: &Poses<T>, i: usize| match (&d.shared, &own) {
-        (Some(s), _) => s.points.get(i).map_or(z3, |p| x.apply(p)),
-        (_, Some(f)) => f.points.get(i).map_or(z3, |p| x.apply_each(p)),
-        _ => z3,
-    };
-    let keypoint = |x: &Poses<T>, i: usize| match (&d.shared, &own) {
-        (Some(s), _) => s.keypoints.get(i).map_or(z3, |p| x.apply(p)),
-        (_, Some(f)) => f.keypoints.get(i).map_or(z3, |p| x.apply_each(p)),
-        _ => z3,
-    };
-    let cylinder = |x: &Poses<T>, i: usize| match (&d.shared, &own) {
-        (Some(s), _) => s.cylinders.get(i).map_or((z3, z3), |(p, dir)| (x.apply(p), x.rotate(dir))),
-        (_, Some(f)) => f.cylinders.get(i).map_or((z3, z3), |(p, dir)| (x.apply_each(p), x.rotate_each(dir))),
-        _ => (z3, z3),
-    };
+    let placed = Placed { shared: d.shared.as_ref(), own };
     let mut s = Scores { log_likelihood: splat(T::zero()), points: [0; L], edges: [0; L], keypoints: [0; L] };
     let lists = d.points.iter().zip(&d.edges).zip(&d.keypoints).zip(&d.cameras);
     for (cam, (((points, edges), keypoints), camera_from_rig)) in m.scene.rig.cameras().iter().zip(lists) {
@@ -280,7 +334,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
             let zero = splat(T::zero());
             let mut proj = [(zero, zero, Mask::splat(false)); MAX_POINTS];
             for (i, o) in proj.iter_mut().enumerate().take(n) {
-                *o = project(k, &point(&x, i));
+                *o = project(k, &placed.point(&x, i));
             }
             let gamma = c.point_gamma;
             let cost = |det: &[T; 2], (u, v, ok): &(V<T>, V<T>, Mask<T>)| {
@@ -311,7 +365,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
             let zero = (splat(T::zero()), splat(T::zero()), Mask::splat(false));
             let mut proj = [zero; 2 * MAX_CYLINDERS];
             for (i, (pair, cyl)) in proj.chunks_exact_mut(2).zip(model.cylinders.iter()).enumerate().take(n) {
-                let (p0, dir) = cylinder(&x, i);
+                let (p0, dir) = placed.cylinder(&x, i);
                 let e = cylinder_edges(k, &p0, &dir, cyl.radius);
                 pair[0] = e[0];
                 pair[1] = e[1];
@@ -333,7 +387,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
             // model point has an image.
             let mut residuals = [(splat(T::zero()), Mask::splat(false)); crate::filter::MAX_DETECTIONS];
             for (o, &(i, uv, _)) in residuals.iter_mut().zip(keypoints.iter()) {
-                let (u, v, ok) = project(k, &keypoint(&x, i as usize));
+                let (u, v, ok) = project(k, &placed.keypoint(&x, i as usize));
                 let (du, dv) = (splat(uv[0]) - u, splat(uv[1]) - v);
                 *o = (du * du + dv * dv, ok);
                 for (l, n) in s.keypoints.iter_mut().enumerate() {

@@ -70,6 +70,44 @@ impl<T: Real> Mask<T> {
     }
 }
 
+/// A pass over many blocks of particles, for [`fastest`]: its `run`
+/// method must be `#[inline(always)]`.
+pub trait Pass {
+    /// What the pass returns.
+    type Out;
+    /// Does the work.
+    fn run(self) -> Self::Out;
+}
+
+/// Runs `pass` compiled for AVX2 where the processor has it (std builds on
+/// x86_64, checked at run time once per call), as it is otherwise (SSE2).
+///
+/// `run` is inlined into a function with AVX2 enabled, with every
+/// `#[inline(always)]` function it calls, so their lane loops become 4-wide
+/// instructions. A closure or function that is *not* inlined keeps the
+/// baseline code (and pays an AVX-SSE switch on each call), which is why
+/// this takes a trait and not a closure (a closure's body is a function of
+/// its own, and one this large is not inlined): inside a pass, hand work to
+/// `#[inline(always)]` functions or trait methods, not to closures called
+/// from several places. No FMA: the same IEEE operations either way, so the
+/// same bits on every x86_64.
+#[allow(unsafe_code)]
+#[inline(always)]
+pub fn fastest<P: Pass>(pass: P) -> P::Out {
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    {
+        #[target_feature(enable = "avx2")]
+        fn avx2<P: Pass>(pass: P) -> P::Out {
+            pass.run()
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2.
+            return unsafe { avx2(pass) };
+        }
+    }
+    pass.run()
+}
+
 /// `[x, y, z]`, one per lane.
 pub type Points<T> = [V<T>; 3];
 
@@ -200,13 +238,19 @@ impl<T: Real> V<T> {
     }
 }
 
-/// Calls `f` with `x_i + a y_i` (`plus = Some((y, a))`, else `x_i`) for
+/// What [`for_lanes`] hands each chunk of lanes to (a trait, not a
+/// closure, so that it is inlined into [`fastest`]'s AVX2 code).
+trait Chunks<T> {
+    fn add(&mut self, v: V<T>, used: Mask<T>);
+}
+
+/// Calls `f.add` with `x_i + a y_i` (`plus = Some((y, a))`, else `x_i`) for
 /// lanes `i = k L .. k L + L`, `k` = 0, 1, ..., and a mask of the lanes in
 /// range: full chunks as fixed-size arrays (so each lane loop is one SIMD
 /// operation), then the tail once. With `y`, `i` runs to the shorter
 /// length. Never `0 * y_i`, which would be NaN for a weight of `-inf`.
 #[inline(always)]
-fn for_lanes<T: Real>(x: &[T], plus: Option<(&[T], T)>, mut f: impl FnMut(V<T>, Mask<T>)) {
+fn for_lanes<T: Real>(x: &[T], plus: Option<(&[T], T)>, f: &mut impl Chunks<T>) {
     let n = plus.map_or(x.len(), |(y, _)| x.len().min(y.len()));
     let (x, y) = (x.get(..n).unwrap_or(&[]), plus.map(|(y, a)| (y.get(..n).unwrap_or(&[]), a)));
     let all = Mask::splat(true);
@@ -220,7 +264,7 @@ fn for_lanes<T: Real>(x: &[T], plus: Option<(&[T], T)>, mut f: impl FnMut(V<T>, 
                 v += V(*d) * a;
             }
         }
-        f(v, all);
+        f.add(v, all);
         at += L;
     }
     let rest = xs.remainder();
@@ -231,7 +275,34 @@ fn for_lanes<T: Real>(x: &[T], plus: Option<(&[T], T)>, mut f: impl FnMut(V<T>, 
             v.0[l] = *x + yl;
             used.set(l, true);
         }
-        f(v, used);
+        f.add(v, used);
+    }
+}
+
+/// A pass over `x_i + a y_i`, for [`fastest`].
+struct OverLanes<'a, T, F> {
+    x: &'a [T],
+    plus: Option<(&'a [T], T)>,
+    fold: F,
+}
+
+impl<T: Real, F: Chunks<T>> Pass for OverLanes<'_, T, F> {
+    type Out = F;
+    #[inline(always)]
+    fn run(mut self) -> F {
+        for_lanes(self.x, self.plus, &mut self.fold);
+        self.fold
+    }
+}
+
+/// The running maximum of [`max_of`].
+struct Max<T>(V<T>);
+
+impl<T: Real> Chunks<T> for Max<T> {
+    #[inline(always)]
+    fn add(&mut self, v: V<T>, used: Mask<T>) {
+        let low = -T::of(f64::INFINITY);
+        self.0 = self.0.max(V::select(used, v, splat(low)));
     }
 }
 
@@ -240,9 +311,24 @@ fn for_lanes<T: Real>(x: &[T], plus: Option<(&[T], T)>, mut f: impl FnMut(V<T>, 
 #[inline]
 pub fn max_of<T: Real>(x: &[T], plus: Option<(&[T], T)>) -> T {
     let low = -T::of(f64::INFINITY);
-    let mut m = splat(low);
-    for_lanes(x, plus, |v, used| m = m.max(V::select(used, v, splat(low))));
+    let m = fastest(OverLanes { x, plus, fold: Max(splat(low)) }).0;
     m.0.iter().fold(low, |a, b| if *b > a { *b } else { a })
+}
+
+/// The running sums of [`exp_sums`].
+struct ExpSums<T> {
+    shift: T,
+    s: V<T>,
+    s2: V<T>,
+}
+
+impl<T: Real> Chunks<T> for ExpSums<T> {
+    #[inline(always)]
+    fn add(&mut self, v: V<T>, used: Mask<T>) {
+        let w = V::select(used, (v - self.shift).exp(), splat(T::zero()));
+        self.s += w;
+        self.s2 += w * w;
+    }
 }
 
 /// `(sum_i w_i, sum_i w_i^2)` with `w_i = e^(x_i + a y_i - shift)` (see
@@ -252,14 +338,10 @@ pub fn max_of<T: Real>(x: &[T], plus: Option<(&[T], T)>) -> T {
 /// thread).
 #[inline]
 pub fn exp_sums<T: Real>(x: &[T], plus: Option<(&[T], T)>, shift: T) -> (T, T) {
-    let (mut s, mut s2) = (splat(T::zero()), splat(T::zero()));
-    for_lanes(x, plus, |v, used| {
-        let w = V::select(used, (v - shift).exp(), splat(T::zero()));
-        s += w;
-        s2 += w * w;
-    });
+    let z = splat(T::zero());
+    let sums = fastest(OverLanes { x, plus, fold: ExpSums { shift, s: z, s2: z } });
     let add = |v: V<T>| v.0.iter().fold(T::zero(), |a, b| a + *b);
-    (add(s), add(s2))
+    (add(sums.s), add(sums.s2))
 }
 
 /// `e^(x_i - shift)` for `i` in `at..at + L` of `x` (0 beyond its end).
@@ -284,6 +366,30 @@ pub fn or<T: Real>(a: Mask<T>, b: Mask<T>) -> Mask<T> {
 #[inline(always)]
 pub fn and<T: Real>(a: Mask<T>, b: Mask<T>) -> Mask<T> {
     a.and(b)
+}
+
+/// `v + 2 w (u x v) + 2 u x (u x v)`: the rotation of `v` by the unit
+/// quaternion `(w, u)`, lane by lane.
+#[inline(always)]
+pub fn quat_rotate<T: Real>(q: &[V<T>; 4], v: &Points<T>) -> Points<T> {
+    let two = T::one() + T::one();
+    let [w, x, y, z] = *q;
+    let [vx, vy, vz] = *v;
+    let (cx, cy, cz) = ((y * vz - z * vy) * two, (z * vx - x * vz) * two, (x * vy - y * vx) * two);
+    [vx + w * cx + (y * cz - z * cy), vy + w * cy + (z * cx - x * cz), vz + w * cz + (x * cy - y * cx)]
+}
+
+/// The quaternion product `a b` (`(w, x, y, z)`), lane by lane.
+#[inline(always)]
+pub fn quat_mul<T: Real>(a: &[V<T>; 4], b: &[V<T>; 4]) -> [V<T>; 4] {
+    let [w1, x1, y1, z1] = *a;
+    let [w2, x2, y2, z2] = *b;
+    [
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ]
 }
 
 /// One rigid transform, the same for every lane: `x -> r x + t`, `r` row-major.
@@ -529,6 +635,15 @@ impl<T: Real, const S: usize> Block<T, S> {
     /// Lanes from `states` (at most `L`, at least one).
     #[inline(always)]
     pub fn load(states: &[Particle<T, S>]) -> Self {
+        Self::load_n(states, S)
+    }
+
+    /// [`load`](Self::load) with only the first `n` joint errors (the
+    /// state's length, `Layout::state_len`; the rest zero). Copying all `S`
+    /// of a host build's 16 when a scene uses 3 was most of a pass's
+    /// transposition into lanes.
+    #[inline(always)]
+    pub fn load_n(states: &[Particle<T, S>], n: usize) -> Self {
         let z = splat(T::zero());
         let mut b = Block { q: [z; 4], t: [z; 3], e: [z; S], count: states.len().min(L) };
         let Some(last) = states.get(b.count.wrapping_sub(1)) else { return b };
@@ -540,7 +655,7 @@ impl<T: Real, const S: usize> Block<T, S> {
             for k in 0..3 {
                 b.t[k].0[l] = s.pose[4 + k];
             }
-            for (e, x) in b.e.iter_mut().zip(&s.errors) {
+            for (e, x) in b.e.iter_mut().zip(&s.errors).take(n) {
                 e.0[l] = *x;
             }
         }
@@ -550,8 +665,23 @@ impl<T: Real, const S: usize> Block<T, S> {
     /// Writes the block's particles back.
     #[inline(always)]
     pub fn store(&self, states: &mut [Particle<T, S>]) {
+        self.store_n(states, S)
+    }
+
+    /// Writes the block's poses and first `n` joint errors back (the
+    /// others stay as they are).
+    #[inline(always)]
+    pub fn store_n(&self, states: &mut [Particle<T, S>], n: usize) {
         for (l, s) in states.iter_mut().enumerate().take(self.count) {
-            *s = self.particle(l);
+            for k in 0..4 {
+                s.pose[k] = self.q[k].at(l);
+            }
+            for k in 0..3 {
+                s.pose[4 + k] = self.t[k].at(l);
+            }
+            for (x, e) in s.errors.iter_mut().zip(&self.e).take(n) {
+                *x = e.at(l);
+            }
         }
     }
 

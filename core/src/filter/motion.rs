@@ -37,7 +37,7 @@
 use super::config::MAX_READINGS;
 use super::frame::{FrameData, Model};
 use super::kernel::{evaluate_in, Features};
-use super::lanes::{splat, Block, Points, Rigid, L, V};
+use super::lanes::{quat_mul, quat_rotate, splat, Block, Points, Rigid, L, V};
 use crate::fastmath::LaneMath;
 use super::storage::Particle;
 use crate::kinematics::Kinematics;
@@ -65,24 +65,12 @@ fn quaternions_of<T: Real>(w: &Points<T>) -> [V<T>; 4] {
     [c, w[0] * k, w[1] * k, w[2] * k]
 }
 
-/// `v + 2 w (u x v) + 2 u x (u x v)`: the rotation of `v` by the unit
-/// quaternion `(w, u)`, lane by lane.
-#[inline(always)]
-fn rotate<T: Real>(q: &[V<T>; 4], v: &Points<T>) -> Points<T> {
-    let two = T::one() + T::one();
-    let [w, x, y, z] = *q;
-    let [vx, vy, vz] = *v;
-    let (cx, cy, cz) = ((y * vz - z * vy) * two, (z * vx - x * vz) * two, (x * vy - y * vx) * two);
-    [vx + w * cx + (y * cz - z * cy), vy + w * cy + (z * cx - x * cz), vz + w * cz + (x * cy - y * cx)]
-}
-
 /// Normals for particles `first..first + L`: pair `k` of each lane.
 #[inline(always)]
-fn normal_pairs<T: Real>(st: Stream, first: usize, k: u64) -> (V<T>, V<T>) {
+pub(super) fn normal_pairs<T: Real>(st: Stream, first: usize, k: u64) -> (V<T>, V<T>) {
     let (mut u1, mut u2) = (splat(T::zero()), splat(T::zero()));
     for l in 0..L {
-        u1.0[l] = st.unit(first + l, 2 * k);
-        u2.0[l] = st.unit(first + l, 2 * k + 1);
+        (u1.0[l], u2.0[l]) = st.unit_pair(first + l, k);
     }
     // Box-Muller: r (cos a, sin a), r = sqrt(-2 ln u1), a = 2 pi u2.
     let r = (u1.ln() * -(T::one() + T::one())).sqrt();
@@ -145,21 +133,16 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             step_t[i] += xi[3] * r[3 * i] + xi[4] * r[3 * i + 1] + xi[5] * r[3 * i + 2];
         }
         let qs = quaternions_of(&w);
-        let turned = rotate(&qs, &tm);
+        let turned = quat_rotate(&qs, &tm);
         for i in 0..3 {
             step_t[i] -= turned[i];
         }
         // T_L <- T_L step: t += R_L t_step, q <- q q_step (renormalised).
-        let moved = rotate(&b.q, &step_t);
+        let moved = quat_rotate(&b.q, &step_t);
         for i in 0..3 {
             b.t[i] += moved[i];
         }
-        let [w1, x1, y1, z1] = b.q;
-        let [w2, x2, y2, z2] = qs;
-        let qw = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2;
-        let qx = w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2;
-        let qy = w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2;
-        let qz = w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2;
+        let [qw, qx, qy, qz] = quat_mul(&b.q, &qs);
         let inv = splat(T::one()) / (qw * qw + qx * qx + qy * qy + qz * qz).sqrt();
         b.q = [qw * inv, qx * inv, qy * inv, qz * inv];
         let walks = self.tool_settings(&c.joint_walk_std).iter().chain(c.camera_joint_walk_std.iter().take(lay.camera_count));

@@ -23,40 +23,204 @@
 //! joint errors: `x_i = (w_i, v_i, e_i)`. The camera-reading noise (drawn
 //! afresh every frame) is left as it is.
 
+use super::lanes::{fastest, quat_mul, quat_rotate, splat, Mask, Pass, Points, L, V};
+use super::motion::normal_pairs;
 use super::storage::Particle;
 use crate::rng::Stream;
 use crate::se3::Pose;
 use crate::Real;
-use nalgebra::{Quaternion, Translation3, UnitQuaternion, Vector3};
 
 /// Largest state the kernel handles: 6 Lumped Error coordinates and up to
 /// 18 joint errors (a larger state keeps the motion model's jitter).
 pub(super) const MAX_DIM: usize = 24;
 
+/// Entries of a packed lower triangle of `MAX_DIM` rows.
+const TRIANGLE: usize = MAX_DIM * (MAX_DIM + 1) / 2;
+
 /// The stream tag of the kernel's normals (apart from the walk's).
 const TAG: u64 = 0x5e60;
 
-fn pose_of<T: Real, const S: usize>(s: &Particle<T, S>) -> Pose<T> {
-    let p = &s.pose;
-    let q = UnitQuaternion::new_normalize(Quaternion::new(p[0], p[1], p[2], p[3]));
-    Pose::from_parts(Translation3::new(p[4], p[5], p[6]), q)
+/// A rigid transform as a unit quaternion `(w, x, y, z)` and a translation,
+/// the same for every lane.
+#[derive(Clone, Copy)]
+struct Fixed<T> {
+    q: [V<T>; 4],
+    t: Points<T>,
 }
 
-/// Particle `s` in the kernel's coordinates (`errors` joint errors).
-fn coordinates<T: Real, const S: usize>(s: &Particle<T, S>, to_chart: &Pose<T>, m: &Pose<T>, errors: usize) -> [T; MAX_DIM] {
-    let d = to_chart * pose_of(s) * m;
+impl<T: Real> Fixed<T> {
+    fn of(p: &Pose<T>) -> Self {
+        let (q, t) = (p.rotation.quaternion(), &p.translation.vector);
+        Fixed { q: [splat(q.w), splat(q.i), splat(q.j), splat(q.k)], t: [splat(t.x), splat(t.y), splat(t.z)] }
+    }
+}
+
+/// `a x b` for per-lane `x = (q, t)`: `(q_a q q_b, t_a + R_a (t + R(q) t_b))`.
+#[inline(always)]
+fn between<T: Real>(a: &Fixed<T>, q: &[V<T>; 4], t: &Points<T>, b: &Fixed<T>) -> ([V<T>; 4], Points<T>) {
+    let rb = quat_rotate(q, &b.t);
+    let inner = [t[0] + rb[0], t[1] + rb[1], t[2] + rb[2]];
+    let ra = quat_rotate(&a.q, &inner);
+    (quat_mul(&quat_mul(&a.q, q), &b.q), [a.t[0] + ra[0], a.t[1] + ra[1], a.t[2] + ra[2]])
+}
+
+/// The states of `chunk` (at most [`L`]; a short chunk repeats its last
+/// state in the spare lanes) in the kernel's coordinates (`errors` joint
+/// errors; the rest zero). Read straight from the particles, not through a
+/// [`Block`](super::lanes::Block), whose `S` joint errors (16 on a host)
+/// cost more to move into lanes than the rest of this pass. The pose is
+/// normalised first, as a stored quaternion may have drifted from unit
+/// length by rounding.
+#[inline(always)]
+fn coordinates<T: Real, const S: usize>(chunk: &[Particle<T, S>], to_chart: &Fixed<T>, m: &Fixed<T>, errors: usize) -> [V<T>; MAX_DIM] {
+    let zero = splat(T::zero());
+    let mut out = [zero; MAX_DIM];
+    let (mut q, mut t) = ([zero; 4], [zero; 3]);
+    let Some(last) = chunk.last() else { return out };
+    for l in 0..L {
+        let s = chunk.get(l).unwrap_or(last);
+        for k in 0..4 {
+            q[k].0[l] = s.pose[k];
+        }
+        for k in 0..3 {
+            t[k].0[l] = s.pose[4 + k];
+        }
+        for (o, e) in out.iter_mut().skip(6).zip(s.errors.iter()).take(errors) {
+            o.0[l] = *e;
+        }
+    }
+    let [w, x, y, z] = q;
+    let inv = splat(T::one()) / (w * w + x * x + y * y + z * z).sqrt();
+    let q = [w * inv, x * inv, y * inv, z * inv];
+    let (q, t) = between(to_chart, &q, &t, m);
     // Rotation coordinates `2 vec(q)` with `q_w >= 0`: for a cloud a few
     // degrees wide as good a chart as the rotation vector (they agree to
     // the cube of the angle), and no trigonometry per particle.
-    let q = d.rotation.quaternion();
-    let two = if q.w < T::zero() { -(T::one() + T::one()) } else { T::one() + T::one() };
-    let t = &d.translation;
-    let mut x = [T::zero(); MAX_DIM];
-    let head = [q.i * two, q.j * two, q.k * two, t.x, t.y, t.z];
-    for (o, v) in x.iter_mut().zip(head.into_iter().chain(s.errors.iter().take(errors).copied())) {
+    let two = splat(T::one() + T::one());
+    let two = V::select(q[0].lt(splat(T::zero())), -two, two);
+    for (o, v) in out.iter_mut().zip([q[1] * two, q[2] * two, q[3] * two, t[0], t[1], t[2]]) {
         *o = v;
     }
-    x
+    out
+}
+
+/// Lanes `0..count`.
+#[inline(always)]
+fn lanes_below<T: Real>(count: usize) -> Mask<T> {
+    let mut m = Mask::splat(false);
+    for l in 0..count.min(L) {
+        m.set(l, true);
+    }
+    m
+}
+
+/// The cloud's mean and packed covariance (lower triangle, row by row) in
+/// the kernel's coordinates: one pass, lane sums added in lane order at the
+/// end. The coordinates are small (relative to the reference), so the
+/// one-pass sums lose nothing that matters.
+struct Moments<'a, T, const S: usize> {
+    states: &'a [Particle<T, S>],
+    to_chart: Fixed<T>,
+    m: Fixed<T>,
+    errors: usize,
+}
+
+impl<T: Real, const S: usize> Pass for Moments<'_, T, S> {
+    type Out = ([T; MAX_DIM], [T; TRIANGLE]);
+    #[inline(always)]
+    fn run(self) -> Self::Out {
+        let d = (6 + self.errors).min(MAX_DIM);
+        let zero = splat(T::zero());
+        let mut mean = [zero; MAX_DIM];
+        let mut cov = [zero; TRIANGLE];
+        for chunk in self.states.chunks(L) {
+            let used = lanes_below::<T>(chunk.len());
+            let mut x = coordinates(chunk, &self.to_chart, &self.m, self.errors);
+            for v in x.iter_mut().take(d) {
+                *v = V::select(used, *v, zero);
+            }
+            let mut k = 0;
+            for i in 0..d {
+                mean[i] += x[i];
+                for j in 0..=i {
+                    if let Some(c) = cov.get_mut(k) {
+                        *c += x[i] * x[j];
+                    }
+                    k += 1;
+                }
+            }
+        }
+        let add = |v: &V<T>| v.0.iter().fold(T::zero(), |a, b| a + *b);
+        (mean.map(|v| add(&v)), cov.map(|v| add(&v)))
+    }
+}
+
+/// Moves every state: `x <- mu + a (x - mu) + h L z`.
+struct Move<'a, T, const S: usize> {
+    states: &'a mut [Particle<T, S>],
+    to_chart: Fixed<T>,
+    from_chart: Fixed<T>,
+    m: Fixed<T>,
+    m_inv: Fixed<T>,
+    errors: usize,
+    mean: [T; MAX_DIM],
+    /// The covariance's Cholesky factor, packed like [`Moments`]'.
+    factor: [T; TRIANGLE],
+    a: T,
+    h: T,
+    stream: Stream,
+}
+
+impl<T: Real, const S: usize> Pass for Move<'_, T, S> {
+    type Out = ();
+    #[inline(always)]
+    fn run(self) {
+        let d = (6 + self.errors).min(MAX_DIM);
+        let (zero, one, half) = (splat(T::zero()), splat(T::one()), T::of(0.5));
+        let mut first = 0;
+        for chunk in self.states.chunks_mut(L) {
+            let x = coordinates(chunk, &self.to_chart, &self.m, self.errors);
+            // Box-Muller from each particle's own stream.
+            let mut z = [zero; MAX_DIM];
+            for (k, pair) in z.chunks_mut(2).take(d.div_ceil(2)).enumerate() {
+                let (z0, z1) = normal_pairs::<T>(self.stream, first, k as u64);
+                for (o, v) in pair.iter_mut().zip([z0, z1]) {
+                    *o = v;
+                }
+            }
+            let mut y = [zero; MAX_DIM];
+            let mut ok = Mask::splat(true);
+            let mut k = 0;
+            for i in 0..d {
+                let mut step = zero;
+                for zj in z.iter().take(i + 1) {
+                    step += *zj * self.factor.get(k).copied().unwrap_or_else(T::zero);
+                    k += 1;
+                }
+                let mu = splat(self.mean[i]);
+                y[i] = mu + (x[i] - mu) * self.a + step * self.h;
+                ok = ok.and(y[i].finite());
+            }
+            let hv = [y[0] * half, y[1] * half, y[2] * half];
+            let w2 = one - (hv[0] * hv[0] + hv[1] * hv[1] + hv[2] * hv[2]);
+            ok = ok.and(zero.lt(w2));
+            let dq = [V::select(ok, w2, one).sqrt(), hv[0], hv[1], hv[2]];
+            let (q, t) = between(&self.from_chart, &dq, &[y[3], y[4], y[5]], &self.m_inv);
+            // A state the move would make non-finite or off the chart stays.
+            for (l, s) in chunk.iter_mut().enumerate().filter(|(l, _)| ok.get(*l)) {
+                for k in 0..4 {
+                    s.pose[k] = q[k].at(l);
+                }
+                for k in 0..3 {
+                    s.pose[4 + k] = t[k].at(l);
+                }
+                for (e, v) in s.errors.iter_mut().zip(y.iter().skip(6)).take(self.errors) {
+                    *e = v.at(l);
+                }
+            }
+            first += chunk.len();
+        }
+    }
 }
 
 /// Moves `states` (equally weighted: just re-sampled) by the kernel with
@@ -72,92 +236,53 @@ pub(super) fn regularize<T: Real, const S: usize>(states: &mut [Particle<T, S>],
     // (`min` again so that every index below is seen to be in bounds.)
     let d = (6 + errors).min(MAX_DIM);
     let h = if h > T::one() { T::one() } else { h };
-    let reference = pose_of(first);
-    let to_chart = m.inverse() * reference.inverse();
-    let from_chart = reference * m;
-    let m_inv = m.inverse();
-    // Mean and covariance (one pass: the coordinates are small, relative
-    // to the reference, so the sums lose nothing that matters).
+    let p = &first.pose;
+    let q = nalgebra::UnitQuaternion::new_normalize(nalgebra::Quaternion::new(p[0], p[1], p[2], p[3]));
+    let reference = Pose::from_parts(nalgebra::Translation3::new(p[4], p[5], p[6]), q);
+    let (to_chart, from_chart) = (Fixed::of(&(m.inverse() * reference.inverse())), Fixed::of(&(reference * m)));
+    let (m_inv, m) = (Fixed::of(&m.inverse()), Fixed::of(m));
+    let (sum, mut cov) = fastest(Moments { states, to_chart, m, errors });
     let n = T::of(states.len() as f64);
-    let mut mean = [T::zero(); MAX_DIM];
-    let mut cov = [[T::zero(); MAX_DIM]; MAX_DIM];
-    for s in states.iter() {
-        let x = coordinates(s, &to_chart, m, errors);
-        for (i, (m, row)) in mean.iter_mut().zip(cov.iter_mut()).enumerate().take(d) {
-            *m += x[i];
-            for (c, xj) in row.iter_mut().zip(x.iter()).take(i + 1) {
-                *c += x[i] * *xj;
+    let mean = sum.map(|x| x / n);
+    // Row i of the packed triangle starts at i (i + 1) / 2.
+    let at = |i: usize, j: usize| i * (i + 1) / 2 + j;
+    for i in 0..d {
+        for j in 0..=i {
+            if let Some(c) = cov.get_mut(at(i, j)) {
+                *c = *c / n - mean[i] * mean[j];
             }
         }
     }
-    for x in mean[..d].iter_mut() {
-        *x /= n;
-    }
-    for (i, row) in cov.iter_mut().enumerate().take(d) {
-        let mi = mean[i];
-        for (c, mj) in row.iter_mut().zip(mean.iter()).take(i + 1) {
-            *c = *c / n - mi * *mj;
-        }
-    }
-    // Cholesky factor, in place in the lower triangle; a tiny ridge on the
-    // diagonal keeps a state with no spread (an error the frames never
-    // moved) from making the factor fail.
-    let trace = (0..d).fold(T::zero(), |a, i| a + cov[i][i]);
+    // Cholesky factor, in place; a tiny ridge on the diagonal keeps a state
+    // with no spread (an error the frames never moved) from making the
+    // factor fail.
+    let get = |c: &[T; TRIANGLE], i: usize, j: usize| c.get(at(i, j)).copied().unwrap_or_else(T::zero);
+    let trace = (0..d).fold(T::zero(), |a, i| a + get(&cov, i, i));
     let ridge = trace / T::of(d as f64) * T::of(1e-9) + T::of(1e-30);
     for j in 0..d {
-        let mut diag = cov[j][j] + ridge;
+        let mut diag = get(&cov, j, j) + ridge;
         for k in 0..j {
-            diag -= cov[j][k] * cov[j][k];
+            diag -= get(&cov, j, k) * get(&cov, j, k);
         }
         if !(diag > T::zero()) {
             return false;
         }
         let root = diag.sqrt();
-        cov[j][j] = root;
+        if let Some(c) = cov.get_mut(at(j, j)) {
+            *c = root;
+        }
         for i in j + 1..d {
-            let mut v = cov[i][j];
+            let mut v = get(&cov, i, j);
             for k in 0..j {
-                v -= cov[i][k] * cov[j][k];
+                v -= get(&cov, i, k) * get(&cov, j, k);
             }
-            cov[i][j] = v / root;
+            if let Some(c) = cov.get_mut(at(i, j)) {
+                *c = v / root;
+            }
         }
     }
     let a = (T::one() - h * h).sqrt();
-    let st = st.fork(TAG);
-    for (index, s) in states.iter_mut().enumerate() {
-        let x = coordinates(s, &to_chart, m, errors);
-        let mut z = [T::zero(); MAX_DIM];
-        for (k, pair) in z.chunks_mut(2).take(d.div_ceil(2)).enumerate() {
-            // Box-Muller from the particle's own stream.
-            let u1: T = st.unit(index, 2 * k as u64);
-            let u2: T = st.unit(index, 2 * k as u64 + 1);
-            let r = (-(T::one() + T::one()) * u1.ln()).sqrt();
-            let (sn, cs) = (T::two_pi() * u2).sin_cos();
-            for (o, v) in pair.iter_mut().zip([r * cs, r * sn]) {
-                *o = v;
-            }
-        }
-        let mut y = [T::zero(); MAX_DIM];
-        for (i, (yi, row)) in y.iter_mut().zip(cov.iter()).enumerate().take(d) {
-            let step = row.iter().zip(z.iter()).take(i + 1).fold(T::zero(), |acc, (c, zk)| acc + *c * *zk);
-            *yi = mean[i] + a * (x[i] - mean[i]) + h * step;
-        }
-        if !y.iter().all(|v| v.is_finite()) {
-            continue;
-        }
-        let half = Vector3::new(y[0], y[1], y[2]) * T::of(0.5);
-        let w2 = T::one() - half.norm_squared();
-        if !(w2 > T::zero()) {
-            continue;
-        }
-        let rotation = UnitQuaternion::new_unchecked(Quaternion::from_parts(w2.sqrt(), half));
-        let dp = Pose::from_parts(Translation3::new(y[3], y[4], y[5]), rotation);
-        let t = from_chart * dp * m_inv;
-        let q = t.rotation;
-        s.pose = [q.w, q.i, q.j, q.k, t.translation.x, t.translation.y, t.translation.z];
-        for (e, v) in s.errors.iter_mut().zip(y.iter().skip(6).take(errors)) {
-            *e = *v;
-        }
-    }
+    let stream = st.fork(TAG);
+    fastest(Move { states, to_chart, from_chart, m, m_inv, errors, mean, factor: cov, a, h, stream });
     true
 }

@@ -8,7 +8,7 @@
 
 use super::frame::{FrameData, Model};
 use super::kernel::{evaluate_in, Features};
-use super::lanes::{splat, Block, Mask, Rigid, L, V};
+use super::lanes::{fastest, splat, Block, Pass, Rigid, L, V};
 use crate::fastmath::LaneMath;
 use super::motion::NoiseProposal;
 use super::storage::Particle;
@@ -97,9 +97,10 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
     let mut best: Option<Best<T>> = None;
     let mut at = 0;
     let mut scratch = Features::new();
+    let len = m.layout.state_len();
     for chunk in states.chunks_mut(L) {
         let index = first + at;
-        let base = Block::load(chunk);
+        let base = Block::load_n(chunk, len);
         let mut kept = base;
         let mut scores = None;
         let mut walked = base;
@@ -125,18 +126,20 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
             }
             let s = evaluate_in(m, d, &cand, &mut scratch);
             let lw = s.log_likelihood + log_ratio;
-            let mut take = Mask::splat(true);
             if k == 0 {
+                // The first candidate is kept as it is (no selection to make).
                 lse = lw;
-            } else {
-                lse = log_add_exp(lse, lw);
-                // Keep candidate k with probability w_k / sum_{j<=k} w_j.
-                let mut u = splat(T::zero());
-                for l in 0..L {
-                    u.0[l] = st.fork(2).unit(index + l, 0);
-                }
-                take = u.lt((lw - lse).exp());
+                kept = cand;
+                scores = Some(s);
+                continue;
             }
+            lse = log_add_exp(lse, lw);
+            // Keep candidate k with probability w_k / sum_{j<=k} w_j.
+            let mut u = splat(T::zero());
+            for l in 0..L {
+                u.0[l] = st.fork(2).unit(index + l, 0);
+            }
+            let take = u.lt((lw - lse).exp());
             kept.select(&take, &cand);
             let sc = scores.get_or_insert(s);
             for l in 0..L {
@@ -147,7 +150,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
                 }
             }
         }
-        kept.store(chunk);
+        kept.store_n(chunk, len);
         let Some(sc) = scores else { continue };
         for l in 0..chunk.len().min(L) {
             let i = at + l;
@@ -163,11 +166,28 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
     best
 }
 
-/// [`weigh_range`] compiled for AVX2 where the processor has it (checked
-/// at run time), SSE2 otherwise: the lane loops become one 4-wide vector
-/// operation each. The arithmetic is the same IEEE operations in both
-/// versions, so the results are too.
-#[allow(unsafe_code)]
+/// [`weigh_range`]'s arguments, as a [`Pass`].
+struct WeighRange<'a, 'm, T: Real, K, const S: usize> {
+    m: &'a Model<'m, T, K>,
+    d: &'a FrameData<T>,
+    job: &'a Job<T>,
+    first: usize,
+    states: &'a mut [Particle<T, S>],
+    log_w: &'a [T],
+    log_l: &'a mut [T],
+}
+
+impl<T: Real, K: Kinematics<T>, const S: usize> Pass for WeighRange<'_, '_, T, K, S> {
+    type Out = Option<Best<T>>;
+    #[inline(always)]
+    fn run(self) -> Self::Out {
+        weigh_range(self.m, self.d, self.job, self.first, self.states, self.log_w, self.log_l)
+    }
+}
+
+/// [`weigh_range`] compiled for AVX2 where the processor has it
+/// ([`fastest`]).
+#[inline]
 fn weigh_range_fastest<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
     d: &FrameData<T>,
@@ -177,26 +197,7 @@ fn weigh_range_fastest<T: Real, K: Kinematics<T>, const S: usize>(
     log_w: &[T],
     log_l: &mut [T],
 ) -> Option<Best<T>> {
-    #[cfg(all(feature = "std", target_arch = "x86_64"))]
-    {
-        #[target_feature(enable = "avx2")]
-        fn avx2<T: Real, K: Kinematics<T>, const S: usize>(
-            m: &Model<'_, T, K>,
-            d: &FrameData<T>,
-            job: &Job<T>,
-            first: usize,
-            states: &mut [Particle<T, S>],
-            log_w: &[T],
-            log_l: &mut [T],
-        ) -> Option<Best<T>> {
-            weigh_range(m, d, job, first, states, log_w, log_l)
-        }
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has AVX2.
-            return unsafe { avx2(m, d, job, first, states, log_w, log_l) };
-        }
-    }
-    weigh_range(m, d, job, first, states, log_w, log_l)
+    fastest(WeighRange { m, d, job, first, states, log_w, log_l })
 }
 
 /// Particles per thread below which a pass stays on the calling thread
@@ -269,13 +270,14 @@ pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(
 ) {
     let prior = m.noise_prior();
     let mut at = 0;
+    let len = m.layout.state_len();
     for chunk in states.chunks_mut(L) {
-        let mut b = Block::load(chunk);
+        let mut b = Block::load_n(chunk, len);
         m.draw_walk(chart, walk, stream, at, &mut b);
         if m.has_camera_noise() {
             let _ = m.draw_noise(&prior, stream.fork(1), at, &mut b);
         }
-        b.store(chunk);
+        b.store_n(chunk, len);
         at += chunk.len();
     }
 }
