@@ -12,6 +12,7 @@ mod firmware_qemu;
 mod keypoints;
 mod kinematics_reference;
 mod lumped_truth;
+mod properties;
 mod reproduction;
 mod robustness;
 mod simulator;
