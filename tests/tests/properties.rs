@@ -165,7 +165,7 @@ fn frames() -> impl Strategy<Value = Vec<FrameDesc>> {
     let frame = (
         prop::collection::vec(-0.3..0.3f64, 7),
         prop::collection::vec(prop::collection::vec(prop::array::uniform2(0.0..540.0f64), 0..10), 2),
-        prop::collection::vec(prop::collection::vec((-400.0..400.0f64, 0.0..3.14f64).prop_map(|(r, p)| [r, p]), 0..6), 2),
+        prop::collection::vec(prop::collection::vec((-400.0..400.0f64, 0.0..std::f64::consts::PI).prop_map(|(r, p)| [r, p]), 0..6), 2),
         0.001..0.1f64,
     );
     prop::collection::vec(frame, 1..8).prop_map(|fs| {
