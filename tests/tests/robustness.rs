@@ -266,13 +266,11 @@ fn a_tracker_built_in_place_over_garbage_equals_one_built_by_value() {
 /// One implausible reading (issue 15's cases: the insertion in the wrong
 /// unit, 0.2 m too far, 1e308; a revolute reading 3 rad off) does not ruin
 /// the run: the frame's readings are set aside (`outlier_readings`), and the
-/// error 5-10 frames later stays within 1.5x of the clean run's. "Clean"
-/// here is the sequence with that one frame's detections dropped: the
-/// glitched frame costs what a frame without detections costs, and the two
-/// runs then draw the same random numbers (a run that weighs frame 100
-/// draws others, and All Unknowns' orientation then differs by up to 3x
-/// from seed noise alone). Plus 0.05 mm and 0.05 degree for the chart of
-/// the held readings.
+/// run goes on exactly as if that frame had come without detections at the
+/// last accepted readings: every later estimate is the same, bit for bit,
+/// so nothing of the glitch reaches the particles. (How far a frame without
+/// detections moves the estimate from a run that weighed it is seed noise:
+/// on this scene 0.5-2x for a single seed, so it is not compared here.)
 #[test]
 fn a_single_glitched_reading_is_set_aside() {
     let seq = sequence("psm_stationary_seed1");
@@ -285,26 +283,29 @@ fn a_single_glitched_reading_is_set_aside() {
         ("insertion 1e308", 2, |_| 1e308),
         ("roll 3 rad off", 3, |q| q + 3.0),
     ];
+    let mut short = seq.clone();
+    short.frames.truncate(at + 11);
     for mode in [Mode::Lumped, Mode::LumpedJoints, Mode::AllUnknowns] {
         let opts = Options { mode, particles: Some(500), seed: 3, single_precision: false, threads: 1 };
-        let mut blind = seq.clone();
+        let mut blind = short.clone();
+        blind.frames[at].joints = short.frames[at - 1].joints.clone();
         let f = &mut blind.frames[at];
         f.points.iter_mut().chain(f.edges.iter_mut()).for_each(Vec::clear);
         f.keypoints.iter_mut().for_each(Vec::clear);
-        let clean = replay(&blind, opts).unwrap();
-        let (clean_mm, clean_rad) = lumped_tools::evaluate::converged_error(&truth, &replay_poses(&clean), at + 5..at + 11);
+        let held = replay_poses(&replay(&blind, opts).unwrap());
+        let (held_mm, _) = lumped_tools::evaluate::converged_error(&truth, &held, at + 5..at + 11);
+        assert!(held_mm < 1e-3, "{mode:?}: {held_mm} m without the frame");
         for (name, k, f) in glitches {
-            let mut bad = seq.clone();
+            let mut bad = short.clone();
             bad.frames[at].joints[k] = f(bad.frames[at].joints[k]);
             let r = replay(&bad, opts).unwrap();
             let d = r.diagnostics[at].expect("the glitched frame is accepted, its readings set aside");
             assert!(d.outlier_readings && !d.updated, "{mode:?} {name}: {d:?}");
             assert!(r.diagnostics.iter().enumerate().all(|(i, d)| i == at || !d.unwrap().outlier_readings), "{mode:?} {name}: only that frame");
             let poses = replay_poses(&r);
-            assert!(poses.iter().all(|p| p.translation.vector.iter().all(|x| x.is_finite())), "{mode:?} {name}: a non-finite estimate");
-            let (mm, rad) = lumped_tools::evaluate::converged_error(&truth, &poses, at + 5..at + 11);
-            assert!(mm <= 1.5 * clean_mm + 5e-5, "{mode:?} {name}: {mm} m vs clean {clean_mm} m");
-            assert!(rad <= 1.5 * clean_rad + 0.05f64.to_radians(), "{mode:?} {name}: {rad} rad vs clean {clean_rad} rad");
+            for (i, (p, h)) in poses.iter().zip(&held).enumerate().skip(at) {
+                assert!(p.to_homogeneous() == h.to_homogeneous(), "{mode:?} {name}: frame {i} differs from the run without the frame");
+            }
         }
     }
 }
@@ -326,24 +327,34 @@ fn a_lasting_jump_is_taken_after_the_patience() {
 }
 
 /// The check above can fail: with the jump bound off (a sequence's filter
-/// settings may set it), the same one-frame glitch ruins the run, as it did
-/// before the bound existed.
+/// settings may set it), the same one-frame glitch is folded into the
+/// particles and ruins the run, as it did before the bound existed: the
+/// walk's chart at frame n_b is 115 m out, so one frame's rotation steps
+/// throw the cloud decimetres wide. How far a run recovers by frame 105 is
+/// luck (0.3-29 mm over seeds 1-6), so the medians over seeds 1-5 are
+/// compared.
 #[test]
 fn without_the_jump_bound_one_glitch_ruins_the_run() {
-    let seq = sequence("psm_stationary_seed1");
+    let mut seq = sequence("psm_stationary_seed1");
+    seq.frames.truncate(111);
     let truth = lumped_tools::evaluate::truth_poses(&seq).unwrap();
     let mut bad = seq.clone();
     bad.frames[100].joints[2] *= 1000.0;
     let mut filter = bad.header.filter.clone().unwrap_or_default();
     filter.reading_jump = Some([f64::INFINITY; 2]);
     bad.header.filter = Some(filter);
-    let opts = Options { mode: Mode::LumpedJoints, particles: Some(500), seed: 3, single_precision: false, threads: 1 };
-    let good = replay(&seq, opts).unwrap();
-    let r = replay(&bad, opts).unwrap();
-    let (clean_mm, _) = lumped_tools::evaluate::converged_error(&truth, &replay_poses(&good), 105..111);
-    let (mm, _) = lumped_tools::evaluate::converged_error(&truth, &replay_poses(&r), 105..111);
-    assert!(!r.diagnostics[100].unwrap().outlier_readings);
-    assert!(mm.is_nan() || mm >= 10.0 * clean_mm, "{mm} m vs clean {clean_mm} m: the glitch should have been folded in");
+    let (mut clean, mut glitched) = (Vec::new(), Vec::new());
+    for seed in 1..=5 {
+        let opts = Options { mode: Mode::LumpedJoints, particles: Some(500), seed, single_precision: false, threads: 1 };
+        let good = replay(&seq, opts).unwrap();
+        let r = replay(&bad, opts).unwrap();
+        assert!(!r.diagnostics[100].unwrap().outlier_readings);
+        clean.push(lumped_tools::evaluate::converged_error(&truth, &replay_poses(&good), 105..111).0);
+        let mm = lumped_tools::evaluate::converged_error(&truth, &replay_poses(&r), 105..111).0;
+        glitched.push(if mm.is_nan() { f64::INFINITY } else { mm });
+    }
+    let (clean_mm, mm) = (lumped_tests::median(clean), lumped_tests::median(glitched));
+    assert!(mm >= 5.0 * clean_mm, "median {mm} m vs clean {clean_mm} m: the glitch should have been folded in");
 }
 
 #[test]

@@ -139,12 +139,14 @@ impl<T: Real, const S: usize> Pass for Moments<'_, T, S> {
             for v in x.iter_mut().take(d) {
                 *v = V::select(used, *v, zero);
             }
+            // (Iterators, not `x[j]`: the firmware's link check must see
+            // that no index can go out of bounds.)
             let mut k = 0;
-            for i in 0..d {
-                mean[i] += x[i];
-                for j in 0..=i {
+            for (i, (m, xi)) in mean.iter_mut().zip(x.iter()).enumerate().take(d) {
+                *m += *xi;
+                for xj in x.iter().take(i + 1) {
                     if let Some(c) = cov.get_mut(k) {
-                        *c += x[i] * x[j];
+                        *c += *xi * *xj;
                     }
                     k += 1;
                 }
@@ -191,15 +193,15 @@ impl<T: Real, const S: usize> Pass for Move<'_, T, S> {
             let mut y = [zero; MAX_DIM];
             let mut ok = Mask::splat(true);
             let mut k = 0;
-            for i in 0..d {
+            for (i, ((yi, xi), mean)) in y.iter_mut().zip(x.iter()).zip(self.mean.iter()).enumerate().take(d) {
                 let mut step = zero;
                 for zj in z.iter().take(i + 1) {
                     step += *zj * self.factor.get(k).copied().unwrap_or_else(T::zero);
                     k += 1;
                 }
-                let mu = splat(self.mean[i]);
-                y[i] = mu + (x[i] - mu) * self.a + step * self.h;
-                ok = ok.and(y[i].finite());
+                let mu = splat(*mean);
+                *yi = mu + (*xi - mu) * self.a + step * self.h;
+                ok = ok.and(yi.finite());
             }
             let hv = [y[0] * half, y[1] * half, y[2] * half];
             let w2 = one - (hv[0] * hv[0] + hv[1] * hv[1] + hv[2] * hv[2]);
@@ -246,10 +248,10 @@ pub(super) fn regularize<T: Real, const S: usize>(states: &mut [Particle<T, S>],
     let mean = sum.map(|x| x / n);
     // Row i of the packed triangle starts at i (i + 1) / 2.
     let at = |i: usize, j: usize| i * (i + 1) / 2 + j;
-    for i in 0..d {
-        for j in 0..=i {
+    for (i, mi) in mean.iter().enumerate().take(d) {
+        for (j, mj) in mean.iter().enumerate().take(i + 1) {
             if let Some(c) = cov.get_mut(at(i, j)) {
-                *c = *c / n - mean[i] * mean[j];
+                *c = *c / n - *mi * *mj;
             }
         }
     }
