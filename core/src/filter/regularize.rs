@@ -115,9 +115,9 @@ fn lanes_below<T: Real>(count: usize) -> Mask<T> {
 }
 
 /// The cloud's mean and packed covariance (lower triangle, row by row) in
-/// the kernel's coordinates: one pass, lane sums added in lane order at the
-/// end. The coordinates are small (relative to the reference), so the
-/// one-pass sums lose nothing that matters.
+/// the kernel's coordinates: one pass, lanes added in lane order. The
+/// coordinates are small (relative to the reference), so the one-pass sums
+/// lose nothing that matters.
 struct Moments<'a, T, const S: usize> {
     states: &'a [Particle<T, S>],
     to_chart: Fixed<T>,
@@ -132,7 +132,10 @@ impl<T: Real, const S: usize> Pass for Moments<'_, T, S> {
         let d = (6 + self.errors).min(MAX_DIM);
         let zero = splat(T::zero());
         let mut mean = [zero; MAX_DIM];
-        let mut cov = [zero; TRIANGLE];
+        // Scalars, each block's lanes added in lane order: lane sums here
+        // would be 4.8 KiB of stack at f32, more than a firmware can spare.
+        let mut cov = [T::zero(); TRIANGLE];
+        let add = |v: &V<T>| v.0.iter().fold(T::zero(), |a, b| a + *b);
         for chunk in self.states.chunks(L) {
             let used = lanes_below::<T>(chunk.len());
             let mut x = coordinates(chunk, &self.to_chart, &self.m, self.errors);
@@ -146,14 +149,13 @@ impl<T: Real, const S: usize> Pass for Moments<'_, T, S> {
                 *m += *xi;
                 for xj in x.iter().take(i + 1) {
                     if let Some(c) = cov.get_mut(k) {
-                        *c += *xi * *xj;
+                        *c += add(&(*xi * *xj));
                     }
                     k += 1;
                 }
             }
         }
-        let add = |v: &V<T>| v.0.iter().fold(T::zero(), |a, b| a + *b);
-        (mean.map(|v| add(&v)), cov.map(|v| add(&v)))
+        (mean.map(|v| add(&v)), cov)
     }
 }
 
