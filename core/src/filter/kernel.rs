@@ -207,25 +207,26 @@ struct Placed<'a, T> {
 }
 
 impl<T: Real> Placed<'_, T> {
-    /// Point `i` in frame `x` (camera from base), for every lane.
+    /// Entry `i` of a list of points (the shared one or the lanes' own, as
+    /// this frame has them) in frame `x` (camera from base), every lane.
     #[inline(always)]
-    fn point(&self, x: &Poses<T>, i: usize) -> Points<T> {
+    fn placed(&self, x: &Poses<T>, i: usize, shared: impl Fn(&SharedFeatures<T>) -> &[[T; 3]], own: impl Fn(&Features<T>) -> &[Points<T>]) -> Points<T> {
         let z3 = [splat(T::zero()); 3];
         match (self.shared, self.own) {
-            (Some(s), _) => s.points.get(i).map_or(z3, |p| x.apply(p)),
-            (_, Some(f)) => f.points.get(i).map_or(z3, |p| x.apply_each(p)),
+            (Some(s), _) => shared(s).get(i).map_or(z3, |p| x.apply(p)),
+            (_, Some(f)) => own(f).get(i).map_or(z3, |p| x.apply_each(p)),
             _ => z3,
         }
+    }
+    /// Point `i` in frame `x`.
+    #[inline(always)]
+    fn point(&self, x: &Poses<T>, i: usize) -> Points<T> {
+        self.placed(x, i, |s| &s.points, |f| &f.points)
     }
     /// Keypoint `i` in frame `x`.
     #[inline(always)]
     fn keypoint(&self, x: &Poses<T>, i: usize) -> Points<T> {
-        let z3 = [splat(T::zero()); 3];
-        match (self.shared, self.own) {
-            (Some(s), _) => s.keypoints.get(i).map_or(z3, |p| x.apply(p)),
-            (_, Some(f)) => f.keypoints.get(i).map_or(z3, |p| x.apply_each(p)),
-            _ => z3,
-        }
+        self.placed(x, i, |s| &s.keypoints, |f| &f.keypoints)
     }
     /// Cylinder `i`'s axis point and direction in frame `x`.
     #[inline(always)]

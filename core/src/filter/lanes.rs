@@ -616,6 +616,36 @@ impl<T: Real> Poses<T> {
     }
 }
 
+/// Particle `s` into lane `l`: its rotation `q`, translation `t` and
+/// first `n` joint errors `e`.
+#[inline(always)]
+pub(super) fn read_lane<T: Real, const S: usize>(s: &Particle<T, S>, l: usize, n: usize, q: &mut [V<T>; 4], t: &mut Points<T>, e: &mut [V<T>]) {
+    for k in 0..4 {
+        q[k].0[l] = s.pose[k];
+    }
+    for k in 0..3 {
+        t[k].0[l] = s.pose[4 + k];
+    }
+    for (e, x) in e.iter_mut().zip(&s.errors).take(n) {
+        e.0[l] = *x;
+    }
+}
+
+/// Lane `l` into particle `s` (the pose and the first `n` joint errors;
+/// the others stay as they are): [`read_lane`]'s inverse.
+#[inline(always)]
+pub(super) fn write_lane<T: Real, const S: usize>(s: &mut Particle<T, S>, l: usize, n: usize, q: &[V<T>; 4], t: &Points<T>, e: &[V<T>]) {
+    for k in 0..4 {
+        s.pose[k] = q[k].at(l);
+    }
+    for k in 0..3 {
+        s.pose[4 + k] = t[k].at(l);
+    }
+    for (x, e) in s.errors.iter_mut().zip(e).take(n) {
+        *x = e.at(l);
+    }
+}
+
 /// The states of a block of particles, one lane each (the SoA form of
 /// [`Particle`]). A block with fewer than `L` particles repeats its last
 /// one in the spare lanes, whose results are dropped.
@@ -648,16 +678,7 @@ impl<T: Real, const S: usize> Block<T, S> {
         let mut b = Block { q: [z; 4], t: [z; 3], e: [z; S], count: states.len().min(L) };
         let Some(last) = states.get(b.count.wrapping_sub(1)) else { return b };
         for l in 0..L {
-            let s = states.get(l).unwrap_or(last);
-            for k in 0..4 {
-                b.q[k].0[l] = s.pose[k];
-            }
-            for k in 0..3 {
-                b.t[k].0[l] = s.pose[4 + k];
-            }
-            for (e, x) in b.e.iter_mut().zip(&s.errors).take(n) {
-                e.0[l] = *x;
-            }
+            read_lane(states.get(l).unwrap_or(last), l, n, &mut b.q, &mut b.t, &mut b.e);
         }
         b
     }
@@ -673,32 +694,8 @@ impl<T: Real, const S: usize> Block<T, S> {
     #[inline(always)]
     pub fn store_n(&self, states: &mut [Particle<T, S>], n: usize) {
         for (l, s) in states.iter_mut().enumerate().take(self.count) {
-            for k in 0..4 {
-                s.pose[k] = self.q[k].at(l);
-            }
-            for k in 0..3 {
-                s.pose[4 + k] = self.t[k].at(l);
-            }
-            for (x, e) in s.errors.iter_mut().zip(&self.e).take(n) {
-                *x = e.at(l);
-            }
+            write_lane(s, l, n, &self.q, &self.t, &self.e);
         }
-    }
-
-    /// Lane `l` as a particle.
-    #[inline(always)]
-    pub fn particle(&self, l: usize) -> Particle<T, S> {
-        let mut s = Particle { pose: [T::zero(); 7], errors: [T::zero(); S] };
-        for k in 0..4 {
-            s.pose[k] = self.q[k].at(l);
-        }
-        for k in 0..3 {
-            s.pose[4 + k] = self.t[k].at(l);
-        }
-        for (x, e) in s.errors.iter_mut().zip(&self.e) {
-            *x = e.at(l);
-        }
-        s
     }
 
     /// Lane by lane, `other`'s lane where `take` is set.

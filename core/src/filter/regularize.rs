@@ -23,7 +23,7 @@
 //! joint errors: `x_i = (w_i, v_i, e_i)`. The camera-reading noise (drawn
 //! afresh every frame) is left as it is.
 
-use super::lanes::{fastest, quat_mul, quat_rotate, splat, Mask, Pass, Points, L, V};
+use super::lanes::{fastest, quat_mul, quat_rotate, read_lane, splat, write_lane, Mask, Pass, Points, L, V};
 use super::motion::normal_pairs;
 use super::storage::Particle;
 use crate::rng::Stream;
@@ -78,16 +78,7 @@ fn coordinates<T: Real, const S: usize>(chunk: &[Particle<T, S>], to_chart: &Fix
     let (mut q, mut t) = ([zero; 4], [zero; 3]);
     let Some(last) = chunk.last() else { return out };
     for l in 0..L {
-        let s = chunk.get(l).unwrap_or(last);
-        for k in 0..4 {
-            q[k].0[l] = s.pose[k];
-        }
-        for k in 0..3 {
-            t[k].0[l] = s.pose[4 + k];
-        }
-        for (o, e) in out.iter_mut().skip(6).zip(s.errors.iter()).take(errors) {
-            o.0[l] = *e;
-        }
+        read_lane(chunk.get(l).unwrap_or(last), l, errors, &mut q, &mut t, &mut out[6..]);
     }
     let [w, x, y, z] = q;
     let inv = splat(T::one()) / (w * w + x * x + y * y + z * z).sqrt();
@@ -212,15 +203,7 @@ impl<T: Real, const S: usize> Pass for Move<'_, T, S> {
             let (q, t) = between(&self.from_chart, &dq, &[y[3], y[4], y[5]], &self.m_inv);
             // A state the move would make non-finite or off the chart stays.
             for (l, s) in chunk.iter_mut().enumerate().filter(|(l, _)| ok.get(*l)) {
-                for k in 0..4 {
-                    s.pose[k] = q[k].at(l);
-                }
-                for k in 0..3 {
-                    s.pose[4 + k] = t[k].at(l);
-                }
-                for (e, v) in s.errors.iter_mut().zip(y.iter().skip(6)).take(self.errors) {
-                    *e = v.at(l);
-                }
+                write_lane(s, l, self.errors, &q, &t, &y[6..]);
             }
             first += chunk.len();
         }
