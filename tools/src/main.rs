@@ -82,7 +82,7 @@ fn cmd_replay(args: &[String]) -> Result<(), String> {
     let out = replay(&seq, opts).map_err(|e| format!("{path}: {e}"))?;
     for (i, e) in &out.refused {
         // Frame i is on line i + 2 (line 1 is the header).
-        eprintln!("{path}: line {}: frame refused ({e:?}); estimate carried over", i + 2);
+        eprintln!("{path}: line {}: frame refused: {e}; estimate carried over", i + 2);
     }
     let stdout = std::io::stdout();
     let mut w = std::io::BufWriter::new(stdout.lock());

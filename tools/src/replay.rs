@@ -65,7 +65,7 @@ impl std::fmt::Display for ReplayError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             ReplayError::Format(e) => write!(f, "{e}"),
-            ReplayError::Setup(e) => write!(f, "the tracker rejected the scene: {e:?}"),
+            ReplayError::Setup(e) => write!(f, "the tracker rejected the scene: {e}"),
             ReplayError::TooManyParticles(n) => {
                 write!(f, "{n} particles requested; a replay takes at most {MAX_PARTICLES}")
             }

@@ -131,6 +131,39 @@ pub enum StepError {
     TimeNotIncreasing,
 }
 
+impl core::fmt::Display for SetupError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::NoCameras => write!(f, "the rig has no camera"),
+            Self::NbOutOfRange => write!(f, "n_b exceeds the robot's joint count"),
+            Self::FeatureBeforeNb => write!(f, "a feature sits on a link before frame n_b, which the Lumped Error cannot place"),
+            Self::Feature(e) => write!(f, "a feature is invalid ({e:?})"),
+            Self::Config(e) => write!(f, "{e}"),
+            Self::StateCapacity => write!(f, "the configuration tracks more joint errors than the tracker has room for"),
+            Self::TooManyReadings => write!(f, "the robot has more readings than {}", super::MAX_READINGS),
+            Self::ParticleCount => write!(f, "the particle count is 0 or above the tracker's capacity"),
+        }
+    }
+}
+
+/// The sentence the CLI, the Python package and the docs give for a refused
+/// frame; `{:?}` gives the variant's name.
+impl core::fmt::Display for StepError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let why = match self {
+            Self::WrongReadingCount => "joints: not one reading per tool reading",
+            Self::WrongCameraReadingCount => "camera_joints: not one reading per camera-arm reading",
+            Self::NotFinite => "a reading or detection is NaN or infinite",
+            Self::TooManyCameras => "more observation lists than cameras",
+            Self::TooManyDetections => "more detections of one kind in one camera than the tracker takes",
+            Self::InvalidConfidence => "a keypoint confidence is outside [0, 1]",
+            Self::OutsideLimits => "a reading is outside its joint's limits",
+            Self::TimeNotIncreasing => "the frame's time is not after the last accepted frame's",
+        };
+        write!(f, "{why} ({self:?})")
+    }
+}
+
 /// What happened in one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Diagnostics<T> {

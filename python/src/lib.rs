@@ -1,0 +1,64 @@
+//! The `lumped` Python package's extension module (`lumped._lumped`): the
+//! tracker of the core library, the FORMATS.md sequences and the replay and
+//! simulator of `lumped-tools`, with numpy arrays in and out.
+//!
+//! A thin layer: every input is converted and checked here (shapes, types,
+//! finiteness of settings) or by the core (readings, detections, limits,
+//! times), and every failure is a Python exception derived from
+//! `ValueError`; a refused step leaves the tracker as it was, because the
+//! core refuses a frame before it touches the particles or draws a random
+//! number. Steps, replays and simulations release the GIL.
+
+use pyo3::prelude::*;
+
+mod convert;
+mod errors;
+mod sequence;
+mod tracker;
+
+pub use errors::{FormatError, FrameRefused, InputError, LumpedError, SetupError};
+
+/// The configurations, by the names the CLI's `--mode` takes.
+pub const MODES: [&str; 3] = ["lumped", "lumped-joints", "all-unknowns"];
+
+/// The core's mode for a CLI mode name.
+fn mode(name: &str) -> PyResult<lumped::Mode> {
+    match name {
+        "lumped" => Ok(lumped::Mode::Lumped),
+        "lumped-joints" => Ok(lumped::Mode::LumpedJoints),
+        "all-unknowns" => Ok(lumped::Mode::AllUnknowns),
+        other => Err(InputError::new_err(format!("unknown mode {other:?} ({})", MODES.join(", ")))),
+    }
+}
+
+/// The CLI name of a mode.
+fn mode_name(m: lumped::Mode) -> &'static str {
+    match m {
+        lumped::Mode::Lumped => MODES[0],
+        lumped::Mode::LumpedJoints => MODES[1],
+        lumped::Mode::AllUnknowns => MODES[2],
+    }
+}
+
+#[pymodule]
+fn _lumped(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MODES", MODES.to_vec())?;
+    m.add("SCENARIOS", sequence::SCENARIOS.to_vec())?;
+    m.add("MAX_PARTICLES", lumped_tools::replay::MAX_PARTICLES)?;
+    m.add("LumpedError", py.get_type::<LumpedError>())?;
+    m.add("FormatError", py.get_type::<FormatError>())?;
+    m.add("SetupError", py.get_type::<SetupError>())?;
+    m.add("InputError", py.get_type::<InputError>())?;
+    m.add("FrameRefused", py.get_type::<FrameRefused>())?;
+    m.add_class::<tracker::Tracker>()?;
+    m.add_class::<tracker::Diagnostics>()?;
+    m.add_class::<sequence::Sequence>()?;
+    m.add_class::<sequence::Replay>()?;
+    m.add_function(wrap_pyfunction!(sequence::read_sequence, m)?)?;
+    m.add_function(wrap_pyfunction!(sequence::replay, m)?)?;
+    m.add_function(wrap_pyfunction!(sequence::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(convert::jsonable, m)?)?;
+    Ok(())
+}
