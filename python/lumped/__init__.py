@@ -18,6 +18,7 @@ Every error the package raises is a `LumpedError` (a `ValueError`):
 import numpy as _np
 
 from ._lumped import (
+    MAX_DETECTIONS,
     MAX_PARTICLES,
     MODES,
     SCENARIOS,
@@ -37,6 +38,7 @@ from ._lumped import (
 )
 
 __all__ = [
+    "MAX_DETECTIONS",
     "MAX_PARTICLES",
     "MODES",
     "SCENARIOS",

@@ -4,9 +4,10 @@
 use crate::errors::{FormatError, InputError};
 use lumped::filter::KeypointDetection;
 use lumped_tools::format::Rows;
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
 /// `json.dumps`'s `default` hook: numpy arrays and scalars as Python lists
@@ -36,25 +37,37 @@ pub fn json(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<serde_json::Value> {
     serde_json::from_str(&text).map_err(|e| FormatError::new_err(format!("{what}: not JSON: {e}")))
 }
 
+/// `numpy.ascontiguousarray`, looked up once.
+static AS_CONTIGUOUS: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+
 /// `obj` as a C-contiguous float64 array: its values and shape. Anything
-/// numpy cannot read as numbers is an `InputError` naming `what`.
+/// numpy cannot read as numbers is an `InputError` naming `what`. A float64
+/// array is read as it is; anything else goes through
+/// `numpy.ascontiguousarray` (lists, other dtypes, strided views).
 pub fn array(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
     let py = obj.py();
-    let np = py.import("numpy")?;
-    let a = np
-        .call_method1("ascontiguousarray", (obj, "float64"))
+    if obj.is_none() {
+        // numpy reads None as NaN: say what is missing instead.
+        return Err(InputError::new_err(format!("{what}: an array is needed, not None")));
+    }
+    let read = |a: &Bound<'_, PyArrayDyn<f64>>| a.to_vec().ok().map(|v| (v, a.shape().to_vec()));
+    if let Some(got) = obj.cast::<PyArrayDyn<f64>>().ok().and_then(|a| read(a)) {
+        return Ok(got);
+    }
+    let f = AS_CONTIGUOUS.get_or_try_init(py, || py.import("numpy")?.getattr("ascontiguousarray").map(Bound::unbind))?;
+    let a = f
+        .bind(py)
+        .call1((obj, "float64"))
         .map_err(|e| InputError::new_err(format!("{what}: not an array of numbers ({})", e.value(py))))?;
-    let a: PyReadonlyArrayDyn<'_, f64> = a.extract()?;
-    let shape = a.shape().to_vec();
-    let values = a.as_slice().map(<[f64]>::to_vec).map_err(|e| InputError::new_err(format!("{what}: {e}")))?;
-    Ok((values, shape))
+    let a = a.cast::<PyArrayDyn<f64>>()?;
+    read(a).ok_or_else(|| InputError::new_err(format!("{what}: not contiguous after conversion")))
 }
 
-/// A 1-D array of numbers (a Python number counts as one entry).
+/// A 1-D array of numbers.
 pub fn vector(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
     let (v, shape) = array(obj, what)?;
     match shape.len() {
-        0 | 1 => Ok(v),
+        1 => Ok(v),
         _ => Err(InputError::new_err(format!("{what}: a 1-D array is needed, not shape {shape:?}"))),
     }
 }
@@ -141,7 +154,7 @@ pub fn per_camera<T>(
 
 /// Whether `obj` is a numpy array (one camera's points or edges).
 pub fn is_ndarray(obj: &Bound<'_, PyAny>) -> bool {
-    obj.hasattr("__array_interface__").unwrap_or(false) && obj.hasattr("ndim").unwrap_or(false)
+    obj.cast::<numpy::PyUntypedArray>().is_ok()
 }
 
 /// One camera's keypoints: `(ids, uv)` or `(ids, uv, confidences)`, with

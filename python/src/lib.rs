@@ -47,6 +47,7 @@ fn _lumped(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MODES", MODES.to_vec())?;
     m.add("SCENARIOS", sequence::SCENARIOS.to_vec())?;
     m.add("MAX_PARTICLES", lumped_tools::replay::MAX_PARTICLES)?;
+    m.add("MAX_DETECTIONS", lumped::filter::MAX_DETECTIONS)?;
     m.add("LumpedError", py.get_type::<LumpedError>())?;
     m.add("FormatError", py.get_type::<FormatError>())?;
     m.add("SetupError", py.get_type::<SetupError>())?;

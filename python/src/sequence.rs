@@ -213,8 +213,9 @@ impl Replay {
 
 /// replay(sequence, *, mode="lumped", particles=None, seed=0, threads=1, single_precision=False) -> Replay
 ///
-/// Runs a sequence (a Sequence or a path) through the tracker as `lumped
-/// replay` does, with the same estimates. The GIL is released while it runs.
+/// Runs a sequence (a Sequence or a path) through the tracker as
+/// `lumped replay` does, with the same estimates. The GIL is released while
+/// it runs.
 #[pyfunction]
 #[pyo3(signature = (sequence, *, mode = "lumped", particles = None, seed = 0, threads = 1, single_precision = false))]
 pub fn replay(

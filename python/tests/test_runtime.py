@@ -1,0 +1,79 @@
+"""The binding as a host program uses it: the GIL is released during a
+step, memory stays flat over 10,000 steps, help() has the docs."""
+
+import threading
+import time
+
+import numpy as np
+
+import lumped
+
+
+def test_a_second_thread_runs_during_a_step(stationary):
+    """A counting thread records times; with the GIL held through a step it
+    could record none strictly inside the step (it executes no bytecode)."""
+    tracker = lumped.Tracker(stationary.header, mode="lumped-joints", particles=20000, seed=1)
+    stamps, stop = [], threading.Event()
+
+    def count():
+        while not stop.is_set():
+            stamps.append(time.perf_counter())
+
+    th = threading.Thread(target=count)
+    th.start()
+    try:
+        time.sleep(0.01)
+        inside = []
+        for i in range(3):
+            start = time.perf_counter()
+            tracker.step(**stationary.frame(i))
+            end = time.perf_counter()
+            # Margins for the interpreter's switch interval around the call.
+            lo, hi = start + 0.01, end - 0.01
+            inside.append(sum(lo < s < hi for s in stamps))
+    finally:
+        stop.set()
+        th.join()
+    assert max(inside) > 0, inside
+
+
+def rss_kib():
+    with open("/proc/self/statm") as f:
+        pages = int(f.read().split()[1])
+    import resource
+    return pages * resource.getpagesize() // 1024
+
+
+def test_memory_is_stable_over_10000_steps():
+    """Every call the loop of a lab makes, 10,000 times (a short simulated
+    sequence replayed over and over with increasing times): the resident
+    size after the first 2,000 steps does not grow over the next 8,000."""
+    seq = lumped.simulate("stationary", seed=3, steps=50)
+    frames = [seq.frame(i) for i in range(len(seq))]
+    tracker = lumped.Tracker(seq.header, mode="lumped-joints", particles=20, seed=1)
+    period = 1.0 / 30.0
+
+    def run(first, count):
+        for k in range(first, first + count):
+            f = dict(frames[k % len(frames)], t=k * period)
+            tracker.step(**f)
+            tracker.camera_from_end_effector, tracker.lumped_vector, tracker.joint_errors
+            tracker.camera_from_link(5)
+            try:
+                tracker.step(**dict(f, joints=f["joints"][:-1]))
+            except lumped.FrameRefused:
+                pass
+
+    run(0, 2000)
+    before = rss_kib()
+    run(2000, 8000)
+    grown = rss_kib() - before
+    assert grown < 1024, f"{grown} KiB more after 8,000 more steps"
+
+
+def test_help_shows_the_docs():
+    assert "Lumped Error" in lumped.Tracker.__doc__
+    assert "FrameRefused" in lumped.Tracker.step.__doc__
+    assert "lumped replay" in lumped.replay.__doc__
+    assert "ValueError" in lumped.LumpedError.__doc__
+    assert issubclass(lumped.FrameRefused, lumped.LumpedError) and issubclass(lumped.LumpedError, ValueError)
