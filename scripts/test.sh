@@ -13,9 +13,12 @@ rustup component add clippy
 # Cortex-M boards; arm-none-eabi-gcc for the C firmware, which needs no C
 # library). Installed only when missing (we are root in CI).
 need=()
-for pair in gcc:gcc g++:g++ valgrind:valgrind cmake:cmake pkg-config:pkg-config qemu-system-arm:qemu-system-arm arm-none-eabi-gcc:gcc-arm-none-eabi; do
+for pair in gcc:gcc g++:g++ valgrind:valgrind cmake:cmake pkg-config:pkg-config qemu-system-arm:qemu-system-arm arm-none-eabi-gcc:gcc-arm-none-eabi python3:python3; do
     command -v "${pair%%:*}" >/dev/null 2>&1 || need+=("${pair#*:}")
 done
+# The Python package's tests run in a virtual environment (Debian's python3
+# refuses `pip install` outside one).
+command -v python3 >/dev/null 2>&1 && python3 -c "import venv, ensurepip" 2>/dev/null || need+=(python3-venv)
 for pair in visp:libvisp-dev opencv4:libopencv-dev; do
     pkg-config --exists "${pair%%:*}" 2>/dev/null || need+=("${pair#*:}")
 done
@@ -37,16 +40,30 @@ stage "C ABI as a no_std static library for thumbv7em-none-eabihf (caller memory
 cargo build -p lumped-ffi --release --no-default-features --target thumbv7em-none-eabihf
 
 stage "docs (warnings are errors)"
-RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release
+# The Python package's documentation is its docstrings and stubs (help()).
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --exclude lumped-python --no-deps --release
 
 # The tests build in the `ci` profile (release optimisation, parallel codegen,
 # no LTO: see Cargo.toml). One build of exactly the targets `cargo test`
 # runs, so features unify as they will there and nothing compiles twice; it
 # also writes the static C library the C/C++ client tests link (`cargo test`
 # alone builds only the rlib).
+# The Python extension is built once, by maturin, below.
 stage "build the tests and the C library"
-cargo build --workspace --profile ci --lib --bins --tests --examples
+cargo build --workspace --exclude lumped-python --profile ci --lib --bins --tests --examples
 
 stage "tests"
-cargo test --workspace --profile ci
+cargo test --workspace --exclude lumped-python --profile ci
+
+# The Python package: a virtual environment in target/ with maturin, numpy,
+# pytest and the examples' OpenCV and matplotlib (installed when missing),
+# the wheel built in the `ci` profile over the libraries built above, then
+# its tests (they compare with target/ci/lumped and run the examples).
+stage "Python package: build, install, pytest"
+venv=target/python-venv
+[ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+"$venv/bin/python" -c "import maturin, numpy, pytest, cv2, matplotlib" 2>/dev/null ||
+    "$venv/bin/python" -m pip install -q maturin numpy pytest opencv-python-headless matplotlib
+MATURIN_PEP517_ARGS="--profile ci" "$venv/bin/python" -m pip install -q --no-build-isolation --force-reinstall --no-deps ./python
+LUMPED_BIN=target/ci/lumped LUMPED_REQUIRE_EXAMPLES=1 "$venv/bin/python" -m pytest -q python/tests
 stage "done"

@@ -97,8 +97,6 @@ impl From<lumped::filter::Diagnostics<f64>> for Diagnostics {
 
 /// The Lumped Error particle filter for one tool.
 ///
-/// Tracker(header, *, mode="lumped", particles=None, seed=0, threads=1, **settings)
-///
 /// `header` is a FORMATS.md sequence header: a dict, or JSON text (a whole
 /// sequence file's text works too; its first line is read). `mode` is one
 /// of MODES ("lumped", "lumped-joints", "all-unknowns"); `particles` None
@@ -109,6 +107,10 @@ impl From<lumped::filter::Diagnostics<f64>> for Diagnostics {
 ///
 /// Also: Tracker.from_robot(...) (a robot description plus cameras and
 /// mount) and Tracker.from_dvrk(...) (the dVRK's arm configuration files).
+///
+/// Threads: use a tracker from one thread at a time; a call from another
+/// thread while a step runs raises RuntimeError and leaves the step alone.
+/// Different trackers are independent and step in parallel.
 #[pyclass(module = "lumped")]
 pub struct Tracker {
     core: Box<Core>,

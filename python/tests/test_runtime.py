@@ -37,6 +37,25 @@ def test_a_second_thread_runs_during_a_step(stationary):
     assert max(inside) > 0, inside
 
 
+def test_a_tracker_used_from_two_threads_raises_instead_of_racing(stationary):
+    """The documented misuse: a second thread touching a tracker during a
+    step gets a RuntimeError; the step finishes and the tracker works on."""
+    tracker = lumped.Tracker(stationary.header, mode="lumped-joints", particles=20000, seed=1)
+    th = threading.Thread(target=lambda: [tracker.step(**stationary.frame(i)) for i in range(3)])
+    th.start()
+    refused = 0
+    while th.is_alive():
+        try:
+            tracker.camera_from_end_effector
+        except RuntimeError:
+            refused += 1
+        time.sleep(0.001)
+    th.join()
+    assert refused > 0
+    tracker.step(**stationary.frame(3))
+    assert tracker.camera_from_end_effector is not None
+
+
 def rss_kib():
     with open("/proc/self/statm") as f:
         pages = int(f.read().split()[1])
