@@ -51,7 +51,7 @@ pub fn array(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<f64>, Vec<usiz
         return Err(InputError::new_err(format!("{what}: an array is needed, not None")));
     }
     let read = |a: &Bound<'_, PyArrayDyn<f64>>| a.to_vec().ok().map(|v| (v, a.shape().to_vec()));
-    if let Some(got) = obj.cast::<PyArrayDyn<f64>>().ok().and_then(|a| read(a)) {
+    if let Some(got) = obj.cast::<PyArrayDyn<f64>>().ok().and_then(read) {
         return Ok(got);
     }
     let f = AS_CONTIGUOUS.get_or_try_init(py, || py.import("numpy")?.getattr("ascontiguousarray").map(Bound::unbind))?;

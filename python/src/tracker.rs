@@ -412,6 +412,7 @@ impl Tracker {
     /// refuses, InputError for arrays of the wrong shape. The GIL is
     /// released during the step.
     #[pyo3(signature = (joints, points = None, edges = None, keypoints = None, camera_joints = None, t = None))]
+    #[allow(clippy::too_many_arguments)] // the Python signature's keywords
     fn step(
         &mut self,
         py: Python<'_>,
