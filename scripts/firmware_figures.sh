@@ -10,7 +10,7 @@
 # gcc-arm-none-eabi).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-data_dir="${LUMPED_DATA:-../shared/data}"
+data_dir="${LUMPED_DATA:-data}"
 blob=$(mktemp --suffix=.bin)
 out=$(mktemp)
 header() {

@@ -9,7 +9,7 @@
 # read the panic Location the call passes (r2 or r1) in the disassembly.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-data_dir="${LUMPED_DATA:-../shared/data}"
+data_dir="${LUMPED_DATA:-data}"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cargo run -q --release -p lumped-tools --example encode_blob -- \

@@ -15,8 +15,7 @@ fn repo() -> PathBuf {
 }
 
 fn data(stem: &str) -> PathBuf {
-    let d = std::env::var("LUMPED_DATA").map(PathBuf::from).unwrap_or_else(|_| repo().join("../shared/data"));
-    let p = d.join("sequences").join(format!("{stem}.jsonl"));
+    let p = lumped_tools::data_dir().join("sequences").join(format!("{stem}.jsonl"));
     assert!(p.is_file(), "missing fixture {}", p.display());
     p
 }

@@ -23,7 +23,7 @@ import numpy as np
 import lumped
 
 HERE = pathlib.Path(__file__).resolve()
-DEFAULT = HERE.parents[3] / "shared" / "data" / "sequences" / "psm_stationary_seed1.jsonl"
+DEFAULT = HERE.parents[2] / "data" / "sequences" / "psm_stationary_seed1.jsonl"
 
 
 def python_steps(seq, frames, n):

@@ -12,8 +12,8 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 
 
 def data_dir() -> pathlib.Path:
-    """$LUMPED_DATA, else ../shared/data beside the repository (as the CLI)."""
-    return pathlib.Path(os.environ.get("LUMPED_DATA", REPO.parent / "shared" / "data"))
+    """$LUMPED_DATA, else the repository's data/ (as the CLI)."""
+    return pathlib.Path(os.environ.get("LUMPED_DATA", REPO / "data"))
 
 
 def sequence_path(stem: str) -> pathlib.Path:

@@ -1,24 +1,16 @@
-//! Shared helpers for the integration tests: where the shared data lives,
-//! loading it, and the paper's error metrics.
+//! Helpers for the integration tests: where the sample data lives, loading
+//! it, and the paper's error metrics.
 
 use lumped::{DhChain, Pose};
 use lumped_tools::format::{RobotDescription, Sequence};
 use std::path::PathBuf;
 
-/// The shared data folder: `$LUMPED_DATA` or `../shared/data` beside the
-/// repository. Panics with a clear message when missing, so a test never
-/// passes by skipping its fixtures.
+/// The sample data folder (`lumped_tools::data_dir`: `$LUMPED_DATA` or the
+/// repository's `data/`). Panics with a clear message when missing, so a
+/// test never passes by skipping its fixtures.
 pub fn data_dir() -> PathBuf {
-    if let Ok(d) = std::env::var("LUMPED_DATA") {
-        return PathBuf::from(d);
-    }
-    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let d = here.join("../../shared/data");
-    assert!(
-        d.is_dir(),
-        "shared data not found at {} (set LUMPED_DATA to the folder with robots/ and sequences/)",
-        d.display()
-    );
+    let d = lumped_tools::data_dir();
+    assert!(d.is_dir(), "sample data not found at {} (LUMPED_DATA must name a folder with robots/ and sequences/)", d.display());
     d
 }
 

@@ -1,5 +1,5 @@
 //! Forward kinematics against published parameters and independently
-//! computed poses (../shared/data/robots), in f64 and f32.
+//! computed poses (data/robots), in f64 and f32.
 
 use lumped::kinematics::Kinematics;
 use lumped::{DhChain, Link};

@@ -27,12 +27,11 @@ fn results() -> &'static [ScenarioResult] {
         let mut out = run(&Settings {
             trials: 10,
             scenarios: vec![Scenario::Stationary, Scenario::EyeInHand],
-            progress: false,
             ..Settings::default()
         })
         .expect("da Vinci trials run");
         out.extend(
-            run(&Settings { trials: 16, scenarios: vec![Scenario::Baxter], progress: false, ..Settings::default() })
+            run(&Settings { trials: 16, scenarios: vec![Scenario::Baxter], ..Settings::default() })
                 .expect("Baxter trials run"),
         );
         out

@@ -10,11 +10,9 @@ use lumped_tools::format::Sequence;
 use lumped_tools::replay::FrameInput;
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
-use std::path::PathBuf;
 
 fn load(stem: &str) -> Sequence {
-    let dir = std::env::var("LUMPED_DATA").map(PathBuf::from).unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"));
-    Sequence::load(&dir.join("sequences").join(format!("{stem}.jsonl"))).expect("sample sequence")
+    Sequence::load(&lumped_tools::data_dir().join("sequences").join(format!("{stem}.jsonl"))).expect("sample sequence")
 }
 
 fn bench_one<T: Real, const N: usize>(c: &mut Criterion, group: &str, stem: &str, mode: Mode) {

@@ -142,6 +142,18 @@ impl Row {
 /// Calibration only, then each of `modes` (in [`CONFIGURATIONS`] order)
 /// over `seeds`.
 pub fn compare(seq: &Sequence, seeds: Range<u64>, particles: Option<usize>, modes: &[Mode]) -> Result<Vec<Row>, ReplayError> {
+    compare_with_progress(seq, seeds, particles, modes, &|| {})
+}
+
+/// [`compare`], calling `tick` after each replay (one per seed and
+/// configuration: the CLI's progress bar).
+pub fn compare_with_progress(
+    seq: &Sequence,
+    seeds: Range<u64>,
+    particles: Option<usize>,
+    modes: &[Mode],
+    tick: &dyn Fn(),
+) -> Result<Vec<Row>, ReplayError> {
     let truth = truth_poses(seq).ok_or_else(|| {
         ReplayError::Format(crate::format::FormatError {
             line: 0,
@@ -165,6 +177,7 @@ pub fn compare(seq: &Sequence, seeds: Range<u64>, particles: Option<usize>, mode
             row.position_mm.push(t * 1e3);
             row.orientation_deg.push(r.to_degrees());
             us.extend(out.estimates.iter().map(|e| e.step_us));
+            tick();
         }
         row.step_us = us.iter().sum::<f64>() / us.len().max(1) as f64;
         rows.push(row);

@@ -47,8 +47,6 @@ pub struct Settings {
     pub particles: Option<usize>,
     /// Scenarios to run.
     pub scenarios: Vec<Scenario>,
-    /// Print a progress bar on standard error.
-    pub progress: bool,
 }
 
 impl Default for Settings {
@@ -59,7 +57,6 @@ impl Default for Settings {
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             particles: None,
             scenarios: Scenario::ALL.to_vec(),
-            progress: true,
         }
     }
 }
@@ -273,6 +270,12 @@ pub fn run_trial(seq: &Sequence, config: usize, seed: u64, particles: Option<usi
 
 /// Runs every scenario's trials on `settings.threads` workers.
 pub fn run(settings: &Settings) -> Result<Vec<ScenarioResult>, ReplayError> {
+    run_with_progress(settings, &|_, _| {})
+}
+
+/// [`run`], calling `progress(done, total)` (filter runs) before the first
+/// run and after each, from the worker threads (the CLI's progress bar).
+pub fn run_with_progress(settings: &Settings, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<ScenarioResult>, ReplayError> {
     let jobs: Vec<(usize, usize)> =
         (0..settings.scenarios.len()).flat_map(|s| (0..settings.trials).map(move |t| (s, t))).collect();
     let total = jobs.len() * CONFIGS.len();
@@ -281,17 +284,8 @@ pub fn run(settings: &Settings) -> Result<Vec<ScenarioResult>, ReplayError> {
     // (job index, its trials): sorted by job afterwards, so the order of
     // trials does not depend on thread timing.
     let results: Mutex<Vec<Outcome>> = Mutex::new(Vec::new());
-    let progress = |d: usize| {
-        if settings.progress {
-            let width = 40;
-            let filled = d * width / total.max(1);
-            eprint!("\r[{}{}] {d}/{total} runs", "#".repeat(filled), ".".repeat(width - filled));
-            if d == total {
-                eprintln!();
-            }
-        }
-    };
-    progress(0);
+    let report = |d: usize| progress(d, total);
+    report(0);
     std::thread::scope(|s| {
         for _ in 0..settings.threads.max(1) {
             s.spawn(|| loop {
@@ -305,7 +299,7 @@ pub fn run(settings: &Settings) -> Result<Vec<ScenarioResult>, ReplayError> {
                         Ok(t) => out.push(t),
                         Err(e) => err = Some(e),
                     }
-                    progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+                    report(done.fetch_add(1, Ordering::Relaxed) + 1);
                 }
                 let r = match err {
                     Some(e) => Err(e),

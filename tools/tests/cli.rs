@@ -4,10 +4,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn data(stem: &str) -> PathBuf {
-    let d = std::env::var("LUMPED_DATA").map(PathBuf::from).unwrap_or_else(|_| {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data")
-    });
-    let p = d.join("sequences").join(format!("{stem}.jsonl"));
+    let p = lumped_tools::data_dir().join("sequences").join(format!("{stem}.jsonl"));
     assert!(p.is_file(), "missing fixture {}", p.display());
     p
 }
@@ -64,10 +61,16 @@ fn bad_files_name_line_and_field() {
     let err = String::from_utf8_lossy(&lumped(&["replay", bad.to_str().unwrap()]).stderr).to_string();
     assert!(err.contains("line 1") && err.contains("robot"), "{err}");
 
-    // Unknown options and modes are usage errors.
+    // Unknown options and modes are usage errors that name the bad value
+    // and the good ones (exit status 2, clap's).
     let out = lumped(&["replay", seq.to_str().unwrap(), "--mode", "everything"]);
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown mode"));
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(err.contains("'everything'") && err.contains("lumped-joints") && err.contains("all-unknowns"), "{err}");
+    let out = lumped(&["replay", seq.to_str().unwrap(), "--particles", "0"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("'0'"));
+    let out = lumped(&["replay", seq.to_str().unwrap(), "--fast"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--fast"));
     let out = lumped(&["replay", "/nonexistent.jsonl"]);
     assert!(!out.status.success());
     std::fs::remove_dir_all(&dir).ok();
@@ -93,6 +96,48 @@ fn simulate_writes_a_sequence_replay_reads() {
     assert_eq!(String::from_utf8(again.stdout).unwrap(), text);
     let bad = lumped(&["simulate", "--scenario", "moon"]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("unknown scenario"));
+}
+
+/// `--help` per command, `--version`, shell completions.
+#[test]
+fn help_version_and_completions() {
+    let text = |args: &[&str]| {
+        let out = lumped(args);
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let help = text(&["--help"]);
+    for cmd in ["replay", "evaluate", "simulate", "reproduce", "bench", "dvrk", "completions"] {
+        assert!(help.contains(&format!("  {cmd} ")), "{cmd} missing from --help:\n{help}");
+    }
+    let replay = text(&["replay", "--help"]);
+    for opt in ["--mode", "--particles", "--seed", "--f32", "--threads", "lumped-joints"] {
+        assert!(replay.contains(opt), "{opt} missing from replay --help:\n{replay}");
+    }
+    assert_eq!(text(&["--version"]).trim(), format!("lumped {}", env!("CARGO_PKG_VERSION")));
+    let bash = text(&["completions", "bash"]);
+    assert!(bash.contains("complete") && bash.contains("reproduce") && bash.contains("--particles"));
+}
+
+/// `evaluate --json`: one JSON object per sequence whose numbers are the
+/// tables'; `--quiet` leaves standard error empty.
+#[test]
+fn evaluate_json_and_quiet() {
+    let seq = data("psm_stationary_seed1");
+    let args = ["evaluate", seq.to_str().unwrap(), "--seeds", "2", "--particles", "100", "--mode", "lumped"];
+    let table = lumped(&args);
+    assert!(table.status.success(), "{}", String::from_utf8_lossy(&table.stderr));
+    let table = String::from_utf8(table.stdout).unwrap();
+    let json = lumped(&[&args[..], &["--json", "--quiet"]].concat());
+    assert!(json.status.success() && json.stderr.is_empty(), "{}", String::from_utf8_lossy(&json.stderr));
+    let lines: Vec<serde_json::Value> = String::from_utf8(json.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 1);
+    let rows = lines[0]["rows"].as_array().unwrap();
+    assert_eq!(rows.iter().map(|r| r["configuration"].as_str().unwrap()).collect::<Vec<_>>(), ["calibration only", "Lumped Error"]);
+    // The per-seed positions, as the table prints them (2 decimals).
+    let per_seed: Vec<String> = rows[1]["position_mm"].as_array().unwrap().iter().map(|x| format!("{:.2}", x.as_f64().unwrap())).collect();
+    let want = format!("| {} |", per_seed.join(" "));
+    assert!(table.contains(&want), "{want} not in\n{table}");
 }
 
 #[test]

@@ -1,5 +1,5 @@
 //! A Baxter-like experiment (paper, "Tracking Lumped Error on Baxter"): the
-//! 7-DoF right arm of ../shared/data/robots/baxter_right_arm.json, of which
+//! 7-DoF right arm of data/robots/baxter_right_arm.json, of which
 //! only the links after joint n_b = 6 are seen, by one RGB camera, through
 //! labelled keypoints with confidences (the paper's DeepLabCut detections);
 //! the joints have backlash.
@@ -31,7 +31,7 @@ use lumped::se3::vector_from_pose;
 use lumped::{Link, Pose};
 use std::f64::consts::TAU;
 
-/// The arm (a copy of ../shared/data/robots/baxter_right_arm.json).
+/// The arm (a copy of data/robots/baxter_right_arm.json).
 pub const BAXTER_JSON: &str = include_str!("../../data/robots/baxter_right_arm.json");
 
 /// Keypoints `(frame, position in that frame, m)`, labelled by index.

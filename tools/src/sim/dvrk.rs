@@ -28,10 +28,10 @@ use lumped::{DhChain, Link, Pose};
 use std::f64::consts::TAU;
 
 /// The PSM with the large needle driver (a copy of
-/// ../shared/data/robots/psm_large_needle_driver.json, built in so the
+/// data/robots/psm_large_needle_driver.json, built in so the
 /// simulator needs no input files).
 pub const PSM_JSON: &str = include_str!("../../data/robots/psm_large_needle_driver.json");
-/// The ECM (a copy of ../shared/data/robots/ecm.json).
+/// The ECM (a copy of data/robots/ecm.json).
 pub const ECM_JSON: &str = include_str!("../../data/robots/ecm.json");
 
 /// The built-in PSM description.
@@ -50,7 +50,7 @@ pub fn ecm() -> RobotDescription {
 pub struct Params {
     /// Sigma^{b-}: variances of the calibration error's axis-angle (rad^2)
     /// and translation (m^2). The table's `diag(0.005.., 5..)` in rad and mm
-    /// is read as variances, as the shared sample data does.
+    /// is read as variances, as the sample data does.
     pub calibration_variance: [f64; 6],
     /// a^b_e: half-widths of the PSM reading biases (jaw last; insertion in m).
     pub psm_bias: [f64; 7],

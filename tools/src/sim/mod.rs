@@ -1,5 +1,5 @@
 //! Simulated experiments (paper, "Experiments" and Appendix "da Vinci
-//! Simulation Details"): scenes that write ../shared/FORMATS.md sequences
+//! Simulation Details"): scenes that write docs/FORMATS.md sequences
 //! with ground truth, so every tool that reads a recorded sequence (replay,
 //! evaluate, reproduce) reads a simulated one the same way.
 //!
