@@ -6,7 +6,7 @@ use crate::registry::{self, Kind};
 use crate::{guard, make_at, out, parts, parts_with, slice, LumpedTracker, Parts, Scalar, MAGIC_HEAP};
 use core::ffi::c_char;
 use lumped::Mode;
-use lumped_tools::format::Sequence;
+use lumped_formats::format::Sequence;
 
 /// Creates a tracker on the heap; free it with `lumped_tracker_free`.
 #[no_mangle]
@@ -150,8 +150,8 @@ pub extern "C" fn lumped_tracker_new_with_robot_json(
         let o = out(out_tracker)?;
         let bytes = slice(robot_json.cast::<u8>(), len)?;
         let text = core::str::from_utf8(bytes).map_err(|_| LumpedStatus::Parse)?;
-        let desc: lumped_tools::format::RobotDescription =
-            lumped_tools::format::parse_json(text, 0).map_err(|_| LumpedStatus::Parse)?;
+        let desc: lumped_formats::format::RobotDescription =
+            lumped_formats::format::parse_json(text, 0).map_err(|_| LumpedStatus::Parse)?;
         let robot = desc.chain::<Scalar>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
         let model = desc.model::<Scalar>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
         *o = heap_handle(boxed(parts_with(setup, config, Some(robot), Some(model))?)?);
@@ -181,7 +181,7 @@ pub extern "C" fn lumped_tracker_new_with_dvrk_files(
         let o = out(out_tracker)?;
         let arm = std::path::Path::new(c_str(arm_path)?);
         let tool = c_str_or_null(tool_path)?.map(std::path::Path::new);
-        let robot = lumped_tools::dvrk::load::<Scalar>(arm, tool).map_err(|_| LumpedStatus::Parse)?;
+        let robot = lumped_formats::dvrk::load::<Scalar>(arm, tool).map_err(|_| LumpedStatus::Parse)?;
         *o = heap_handle(boxed(parts_with(setup, config, Some(robot), None)?)?);
         Ok(())
     })
@@ -214,7 +214,7 @@ pub extern "C" fn lumped_tracker_new_with_dvrk_arm(
         let share = std::path::Path::new(c_str(share_dir)?);
         let arm = std::path::Path::new(c_str(arm_config_path)?);
         let tool = c_str_or_null(tool)?;
-        let robot = lumped_tools::dvrk::load_arm::<Scalar>(share, arm, tool).map_err(|_| LumpedStatus::Parse)?;
+        let robot = lumped_formats::dvrk::load_arm::<Scalar>(share, arm, tool).map_err(|_| LumpedStatus::Parse)?;
         let skipped = u32::try_from(robot.skipped.len()).unwrap_or(u32::MAX);
         *o = heap_handle(boxed(parts_with(setup, config, Some(robot.chain), None)?)?);
         if !out_skipped_keys.is_null() {

@@ -3,7 +3,7 @@
 
 use crate::errors::{FormatError, InputError};
 use lumped::filter::KeypointDetection;
-use lumped_tools::format::Rows;
+use lumped_formats::format::Rows;
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;

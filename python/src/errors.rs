@@ -28,7 +28,7 @@ create_exception!(
 );
 
 /// A format error, with the message `lumped replay` prints after the file name.
-pub fn format(e: lumped_tools::format::FormatError) -> PyErr {
+pub fn format(e: lumped_formats::format::FormatError) -> PyErr {
     FormatError::new_err(e.to_string())
 }
 

@@ -2,7 +2,7 @@
 
 use crate::convert;
 use crate::errors::{self, InputError};
-use lumped_tools::format::{FrameDesc, Rows};
+use lumped_formats::format::{FrameDesc, Rows};
 use lumped_tools::replay::Options;
 use lumped_tools::sim::Scenario;
 use pyo3::prelude::*;
@@ -24,7 +24,7 @@ pub const MAX_STEPS: usize = 1_000_000;
 /// frame i as the keyword arguments of `Tracker.step`.
 #[pyclass(module = "lumped", frozen)]
 pub struct Sequence {
-    pub(crate) inner: lumped_tools::format::Sequence,
+    pub(crate) inner: lumped_formats::format::Sequence,
 }
 
 /// `(n, m)` array of per-frame rows, NaN for frames without one.
@@ -48,7 +48,7 @@ impl Sequence {
     /// Sequence.from_jsonl(text): parses a sequence's JSON Lines text.
     #[staticmethod]
     fn from_jsonl(text: &str) -> PyResult<Self> {
-        lumped_tools::format::Sequence::parse(text).map(|inner| Self { inner }).map_err(errors::format)
+        lumped_formats::format::Sequence::parse(text).map(|inner| Self { inner }).map_err(errors::format)
     }
 
     /// The sequence as JSON Lines text (what `lumped replay` reads).
@@ -168,7 +168,7 @@ impl Sequence {
 /// read_sequence(path) -> Sequence: reads a FORMATS.md sequence file.
 #[pyfunction]
 pub fn read_sequence(path: std::path::PathBuf) -> PyResult<Sequence> {
-    let inner = lumped_tools::format::Sequence::load(&path).map_err(|e| errors::FormatError::new_err(format!("{}: {e}", path.display())))?;
+    let inner = lumped_formats::format::Sequence::load(&path).map_err(|e| errors::FormatError::new_err(format!("{}: {e}", path.display())))?;
     Ok(Sequence { inner })
 }
 
@@ -246,7 +246,7 @@ pub fn replay(
     let e = &r.estimates;
     let n = e.len();
     let k = e.first().map_or(0, |x| x.joint_errors.len());
-    let bools = |f: &dyn Fn(&lumped_tools::format::EstimateLine) -> bool| -> PyResult<Py<PyAny>> {
+    let bools = |f: &dyn Fn(&lumped_formats::format::EstimateLine) -> bool| -> PyResult<Py<PyAny>> {
         Ok(numpy::PyArray1::from_vec(py, e.iter().map(f).collect::<Vec<bool>>()).into_any().unbind())
     };
     let poses = convert::mat(py, e.iter().flat_map(|x| flat16(&x.camera_from_end_effector)).collect(), n, 16)?;

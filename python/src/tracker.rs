@@ -10,7 +10,7 @@ use crate::errors::{self, InputError};
 use lumped::filter::{CameraObservations, Frame, KeypointDetection};
 use lumped::se3::{pose_from_rows, rows_from_pose};
 use lumped::{DhChain, HeapTracker, Kinematics, Link};
-use lumped_tools::format::{FilterDesc, Sequence};
+use lumped_formats::format::{FilterDesc, Sequence};
 use lumped_tools::replay::{HOST_STATE, MAX_PARTICLES};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
@@ -384,9 +384,9 @@ impl Tracker {
         threads: usize,
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let share = share.unwrap_or_else(|| lumped_tools::dvrk::share_of(&arm_config));
+        let share = share.unwrap_or_else(|| lumped_formats::dvrk::share_of(&arm_config));
         let robot =
-            lumped_tools::dvrk::load_arm::<f64>(&share, &arm_config, tool.as_deref()).map_err(errors::format)?;
+            lumped_formats::dvrk::load_arm::<f64>(&share, &arm_config, tool.as_deref()).map_err(errors::format)?;
         let features = features.map(|f| convert::json(f, "features")).transpose()?;
         let desc = description_of(&robot.chain, features.as_ref())?;
         let h = header_from_parts(desc, cameras, n_b, camera_from_base, camera_arm, camera_base_from_base)?;

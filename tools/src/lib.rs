@@ -1,11 +1,13 @@
-//! Host tools for `lumped`: the FORMATS.md file formats, the replay of a
-//! recorded sequence, and the `lumped` command-line program.
+//! Host tools for `lumped`: the replay of a recorded sequence, the
+//! evaluation, the simulator and the reproduction of the paper, the firmware
+//! blob, and the `lumped` command-line program. The file formats are
+//! `lumped-formats`, re-exported here as `format` and `dvrk`.
+
+pub use lumped_formats::{dvrk, format};
 
 pub mod bench;
 pub mod blob;
-pub mod dvrk;
 pub mod evaluate;
-pub mod format;
 pub mod plot;
 pub mod replay;
 pub mod reproduce;
