@@ -15,6 +15,8 @@ use lumped::{Camera, Config, DhChain, DhJoint, FeatureCombination, Intrinsics, J
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
+pub use crate::reader::{SequenceReader, MAX_LINE_BYTES};
+
 /// A row-major 4x4 matrix as written in the files.
 pub type Rows = [[f64; 4]; 4];
 
@@ -47,7 +49,7 @@ impl fmt::Display for FormatError {
 
 impl std::error::Error for FormatError {}
 
-fn err(line: usize, field: impl Into<String>, message: impl Into<String>) -> FormatError {
+pub(crate) fn err(line: usize, field: impl Into<String>, message: impl Into<String>) -> FormatError {
     FormatError { line, field: field.into(), message: message.into() }
 }
 
@@ -438,32 +440,15 @@ pub struct Sequence {
 }
 
 impl Sequence {
-    /// Parses JSON Lines text. Blank lines are skipped (their number still counts).
+    /// Parses JSON Lines text. Blank lines are skipped (their number still
+    /// counts); see [`SequenceReader`] for the limits.
     pub fn parse(text: &str) -> Result<Self, FormatError> {
-        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-        let (i, first) = lines.next().ok_or_else(|| err(1, "", "empty file: no header line"))?;
-        let header: Header = parse_json(first, i + 1)?;
-        if header.format != "lumped-sequence" {
-            return Err(err(i + 1, "format", format!("expected \"lumped-sequence\", found {:?}", header.format)));
-        }
-        if header.version != 1 {
-            return Err(err(i + 1, "version", format!("version {} is not supported (1 is)", header.version)));
-        }
-        let mut frames = Vec::new();
-        for (i, l) in lines {
-            let f: FrameDesc = parse_json(l, i + 1)?;
-            frames.push((i + 1, f));
-        }
-        let seq = Self { header, frames: frames.iter().map(|(_, f)| f.clone()).collect() };
-        seq.check(&frames)?;
-        Ok(seq)
+        SequenceReader::new(text.as_bytes())?.into_sequence()
     }
 
-    /// Reads and parses a file.
+    /// Reads and parses a file, line by line (see [`SequenceReader::open`]).
     pub fn load(path: &std::path::Path) -> Result<Self, FormatError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| err(0, "", format!("cannot read {}: {e}", path.display())))?;
-        Self::parse(&text)
+        SequenceReader::open(path)?.into_sequence()
     }
 
     /// The sequence as JSON Lines text (header line, then one line per frame),
@@ -478,43 +463,9 @@ impl Sequence {
         out
     }
 
-    /// Structural checks that need header and frames together.
-    fn check(&self, frames: &[(usize, FrameDesc)]) -> Result<(), FormatError> {
-        let h = &self.header;
-        let line = 1;
-        if h.cameras.is_empty() {
-            return Err(err(line, "cameras", "at least one camera is needed"));
-        }
-        if h.n_b > h.robot.joints.len() {
-            return Err(err(line, "n_b", format!("n_b = {} exceeds the robot's {} joints", h.n_b, h.robot.joints.len())));
-        }
-        match (&h.camera_from_base, &h.camera_arm, &h.camera_base_from_base) {
-            (Some(_), None, None) | (None, Some(_), Some(_)) => {}
-            _ => {
-                return Err(err(
-                    line,
-                    "camera_from_base",
-                    "give either camera_from_base (stationary) or camera_arm with camera_base_from_base (eye-in-hand)",
-                ))
-            }
-        }
-        let n = h.robot.reading_count();
-        let nc = h.camera_arm.as_ref().map_or(0, |a| a.robot.reading_count());
-        let cams = h.cameras.len();
-        for (line, f) in frames {
-            if f.joints.len() != n {
-                return Err(err(*line, "joints", format!("{} readings, the robot has {n}", f.joints.len())));
-            }
-            if f.camera_joints.len() != nc {
-                return Err(err(*line, "camera_joints", format!("{} readings, the camera arm has {nc}", f.camera_joints.len())));
-            }
-            for (name, len) in [("points", f.points.len()), ("edges", f.edges.len()), ("keypoints", f.keypoints.len())] {
-                if len > cams {
-                    return Err(err(*line, name, format!("{len} lists for {cams} cameras")));
-                }
-            }
-        }
-        Ok(())
+    /// The header alone (no frames): what the scene and settings need.
+    pub fn of_header(header: Header) -> Self {
+        Self { header, frames: Vec::new() }
     }
 
     /// The particle count the header's `filter` block suggests, else 1000.
@@ -633,6 +584,49 @@ impl Sequence {
         c.validate(n, nc).map_err(|e| err(1, format!("filter.{}", e.setting()), e.to_string()))?;
         Ok(c)
     }
+}
+
+/// The checks of a header (line `line`) that need more than its JSON shape.
+pub(crate) fn check_header(h: &Header, line: usize) -> Result<(), FormatError> {
+    if h.format != "lumped-sequence" {
+        return Err(err(line, "format", format!("expected \"lumped-sequence\", found {:?}", h.format)));
+    }
+    if h.version != 1 {
+        return Err(err(line, "version", format!("version {} is not supported (1 is)", h.version)));
+    }
+    if h.cameras.is_empty() {
+        return Err(err(line, "cameras", "at least one camera is needed"));
+    }
+    if h.n_b > h.robot.joints.len() {
+        return Err(err(line, "n_b", format!("n_b = {} exceeds the robot's {} joints", h.n_b, h.robot.joints.len())));
+    }
+    match (&h.camera_from_base, &h.camera_arm, &h.camera_base_from_base) {
+        (Some(_), None, None) | (None, Some(_), Some(_)) => Ok(()),
+        _ => Err(err(
+            line,
+            "camera_from_base",
+            "give either camera_from_base (stationary) or camera_arm with camera_base_from_base (eye-in-hand)",
+        )),
+    }
+}
+
+/// The checks of frame line `line` against its header.
+pub(crate) fn check_frame(h: &Header, line: usize, f: &FrameDesc) -> Result<(), FormatError> {
+    let n = h.robot.reading_count();
+    let nc = h.camera_arm.as_ref().map_or(0, |a| a.robot.reading_count());
+    let cams = h.cameras.len();
+    if f.joints.len() != n {
+        return Err(err(line, "joints", format!("{} readings, the robot has {n}", f.joints.len())));
+    }
+    if f.camera_joints.len() != nc {
+        return Err(err(line, "camera_joints", format!("{} readings, the camera arm has {nc}", f.camera_joints.len())));
+    }
+    for (name, len) in [("points", f.points.len()), ("edges", f.edges.len()), ("keypoints", f.keypoints.len())] {
+        if len > cams {
+            return Err(err(line, name, format!("{len} lists for {cams} cameras")));
+        }
+    }
+    Ok(())
 }
 
 /// One line of a replay's output (FORMATS.md "Estimates").

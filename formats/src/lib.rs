@@ -11,3 +11,4 @@
 
 pub mod dvrk;
 pub mod format;
+mod reader;

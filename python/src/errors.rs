@@ -44,6 +44,7 @@ pub fn replay(e: lumped_tools::replay::ReplayError) -> PyErr {
         R::Format(e) => format(e),
         R::Setup(e) => setup(e),
         R::TooManyParticles(_) => InputError::new_err(e.to_string()),
+        R::Output(e) => pyo3::exceptions::PyOSError::new_err(e.to_string()),
     }
 }
 

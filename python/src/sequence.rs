@@ -11,8 +11,7 @@ use pyo3::types::{PyDict, PyList, PyTuple};
 /// The simulator's scenarios, by the names `lumped simulate --scenario` takes.
 pub const SCENARIOS: [&str; 4] = ["stationary", "eye-in-hand", "baxter", "baxter-paper-sum"];
 
-/// The most frames `simulate` writes (a 140-frame trial is the paper's).
-pub const MAX_STEPS: usize = 1_000_000;
+use lumped_tools::sim::MAX_STEPS;
 
 /// A FORMATS.md sequence: a header and frames, with ground truth where the
 /// file has it.

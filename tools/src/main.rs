@@ -6,8 +6,8 @@
 use clap::{Args, CommandFactory, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use lumped::Mode;
-use lumped_tools::format::Sequence;
-use lumped_tools::replay::{replay, Options, MAX_PARTICLES};
+use lumped_tools::format::{Sequence, SequenceReader};
+use lumped_tools::replay::{replay_stream, Options, ReplayError, MAX_PARTICLES};
 use lumped_tools::sim::Scenario;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -82,6 +82,11 @@ fn particles(s: &str) -> Result<usize, String> {
     s.parse().ok().filter(|n| (1..=MAX_PARTICLES).contains(n)).ok_or(format!("a whole number from 1 to {MAX_PARTICLES}"))
 }
 
+fn steps(s: &str) -> Result<usize, String> {
+    let max = lumped_tools::sim::MAX_STEPS;
+    s.parse().ok().filter(|n| (1..=max).contains(n)).ok_or(format!("a whole number from 1 to {max}"))
+}
+
 fn positive(s: &str) -> Result<usize, String> {
     s.parse().ok().filter(|&n: &usize| n > 0).ok_or("a positive whole number".to_string())
 }
@@ -137,7 +142,7 @@ struct SimulateArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Frames.
-    #[arg(long, default_value_t = lumped_tools::sim::STEPS, value_parser = positive)]
+    #[arg(long, default_value_t = lumped_tools::sim::STEPS, value_parser = steps)]
     steps: usize,
     /// Output file (default: standard output).
     #[arg(long)]
@@ -159,7 +164,7 @@ struct ReproduceArgs {
     #[arg(long, value_parser = particles)]
     particles: Option<usize>,
     /// Frames per trial.
-    #[arg(long, default_value_t = lumped_tools::sim::STEPS, value_parser = positive)]
+    #[arg(long, default_value_t = lumped_tools::sim::STEPS, value_parser = steps)]
     steps: usize,
     /// Only these scenarios (stationary, eye-in-hand, baxter, baxter-paper-sum; repeatable).
     #[arg(long, value_parser = scenario)]
@@ -225,21 +230,40 @@ fn progress_bar(quiet: bool, total: usize, unit: &str) -> ProgressBar {
     bar
 }
 
+/// `lumped replay`: the file is read twice as a stream (memory for one line
+/// and the tracker, whatever its length): once to check every line, so that
+/// a bad file writes no estimates, then to track.
 fn cmd_replay(a: ReplayArgs, quiet: bool) -> Result<(), String> {
     let path = a.sequence.display().to_string();
     let opts = Options { mode: a.mode.into(), particles: a.particles, seed: a.seed, single_precision: a.single_precision, threads: a.threads };
-    let seq = Sequence::load(&a.sequence).map_err(|e| format!("{path}: {e}"))?;
-    let out = replay(&seq, opts).map_err(|e| format!("{path}: {e}"))?;
-    if !quiet {
-        for (i, e) in &out.refused {
-            // Frame i is on line i + 2 (line 1 is the header).
-            eprintln!("{path}: line {}: frame refused: {e}; estimate carried over", i + 2);
-        }
+    let open = || SequenceReader::open(&a.sequence).map_err(|e| format!("{path}: {e}"));
+    for frame in open()? {
+        frame.map_err(|e| format!("{path}: {e}"))?;
     }
+    let reader = open()?;
+    let header = reader.header().clone();
+    // Lines, for the notes on refused frames (blank lines count).
+    let lines = std::cell::RefCell::new(Vec::new());
+    let mut frames = reader.map(|r| {
+        r.map(|(line, f)| {
+            lines.borrow_mut().push(line);
+            f
+        })
+    });
     let stdout = std::io::stdout();
     let mut w = std::io::BufWriter::new(stdout.lock());
-    let written = out.estimates.iter().try_for_each(|e| writeln!(w, "{}", serde_json::to_string(e).map_err(std::io::Error::other)?));
-    match written.and_then(|()| w.flush()) {
+    let result = replay_stream(&header, &mut frames, opts, &mut |r| {
+        if let (Some(e), false) = (r.refused, quiet) {
+            let line = lines.borrow().get(r.index).copied().unwrap_or(r.index + 2);
+            eprintln!("{path}: line {line}: frame refused: {e}; estimate carried over");
+        }
+        writeln!(w, "{}", serde_json::to_string(&r.estimate).map_err(std::io::Error::other)?)
+    });
+    match result.map_err(|e| match e {
+        ReplayError::Output(e) => e,
+        e => std::io::Error::other(format!("{path}: {e}")),
+    }).and_then(|()| w.flush())
+    {
         // A reader that stops early (`| head`) is not an error.
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.to_string()),
         _ => Ok(()),

@@ -1,6 +1,6 @@
 //! Replaying a sequence through the tracker (`lumped replay`).
 
-use crate::format::{EstimateLine, FormatError, FrameDesc, Rows, Sequence, IDENTITY};
+use crate::format::{EstimateLine, FormatError, FrameDesc, Header, Rows, Sequence, IDENTITY};
 use lumped::filter::{CameraObservations, Diagnostics, Frame, KeypointDetection, StepError};
 use lumped::se3::rows_from_pose;
 use lumped::{DhChain, HeapTracker, Kinematics, Mode, Mount, Real};
@@ -59,6 +59,8 @@ pub enum ReplayError {
     Setup(lumped::filter::SetupError),
     /// More particles than [`MAX_PARTICLES`].
     TooManyParticles(usize),
+    /// The output could not be written (a streaming replay's sink).
+    Output(std::io::Error),
 }
 
 impl std::fmt::Display for ReplayError {
@@ -69,6 +71,7 @@ impl std::fmt::Display for ReplayError {
             ReplayError::TooManyParticles(n) => {
                 write!(f, "{n} particles requested; a replay takes at most {MAX_PARTICLES}")
             }
+            ReplayError::Output(e) => write!(f, "cannot write the estimates: {e}"),
         }
     }
 }
@@ -83,11 +86,49 @@ impl From<FormatError> for ReplayError {
 
 /// Runs a sequence.
 pub fn replay(seq: &Sequence, opts: Options) -> Result<Replay, ReplayError> {
+    let mut out = Replay { estimates: Vec::new(), diagnostics: Vec::new(), refused: Vec::new() };
+    replay_stream(&seq.header, &mut seq.frames.iter().cloned().map(Ok), opts, &mut |r| {
+        if let Some(e) = r.refused {
+            out.refused.push((r.index, e));
+        }
+        out.estimates.push(r.estimate);
+        out.diagnostics.push(r.diagnostics);
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+/// One frame of a streaming replay.
+#[derive(Debug, Clone)]
+pub struct FrameResult {
+    /// The frame's index (0 is line 2's).
+    pub index: usize,
+    /// Its estimate line.
+    pub estimate: EstimateLine,
+    /// Its diagnostics (`None` for a refused frame).
+    pub diagnostics: Option<Diagnostics<f64>>,
+    /// Why the tracker refused it.
+    pub refused: Option<StepError>,
+}
+
+/// Runs frames one at a time as they come (from a
+/// [`SequenceReader`](crate::format::SequenceReader), say), handing each
+/// result to `sink`: memory for the tracker and one frame, whatever the
+/// sequence's length. A frame that fails to read ends the replay with its
+/// error, after the frames before it went to `sink`. (Not generic: the
+/// tracker is compiled once, here, for every caller.)
+pub fn replay_stream(
+    header: &Header,
+    frames: &mut dyn Iterator<Item = Result<FrameDesc, FormatError>>,
+    opts: Options,
+    sink: &mut dyn FnMut(FrameResult) -> std::io::Result<()>,
+) -> Result<(), ReplayError> {
+    let seq = Sequence::of_header(header.clone());
     match opts.particles.unwrap_or_else(|| seq.suggested_particles()) {
         0 => Err(ReplayError::Setup(lumped::filter::SetupError::ParticleCount)),
         n if n > MAX_PARTICLES => Err(ReplayError::TooManyParticles(n)),
-        n if opts.single_precision => run::<f32>(seq, opts, n),
-        n => run::<f64>(seq, opts, n),
+        n if opts.single_precision => run::<f32>(&seq, frames, opts, n, sink),
+        n => run::<f64>(&seq, frames, opts, n, sink),
     }
 }
 
@@ -170,7 +211,13 @@ fn calibration_rows(scene: &lumped::Scene<f64, DhChain<f64>>, f: &FrameDesc) -> 
     rows.unwrap_or(IDENTITY)
 }
 
-fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Replay, ReplayError> {
+fn run<T: Real + Default>(
+    seq: &Sequence,
+    frames: &mut dyn Iterator<Item = Result<FrameDesc, FormatError>>,
+    opts: Options,
+    n: usize,
+    sink: &mut dyn FnMut(FrameResult) -> std::io::Result<()>,
+) -> Result<(), ReplayError> {
     let scene = seq.scene::<T>()?;
     let mut config = seq.config::<T>(opts.mode)?;
     config.threads = opts.threads;
@@ -178,11 +225,11 @@ fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Rep
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(opts.seed);
     let mut tracker =
         HeapTracker::<T, DhChain<T>, HOST_STATE>::on_heap(scene, config, n, &mut rng).map_err(ReplayError::Setup)?;
-    let mut out = Replay { estimates: Vec::new(), diagnostics: Vec::new(), refused: Vec::new() };
     let scene64 = seq.scene::<f64>()?;
     // Equal weights before the first frame.
     let mut ess = n as f64;
-    for (i, f) in seq.frames.iter().enumerate() {
+    for (i, f) in frames.enumerate() {
+        let f = &f?;
         let input = FrameInput::<T>::of(f, cameras);
         let obs = input.observations();
         let frame = Frame { joints: &input.joints, camera_joints: &input.camera_joints, cameras: &obs, time: input.time };
@@ -203,10 +250,7 @@ fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Rep
                 lost: d.lost,
                 outlier_readings: d.outlier_readings,
             }),
-            Err(e) => {
-                out.refused.push((i, e));
-                None
-            }
+            Err(_) => None,
         };
         let est = tracker.estimate();
         // No output is NaN (JSON null): before the first accepted frame the
@@ -218,7 +262,7 @@ fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Rep
         if let Some(d) = &diag {
             ess = d.effective_particles;
         }
-        out.estimates.push(EstimateLine {
+        let estimate = EstimateLine {
             t: f.t,
             camera_from_end_effector: rows,
             lumped: est.lumped.map(to64),
@@ -227,8 +271,8 @@ fn run<T: Real + Default>(seq: &Sequence, opts: Options, n: usize) -> Result<Rep
             step_us,
             updated: diag.is_some_and(|d| d.updated),
             lost: !started || tracker.is_lost(),
-        });
-        out.diagnostics.push(diag);
+        };
+        sink(FrameResult { index: i, estimate, diagnostics: diag, refused: result.err() }).map_err(ReplayError::Output)?;
     }
-    Ok(out)
+    Ok(())
 }

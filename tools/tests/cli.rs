@@ -94,8 +94,38 @@ fn simulate_writes_a_sequence_replay_reads() {
     // The same seed writes the same scene.
     let again = lumped(&["simulate", "--scenario", "eye-in-hand", "--seed", "3", "--steps", "25"]);
     assert_eq!(String::from_utf8(again.stdout).unwrap(), text);
+    // A size the simulator would not hold in memory is refused up front.
+    let huge = lumped(&["simulate", "--steps", "1000000000"]);
+    assert!(!huge.status.success() && String::from_utf8_lossy(&huge.stderr).contains("1000000000"));
     let bad = lumped(&["simulate", "--scenario", "moon"]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("unknown scenario"));
+}
+
+/// Lines are bounded (a 5 MiB line is refused by number, not read into
+/// memory), a byte-order mark and CRLF line ends are read, and replay
+/// writes nothing for a file that goes bad after good frames.
+#[test]
+fn line_limits_bom_and_crlf() {
+    let seq = data("psm_stationary_seed1");
+    let text = std::fs::read_to_string(&seq).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let dir = std::env::temp_dir().join(format!("lumped-lines-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("x.jsonl");
+    let replay = |body: &str| {
+        std::fs::write(&file, body).unwrap();
+        lumped(&["replay", file.to_str().unwrap(), "--particles", "20"])
+    };
+    let long = format!("{}\n{}\n{}\n", lines[0], lines[1], " ".repeat(5 << 20));
+    let out = replay(&long);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && err.contains("line 3") && err.contains("longer than"), "{err}");
+    assert!(out.stdout.is_empty(), "no estimates for a bad file");
+    let crlf = format!("\u{feff}{}\r\n", lines[..6].join("\r\n"));
+    let out = replay(&crlf);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(String::from_utf8(out.stdout).unwrap().lines().count(), 5);
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// `--help` per command, `--version`, shell completions.

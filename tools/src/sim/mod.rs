@@ -28,6 +28,10 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 /// Frames per trial (Appendix "da Vinci Simulation Details": 140 time steps).
 pub const STEPS: usize = 140;
 
+/// The most frames one simulated sequence has (about 55 minutes at 30
+/// frames/s): the simulator keeps a sequence in memory, 1-2 KB a frame.
+pub const MAX_STEPS: usize = 100_000;
+
 /// Frame period (s): the sample sequences' 30 Hz.
 pub const DT: f64 = 1.0 / 30.0;
 
