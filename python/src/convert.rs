@@ -63,6 +63,15 @@ pub fn array(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<f64>, Vec<usiz
     read(a).ok_or_else(|| InputError::new_err(format!("{what}: not contiguous after conversion")))
 }
 
+/// A thread count for a step: 1 to the core's `MAX_THREADS`.
+pub fn threads(threads: usize) -> PyResult<()> {
+    if (1..=lumped::filter::MAX_THREADS).contains(&threads) {
+        Ok(())
+    } else {
+        Err(InputError::new_err(format!("threads: {threads}; 1 to {}", lumped::filter::MAX_THREADS)))
+    }
+}
+
 /// A 1-D array of numbers.
 pub fn vector(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
     let (v, shape) = array(obj, what)?;

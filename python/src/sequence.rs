@@ -237,9 +237,7 @@ pub fn replay(
     if particles == Some(0) {
         return Err(InputError::new_err("particles: 0; a tracker takes at least 1"));
     }
-    if !(1..=lumped::filter::MAX_THREADS).contains(&threads) {
-        return Err(InputError::new_err(format!("threads: {threads}; 1 to {}", lumped::filter::MAX_THREADS)));
-    }
+    convert::threads(threads)?;
     let opts = Options { mode: crate::mode(mode)?, particles, seed, single_precision, threads };
     let r = py.detach(|| lumped_tools::replay::replay(seq, opts)).map_err(errors::replay)?;
     let e = &r.estimates;

@@ -178,9 +178,7 @@ pub(crate) fn build(
     if n == 0 || n > MAX_PARTICLES {
         return Err(InputError::new_err(format!("particles: {n}; a tracker takes 1 to {MAX_PARTICLES}")));
     }
-    if !(1..=lumped::filter::MAX_THREADS).contains(&threads) {
-        return Err(InputError::new_err(format!("threads: {threads}; 1 to {}", lumped::filter::MAX_THREADS)));
-    }
+    crate::convert::threads(threads)?;
     let mut scene = seq.scene::<f64>().map_err(errors::format)?;
     if let Some(r) = robot {
         scene.robot = r;
