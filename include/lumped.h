@@ -18,6 +18,11 @@
 #define LUMPED_MAX_PARTICLES 256
 #endif
 
+// Most particles of a heap tracker (`lumped_tracker_new*`, hosted builds):
+// its particles have their own allocation, sized for the count in use
+// (about 200 bytes each at f64, with 16 joint-error states).
+#define LUMPED_MAX_HEAP_PARTICLES 2000000
+
 // Joint-error state capacity (tool and camera-arm readings, camera noise).
 #define LUMPED_MAX_STATE 16
 
@@ -119,7 +124,8 @@ typedef struct LumpedTracker LumpedTracker;
 typedef struct LumpedConfig {
   // A `LumpedMode` value.
   int32_t mode;
-  // Particles in use, 1..=`LUMPED_MAX_PARTICLES`.
+  // Particles: 1..=`LUMPED_MAX_PARTICLES` for a tracker in caller memory
+  // (`lumped_tracker_init`), 1..=`LUMPED_MAX_HEAP_PARTICLES` on the heap.
   uint32_t particles;
   // RNG seed: the same seed and inputs give the same estimates.
   uint64_t seed;
@@ -357,7 +363,8 @@ typedef struct LumpedFrame {
   // zero-initialised frame has none). With times, frames must come in
   // increasing time (else `LUMPED_STATUS_TIME_NOT_INCREASING`) and the
   // random walk spreads with the time since the last frame
-  // (`LumpedConfig.frame_period`); without, each frame is one period.
+  // (`LumpedConfig.frame_period`); without, the frame is one period and
+  // the clock stays at the last timed frame's time.
   uint32_t has_time;
   // When the frame was taken (s, any clock that does not go back).
   double time;

@@ -30,24 +30,34 @@ row() {
             printf "| %d | %d | %d | %d | %d | %.1f | %.1fM | %.1fM | %.0f |\n", n, text, data, bss, stack, (data + bss + stack) / 1024, first * per_tick / 1e6, later / 1e6, 480e6 / later
         }' "$3"
 }
+# qemu ELF [BLOB]: the Rust firmware reads its blob from the region at
+# 0x300000 (firmware/device/memory.x), written there as a flash tool would.
 qemu() {
+    local load=()
+    [ $# -gt 1 ] && load=(-device "loader,file=$2,addr=0x300000")
     timeout 1200 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -nographic -icount shift=0 \
-        -semihosting-config enable=on,target=native -kernel "$1"
+        -semihosting-config enable=on,target=native -kernel "$1" "${load[@]}"
 }
-for scene in psm_stationary_seed1 psm_eye_in_hand_seed1; do
-    echo "Rust firmware (firmware/device), capacity N, $scene:"
-    header
-    for n in 64 256 1024; do
+# One firmware build per capacity runs both scenes (the blob is not built in).
+scenes=(psm_stationary_seed1 psm_eye_in_hand_seed1)
+rows=$(mktemp -d)
+for n in 64 256 1024; do
+    (cd firmware && LUMPED_CAPACITY=$n cargo build -q --release -p lumped-firmware --target thumbv7em-none-eabihf)
+    elf=firmware/target/thumbv7em-none-eabihf/release/lumped-firmware
+    for scene in "${scenes[@]}"; do
         cargo run -q --release -p lumped-tools --example encode_blob -- \
             "$data_dir/sequences/$scene.jsonl" "$blob" lumped-joints "$n" 11 12 >/dev/null
-        (cd firmware && LUMPED_CAPACITY=$n LUMPED_BLOB="$blob" \
-            cargo build -q --release -p lumped-firmware --target thumbv7em-none-eabihf)
-        elf=firmware/target/thumbv7em-none-eabihf/release/lumped-firmware
-        qemu "$elf" > "$out"
-        row "$n" "$elf" "$out"
+        qemu "$elf" "$blob" > "$out"
+        row "$n" "$elf" "$out" >> "$rows/$scene"
     done
+done
+for scene in "${scenes[@]}"; do
+    echo "Rust firmware (firmware/device), capacity N, $scene:"
+    header
+    cat "$rows/$scene"
     echo
 done
+rm -rf "$rows"
 echo "C firmware (firmware/c) over lumped-ffi's embedded variant (f32, capacity 256), psm_stationary_seed1:"
 header
 target_dir=target/c-firmware/embedded

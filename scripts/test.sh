@@ -37,7 +37,10 @@ stage "no_std core for thumbv7em-none-eabihf (f32 and f64, host-identical libm)"
 cargo build -p lumped --release --target thumbv7em-none-eabihf
 cargo build -p lumped --release --target thumbv7em-none-eabihf --features libm-force
 stage "C ABI as a no_std static library for thumbv7em-none-eabihf (caller memory, no allocator)"
-cargo build -p lumped-ffi --release --no-default-features --target thumbv7em-none-eabihf
+# With `panic-never` (it links only if no panic path is reachable), as the
+# C firmware test links it (tests/tests/firmware_c_qemu.rs), which then
+# reuses this build.
+cargo build -p lumped-ffi --release --no-default-features --features panic-never --target thumbv7em-none-eabihf
 
 stage "docs (warnings are errors)"
 # The Python package's documentation is its docstrings and stubs (help()).

@@ -39,7 +39,7 @@ use nalgebra::Vector3;
 /// Why a blob was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BlobError {
-    /// Not a lumped blob of version 3.
+    /// Not a lumped blob of version 4.
     Magic,
     /// It ends early, or a count exceeds a capacity.
     Truncated,

@@ -18,6 +18,14 @@ pub const MAX_CAMERAS: usize = 4;
 /// pixels would be meaningless or infinite.
 pub const MIN_DEPTH: f64 = 1e-3;
 
+/// Largest image side (px) a camera may have.
+pub const MAX_IMAGE_PX: f64 = 65536.0;
+
+/// Focal lengths (px) a camera may have: from a fisheye's on a tiny sensor to
+/// a long telephoto's on a large one. Outside this, a projection loses its
+/// precision (f32 overflows near 1e38 / f) and is a unit mistake, not a lens.
+pub const FOCAL_RANGE_PX: (f64, f64) = (1.0, 1.0e6);
+
 /// Pinhole intrinsics in pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Intrinsics<T> {
@@ -59,7 +67,7 @@ pub enum ProjectionError {
 /// Why a camera or rig was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CameraError {
-    /// Intrinsics are not finite or not positive.
+    /// Intrinsics are not finite or outside their bounds ([`Intrinsics::validate`]).
     InvalidIntrinsics,
     /// The rig is full.
     TooManyCameras,
@@ -110,14 +118,23 @@ impl<T: Real> HoughLine<T> {
 }
 
 impl<T: Real> Intrinsics<T> {
-    /// Checks that every value is finite and size and focal lengths positive.
+    /// Checks that every value is finite, the image size in
+    /// `(0, MAX_IMAGE_PX]`, the focal lengths in [`FOCAL_RANGE_PX`] and the
+    /// principal point within one image size of the image (a cropped or
+    /// shifted sensor may put it outside, never further).
     pub fn validate(&self) -> Result<(), CameraError> {
         let v = [self.width, self.height, self.fx, self.fy, self.cx, self.cy];
+        let (f_lo, f_hi) = (T::of(FOCAL_RANGE_PX.0), T::of(FOCAL_RANGE_PX.1));
+        let size = |x: T| x > T::zero() && x <= T::of(MAX_IMAGE_PX);
+        let focal = |f: T| f >= f_lo && f <= f_hi;
+        let centre = |c: T, side: T| c >= -side && c <= side + side;
         let ok = v.iter().all(|x| x.is_finite())
-            && self.width > T::zero()
-            && self.height > T::zero()
-            && self.fx > T::zero()
-            && self.fy > T::zero();
+            && size(self.width)
+            && size(self.height)
+            && focal(self.fx)
+            && focal(self.fy)
+            && centre(self.cx, self.width)
+            && centre(self.cy, self.height);
         if ok {
             Ok(())
         } else {
@@ -216,6 +233,36 @@ impl<T: Real> Rig<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn intrinsics_outside_their_bounds_are_refused() {
+        // The da Vinci endoscope's (the sample sequences').
+        let good = Intrinsics { width: 540.0, height: 432.0, fx: 467.65, fy: 467.65, cx: 270.0, cy: 216.0 };
+        assert_eq!(good.validate(), Ok(()));
+        let bad: [fn(&mut Intrinsics<f64>); 11] = [
+            |k| k.fx = 1e308,
+            |k| k.fx = 1e-300,
+            |k| k.fy = 0.0,
+            |k| k.fy = -467.65,
+            |k| k.width = 1e9,
+            |k| k.height = 0.0,
+            |k| k.cx = -600.0,
+            |k| k.cy = 900.0,
+            |k| k.cx = f64::NAN,
+            |k| k.fx = 2.0e6,
+            |k| k.width = f64::INFINITY,
+        ];
+        for (i, spoil) in bad.iter().enumerate() {
+            let mut k = good;
+            spoil(&mut k);
+            assert_eq!(k.validate(), Err(CameraError::InvalidIntrinsics), "case {i}: {k:?}");
+        }
+        // A principal point off the image (a cropped sensor) is a camera.
+        assert_eq!(Intrinsics { cx: -100.0, cy: 500.0, ..good }.validate(), Ok(()));
+        // f32 takes the same bounds.
+        let f = Intrinsics { width: 540.0f32, height: 432.0, fx: 1e30, fy: 467.65, cx: 270.0, cy: 216.0 };
+        assert_eq!(f.validate(), Err(CameraError::InvalidIntrinsics));
+    }
 
     #[test]
     fn hough_normalisation_names_one_line() {

@@ -202,8 +202,11 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         reading_jump: c.reading_jump.map(r),
         frame_period: r(c.frame_period),
     };
+    // The upper bound is the storage's: `LUMPED_MAX_PARTICLES` in caller
+    // memory (the core's capacity check), `LUMPED_MAX_HEAP_PARTICLES` on
+    // the heap (checked where heap trackers are made).
     let particles = c.particles as usize;
-    if particles == 0 || particles > LUMPED_MAX_PARTICLES {
+    if particles == 0 {
         return Err(LumpedStatus::InvalidArgument);
     }
     Ok((config, particles, c.seed))

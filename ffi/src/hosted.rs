@@ -3,9 +3,10 @@
 
 use crate::types::*;
 use crate::registry::{self, Kind};
-use crate::{guard, make_at, out, parts, parts_with, slice, LumpedTracker, Parts, Scalar, MAGIC_HEAP};
+use crate::{engine, guard, out, parts, parts_with, slice, LumpedTracker, Parts, Scalar, MAGIC_HEAP};
 use core::ffi::c_char;
 use lumped::Mode;
+use rand_core::SeedableRng;
 use lumped_formats::format::Sequence;
 
 /// Creates a tracker on the heap; free it with `lumped_tracker_free`.
@@ -41,9 +42,33 @@ fn c_str_or_null<'a>(p: *const c_char) -> Result<Option<&'a str>, LumpedStatus> 
     }
 }
 
+/// The tracker behind a heap `LumpedTracker*`: its particles on the heap,
+/// as many as the caller asks for (at most `LUMPED_MAX_HEAP_PARTICLES`).
+type HeapCore = lumped::HeapTracker<Scalar, lumped::DhChain<Scalar>, LUMPED_MAX_STATE>;
+
+/// A heap tracker: C holds it as a `LumpedTracker*`, and the registry
+/// records which of the two it is (see `crate::check`).
+pub(crate) struct HeapHandle {
+    magic: u64,
+    tracker: HeapCore,
+    rng: rand_xoshiro::Xoshiro256PlusPlus,
+}
+
+engine!(HeapHandle);
+
+/// The magic of a heap handle, read without making a reference.
+///
+/// # Safety
+/// `h` is a live heap handle (the registry says so).
+#[allow(unsafe_code)]
+pub(crate) unsafe fn magic_of(h: *const HeapHandle) -> u64 {
+    // SAFETY: by the contract, `h` points to a live, aligned `HeapHandle`.
+    unsafe { core::ptr::addr_of!((*h).magic).read_volatile() }
+}
+
 /// A heap tracker handed to C: recorded as live (see `registry`).
-fn heap_handle(b: Box<LumpedTracker>) -> *mut LumpedTracker {
-    let p = Box::into_raw(b);
+fn heap_handle(b: Box<HeapHandle>) -> *mut LumpedTracker {
+    let p = Box::into_raw(b).cast::<LumpedTracker>();
     registry::add(p, Kind::HeapTracker);
     p
 }
@@ -67,12 +92,14 @@ pub extern "C" fn lumped_tracker_free(tracker: *mut LumpedTracker) -> LumpedStat
         }
         registry::remove(tracker, Kind::HeapTracker);
         // SAFETY: a live heap tracker (the registry says so) from
-        // `Box::into_raw`; it is no longer recorded, so no later call reads
-        // it. The magic is cleared with a write the optimiser keeps, for a
-        // stale pointer that reaches a build without the registry's check.
+        // `Box::<HeapHandle>::into_raw`; it is no longer recorded, so no
+        // later call reads it. The magic is cleared with a write the
+        // optimiser keeps, for a stale pointer that reaches a build without
+        // the registry's check.
         unsafe {
-            core::ptr::addr_of_mut!((*tracker).magic).write_volatile(0);
-            drop(Box::from_raw(tracker));
+            let h = tracker.cast::<HeapHandle>();
+            core::ptr::addr_of_mut!((*h).magic).write_volatile(0);
+            drop(Box::from_raw(h));
         }
         Ok(())
     })
@@ -83,7 +110,7 @@ fn tracker_from_sequence(
     mode: i32,
     particles: u32,
     seed: u64,
-) -> Result<Box<LumpedTracker>, LumpedStatus> {
+) -> Result<Box<HeapHandle>, LumpedStatus> {
     let m: Mode = crate::convert::mode(mode)?;
     let scene = seq.scene::<Scalar>().map_err(|_| LumpedStatus::Parse)?;
     let config = seq.config::<Scalar>(m).map_err(|_| LumpedStatus::Parse)?;
@@ -91,23 +118,18 @@ fn tracker_from_sequence(
         0 => seq.suggested_particles(),
         n => n as usize,
     };
-    if n > LUMPED_MAX_PARTICLES {
-        return Err(LumpedStatus::InvalidArgument);
-    }
     boxed(Parts { scene, config, particles: n, seed })
 }
 
-/// A heap tracker, made in place in its allocation (see `make_at`).
-#[allow(unsafe_code)]
-fn boxed(p: Parts) -> Result<Box<LumpedTracker>, LumpedStatus> {
-    let mut b = Box::<LumpedTracker>::new_uninit();
-    // SAFETY: a fresh, aligned allocation for one `LumpedTracker`; after
-    // `make_at` succeeds it holds one in full. On error the allocation is
-    // freed without dropping anything in it.
-    unsafe {
-        make_at(b.as_mut_ptr(), p, MAGIC_HEAP)?;
-        Ok(b.assume_init())
+/// A heap tracker: any particle count up to `LUMPED_MAX_HEAP_PARTICLES`,
+/// the particles in an allocation of their own, sized for the count.
+fn boxed(p: Parts) -> Result<Box<HeapHandle>, LumpedStatus> {
+    if p.particles == 0 || p.particles > LUMPED_MAX_HEAP_PARTICLES {
+        return Err(LumpedStatus::InvalidArgument);
     }
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(p.seed);
+    let tracker = HeapCore::on_heap(p.scene, p.config, p.particles, &mut rng).map_err(crate::convert::setup_status)?;
+    Ok(Box::new(HeapHandle { magic: MAGIC_HEAP, tracker, rng }))
 }
 
 /// Creates a heap tracker from a FORMATS.md sequence header (the JSON object

@@ -42,7 +42,8 @@ pub type Scalar = f64;
 #[cfg(feature = "embedded")]
 pub type Scalar = f32;
 
-/// The tracker behind a `LumpedTracker*`.
+/// The tracker behind a `LumpedTracker*` in caller memory: room for
+/// `LUMPED_MAX_PARTICLES` inside the value.
 type Core = Tracker<Scalar, DhChain<Scalar>, LUMPED_MAX_PARTICLES, LUMPED_MAX_STATE>;
 
 /// The first word of a tracker in caller memory (`lumped_tracker_init`):
@@ -56,11 +57,64 @@ pub(crate) const MAGIC_HEAP: u64 = 0x4c55_4d50_4544_0002;
 
 /// An opaque tracker. Create it with `lumped_tracker_init` (caller memory) or
 /// `lumped_tracker_new` (heap, hosted builds).
+//
+// This is the tracker in caller memory; a heap tracker is another value
+// (`hosted::HeapHandle`, its particles in their own allocation, any count)
+// behind the same C type: `handle` tells them apart before it makes a
+// reference, and the exports reach either through `Engine`.
 pub struct LumpedTracker {
     magic: u64,
     tracker: Core,
     rng: Xoshiro256PlusPlus,
 }
+
+/// What the exports call on a tracker, whichever storage holds its
+/// particles: the tracker with its random stream.
+pub(crate) trait Engine {
+    fn step(&mut self, frame: &lumped::Frame<'_, Scalar>) -> Result<lumped::Diagnostics<Scalar>, lumped::StepError>;
+    fn reinitialize(&mut self);
+    fn estimate(&self) -> &lumped::Estimate<Scalar, LUMPED_MAX_STATE>;
+    fn camera_from_end_effector(&self) -> Option<lumped::Pose<Scalar>>;
+    fn camera_from_link(&self, link: lumped::Link) -> Option<lumped::Pose<Scalar>>;
+    fn camera_from_virtual_base(&self) -> Option<lumped::Pose<Scalar>>;
+    fn is_lost(&self) -> bool;
+    fn scene(&self) -> &lumped::Scene<Scalar, DhChain<Scalar>>;
+}
+
+/// [`Engine`] for a handle struct with fields `tracker` and `rng`.
+macro_rules! engine {
+    ($handle:ty) => {
+        impl $crate::Engine for $handle {
+            fn step(&mut self, frame: &lumped::Frame<'_, Scalar>) -> Result<lumped::Diagnostics<Scalar>, lumped::StepError> {
+                self.tracker.step(frame, &mut self.rng)
+            }
+            fn reinitialize(&mut self) {
+                self.tracker.reinitialize(&mut self.rng);
+            }
+            fn estimate(&self) -> &lumped::Estimate<Scalar, LUMPED_MAX_STATE> {
+                self.tracker.estimate()
+            }
+            fn camera_from_end_effector(&self) -> Option<lumped::Pose<Scalar>> {
+                self.tracker.camera_from_end_effector()
+            }
+            fn camera_from_link(&self, link: lumped::Link) -> Option<lumped::Pose<Scalar>> {
+                self.tracker.camera_from_link(link)
+            }
+            fn camera_from_virtual_base(&self) -> Option<lumped::Pose<Scalar>> {
+                self.tracker.camera_from_virtual_base()
+            }
+            fn is_lost(&self) -> bool {
+                self.tracker.is_lost()
+            }
+            fn scene(&self) -> &lumped::Scene<Scalar, lumped::DhChain<Scalar>> {
+                self.tracker.scene()
+            }
+        }
+    };
+}
+#[cfg(feature = "std")]
+pub(crate) use engine;
+engine!(LumpedTracker);
 
 /// Without std (a firmware's static library) a panic cannot unwind: it
 /// stops here. The core is written not to panic on any input; the embedded
@@ -96,10 +150,20 @@ fn guard(f: impl FnOnce() -> Result<(), LumpedStatus>) -> LumpedStatus {
     }
 }
 
+/// Where a live tracker's value is.
+#[derive(Clone, Copy)]
+enum Storage {
+    /// A [`LumpedTracker`] in caller memory.
+    Caller,
+    /// A `hosted::HeapHandle` (hosted builds).
+    #[cfg(feature = "std")]
+    Heap,
+}
+
 /// Checks that `t` is a live tracker before any reference to it exists:
 /// null and alignment, then (hosted builds) the registry of live handles,
-/// then its magic, read through the raw pointer.
-fn check(t: *const LumpedTracker) -> Result<(), LumpedStatus> {
+/// then its magic, read through the raw pointer of its own type.
+fn check(t: *const LumpedTracker) -> Result<Storage, LumpedStatus> {
     if t.is_null() {
         return Err(LumpedStatus::NullPointer);
     }
@@ -107,36 +171,48 @@ fn check(t: *const LumpedTracker) -> Result<(), LumpedStatus> {
         return Err(LumpedStatus::Misaligned);
     }
     #[cfg(feature = "std")]
-    let want = match registry::kind(t) {
-        Some(registry::Kind::HeapTracker) => MAGIC_HEAP,
-        Some(registry::Kind::CallerTracker) => MAGIC_CALLER,
+    let storage = match registry::kind(t) {
+        Some(registry::Kind::HeapTracker) => Storage::Heap,
+        Some(registry::Kind::CallerTracker) => Storage::Caller,
         _ => return Err(LumpedStatus::InvalidHandle),
     };
     #[cfg(not(feature = "std"))]
-    let want = MAGIC_CALLER;
+    let storage = Storage::Caller;
     // SAFETY: non-null and aligned; the C contract is that `t` came from
-    // init/new (hosted builds: the registry says it did and it is live). No
-    // reference exists yet, and the read is volatile so it is never
-    // assumed from an earlier one.
-    let magic = unsafe { core::ptr::addr_of!((*t).magic).read_volatile() };
+    // init/new (hosted builds: the registry says it did, of which kind, and
+    // that it is live; a heap handle is aligned at least as strictly, being
+    // a `Box` of its own type). No reference exists yet, and the read is
+    // volatile so it is never assumed from an earlier one.
+    let (magic, want) = match storage {
+        Storage::Caller => (unsafe { core::ptr::addr_of!((*t).magic).read_volatile() }, MAGIC_CALLER),
+        #[cfg(feature = "std")]
+        Storage::Heap => (unsafe { hosted::magic_of(t.cast()) }, MAGIC_HEAP),
+    };
     if magic != want {
         return Err(LumpedStatus::InvalidHandle);
     }
-    Ok(())
+    Ok(storage)
 }
 
-/// A checked `&mut LumpedTracker` from C.
-fn handle<'a>(t: *mut LumpedTracker) -> Result<&'a mut LumpedTracker, LumpedStatus> {
-    check(t)?;
-    // SAFETY: a live tracker (checked), used from one thread (the C contract).
-    Ok(unsafe { &mut *t })
+/// A checked tracker from C, for the calls that change it.
+fn handle<'a>(t: *mut LumpedTracker) -> Result<&'a mut dyn Engine, LumpedStatus> {
+    // SAFETY: a live tracker of the kind `check` found, used from one
+    // thread (the C contract).
+    match check(t)? {
+        Storage::Caller => Ok(unsafe { &mut *t }),
+        #[cfg(feature = "std")]
+        Storage::Heap => Ok(unsafe { &mut *t.cast::<hosted::HeapHandle>() }),
+    }
 }
 
-/// A checked `&LumpedTracker` from C, for the queries that only read.
-fn handle_ref<'a>(t: *const LumpedTracker) -> Result<&'a LumpedTracker, LumpedStatus> {
-    check(t)?;
+/// A checked tracker from C, for the queries that only read.
+fn handle_ref<'a>(t: *const LumpedTracker) -> Result<&'a dyn Engine, LumpedStatus> {
     // SAFETY: as in `handle`.
-    Ok(unsafe { &*t })
+    match check(t)? {
+        Storage::Caller => Ok(unsafe { &*t }),
+        #[cfg(feature = "std")]
+        Storage::Heap => Ok(unsafe { &*t.cast::<hosted::HeapHandle>() }),
+    }
 }
 
 /// A checked `&mut T` output from C.
@@ -249,7 +325,7 @@ pub(crate) struct Parts {
 /// `at` is valid for writes of one `LumpedTracker` and aligned. On error
 /// the memory holds no tracker (and its magic is not written).
 #[allow(unsafe_code)]
-pub(crate) unsafe fn make_at(at: *mut LumpedTracker, p: Parts, magic: u64) -> Result<(), LumpedStatus> {
+unsafe fn make_at(at: *mut LumpedTracker, p: Parts) -> Result<(), LumpedStatus> {
     // SAFETY: the field lies inside `*at` (valid and aligned, by the
     // contract). Memory reused for a new tracker stops looking live before
     // anything in it changes, so a failed set-up leaves no stale handle to
@@ -264,7 +340,7 @@ pub(crate) unsafe fn make_at(at: *mut LumpedTracker, p: Parts, magic: u64) -> Re
     // failed never looks live.
     unsafe {
         core::ptr::addr_of_mut!((*at).rng).write(rng);
-        core::ptr::addr_of_mut!((*at).magic).write(magic);
+        core::ptr::addr_of_mut!((*at).magic).write(MAGIC_CALLER);
     }
     Ok(())
 }
@@ -323,7 +399,7 @@ pub extern "C" fn lumped_tracker_init(
         let p = mem.cast::<LumpedTracker>();
         // SAFETY: `mem` is non-null, aligned and large enough (checked above);
         // the caller hands it over for the tracker's lifetime.
-        unsafe { make_at(p, parts(setup, config)?, MAGIC_CALLER)? };
+        unsafe { make_at(p, parts(setup, config)?)? };
         #[cfg(feature = "std")]
         registry::add(p, registry::Kind::CallerTracker);
         *o = p;
@@ -353,7 +429,7 @@ pub extern "C" fn lumped_tracker_step(
         };
         let obs = det.observations();
         let core_frame = lumped::Frame { joints: &joints, camera_joints: &camera_joints, cameras: &obs, time };
-        let d = h.tracker.step(&core_frame, &mut h.rng).map_err(convert::step_status)?;
+        let d = h.step(&core_frame).map_err(convert::step_status)?;
         if let Some(o) = diag_out {
             *o = LumpedDiagnostics::from_core(&d);
         }
@@ -368,7 +444,7 @@ pub extern "C" fn lumped_tracker_lumped_error(tracker: *const LumpedTracker, out
     guard(|| {
         let h = handle_ref(tracker)?;
         let o = out(out_lumped.cast::<[f64; 6]>())?;
-        *o = h.tracker.estimate().lumped.map(Real::to_f64);
+        *o = h.estimate().lumped.map(Real::to_f64);
         Ok(())
     })
 }
@@ -387,7 +463,7 @@ pub extern "C" fn lumped_tracker_joint_errors(
     guard(|| {
         let h = handle_ref(tracker)?;
         let count = out(out_count)?;
-        let e = h.tracker.estimate().joint_errors();
+        let e = h.estimate().joint_errors();
         *count = e.len();
         if capacity < e.len() {
             return Err(LumpedStatus::BufferTooSmall);
@@ -407,7 +483,7 @@ pub extern "C" fn lumped_tracker_camera_from_end_effector(tracker: *const Lumped
     guard(|| {
         let h = handle_ref(tracker)?;
         let o = out(out_pose.cast::<[f64; 16]>())?;
-        let p = h.tracker.camera_from_end_effector().ok_or(LumpedStatus::NoFrameYet)?;
+        let p = h.camera_from_end_effector().ok_or(LumpedStatus::NoFrameYet)?;
         *o = rows16(&p);
         Ok(())
     })
@@ -422,10 +498,10 @@ pub extern "C" fn lumped_tracker_camera_from_link(tracker: *const LumpedTracker,
         let h = handle_ref(tracker)?;
         let o = out(out_pose.cast::<[f64; 16]>())?;
         let l = convert::link(link)?;
-        if h.tracker.camera_from_end_effector().is_none() {
+        if h.camera_from_end_effector().is_none() {
             return Err(LumpedStatus::NoFrameYet);
         }
-        let p = h.tracker.camera_from_link(l).ok_or(LumpedStatus::InvalidArgument)?;
+        let p = h.camera_from_link(l).ok_or(LumpedStatus::InvalidArgument)?;
         *o = rows16(&p);
         Ok(())
     })
@@ -437,7 +513,7 @@ pub extern "C" fn lumped_tracker_camera_from_link(tracker: *const LumpedTracker,
 pub extern "C" fn lumped_tracker_is_lost(tracker: *const LumpedTracker, out_lost: *mut i32) -> LumpedStatus {
     guard(|| {
         let h = handle_ref(tracker)?;
-        *out(out_lost)? = i32::from(h.tracker.is_lost());
+        *out(out_lost)? = i32::from(h.is_lost());
         Ok(())
     })
 }
@@ -459,7 +535,7 @@ pub extern "C" fn lumped_tracker_forward_kinematics(
         let h = handle_ref(tracker)?;
         let q = slice(readings, count)?;
         let o = out(out_pose.cast::<[f64; 16]>())?;
-        let robot = &h.tracker.scene().robot;
+        let robot = &h.scene().robot;
         if q.len() != robot.reading_count() {
             return Err(LumpedStatus::InvalidLength);
         }
@@ -494,7 +570,7 @@ pub extern "C" fn lumped_tracker_features(
 ) -> LumpedStatus {
     guard(|| {
         let h = handle_ref(tracker)?;
-        let m = &h.tracker.scene().model;
+        let m = &h.scene().model;
         let (np, nc) = (out(out_point_count)?, out(out_cylinder_count)?);
         *np = m.points.len();
         *nc = m.cylinders.len();
@@ -523,7 +599,7 @@ pub extern "C" fn lumped_tracker_features(
 pub extern "C" fn lumped_tracker_reinitialize(tracker: *mut LumpedTracker) -> LumpedStatus {
     guard(|| {
         let h = handle(tracker)?;
-        h.tracker.reinitialize(&mut h.rng);
+        h.reinitialize();
         Ok(())
     })
 }
@@ -548,7 +624,7 @@ pub extern "C" fn lumped_tracker_position_step(
         let e = input(end_effector.cast::<[f64; 3]>())?;
         let ot = out(out_target.cast::<[f64; 3]>())?;
         let oe = out(out_error)?;
-        let base = h.tracker.camera_from_virtual_base().ok_or(LumpedStatus::NoFrameYet)?;
+        let base = h.camera_from_virtual_base().ok_or(LumpedStatus::NoFrameYet)?;
         let p = |v: &[f64; 3]| Point3::new(Scalar::of(v[0]), Scalar::of(v[1]), Scalar::of(v[2]));
         let s = position_step(&base, &p(g), &p(e), Scalar::of(max_step)).map_err(|_| LumpedStatus::InvalidArgument)?;
         *ot = [s.target.x.to_f64(), s.target.y.to_f64(), s.target.z.to_f64()];
@@ -570,7 +646,7 @@ pub extern "C" fn lumped_tracker_orientation_target(
         let h = handle_ref(tracker)?;
         let g = input(goal_rotation.cast::<[f64; 9]>())?;
         let o = out(out_rotation.cast::<[f64; 9]>())?;
-        let base = h.tracker.camera_from_virtual_base().ok_or(LumpedStatus::NoFrameYet)?;
+        let base = h.camera_from_virtual_base().ok_or(LumpedStatus::NoFrameYet)?;
         let mut m = [[Scalar::of(0.0); 4]; 4];
         for (row, src) in m.iter_mut().zip(g.chunks_exact(3)) {
             for (x, v) in row.iter_mut().zip(src) {

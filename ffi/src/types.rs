@@ -9,6 +9,10 @@ pub const LUMPED_MAX_PARTICLES: usize = 2048;
 /// `embedded`, `LUMPED_EMBEDDED` in C).
 #[cfg(feature = "embedded")]
 pub const LUMPED_MAX_PARTICLES: usize = 256;
+/// Most particles of a heap tracker (`lumped_tracker_new*`, hosted builds):
+/// its particles have their own allocation, sized for the count in use
+/// (about 200 bytes each at f64, with 16 joint-error states).
+pub const LUMPED_MAX_HEAP_PARTICLES: usize = 2_000_000;
 /// Joint-error state capacity (tool and camera-arm readings, camera noise).
 pub const LUMPED_MAX_STATE: usize = 16;
 /// Most readings of one robot: serial joints plus a jaw.
@@ -273,7 +277,8 @@ pub struct LumpedSetup {
 pub struct LumpedConfig {
     /// A `LumpedMode` value.
     pub mode: i32,
-    /// Particles in use, 1..=`LUMPED_MAX_PARTICLES`.
+    /// Particles: 1..=`LUMPED_MAX_PARTICLES` for a tracker in caller memory
+    /// (`lumped_tracker_init`), 1..=`LUMPED_MAX_HEAP_PARTICLES` on the heap.
     pub particles: u32,
     /// RNG seed: the same seed and inputs give the same estimates.
     pub seed: u64,
@@ -466,7 +471,8 @@ pub struct LumpedFrame {
     /// zero-initialised frame has none). With times, frames must come in
     /// increasing time (else `LUMPED_STATUS_TIME_NOT_INCREASING`) and the
     /// random walk spreads with the time since the last frame
-    /// (`LumpedConfig.frame_period`); without, each frame is one period.
+    /// (`LumpedConfig.frame_period`); without, the frame is one period and
+    /// the clock stays at the last timed frame's time.
     pub has_time: u32,
     /// When the frame was taken (s, any clock that does not go back).
     pub time: f64,

@@ -1,5 +1,5 @@
-//! Puts memory.x where cortex-m-rt's link.x finds it, and the sequence blob
-//! named by LUMPED_BLOB (written by the host tools) into the firmware.
+//! Puts memory.x (with the blob's flash region) where cortex-m-rt's link.x
+//! finds it, and the particle capacity into the firmware.
 use std::path::PathBuf;
 
 fn main() {
@@ -7,10 +7,6 @@ fn main() {
     std::fs::copy("memory.x", out.join("memory.x")).unwrap();
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");
-    println!("cargo:rerun-if-env-changed=LUMPED_BLOB");
-    let blob = std::env::var("LUMPED_BLOB").expect("set LUMPED_BLOB to a sequence blob (lumped_tools::blob::encode)");
-    println!("cargo:rerun-if-changed={blob}");
-    std::fs::copy(&blob, out.join("sequence.bin")).unwrap_or_else(|e| panic!("{blob}: {e}"));
     // Particle capacity, a compile-time constant: LUMPED_CAPACITY (default 256).
     println!("cargo:rerun-if-env-changed=LUMPED_CAPACITY");
     let n: usize = std::env::var("LUMPED_CAPACITY").map_or(256, |v| v.parse().expect("LUMPED_CAPACITY: a number"));

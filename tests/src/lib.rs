@@ -80,15 +80,29 @@ pub mod firmware {
         String::from_utf8(o.stdout.clone()).unwrap()
     }
 
+    /// Where the Rust firmware reads its blob (the `BLOB` region of
+    /// firmware/device/memory.x) and how large it may be.
+    pub const BLOB_ADDRESS: u32 = 0x0030_0000;
+    pub const BLOB_CAPACITY: usize = 1 << 20;
+
     /// Runs `elf` on QEMU's mps2-an386 (Cortex-M4F) with semihosting, for at
-    /// most 300 s, and returns its standard output.
-    pub fn run_on_qemu(elf: &Path) -> String {
-        let o = Command::new("timeout")
-            .args(["300", "qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic"])
+    /// most 300 s, and returns its standard output; `blob`, if given, is
+    /// written to [`BLOB_ADDRESS`] first, as a flash tool would.
+    pub fn run_on_qemu(elf: &Path, blob: Option<&Path>) -> String {
+        succeeded(&qemu_output(elf, blob), "qemu")
+    }
+
+    /// [`run_on_qemu`]'s run, whatever its outcome.
+    pub fn qemu_output(elf: &Path, blob: Option<&Path>) -> Output {
+        let mut c = Command::new("timeout");
+        c.args(["300", "qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic"])
             .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
-            .arg(elf)
-            .output()
-            .unwrap();
-        succeeded(&o, "qemu")
+            .arg(elf);
+        if let Some(blob) = blob {
+            let size = std::fs::metadata(blob).unwrap().len();
+            assert!(size as usize <= BLOB_CAPACITY, "a {size}-byte blob does not fit the firmware's blob region");
+            c.arg("-device").arg(format!("loader,file={},addr={BLOB_ADDRESS:#x}", blob.display()));
+        }
+        c.output().unwrap()
     }
 }

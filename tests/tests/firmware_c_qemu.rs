@@ -55,8 +55,10 @@ fn run(variant: Variant) -> (String, Vec<String>) {
         Variant::Embedded => ("panic-never,embedded", Some("-DLUMPED_EMBEDDED")),
     };
     // The workspace's own target directory, whose thumbv7em dependencies
-    // scripts/test.sh has built already; the variants take turns in it
-    // (one test runs both), each linked right after its build.
+    // scripts/test.sh has built already (the f64 variant itself too: its
+    // build here then does nothing); the features change only lumped-ffi,
+    // so the other variant rebuilds that crate alone. One test runs both
+    // variants in turn, each linked right after its build.
     succeeded(
         &firmware::cargo()
             .current_dir(root())
@@ -103,13 +105,13 @@ fn run(variant: Variant) -> (String, Vec<String>) {
         "a panic path is reachable from the C ABI (scripts/panic_sites.sh lists them by source line):\n{stderr}"
     );
     succeeded(&link, "arm-none-eabi-gcc");
-    let device = run_on_qemu(&elf);
+    let device = run_on_qemu(&elf, None);
     let mut twin = firmware::cargo();
-    twin.current_dir(root().join("firmware")).args(["run", "--release", "-q", "-p", "lumped-firmware-host", "--"]);
+    twin.current_dir(root().join("firmware")).args(["run", "--profile", "twin", "-q", "-p", "lumped-firmware-host", "--"]);
     if let Variant::Double = variant {
         twin.arg("--f64");
     }
-    let host = succeeded(&twin.arg(&blob).env("LUMPED_BLOB", &blob).output().unwrap(), "host twin");
+    let host = succeeded(&twin.arg(&blob).output().unwrap(), "host twin");
     // The twin prints f32 bits in f32; the C ABI hands out doubles, the same
     // values widened exactly.
     let widen = |line: &str| -> String {

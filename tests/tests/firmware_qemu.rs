@@ -1,7 +1,8 @@
 //! The firmware (firmware/device) on QEMU's Cortex-M4F board gives the
 //! host's f32 estimates bit for bit: both decode the same flash blob and use
 //! the same libm (lumped's `libm-force`), and f32 arithmetic is IEEE on both.
-//! It is built with `panic-never`, so it links only if no panic path is
+//! One build runs both scenes: the blob is written to the firmware's blob
+//! region at run time, as a flash tool would. It is built with `panic-never`, so it links only if no panic path is
 //! reachable in it.
 
 use lumped::Mode;
@@ -13,14 +14,27 @@ fn firmware_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware")
 }
 
-/// Cargo in the firmware workspace, with the blob to build in.
-fn cargo(args: &[&str], blob: &Path) -> std::process::Output {
-    firmware::cargo().current_dir(firmware_dir()).args(args).env("LUMPED_BLOB", blob).output().unwrap()
+/// Cargo in the firmware workspace.
+fn cargo(args: &[&str]) -> std::process::Output {
+    firmware::cargo().current_dir(firmware_dir()).args(args).output().unwrap()
 }
 
-/// Builds the firmware around the blob of `stem`'s first 12 frames, runs it
-/// on QEMU, and requires the host twin's output bit for bit.
-fn matches_the_host(stem: &str) {
+/// Builds the firmware once (it reads its blob from its own flash region,
+/// so one build runs every scene).
+fn build() -> PathBuf {
+    let build = cargo(&["build", "--release", "-p", "lumped-firmware", "--features", "panic-never", "--target", "thumbv7em-none-eabihf"]);
+    assert!(
+        !String::from_utf8_lossy(&build.stderr).contains("lumped_panic_is_reachable"),
+        "a panic path is reachable in the firmware (the same check for the C firmware: scripts/panic_sites.sh):\n{}",
+        String::from_utf8_lossy(&build.stderr)
+    );
+    succeeded(&build, "firmware build");
+    firmware_dir().join("target/thumbv7em-none-eabihf/release/lumped-firmware")
+}
+
+/// Runs the firmware on QEMU with the blob of `stem`'s first 12 frames in
+/// its blob region, and requires the host twin's output bit for bit.
+fn matches_the_host(elf: &Path, stem: &str) {
     let seq = sequence(stem);
     let frames = 12;
     let bytes = lumped_tools::blob::encode(&seq, Mode::LumpedJoints, 64, 11, frames).unwrap();
@@ -29,17 +43,9 @@ fn matches_the_host(stem: &str) {
     let blob = dir.join("sequence.bin");
     std::fs::write(&blob, &bytes).unwrap();
 
-    let build = cargo(&["build", "--release", "-p", "lumped-firmware", "--features", "panic-never", "--target", "thumbv7em-none-eabihf"], &blob);
-    assert!(
-        !String::from_utf8_lossy(&build.stderr).contains("lumped_panic_is_reachable"),
-        "a panic path is reachable in the firmware (the same check for the C firmware: scripts/panic_sites.sh):\n{}",
-        String::from_utf8_lossy(&build.stderr)
-    );
-    succeeded(&build, "firmware build");
-    let elf = firmware_dir().join("target/thumbv7em-none-eabihf/release/lumped-firmware");
-    let device = run_on_qemu(&elf);
+    let device = run_on_qemu(elf, Some(&blob));
     // The host package builds for the host (the firmware workspace sets no default target).
-    let host = succeeded(&cargo(&["run", "--release", "-q", "-p", "lumped-firmware-host", "--", blob.to_str().unwrap()], &blob), "host replay");
+    let host = succeeded(&cargo(&["run", "--profile", "twin", "-q", "-p", "lumped-firmware-host", "--", blob.to_str().unwrap()]), "host replay");
     assert_eq!(host.lines().count(), frames);
     let estimates: Vec<&str> = device.lines().filter(|l| l.starts_with("frame ")).collect();
     assert_eq!(estimates.len(), frames, "{device}");
@@ -51,10 +57,14 @@ fn matches_the_host(stem: &str) {
     assert_eq!(device.lines().filter(|l| l.starts_with("ticks ")).count(), frames);
 }
 
-/// One test, so that the two builds of the one firmware crate do not run at once.
+/// One test: one build for both scenes.
 #[test]
 fn firmware_on_qemu_matches_the_host_bit_for_bit() {
+    let elf = build();
+    // Without a blob in its region the firmware says so and fails.
+    let empty = firmware::qemu_output(&elf, None);
+    assert!(!empty.status.success() && String::from_utf8_lossy(&empty.stdout).contains("bad sequence blob"), "{empty:?}");
     // A stationary camera, then the camera on the ECM with its reading noise.
-    matches_the_host("psm_stationary_seed1");
-    matches_the_host("psm_eye_in_hand_seed1");
+    matches_the_host(&elf, "psm_stationary_seed1");
+    matches_the_host(&elf, "psm_eye_in_hand_seed1");
 }

@@ -60,3 +60,60 @@ fn keypoints_with_confidences_track_the_tool() {
     let (ct, cr) = converged_error(&seq, &calibration_only(&seq), CONVERGED);
     assert!(t < 0.5e-3 && r < 1f64.to_radians(), "{t} m {r} rad (calibration only {ct} m {cr} rad)");
 }
+
+/// A detector reports each id once per image: a second detection of an id
+/// is skipped and counted, and the frame weighs as if it were not there
+/// (the same estimates, bit for bit, as the frame without it).
+#[test]
+fn a_second_detection_of_one_keypoint_id_is_skipped_and_counted() {
+    let seq = sequence("psm_stationary_seed1");
+    let mut scene = seq.scene::<f64>().unwrap();
+    let markers: Vec<_> = scene.model.points.iter().copied().collect();
+    scene.model.points.clear();
+    scene.model.cylinders.clear();
+    for (i, m) in markers.iter().enumerate() {
+        scene.model.add_keypoint(Keypoint { id: i as u32, link: m.link, position: m.position }).unwrap();
+    }
+    let config = seq.config::<f64>(Mode::LumpedJoints).unwrap();
+    let run = |duplicate: bool| {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+        let mut tracker = Box::new(Tracker::<f64, DhChain<f64>, 64, 16>::new(scene.clone(), config.clone(), &mut rng).unwrap());
+        let mut out = Vec::new();
+        for f in seq.frames.iter().take(10) {
+            let t = f.truth.as_ref().unwrap();
+            let q = t.joints.as_ref().unwrap();
+            let rig_from_base = rows(t.camera_from_end_effector.as_ref().unwrap()) * scene.robot.end_effector_pose(0, q).inverse();
+            let per_cam: Vec<Vec<KeypointDetection<f64>>> = scene
+                .rig
+                .cameras()
+                .iter()
+                .map(|cam| {
+                    let mut dets: Vec<_> = markers
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(i, m)| {
+                            let p = cam.camera_from_rig * rig_from_base * scene.robot.link_pose(0, m.link, q).unwrap() * Point3::from(m.position);
+                            let uv = cam.intrinsics.project(&p).ok()?;
+                            Some(KeypointDetection { id: i as u32, uv, confidence: 0.9 })
+                        })
+                        .collect();
+                    if duplicate {
+                        // The first keypoint again, 40 px off.
+                        let first = dets[0];
+                        dets.push(KeypointDetection { uv: [first.uv[0] + 40.0, first.uv[1]], ..first });
+                    }
+                    dets
+                })
+                .collect();
+            let obs: Vec<_> = per_cam.iter().map(|k| CameraObservations { keypoints: k, ..Default::default() }).collect();
+            let d = tracker.step(&Frame { joints: &f.joints, camera_joints: &[], cameras: &obs, time: Some(f.t) }, &mut rng).unwrap();
+            out.push((d.skipped_detections, d.keypoints_used, tracker.estimate().lumped));
+        }
+        out
+    };
+    let (clean, doubled) = (run(false), run(true));
+    for ((s0, k0, l0), (s1, k1, l1)) in clean.iter().zip(&doubled) {
+        assert_eq!((*s1, *k1), (s0 + scene.rig.cameras().len() as u16, *k0), "one skip per camera, the same keypoints used");
+        assert_eq!(l0, l1, "the duplicate changed the estimate");
+    }
+}

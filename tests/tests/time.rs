@@ -127,3 +127,25 @@ fn dropped_frames_are_tracked_with_their_times() {
     eprintln!("dropped frames: {:.2} mm with times, {:.2} mm one period per frame", with * 1e3, without * 1e3);
     assert!(with < 0.7 * without, "{with} m with times vs {without} m without");
 }
+
+/// A frame without a time does not reset the clock: a later frame must
+/// still come after the last timed one.
+#[test]
+fn an_untimed_frame_does_not_let_time_go_back() {
+    let seq = sequence("psm_stationary_seed1");
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+    let config = seq.config::<f64>(Mode::LumpedJoints).unwrap();
+    let mut t = lumped::Tracker::<f64, DhChain<f64>, 64, 16>::new(seq.scene().unwrap(), config, &mut rng).unwrap();
+    let cameras = seq.header.cameras.len();
+    let step = |t: &mut lumped::Tracker<f64, DhChain<f64>, 64, 16>, i: usize, time: Option<f64>, rng: &mut Xoshiro256PlusPlus| {
+        let f = FrameInput::<f64>::of(&seq.frames[i], cameras);
+        let obs = f.observations();
+        t.step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time }, rng)
+    };
+    step(&mut t, 0, Some(1.0), &mut rng).unwrap();
+    step(&mut t, 1, None, &mut rng).unwrap();
+    let before = t.clone();
+    assert_eq!(step(&mut t, 2, Some(0.5), &mut rng), Err(lumped::StepError::TimeNotIncreasing));
+    assert_eq!(t, before, "a refused frame changed the tracker");
+    step(&mut t, 2, Some(1.1), &mut rng).unwrap();
+}

@@ -231,10 +231,16 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             for e in obs.edges {
                 let _ = edges.push(HoughLine::normalized(e[0], e[1]));
             }
+            // A detector reports each keypoint id at most once per image; a
+            // second detection of an id (a detector or transport fault) is
+            // skipped and counted, the first one kept, rather than letting
+            // one model point weigh twice.
+            let mut seen = [false; MAX_KEYPOINTS];
             for kp in obs.keypoints {
                 let idx = model.keypoints.iter().position(|m| m.id == kp.id);
                 match idx {
-                    Some(i) if k.contains(kp.uv) && kp.confidence > T::zero() => {
+                    Some(i) if k.contains(kp.uv) && kp.confidence > T::zero() && !seen.get(i).copied().unwrap_or(true) => {
+                        seen[i] = true;
                         let _ = keypoints.push((i as u8, kp.uv, kp.confidence));
                     }
                     _ => d.skipped += 1,

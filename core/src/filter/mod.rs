@@ -355,7 +355,12 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         }
         self.last_joints = config::per_reading(frame.joints);
         self.last_camera_joints = config::per_reading(frame.camera_joints);
-        self.last_time = frame.time;
+        // A frame without a time keeps the last one's: times must still
+        // increase across it (else one untimed frame would let the next go
+        // back in time).
+        if frame.time.is_some() {
+            self.last_time = frame.time;
+        }
         let live = self.live();
         let nf = T::of(live as f64);
         let parts = self.particles.parts();

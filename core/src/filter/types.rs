@@ -184,7 +184,8 @@ pub struct Diagnostics<T> {
     pub stages: u8,
     /// Whether any feature updated the weights (false: predicted only).
     pub updated: bool,
-    /// Detections skipped: points/keypoints outside the image, unknown keypoint ids.
+    /// Detections skipped: points/keypoints outside the image, unknown keypoint
+    /// ids, keypoints of confidence 0, a second detection of one keypoint id.
     pub skipped_detections: u16,
     /// Whether the tool is reported lost (see [`super::Config::lost_after`]).
     pub lost: bool,

@@ -104,6 +104,9 @@ int main(int argc, char **argv) {
     camera_from_base[0] = 1.5; /* not a rotation */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NOT_RIGID);
     camera_from_base[0] = 1.0;
+    cameras[0].fx = 1e308; /* finite, but no lens: focal lengths are bounded */
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    cameras[0].fx = 467.65;
     setup.robot.row_count = 7; /* more rows than the array: the count is the contract */
     setup.robot.rows = NULL;
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NULL_POINTER);
@@ -262,6 +265,41 @@ int main(int argc, char **argv) {
     EXPECT(h == NULL);
     EXPECT_STATUS(lumped_tracker_new(&setup, &config, &h), LUMPED_STATUS_OK);
     EXPECT_STATUS(lumped_tracker_step(h, &frame, &d), LUMPED_STATUS_OK);
+
+    /* The storage does not change a result: a heap tracker and one in
+       caller memory, set up alike, give the same bits. Only the heap takes
+       more than LUMPED_MAX_PARTICLES, up to LUMPED_MAX_HEAP_PARTICLES. */
+    {
+        unsigned char *mem2 = aligned_alloc(align, rounded);
+        LumpedTracker *c2 = NULL, *big = NULL;
+        EXPECT(mem2 != NULL);
+        EXPECT_STATUS(lumped_tracker_init(mem2, rounded, &setup, &config, &c2), LUMPED_STATUS_OK);
+        EXPECT_STATUS(lumped_tracker_step(c2, &frame, &d), LUMPED_STATUS_OK);
+        double from_heap[6], from_caller[6];
+        EXPECT_STATUS(lumped_tracker_lumped_error(h, from_heap), LUMPED_STATUS_OK);
+        EXPECT_STATUS(lumped_tracker_lumped_error(c2, from_caller), LUMPED_STATUS_OK);
+        EXPECT(memcmp(from_heap, from_caller, sizeof from_heap) == 0);
+        LumpedConfig many = config;
+        many.particles = LUMPED_MAX_PARTICLES + 1;
+        EXPECT_STATUS(lumped_tracker_init(mem2, rounded, &setup, &many, &c2), LUMPED_STATUS_INVALID_ARGUMENT);
+        many.particles = 3000;
+        EXPECT_STATUS(lumped_tracker_new(&setup, &many, &big), LUMPED_STATUS_OK);
+        /* A frame that shows nothing leaves the initial draw's equal
+           weights: the effective count is then the count in use. */
+        LumpedCameraFrame blind[2] = {{NULL, 0, NULL, 0, NULL, 0}, {NULL, 0, NULL, 0, NULL, 0}};
+        LumpedFrame dark = frame;
+        dark.cameras = blind;
+        dark.has_time = 0;
+        EXPECT_STATUS(lumped_tracker_step(big, &dark, &d), LUMPED_STATUS_OK);
+        EXPECT(fabs(d.effective_particles - 3000.0) < 1e-6);
+        EXPECT_STATUS(lumped_tracker_step(big, &frame, &d), LUMPED_STATUS_OK);
+        EXPECT_STATUS(lumped_tracker_free(big), LUMPED_STATUS_OK);
+        many.particles = LUMPED_MAX_HEAP_PARTICLES + 1;
+        big = NULL;
+        EXPECT_STATUS(lumped_tracker_new(&setup, &many, &big), LUMPED_STATUS_INVALID_ARGUMENT);
+        EXPECT(big == NULL);
+        free(mem2);
+    }
     EXPECT_STATUS(lumped_tracker_free(h), LUMPED_STATUS_OK);
     EXPECT_STATUS(lumped_tracker_free(NULL), LUMPED_STATUS_OK);
 
@@ -282,7 +320,9 @@ int main(int argc, char **argv) {
     const char *not_json = "{\"format\": 3}";
     EXPECT_STATUS(lumped_tracker_new_from_json(not_json, strlen(not_json), LUMPED_MODE_LUMPED, 0, 0, &h), LUMPED_STATUS_PARSE);
     EXPECT_STATUS(lumped_sequence_new_tracker(seq, 9, 0, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
-    EXPECT_STATUS(lumped_sequence_new_tracker(seq, LUMPED_MODE_LUMPED, 100000, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_sequence_new_tracker(seq, LUMPED_MODE_LUMPED, LUMPED_MAX_HEAP_PARTICLES + 1, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_sequence_new_tracker(seq, LUMPED_MODE_LUMPED, 3000, 0, &h), LUMPED_STATUS_OK);
+    EXPECT_STATUS(lumped_tracker_free(h), LUMPED_STATUS_OK);
 
     /* dVRK kinematics files: the same PSM, so the same forward kinematics. */
     if (argc > 3) {

@@ -1,4 +1,6 @@
-//! The tracker on a Cortex-M4F: decodes the sequence blob kept in flash,
+//! The tracker on a Cortex-M4F: decodes the sequence blob kept in its own
+//! flash region (`BLOB` in memory.x, written apart from the program, so one
+//! build runs any blob),
 //! tracks it in f32 in fixed memory (the tracker is a static, built in
 //! place by `Tracker::init_in`, so it lives in `.bss` and never on the
 //! stack), and
@@ -17,7 +19,24 @@ use lumped::{DhChain, Frame, Tracker};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-static SEQUENCE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/sequence.bin"));
+extern "C" {
+    /// The blob region's bounds (memory.x). The blob says its own length;
+    /// what follows it in the region is never read.
+    static __lumped_blob_start: u8;
+    static __lumped_blob_end: u8;
+}
+
+/// The blob region as bytes.
+fn sequence() -> &'static [u8] {
+    // SAFETY: the two symbols bound one region of readable memory (memory.x),
+    // which nothing writes while the firmware runs. The compiler knows
+    // nothing of its contents: they come from outside the program.
+    unsafe {
+        let start = core::ptr::addr_of!(__lumped_blob_start);
+        let end = core::ptr::addr_of!(__lumped_blob_end);
+        core::slice::from_raw_parts(start, (end as usize).saturating_sub(start as usize))
+    }
+}
 
 // Particle capacity `N` (the blob's count may be less), set at build time.
 include!(concat!(env!("OUT_DIR"), "/capacity.rs"));
@@ -94,7 +113,7 @@ fn run(slot: &'static mut MaybeUninit<Tracker32>) -> Result<(), &'static str> {
     count_down(loops);
     let t1 = SYST::get_current();
     hprintln!("calibration {} instructions {} ticks", 3 * loops, t0.wrapping_sub(t1) & 0x00FF_FFFF);
-    let blob = Blob::parse(SEQUENCE).map_err(|_| "bad sequence blob")?;
+    let blob = Blob::parse(sequence()).map_err(|_| "bad sequence blob")?;
     let scene = blob.scene::<f32>().map_err(|_| "bad scene")?;
     let config = blob.config::<f32>().map_err(|_| "bad settings")?;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(blob.seed);
