@@ -48,25 +48,37 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --exclude lumped-python --no-de
 
 # The tests build in the `ci` profile (release optimisation, parallel codegen,
 # no LTO: see Cargo.toml). One build of exactly the targets `cargo test`
-# runs, so features unify as they will there and nothing compiles twice; it
-# also writes the static C library the C/C++ client tests link (`cargo test`
-# alone builds only the rlib).
-# The Python extension is built once, by maturin, below.
-stage "build the tests and the C library"
-cargo build --workspace --exclude lumped-python --profile ci --lib --bins --tests --examples
+# runs, the Python extension included (so features unify as they will there
+# and nothing compiles twice); it also writes the static C library the C/C++
+# client tests link (`cargo test` alone builds only the rlib).
+# The build environment (AVX2 on x86_64: see the file).
+. scripts/ci-env.sh
+stage "build the tests, the C library and the Python extension"
+cargo build --workspace --profile ci --lib --bins --tests --examples
 
 stage "tests"
-cargo test --workspace --exclude lumped-python --profile ci
+cargo test --workspace --profile ci
 
-# The Python package: a virtual environment in target/ with maturin, numpy,
-# pytest and the examples' OpenCV and matplotlib (installed when missing),
-# the wheel built in the `ci` profile over the libraries built above, then
-# its tests (they compare with target/ci/lumped and run the examples).
-stage "Python package: build, install, pytest"
+# The Python package: a virtual environment in target/ with numpy, pytest,
+# maturin and the examples' OpenCV and matplotlib (installed when missing);
+# the package is the extension built above (target/ci/lib_lumped.so as
+# lumped/_lumped.abi3.so) beside python/lumped's Python files, the layout
+# the wheel installs; the tests compare with target/ci/lumped and run the
+# examples. Building the wheel itself (`pip install ./python`, see the
+# README) would compile the core and the tools a second time under another
+# feature set; its packaging is checked by `maturin sdist` instead.
+stage "Python package: the extension as a package, packaging check, pytest"
 venv=target/python-venv
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
 "$venv/bin/python" -c "import maturin, numpy, pytest, cv2, matplotlib" 2>/dev/null ||
     "$venv/bin/python" -m pip install -q maturin numpy pytest opencv-python-headless matplotlib
-MATURIN_PEP517_ARGS="--profile ci" "$venv/bin/python" -m pip install -q --no-build-isolation --force-reinstall --no-deps ./python
-LUMPED_BIN=target/ci/lumped LUMPED_REQUIRE_EXAMPLES=1 "$venv/bin/python" -m pytest -q python/tests
+pkg=target/python-package
+rm -rf "$pkg" && mkdir -p "$pkg/lumped"
+cp python/lumped/*.py python/lumped/*.pyi python/lumped/py.typed "$pkg/lumped/"
+cp target/ci/lib_lumped.so "$pkg/lumped/_lumped.abi3.so"
+"$venv/bin/maturin" sdist -m python/Cargo.toml -o target/python-sdist >/dev/null
+# A wheel installed into this environment earlier goes, so the tests can
+# only import the package above.
+"$venv/bin/python" -m pip uninstall -q -y lumped >/dev/null 2>&1 || true
+PYTHONPATH="$pkg" LUMPED_BIN=target/ci/lumped LUMPED_REQUIRE_EXAMPLES=1 "$venv/bin/python" -m pytest -q python/tests
 stage "done"

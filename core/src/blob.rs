@@ -107,12 +107,8 @@ impl<'a> Reader<'a> {
         pose_from_rows(&rows).map_err(|_| BlobError::Invalid)
     }
     fn link(&mut self) -> Result<Link, BlobError> {
-        match self.u8()? as i8 {
-            -1 => Ok(Link::JAW_LEFT),
-            -2 => Ok(Link::JAW_RIGHT),
-            k if k >= 0 => Ok(Link::Frame(k as u8)),
-            _ => Err(BlobError::Invalid),
-        }
+        // One signed byte: frames 0..=127 and the jaws (`Link::code`).
+        Link::from_code(i32::from(self.u8()? as i8)).ok_or(BlobError::Invalid)
     }
     fn list<T: Real, const K: usize>(&mut self) -> Result<Vec<T, K>, BlobError> {
         let n = self.u8()? as usize;
@@ -156,12 +152,7 @@ impl<'a> Blob<'a> {
         if r.take(4)? != b"LMPD" || r.u16()? != 4 {
             return Err(BlobError::Magic);
         }
-        let mode = match r.u8()? {
-            0 => Mode::Lumped,
-            1 => Mode::LumpedJoints,
-            2 => Mode::AllUnknowns,
-            _ => return Err(BlobError::Invalid),
-        };
+        let mode = Mode::from_code(r.u8()?).ok_or(BlobError::Invalid)?;
         let n_b = r.u8()? as usize;
         let particles = r.u16()? as usize;
         let seed = r.u64()?;
@@ -270,11 +261,7 @@ fn read_config<T: Real>(r: &mut Reader<'_>, mode: Mode) -> Result<Config<T>, Blo
     c.step_tries = r.u8()? as usize;
     c.noise_search = r.u8()? as usize;
     c.frame_period = r.real()?;
-    c.feature_combination = match r.u8()? {
-        0 => crate::FeatureCombination::Sum,
-        1 => crate::FeatureCombination::Product,
-        _ => return Err(BlobError::Invalid),
-    };
+    c.feature_combination = crate::FeatureCombination::from_code(r.u8()?).ok_or(BlobError::Invalid)?;
     Ok(c)
 }
 

@@ -11,21 +11,23 @@ use lumped::nalgebra::Vector3;
 use lumped::se3::{pose_from_rows, rows_from_pose};
 use lumped::{bounded, Config, DhChain, DhJoint, FeatureCombination, JointKind, KeypointCombination, Link, Mode, Pose, Real, Scene};
 
-pub(crate) fn mode(m: i32) -> Result<Mode, LumpedStatus> {
-    match m {
-        x if x == LumpedMode::Lumped as i32 => Ok(Mode::Lumped),
-        x if x == LumpedMode::LumpedJoints as i32 => Ok(Mode::LumpedJoints),
-        x if x == LumpedMode::AllUnknowns as i32 => Ok(Mode::AllUnknowns),
-        _ => Err(LumpedStatus::InvalidArgument),
-    }
+/// The core's value of a C code (`LumpedMode`, a combination's number): the
+/// codes are the core's own (`Mode::code`, ...).
+fn code<T>(c: impl TryInto<u8>, from_code: fn(u8) -> Option<T>) -> Result<T, LumpedStatus> {
+    c.try_into().ok().and_then(from_code).ok_or(LumpedStatus::InvalidArgument)
 }
 
+pub(crate) fn mode(m: i32) -> Result<Mode, LumpedStatus> {
+    code(m, Mode::from_code)
+}
+
+/// A link code (`Link::code`: frame k, `LUMPED_LINK_JAW_*`), frames up to
+/// `LUMPED_MAX_JOINTS`.
 pub(crate) fn link(l: i32) -> Result<Link, LumpedStatus> {
-    match l {
-        LUMPED_LINK_JAW_LEFT => Ok(Link::JAW_LEFT),
-        LUMPED_LINK_JAW_RIGHT => Ok(Link::JAW_RIGHT),
-        k if (0..=LUMPED_MAX_JOINTS as i32).contains(&k) => Ok(Link::Frame(k as u8)),
-        _ => Err(LumpedStatus::InvalidArgument),
+    match Link::from_code(l) {
+        Some(Link::Frame(k)) if usize::from(k) > LUMPED_MAX_JOINTS => Err(LumpedStatus::InvalidArgument),
+        Some(link) => Ok(link),
+        None => Err(LumpedStatus::InvalidArgument),
     }
 }
 
@@ -185,17 +187,8 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         init_tries: c.init_tries as usize,
         step_tries: c.step_tries as usize,
         noise_search: c.noise_search as usize,
-        keypoint_combination: match c.keypoint_combination {
-            0 => KeypointCombination::Sum,
-            1 => KeypointCombination::Product,
-            2 => KeypointCombination::Detector,
-            _ => return Err(LumpedStatus::InvalidArgument),
-        },
-        feature_combination: match c.feature_combination {
-            0 => FeatureCombination::Sum,
-            1 => FeatureCombination::Product,
-            _ => return Err(LumpedStatus::InvalidArgument),
-        },
+        keypoint_combination: code(c.keypoint_combination, KeypointCombination::from_code)?,
+        feature_combination: code(c.feature_combination, FeatureCombination::from_code)?,
         keypoint_std: r(c.keypoint_std),
         threads: c.threads as usize,
         // Infinite is allowed (the check off); NaN is refused by validation.
@@ -290,4 +283,35 @@ pub(crate) fn frame_from_c(
     d.cameras = cams.len();
     let of = |x: &f64| Scalar::of(*x);
     Ok((bounded::collect(j.iter().map(of)), bounded::collect(cj.iter().map(of))))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The header's numbers are a contract with compiled C code: they must be
+    /// the core's codes, and every code the core names must decode.
+    #[test]
+    fn the_headers_codes_are_the_cores() {
+        for (c, m) in [(LumpedMode::Lumped, Mode::Lumped), (LumpedMode::LumpedJoints, Mode::LumpedJoints), (LumpedMode::AllUnknowns, Mode::AllUnknowns)] {
+            assert_eq!(c as i32, i32::from(m.code()));
+            assert_eq!(mode(c as i32), Ok(m));
+        }
+        assert_eq!(mode(3), Err(LumpedStatus::InvalidArgument));
+        assert_eq!(mode(-1), Err(LumpedStatus::InvalidArgument));
+        assert_eq!(Link::JAW_LEFT.code(), LUMPED_LINK_JAW_LEFT);
+        assert_eq!(Link::JAW_RIGHT.code(), LUMPED_LINK_JAW_RIGHT);
+        assert_eq!(link(LUMPED_LINK_JAW_RIGHT), Ok(Link::JAW_RIGHT));
+        assert_eq!(link(LUMPED_LINK_END_EFFECTOR), Err(LumpedStatus::InvalidArgument));
+        assert_eq!(link(LUMPED_MAX_JOINTS as i32), Ok(Link::Frame(LUMPED_MAX_JOINTS as u8)));
+        assert_eq!(link(LUMPED_MAX_JOINTS as i32 + 1), Err(LumpedStatus::InvalidArgument));
+        for k in KeypointCombination::ALL {
+            assert_eq!(code(u32::from(k.code()), KeypointCombination::from_code), Ok(*k));
+            assert_eq!(KeypointCombination::from_name(k.name()), Some(*k));
+        }
+        for f in FeatureCombination::ALL {
+            assert_eq!(code(u32::from(f.code()), FeatureCombination::from_code), Ok(*f));
+        }
+        assert_eq!(code(2u32, FeatureCombination::from_code), Err(LumpedStatus::InvalidArgument));
+    }
 }

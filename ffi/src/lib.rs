@@ -577,11 +577,7 @@ pub extern "C" fn lumped_tracker_features(
         if point_capacity < m.points.len() || cylinder_capacity < m.cylinders.len() {
             return Err(LumpedStatus::BufferTooSmall);
         }
-        let code = |l: lumped::Link| match l {
-            lumped::Link::Frame(k) => i32::from(k),
-            lumped::Link::Branch(0) => LUMPED_LINK_JAW_LEFT,
-            lumped::Link::Branch(_) => LUMPED_LINK_JAW_RIGHT,
-        };
+        let code = lumped::Link::code;
         let v3 = |v: &lumped::nalgebra::Vector3<Scalar>| [v.x.to_f64(), v.y.to_f64(), v.z.to_f64()];
         for (o, p) in out_slice(out_points, m.points.len())?.iter_mut().zip(&m.points) {
             *o = LumpedPointFeature { link: code(p.link), position: v3(&p.position) };

@@ -1,6 +1,6 @@
 //! The C-visible types: status codes, constants and plain structs.
 
-use lumped::{Config, Diagnostics, FeatureCombination, KeypointCombination, Mode};
+use lumped::{Config, Diagnostics};
 
 /// Particle capacity of a tracker (the `particles` of a `LumpedConfig` may be less).
 #[cfg(not(feature = "embedded"))]
@@ -369,13 +369,8 @@ fn pad(v: &[f64]) -> [f64; LUMPED_MAX_READINGS] {
 impl LumpedConfig {
     /// The C form of a core configuration.
     pub fn from_core(c: &Config<f64>) -> Self {
-        let mode = match c.mode {
-            Mode::Lumped => LumpedMode::Lumped,
-            Mode::LumpedJoints => LumpedMode::LumpedJoints,
-            Mode::AllUnknowns => LumpedMode::AllUnknowns,
-        };
         Self {
-            mode: mode as i32,
+            mode: i32::from(c.mode.code()),
             particles: 1000,
             seed: 0,
             resample_threshold: c.resample_threshold,
@@ -401,18 +396,11 @@ impl LumpedConfig {
             init_tries: c.init_tries as u32,
             step_tries: c.step_tries as u32,
             noise_search: c.noise_search as u32,
-            keypoint_combination: match c.keypoint_combination {
-                KeypointCombination::Sum => 0,
-                KeypointCombination::Product => 1,
-                KeypointCombination::Detector => 2,
-            },
+            keypoint_combination: u32::from(c.keypoint_combination.code()),
             threads: c.threads as u32,
             reading_jump: c.reading_jump,
             frame_period: c.frame_period,
-            feature_combination: match c.feature_combination {
-                FeatureCombination::Sum => 0,
-                FeatureCombination::Product => 1,
-            },
+            feature_combination: u32::from(c.feature_combination.code()),
             keypoint_std: c.keypoint_std,
         }
     }

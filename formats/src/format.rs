@@ -257,10 +257,13 @@ impl RobotDescription {
 pub fn link(l: &LinkRef, line: usize, field: &str) -> Result<Link, FormatError> {
     match l {
         LinkRef::Index(k) => Ok(Link::Frame(*k)),
-        LinkRef::Name(n) if n == "jaw_left" => Ok(Link::JAW_LEFT),
-        LinkRef::Name(n) if n == "jaw_right" => Ok(Link::JAW_RIGHT),
-        LinkRef::Name(n) => Err(err(line, format!("{field}.link"), format!("unknown link {n:?}"))),
+        LinkRef::Name(n) => Link::from_name(n).ok_or_else(|| err(line, format!("{field}.link"), format!("unknown link {n:?}"))),
     }
+}
+
+/// `values`' words, comma-separated, for a message that lists the choices.
+pub fn names<T: Copy>(values: &[T], name: impl Fn(T) -> &'static str) -> String {
+    values.iter().map(|v| name(*v)).collect::<Vec<_>>().join(", ")
 }
 
 /// A rigid transform from file rows, or an error naming the field.
@@ -564,22 +567,15 @@ impl Sequence {
         c.init_tries = f.init_tries.unwrap_or(c.init_tries);
         c.step_tries = f.step_tries.unwrap_or(c.step_tries);
         c.noise_search = f.noise_search.unwrap_or(c.noise_search);
-        match f.keypoint_combination.as_deref() {
-            None => {}
-            Some("sum") => c.keypoint_combination = KeypointCombination::Sum,
-            Some("product") => c.keypoint_combination = KeypointCombination::Product,
-            Some("detector") => c.keypoint_combination = KeypointCombination::Detector,
-            Some(other) => {
-                return Err(err(1, "filter.keypoint_combination", format!("unknown combination {other:?} (sum, product or detector)")))
-            }
+        if let Some(name) = f.keypoint_combination.as_deref() {
+            c.keypoint_combination = KeypointCombination::from_name(name).ok_or_else(|| {
+                err(1, "filter.keypoint_combination", format!("unknown combination {name:?} ({})", names(KeypointCombination::ALL, |k| k.name())))
+            })?;
         }
-        match f.feature_combination.as_deref() {
-            None => {}
-            Some("sum") => c.feature_combination = FeatureCombination::Sum,
-            Some("product") => c.feature_combination = FeatureCombination::Product,
-            Some(other) => {
-                return Err(err(1, "filter.feature_combination", format!("unknown combination {other:?} (sum or product)")))
-            }
+        if let Some(name) = f.feature_combination.as_deref() {
+            c.feature_combination = FeatureCombination::from_name(name).ok_or_else(|| {
+                err(1, "filter.feature_combination", format!("unknown combination {name:?} ({})", names(FeatureCombination::ALL, |k| k.name())))
+            })?;
         }
         c.validate(n, nc).map_err(|e| err(1, format!("filter.{}", e.setting()), e.to_string()))?;
         Ok(c)

@@ -18,26 +18,17 @@ mod tracker;
 
 pub use errors::{FormatError, FrameRefused, InputError, LumpedError, SetupError};
 
-/// The configurations, by the names the CLI's `--mode` takes.
-pub const MODES: [&str; 3] = ["lumped", "lumped-joints", "all-unknowns"];
+/// The configurations, by the names the CLI's `--mode` takes (`Mode::name`).
+pub const MODES: [&str; 3] = [lumped::Mode::ALL[0].name(), lumped::Mode::ALL[1].name(), lumped::Mode::ALL[2].name()];
 
 /// The core's mode for a CLI mode name.
 fn mode(name: &str) -> PyResult<lumped::Mode> {
-    match name {
-        "lumped" => Ok(lumped::Mode::Lumped),
-        "lumped-joints" => Ok(lumped::Mode::LumpedJoints),
-        "all-unknowns" => Ok(lumped::Mode::AllUnknowns),
-        other => Err(InputError::new_err(format!("unknown mode {other:?} ({})", MODES.join(", ")))),
-    }
+    lumped::Mode::from_name(name).ok_or_else(|| InputError::new_err(format!("unknown mode {name:?} ({})", MODES.join(", "))))
 }
 
 /// The CLI name of a mode.
 fn mode_name(m: lumped::Mode) -> &'static str {
-    match m {
-        lumped::Mode::Lumped => MODES[0],
-        lumped::Mode::LumpedJoints => MODES[1],
-        lumped::Mode::AllUnknowns => MODES[2],
-    }
+    m.name()
 }
 
 #[pymodule]

@@ -13,11 +13,9 @@ fn main() {
         std::process::exit(2);
     }
     let seq = Sequence::load(std::path::Path::new(&a[1])).unwrap_or_else(|e| panic!("{}: {e}", a[1]));
-    let mode = match a.get(3).map(String::as_str) {
-        None | Some("lumped") => Mode::Lumped,
-        Some("lumped-joints") => Mode::LumpedJoints,
-        Some("all-unknowns") => Mode::AllUnknowns,
-        Some(m) => panic!("unknown mode {m}"),
+    let mode = match a.get(3) {
+        None => Mode::Lumped,
+        Some(m) => Mode::from_name(m).unwrap_or_else(|| panic!("unknown mode {m}")),
     };
     let num = |i: usize, d: u64| a.get(i).map_or(d, |s| s.parse().expect("a number"));
     let (particles, seed, frames) = (num(4, 64) as u16, num(5, 1), num(6, 10) as usize);

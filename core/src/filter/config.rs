@@ -20,6 +20,47 @@ pub enum Mode {
     AllUnknowns,
 }
 
+/// The number and the word of each value of an enum, defined here once:
+/// `code()` is what the blob and the C ABI carry (`LumpedMode`,
+/// `LumpedConfig.keypoint_combination`, ...), `name()` what the file
+/// formats, the program's options and the Python package say.
+macro_rules! coded {
+    ($t:ident { $($v:ident = $code:literal, $name:literal;)* }) => {
+        impl $t {
+            /// Every value, in the order of their codes.
+            pub const ALL: &'static [$t] = &[$($t::$v),*];
+            /// The number the blob and the C ABI give this value.
+            pub const fn code(self) -> u8 {
+                match self {
+                    $($t::$v => $code,)*
+                }
+            }
+            /// The value of a [`code`](Self::code), if there is one.
+            pub const fn from_code(code: u8) -> Option<Self> {
+                match code {
+                    $($code => Some($t::$v),)*
+                    _ => None,
+                }
+            }
+            /// The word the file formats, the program and the Python package use.
+            pub const fn name(self) -> &'static str {
+                match self {
+                    $($t::$v => $name,)*
+                }
+            }
+            /// The value of a [`name`](Self::name), if there is one.
+            pub fn from_name(name: &str) -> Option<Self> {
+                match name {
+                    $($name => Some($t::$v),)*
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
+coded!(Mode { Lumped = 0, "lumped"; LumpedJoints = 1, "lumped-joints"; AllUnknowns = 2, "all-unknowns"; });
+
 /// How one camera's associated points, and its associated edges, combine
 /// into a likelihood ([`Config::feature_combination`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,6 +102,9 @@ pub enum KeypointCombination {
     /// not used.
     Detector,
 }
+
+coded!(FeatureCombination { Sum = 0, "sum"; Product = 1, "product"; });
+coded!(KeypointCombination { Sum = 0, "sum"; Product = 1, "product"; Detector = 2, "detector"; });
 
 /// The most threads one step spreads its particles over ([`Config::threads`]).
 pub const MAX_THREADS: usize = 64;

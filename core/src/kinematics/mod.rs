@@ -37,6 +37,35 @@ impl Link {
     pub const JAW_LEFT: Link = Link::Branch(0);
     /// The right jaw of a symmetric gripper.
     pub const JAW_RIGHT: Link = Link::Branch(1);
+
+    /// The number the blob and the C ABI give a link: `k` for frame k, -1
+    /// for the left jaw, -2 for the right (`LUMPED_LINK_JAW_*`).
+    pub const fn code(self) -> i32 {
+        match self {
+            Link::Frame(k) => k as i32,
+            Link::Branch(b) => -1 - b as i32,
+        }
+    }
+
+    /// The link of a [`code`](Self::code): frames 0 to 255 and the two jaws.
+    pub const fn from_code(code: i32) -> Option<Link> {
+        match code {
+            -1 => Some(Link::JAW_LEFT),
+            -2 => Some(Link::JAW_RIGHT),
+            0..=255 => Some(Link::Frame(code as u8)),
+            _ => None,
+        }
+    }
+
+    /// The link a file names by word: `"jaw_left"` or `"jaw_right"` (frames
+    /// are named by their number).
+    pub fn from_name(name: &str) -> Option<Link> {
+        match name {
+            "jaw_left" => Some(Link::JAW_LEFT),
+            "jaw_right" => Some(Link::JAW_RIGHT),
+            _ => None,
+        }
+    }
 }
 
 /// How far outside its [`Kinematics::reading_limits`] a reading may be, as
