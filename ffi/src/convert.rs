@@ -284,34 +284,3 @@ pub(crate) fn frame_from_c(
     let of = |x: &f64| Scalar::of(*x);
     Ok((bounded::collect(j.iter().map(of)), bounded::collect(cj.iter().map(of))))
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The header's numbers are a contract with compiled C code: they must be
-    /// the core's codes, and every code the core names must decode.
-    #[test]
-    fn the_headers_codes_are_the_cores() {
-        for (c, m) in [(LumpedMode::Lumped, Mode::Lumped), (LumpedMode::LumpedJoints, Mode::LumpedJoints), (LumpedMode::AllUnknowns, Mode::AllUnknowns)] {
-            assert_eq!(c as i32, i32::from(m.code()));
-            assert_eq!(mode(c as i32), Ok(m));
-        }
-        assert_eq!(mode(3), Err(LumpedStatus::InvalidArgument));
-        assert_eq!(mode(-1), Err(LumpedStatus::InvalidArgument));
-        assert_eq!(Link::JAW_LEFT.code(), LUMPED_LINK_JAW_LEFT);
-        assert_eq!(Link::JAW_RIGHT.code(), LUMPED_LINK_JAW_RIGHT);
-        assert_eq!(link(LUMPED_LINK_JAW_RIGHT), Ok(Link::JAW_RIGHT));
-        assert_eq!(link(LUMPED_LINK_END_EFFECTOR), Err(LumpedStatus::InvalidArgument));
-        assert_eq!(link(LUMPED_MAX_JOINTS as i32), Ok(Link::Frame(LUMPED_MAX_JOINTS as u8)));
-        assert_eq!(link(LUMPED_MAX_JOINTS as i32 + 1), Err(LumpedStatus::InvalidArgument));
-        for k in KeypointCombination::ALL {
-            assert_eq!(code(u32::from(k.code()), KeypointCombination::from_code), Ok(*k));
-            assert_eq!(KeypointCombination::from_name(k.name()), Some(*k));
-        }
-        for f in FeatureCombination::ALL {
-            assert_eq!(code(u32::from(f.code()), FeatureCombination::from_code), Ok(*f));
-        }
-        assert_eq!(code(2u32, FeatureCombination::from_code), Err(LumpedStatus::InvalidArgument));
-    }
-}

@@ -56,6 +56,11 @@ pub(crate) struct HeapHandle {
 
 engine!(HeapHandle);
 
+// `crate::check` tests a pointer's alignment as a `LumpedTracker`'s before it
+// knows which value is behind it: a heap handle, aligned for itself by its
+// `Box`, must pass that test.
+const _: () = assert!(core::mem::align_of::<HeapHandle>() >= core::mem::align_of::<LumpedTracker>());
+
 /// The magic of a heap handle, read without making a reference.
 ///
 /// # Safety

@@ -180,9 +180,10 @@ fn check(t: *const LumpedTracker) -> Result<Storage, LumpedStatus> {
     let storage = Storage::Caller;
     // SAFETY: non-null and aligned; the C contract is that `t` came from
     // init/new (hosted builds: the registry says it did, of which kind, and
-    // that it is live; a heap handle is aligned at least as strictly, being
-    // a `Box` of its own type). No reference exists yet, and the read is
-    // volatile so it is never assumed from an earlier one.
+    // that it is live; a heap handle is aligned for itself, which is at
+    // least a `LumpedTracker`'s alignment: asserted in `hosted`). No
+    // reference exists yet, and the read is volatile so it is never assumed
+    // from an earlier one.
     let (magic, want) = match storage {
         Storage::Caller => (unsafe { core::ptr::addr_of!((*t).magic).read_volatile() }, MAGIC_CALLER),
         #[cfg(feature = "std")]
