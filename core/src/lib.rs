@@ -134,8 +134,8 @@ mod trig;
 pub use camera::{Camera, HoughLine, Intrinsics, Rig};
 pub use features::{Cylinder, Keypoint, PointFeature, ToolModel};
 pub use filter::{
-    CameraObservations, Config, Diagnostics, Estimate, FeatureCombination, Frame, KeypointCombination, KeypointDetection, Mode, Scene,
-    SetupError, StepError, Tracker, TrackerIn,
+    CameraDetections, CameraObservations, Config, Diagnostics, Estimate, FeatureCombination, Frame, KeypointCombination, KeypointDetection,
+    Mode, OwnedFrame, Scene, SetupError, StepError, Tracker, TrackerIn,
 };
 #[cfg(feature = "alloc")]
 pub use filter::HeapTracker;

@@ -5,7 +5,7 @@ use crate::{input, slice, Scalar};
 use heapless::Vec;
 use lumped::camera::{Camera, Intrinsics, Rig, MAX_CAMERAS};
 use lumped::features::{Cylinder, Keypoint, PointFeature, ToolModel};
-use lumped::filter::{CameraObservations, KeypointDetection, PerReading, SetupError, StepError, MAX_DETECTIONS};
+use lumped::filter::{KeypointDetection, OwnedFrame, PerReading, SetupError, StepError, MAX_DETECTIONS};
 use lumped::lumped::{CameraArm, Mount};
 use lumped::nalgebra::Vector3;
 use lumped::se3::{pose_from_rows, rows_from_pose};
@@ -226,30 +226,9 @@ pub(crate) fn step_status(e: StepError) -> LumpedStatus {
     }
 }
 
-/// A frame's detections copied out of C memory, in fixed capacity.
-pub(crate) struct Detections {
-    points: [Vec<[Scalar; 2], MAX_DETECTIONS>; MAX_CAMERAS],
-    edges: [Vec<[Scalar; 2], MAX_DETECTIONS>; MAX_CAMERAS],
-    keypoints: [Vec<KeypointDetection<Scalar>, MAX_DETECTIONS>; MAX_CAMERAS],
-    cameras: usize,
-}
-
-impl Detections {
-    pub(crate) fn new() -> Self {
-        Self { points: Default::default(), edges: Default::default(), keypoints: Default::default(), cameras: 0 }
-    }
-
-    pub(crate) fn observations(&self) -> Vec<CameraObservations<'_, Scalar>, MAX_CAMERAS> {
-        let lists = self.points.iter().zip(&self.edges).zip(&self.keypoints).take(self.cameras);
-        bounded::collect(lists.map(|((points, edges), keypoints)| CameraObservations { points, edges, keypoints }))
-    }
-}
-
-/// Checks and copies a frame; returns the readings.
-pub(crate) fn frame_from_c(
-    f: &LumpedFrame,
-    d: &mut Detections,
-) -> Result<(PerReading<Scalar>, PerReading<Scalar>), LumpedStatus> {
+/// Checks a C frame and copies it out of C memory (every count is checked
+/// before its array is read).
+pub(crate) fn frame_from_c(f: &LumpedFrame) -> Result<OwnedFrame<Scalar>, LumpedStatus> {
     let j = slice(f.joints, f.joint_count)?;
     let cj = slice(f.camera_joints, f.camera_joint_count)?;
     if j.len() > LUMPED_MAX_READINGS || cj.len() > LUMPED_MAX_READINGS {
@@ -259,28 +238,30 @@ pub(crate) fn frame_from_c(
     if cams.len() > MAX_CAMERAS {
         return Err(LumpedStatus::InvalidLength);
     }
-    let lists = d.points.iter_mut().zip(d.edges.iter_mut()).zip(d.keypoints.iter_mut());
-    for (cam, ((points_out, edges_out), keypoints_out)) in cams.iter().zip(lists) {
+    let time = match f.has_time {
+        0 => None,
+        1 => Some(f.time),
+        _ => return Err(LumpedStatus::InvalidArgument),
+    };
+    let of = |x: &f64| Scalar::of(*x);
+    let mut frame = OwnedFrame::new(j.iter().map(of), cj.iter().map(of), time).map_err(step_status)?;
+    for cam in cams {
         if cam.point_count > MAX_DETECTIONS || cam.edge_count > MAX_DETECTIONS || cam.keypoint_count > MAX_DETECTIONS {
             return Err(LumpedStatus::TooManyDetections);
         }
         let pts = slice(cam.points, 2 * cam.point_count)?;
         let edges = slice(cam.edges, 2 * cam.edge_count)?;
         let kps = slice(cam.keypoints, cam.keypoint_count)?;
-        // Capacities equal the checked counts: nothing is dropped.
         let pair = |p: &[f64]| match p {
             [u, v] => [Scalar::of(*u), Scalar::of(*v)],
             _ => [Scalar::of(0.0); 2],
         };
-        *points_out = bounded::collect(pts.chunks_exact(2).map(pair));
-        *edges_out = bounded::collect(edges.chunks_exact(2).map(pair));
-        *keypoints_out = bounded::collect(kps.iter().map(|k| KeypointDetection {
+        let keypoints = kps.iter().map(|k| KeypointDetection {
             id: k.id,
             uv: [Scalar::of(k.u), Scalar::of(k.v)],
             confidence: Scalar::of(k.confidence),
-        }));
+        });
+        frame.add_camera(pts.chunks_exact(2).map(pair), edges.chunks_exact(2).map(pair), keypoints).map_err(step_status)?;
     }
-    d.cameras = cams.len();
-    let of = |x: &f64| Scalar::of(*x);
-    Ok((bounded::collect(j.iter().map(of)), bounded::collect(cj.iter().map(of))))
+    Ok(frame)
 }

@@ -253,7 +253,7 @@ pub extern "C" fn lumped_tracker_new_with_dvrk_arm(
 }
 
 /// One frame of a sequence, owned so that `LumpedFrame` can point into it.
-struct OwnedFrame {
+struct StoredFrame {
     t: f64,
     joints: Vec<f64>,
     camera_joints: Vec<f64>,
@@ -269,7 +269,7 @@ struct OwnedFrame {
 pub struct LumpedSequence {
     magic: u64,
     seq: Sequence,
-    frames: Vec<OwnedFrame>,
+    frames: Vec<StoredFrame>,
 }
 
 const SEQUENCE_MAGIC: u64 = 0x4c55_4d50_5345_5101;
@@ -304,7 +304,7 @@ pub extern "C" fn lumped_sequence_open(path: *const c_char, out_sequence: *mut *
             .iter()
             .map(|f| {
                 let flat = |v: &Vec<Vec<[f64; 2]>>, c: usize| v.get(c).map_or(Vec::new(), |l| l.iter().flatten().copied().collect());
-                let mut o = OwnedFrame {
+                let mut o = StoredFrame {
                     t: f.t,
                     joints: f.joints.clone(),
                     camera_joints: f.camera_joints.clone(),

@@ -25,7 +25,7 @@ mod types;
 
 pub use types::*;
 
-use convert::{config_from_c, frame_from_c, rows16, Detections};
+use convert::{config_from_c, frame_from_c, rows16};
 use core::ffi::c_char;
 use lumped::control::{orientation_target, position_step};
 use lumped::nalgebra::{Point3, Rotation3, UnitQuaternion};
@@ -421,16 +421,8 @@ pub extern "C" fn lumped_tracker_step(
         let h = handle(tracker)?;
         let f = input(frame)?;
         let diag_out = if out_diagnostics.is_null() { None } else { Some(out(out_diagnostics)?) };
-        let mut det = Detections::new();
-        let (joints, camera_joints) = frame_from_c(f, &mut det)?;
-        let time = match f.has_time {
-            0 => None,
-            1 => Some(f.time),
-            _ => return Err(LumpedStatus::InvalidArgument),
-        };
-        let obs = det.observations();
-        let core_frame = lumped::Frame { joints: &joints, camera_joints: &camera_joints, cameras: &obs, time };
-        let d = h.step(&core_frame).map_err(convert::step_status)?;
+        let frame = frame_from_c(f)?;
+        let d = frame.with(|core_frame| h.step(core_frame)).map_err(convert::step_status)?;
         if let Some(o) = diag_out {
             *o = LumpedDiagnostics::from_core(&d);
         }

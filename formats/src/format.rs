@@ -7,7 +7,7 @@
 //! the line and the field.
 
 use lumped::features::{Cylinder, Keypoint, PointFeature, ToolModel};
-use lumped::filter::PerReading;
+use lumped::filter::{KeypointDetection, OwnedFrame, PerReading, StepError};
 use lumped::lumped::{CameraArm, Mount};
 use lumped::nalgebra::Vector3;
 use lumped::se3::pose_from_rows;
@@ -431,6 +431,30 @@ pub struct FrameDesc {
     /// Ground truth.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub truth: Option<Truth>,
+}
+
+impl FrameDesc {
+    /// The frame in `T` as a step takes it, with `cameras` lists (one per
+    /// camera of the rig; a camera the line has no list for saw nothing,
+    /// lists past `cameras` are not read), or the [`StepError`] a step would
+    /// refuse it with when a list exceeds the tracker's capacity.
+    pub fn owned<T: Real>(&self, cameras: usize) -> Result<OwnedFrame<T>, StepError> {
+        let of = |x: &f64| T::of(*x);
+        let pair = |p: &[f64; 2]| [T::of(p[0]), T::of(p[1])];
+        let mut f = OwnedFrame::new(self.joints.iter().map(of), self.camera_joints.iter().map(of), Some(self.t))?;
+        let none = Vec::new();
+        for c in 0..cameras {
+            let keypoints = self.keypoints.get(c).unwrap_or(&none).iter().map(|k| KeypointDetection {
+                id: k.id,
+                uv: [T::of(k.u), T::of(k.v)],
+                confidence: T::of(k.confidence),
+            });
+            let points = self.points.get(c).map_or(&[][..], |l| l).iter().map(pair);
+            let edges = self.edges.get(c).map_or(&[][..], |l| l).iter().map(pair);
+            f.add_camera(points, edges, keypoints)?;
+        }
+        Ok(f)
+    }
 }
 
 /// A whole sequence.

@@ -7,7 +7,7 @@
 
 use crate::convert::{self, is_ndarray};
 use crate::errors::{self, InputError};
-use lumped::filter::{CameraObservations, Frame, KeypointDetection};
+use lumped::filter::{KeypointDetection, OwnedFrame};
 use lumped::se3::{pose_from_rows, rows_from_pose};
 use lumped::{DhChain, HeapTracker, Kinematics, Link};
 use lumped_formats::format::{FilterDesc, Sequence};
@@ -431,12 +431,13 @@ impl Tracker {
         let edges = convert::per_camera(edges, cams, "edges", is_ndarray, convert::pairs)?;
         let one_kp = |o: &Bound<'_, PyAny>| o.is_instance_of::<PyTuple>();
         let keypoints: Vec<Vec<KeypointDetection<f64>>> = convert::per_camera(keypoints, cams, "keypoints", one_kp, convert::keypoints)?;
-        let obs: Vec<CameraObservations<'_, f64>> = (0..cams)
-            .map(|c| CameraObservations { points: &points[c], edges: &edges[c], keypoints: &keypoints[c] })
-            .collect();
-        let frame = Frame { joints: &joints, camera_joints: &camera_joints, cameras: &obs, time: t };
+        // A list past the tracker's capacity is refused as a step refuses it.
+        let mut frame = OwnedFrame::new(joints, camera_joints, t).map_err(|e| errors::refused(py, e))?;
+        for ((p, e), k) in points.into_iter().zip(edges).zip(keypoints).take(cams) {
+            frame.add_camera(p, e, k).map_err(|e| errors::refused(py, e))?;
+        }
         let (core, rng) = (&mut self.core, &mut self.rng);
-        let d = py.detach(|| core.step(&frame, rng)).map_err(|e| errors::refused(py, e))?;
+        let d = py.detach(|| frame.with(|f| core.step(f, rng))).map_err(|e| errors::refused(py, e))?;
         let d = Diagnostics::from(d);
         self.last = Some(d);
         Ok(d)

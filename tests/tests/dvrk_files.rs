@@ -205,7 +205,7 @@ fn readings_outside_the_files_limits_are_refused() {
     assert_eq!(scene.robot.reading_limits(6), Some((-0.698132, 1.39626)), "the jaw's limits");
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
     let mut t = Box::new(Tracker::<f64, lumped::DhChain<f64>, 64, 16>::with_particles(scene, Config::paper_dvrk(Mode::LumpedJoints), 64, &mut rng).unwrap());
-    let input = lumped_tools::replay::FrameInput::<f64>::of(&seq.frames[0], seq.header.cameras.len());
+    let input = seq.frames[0].owned::<f64>(seq.header.cameras.len()).unwrap();
     let obs = input.observations();
     let mut q = input.joints.clone();
     let step = |t: &mut Tracker<f64, lumped::DhChain<f64>, 64, 16>, q: &[f64], rng: &mut rand_xoshiro::Xoshiro256PlusPlus| {

@@ -47,7 +47,14 @@ fn run(variant: Variant) -> (String, Vec<String>) {
     let dir = std::env::temp_dir().join(format!("lumped-c-firmware-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let blob = dir.join("sequence.bin");
-    std::fs::write(&blob, lumped_tools::blob::encode(&seq, Mode::LumpedJoints, particles, seed, frames).unwrap()).unwrap();
+    // The twin's blob in the C library's precision (the C source carries
+    // the sequence's doubles, which the library converts as the blob's
+    // encoder does).
+    let bytes = match variant {
+        Variant::Double => lumped_tools::blob::encode_in::<f64>(&seq, Mode::LumpedJoints, particles, seed, frames),
+        Variant::Embedded => lumped_tools::blob::encode_in::<f32>(&seq, Mode::LumpedJoints, particles, seed, frames),
+    };
+    std::fs::write(&blob, bytes.unwrap()).unwrap();
     std::fs::write(dir.join("sequence.h"), lumped_tools::blob::c_source(&seq, Mode::LumpedJoints, particles, seed, frames).unwrap()).unwrap();
 
     let (features, define) = match variant {

@@ -16,8 +16,7 @@ use lumped::nalgebra::{Point3, Vector3};
 use lumped::se3::{pose_from_rows, pose_from_vector, rows_from_pose, so3_exp, so3_log, vector_from_pose, Pose};
 use lumped::{DhChain, DhJoint, Frame, JointKind, Kinematics, Link, Mode, Tracker};
 use lumped_tests::sequence;
-use lumped_tools::format::FrameDesc;
-use lumped_tools::replay::FrameInput;
+use lumped_tools::format::{FrameDesc, KeypointDet};
 use proptest::prelude::*;
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -160,19 +159,22 @@ proptest! {
 }
 
 /// Random frames for the stationary sample's scene: readings near the
-/// sample's, up to 10 points and 6 lines per camera, increasing times.
+/// sample's, up to 10 points, 6 lines and 4 keypoints per camera,
+/// increasing times.
 fn frames() -> impl Strategy<Value = Vec<FrameDesc>> {
+    let keypoint = (0u32..20, 0.0..540.0f64, 0.0..540.0f64, 0.0..=1.0f64).prop_map(|(id, u, v, confidence)| KeypointDet { id, u, v, confidence });
     let frame = (
         prop::collection::vec(-0.3..0.3f64, 7),
         prop::collection::vec(prop::collection::vec(prop::array::uniform2(0.0..540.0f64), 0..10), 2),
         prop::collection::vec(prop::collection::vec((-400.0..400.0f64, 0.0..std::f64::consts::PI).prop_map(|(r, p)| [r, p]), 0..6), 2),
+        prop::collection::vec(prop::collection::vec(keypoint, 0..4), 2),
         0.001..0.1f64,
     );
     prop::collection::vec(frame, 1..8).prop_map(|fs| {
         let base = sequence("psm_stationary_seed1").frames[0].joints.clone();
         let mut t = 0.0;
         fs.into_iter()
-            .map(|(dq, points, edges, dt)| {
+            .map(|(dq, points, edges, keypoints, dt)| {
                 t += dt;
                 FrameDesc {
                     t,
@@ -180,7 +182,7 @@ fn frames() -> impl Strategy<Value = Vec<FrameDesc>> {
                     camera_joints: vec![],
                     points,
                     edges,
-                    keypoints: vec![vec![], vec![]],
+                    keypoints,
                     truth: None,
                 }
             })
@@ -207,10 +209,15 @@ proptest! {
             for c in 0..2 {
                 let p: Vec<[f32; 2]> = want.points[c].iter().map(|p| [p[0] as f32, p[1] as f32]).collect();
                 let e: Vec<[f32; 2]> = want.edges[c].iter().map(|p| [p[0] as f32, p[1] as f32]).collect();
-                prop_assert_eq!(&got.points[c][..], &p[..]);
-                prop_assert_eq!(&got.edges[c][..], &e[..]);
+                let k: Vec<(u32, [f32; 3])> =
+                    want.keypoints[c].iter().map(|k| (k.id, [k.u as f32, k.v as f32, k.confidence as f32])).collect();
+                let got_k: Vec<(u32, [f32; 3])> =
+                    got.cameras[c].keypoints.iter().map(|k| (k.id, [k.uv[0], k.uv[1], k.confidence])).collect();
+                prop_assert_eq!(&got.cameras[c].points[..], &p[..]);
+                prop_assert_eq!(&got.cameras[c].edges[..], &e[..]);
+                prop_assert_eq!(got_k, k);
             }
-            prop_assert!((got.time.unwrap() - want.t).abs() < 1e-9);
+            prop_assert_eq!(got.time, Some(want.t));
         }
     }
 }
@@ -223,7 +230,7 @@ fn warmed(seed: u64, warm: usize) -> (Box<Small>, Xoshiro256PlusPlus) {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut t = Box::new(Small::with_particles(seq.scene().unwrap(), seq.config(Mode::LumpedJoints).unwrap(), 64, &mut rng).unwrap());
     for f in &seq.frames[..warm] {
-        let input = FrameInput::<f64>::of(f, 2);
+        let input = f.owned::<f64>(2).unwrap();
         let obs = input.observations();
         t.step(&Frame { joints: &input.joints, camera_joints: &input.camera_joints, cameras: &obs, time: input.time }, &mut rng).unwrap();
     }
@@ -258,8 +265,8 @@ proptest! {
         let (mut a, mut rng_a) = warmed(seed, warm);
         let (mut b, mut rng_b) = warmed(seed, warm);
         let next = &seq.frames[warm];
-        let input = FrameInput::<f64>::of(next, 2);
-        let mut joints = input.joints.clone();
+        let input = next.owned::<f64>(2).unwrap();
+        let mut joints = input.joints.to_vec();
         let mut time = input.time;
         match what {
             Bad::NonFinite(i, x) => joints[i] = x,
@@ -271,7 +278,7 @@ proptest! {
         let refused = a.step(&Frame { joints: &joints, camera_joints: &[], cameras: &obs, time }, &mut rng_a.clone());
         prop_assert!(refused.is_err(), "{what:?} was accepted");
         for f in &seq.frames[warm..warm + 3] {
-            let input = FrameInput::<f64>::of(f, 2);
+            let input = f.owned::<f64>(2).unwrap();
             let obs = input.observations();
             let frame = Frame { joints: &input.joints, camera_joints: &input.camera_joints, cameras: &obs, time: input.time };
             a.step(&frame, &mut rng_a).unwrap();

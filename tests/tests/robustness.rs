@@ -1,10 +1,10 @@
 //! Determinism, precision and bad input: the filter's guarantees beyond accuracy.
 
 use lumped::filter::{CameraObservations, Frame, KeypointDetection, StepError};
-use lumped::{DhChain, Mode, Real, Tracker};
+use lumped::{DhChain, Mode, OwnedFrame, Real, Tracker};
 use lumped_tests::{converged_error, replay_poses, sequence, CONVERGED};
 use lumped_tools::format::{FrameDesc, Sequence};
-use lumped_tools::replay::{replay, FrameInput, Options};
+use lumped_tools::replay::{replay, Options};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -17,8 +17,8 @@ fn tracker<T: Real>(seq: &Sequence, mode: Mode, seed: u64) -> (Box<Small<T>>, Xo
 }
 
 /// Frame `f` of `seq` as owned input in `T`.
-fn owned<T: Real>(seq: &Sequence, f: &FrameDesc) -> FrameInput<T> {
-    FrameInput::of(f, seq.header.cameras.len())
+fn owned<T: Real>(seq: &Sequence, f: &FrameDesc) -> OwnedFrame<T> {
+    f.owned(seq.header.cameras.len()).unwrap()
 }
 
 #[test]
@@ -85,7 +85,7 @@ fn a_million_f32_steps_stay_finite() {
     let mut c = seq.config::<f32>(Mode::LumpedJoints).unwrap();
     c.max_stages = 1;
     let mut t = Tracker::<f32, DhChain<f32>, 2, 16>::new(seq.scene().unwrap(), c, &mut rng).unwrap();
-    let frames: Vec<FrameInput<f32>> = seq.frames.iter().take(20).map(|f| owned(&seq, f)).collect();
+    let frames: Vec<OwnedFrame<f32>> = seq.frames.iter().take(20).map(|f| owned(&seq, f)).collect();
     for i in 0..1_000_000usize {
         let d = &frames[i % frames.len()];
         let obs = d.observations();
@@ -151,10 +151,10 @@ fn bad_frames_are_refused_and_leave_the_tracker_untouched() {
     let d = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &[], time: Some(t0 + period) }, &mut rng).unwrap();
     assert!(!d.updated && d.stages == 0);
     // Detections outside the image are skipped and counted, the rest used.
-    let mut pts = good.points[0].clone();
+    let mut pts = good.cameras[0].points.to_vec();
     pts.push([-5.0, 10.0]);
     pts.push([10.0, 900.0]);
-    let mixed = [CameraObservations { points: &pts, edges: &good.edges[0], keypoints: &[] }];
+    let mixed = [CameraObservations { points: &pts, edges: &good.cameras[0].edges, keypoints: &[] }];
     let d = t.step(&Frame { joints: &good.joints, camera_joints: &[], cameras: &mixed, time: Some(t0 + 2.0 * period) }, &mut rng).unwrap();
     assert_eq!(d.skipped_detections, 2);
     assert!(d.updated && d.points_associated > 0);

@@ -4,9 +4,9 @@
 //! capacity the host used to compile in (8192).
 
 use lumped::filter::{Estimate, Frame};
-use lumped::{DhChain, HeapTracker, Mode, Tracker};
+use lumped::{DhChain, HeapTracker, Mode, OwnedFrame, Tracker};
 use lumped_tests::sequence;
-use lumped_tools::replay::{replay, FrameInput, Options, HOST_STATE};
+use lumped_tools::replay::{replay, Options, HOST_STATE};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -39,7 +39,7 @@ fn estimates_do_not_depend_on_the_thread_count() {
 
 fn run_frames<P: lumped::filter::Particles<f64, HOST_STATE>>(
     tracker: &mut lumped::TrackerIn<f64, DhChain<f64>, P, HOST_STATE>,
-    inputs: &[FrameInput<f64>],
+    inputs: &[OwnedFrame<f64>],
     rng: &mut Xoshiro256PlusPlus,
 ) -> Vec<Estimate<f64, HOST_STATE>> {
     inputs
@@ -55,7 +55,7 @@ fn run_frames<P: lumped::filter::Particles<f64, HOST_STATE>>(
 #[test]
 fn heap_and_fixed_storage_track_alike() {
     let seq = sequence("psm_stationary_seed2");
-    let inputs: Vec<FrameInput<f64>> = seq.frames.iter().take(40).map(|f| FrameInput::of(f, seq.header.cameras.len())).collect();
+    let inputs: Vec<OwnedFrame<f64>> = seq.frames.iter().take(40).map(|f| f.owned(seq.header.cameras.len()).unwrap()).collect();
     let config = seq.config::<f64>(Mode::LumpedJoints).unwrap();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
     let mut fixed = Box::new(Tracker::<f64, DhChain<f64>, 512, HOST_STATE>::with_particles(seq.scene().unwrap(), config.clone(), 300, &mut rng).unwrap());
@@ -72,7 +72,7 @@ fn heap_tracker_runs_beyond_the_old_host_capacity() {
     // few frames: the tracker runs, and its estimate moves from the initial
     // guess (zero) toward the sample's true Lumped Error.
     let seq = sequence("psm_stationary_seed1");
-    let inputs: Vec<FrameInput<f64>> = seq.frames.iter().take(12).map(|f| FrameInput::of(f, seq.header.cameras.len())).collect();
+    let inputs: Vec<OwnedFrame<f64>> = seq.frames.iter().take(12).map(|f| f.owned(seq.header.cameras.len()).unwrap()).collect();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
     let mut t = HeapTracker::<f64, DhChain<f64>, HOST_STATE>::on_heap(seq.scene().unwrap(), seq.config(Mode::Lumped).unwrap(), 20_000, &mut rng).unwrap();
     assert_eq!(t.particle_count(), 20_000);

@@ -5,7 +5,6 @@
 use lumped::filter::{CameraObservations, Frame, MAX_WALK_PERIODS};
 use lumped::{DhChain, HeapTracker, Mode};
 use lumped_tests::sequence;
-use lumped_tools::replay::FrameInput;
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -23,7 +22,7 @@ fn spread(times: &[Option<f64>]) -> f64 {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
     let config = seq.config::<f64>(Mode::Lumped).unwrap();
     let mut t = HeapTracker::<f64, DhChain<f64>, 16>::on_heap(seq.scene().unwrap(), config, N, &mut rng).unwrap();
-    let first = FrameInput::<f64>::of(&seq.frames[0], seq.header.cameras.len());
+    let first = seq.frames[0].owned::<f64>(seq.header.cameras.len()).unwrap();
     let corner = [[2.0, 2.0]];
     let cams = [CameraObservations { points: &corner, ..Default::default() }; 2];
     let d = t.step(&Frame { joints: &first.joints, cameras: &cams, time: Some(0.0), ..Default::default() }, &mut rng).unwrap();
@@ -82,7 +81,7 @@ fn readings_may_move_farther_after_a_longer_gap() {
     let config = seq.config::<f64>(Mode::Lumped).unwrap();
     let [rev, _] = config.reading_jump;
     let p = config.frame_period;
-    let f0 = FrameInput::<f64>::of(&seq.frames[0], cameras);
+    let f0 = seq.frames[0].owned::<f64>(cameras).unwrap();
     let mut moved = f0.joints.clone();
     // The first joint turns 1.6 times the per-period bound.
     moved[0] += 1.6 * rev;
@@ -138,7 +137,7 @@ fn an_untimed_frame_does_not_let_time_go_back() {
     let mut t = lumped::Tracker::<f64, DhChain<f64>, 64, 16>::new(seq.scene().unwrap(), config, &mut rng).unwrap();
     let cameras = seq.header.cameras.len();
     let step = |t: &mut lumped::Tracker<f64, DhChain<f64>, 64, 16>, i: usize, time: Option<f64>, rng: &mut Xoshiro256PlusPlus| {
-        let f = FrameInput::<f64>::of(&seq.frames[i], cameras);
+        let f = seq.frames[i].owned::<f64>(cameras).unwrap();
         let obs = f.observations();
         t.step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time }, rng)
     };

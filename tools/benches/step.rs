@@ -4,10 +4,9 @@
 //! `cargo bench -p lumped-tools --bench step`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use lumped::filter::Frame;
+use lumped::OwnedFrame;
 use lumped::{DhChain, Mode, Real, Tracker};
 use lumped_tools::format::Sequence;
-use lumped_tools::replay::FrameInput;
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -18,7 +17,7 @@ fn load(stem: &str) -> Sequence {
 fn bench_one<T: Real, const N: usize>(c: &mut Criterion, group: &str, stem: &str, mode: Mode) {
     let seq = load(stem);
     let cameras = seq.header.cameras.len();
-    let data: Vec<FrameInput<T>> = seq.frames.iter().map(|f| FrameInput::of(f, cameras)).collect();
+    let data: Vec<OwnedFrame<T>> = seq.frames.iter().map(|f| f.owned(cameras).unwrap()).collect();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
     let mut tracker = Box::new(Tracker::<T, DhChain<T>, N, 16>::new(seq.scene().unwrap(), seq.config(mode).unwrap(), &mut rng).unwrap());
     let mut g = c.benchmark_group(group);
@@ -29,9 +28,7 @@ fn bench_one<T: Real, const N: usize>(c: &mut Criterion, group: &str, stem: &str
             // Cycle through the sequence (converged after the first pass).
             let f = &data[i % data.len()];
             i += 1;
-            let obs = f.observations();
-            let frame = Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time: f.time };
-            tracker.step(&frame, &mut rng).unwrap()
+            f.with(|frame| tracker.step(frame, &mut rng)).unwrap()
         })
     });
     g.finish();

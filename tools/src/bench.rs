@@ -10,8 +10,8 @@
 //! range. Compare builds in one run, not against numbers from another day.
 
 use crate::format::Sequence;
-use crate::replay::{FrameInput, HOST_STATE};
-use lumped::filter::Frame;
+use crate::replay::HOST_STATE;
+use lumped::OwnedFrame;
 use lumped::{DhChain, HeapTracker, Mode, Real};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -68,7 +68,8 @@ fn time_steps_in<T: Real + Default>(seq: &Sequence, mode: Mode, n: usize, thread
     let mut config = seq.config::<T>(mode).map_err(|e| e.to_string())?;
     config.threads = threads;
     let cameras = seq.header.cameras.len();
-    let inputs: Vec<FrameInput<T>> = seq.frames.iter().map(|f| FrameInput::of(f, cameras)).collect();
+    let inputs: Vec<OwnedFrame<T>> =
+        seq.frames.iter().map(|f| f.owned(cameras)).collect::<Result<_, _>>().map_err(|e| e.to_string())?;
     if inputs.is_empty() {
         return Err("the sequence has no frames".into());
     }
@@ -78,11 +79,9 @@ fn time_steps_in<T: Real + Default>(seq: &Sequence, mode: Mode, n: usize, thread
     let mut flops = 0usize;
     for i in 0..warm + steps {
         let f = &inputs[i % inputs.len()];
-        let obs = f.observations();
-        let frame = Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time: f.time };
         let before = lumped::flops::count();
         let start = Instant::now();
-        tracker.step(&frame, &mut rng).map_err(|e| format!("frame {i}: {e:?}"))?;
+        f.with(|frame| tracker.step(frame, &mut rng)).map_err(|e| format!("frame {i}: {e:?}"))?;
         let dt = start.elapsed().as_secs_f64();
         if i >= warm {
             frames.push(dt);

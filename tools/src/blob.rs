@@ -1,63 +1,12 @@
-//! Writes the compact binary form of `lumped::blob` from a FORMATS.md
-//! sequence (stationary camera or camera on an arm; no keypoints), for
-//! firmware to keep in flash.
+//! The compact binary form of `lumped::blob` for a FORMATS.md sequence (its
+//! scene, settings and frames, keypoints included), for firmware to keep in
+//! flash, and the same inputs as C source for firmware that links the C ABI.
 
-use crate::format::{FormatError, LinkRef, RobotDescription, Rows, Sequence, IDENTITY};
-use lumped::{JointKind, Mode};
+use crate::format::{FormatError, LinkRef, Rows, Sequence, IDENTITY};
+use lumped::{JointKind, Mode, Real};
 
 fn err(field: &str, message: &str) -> FormatError {
     FormatError { line: 1, field: field.into(), message: message.into() }
-}
-
-struct Out(Vec<u8>);
-
-impl Out {
-    fn u8(&mut self, x: usize, field: &str) -> Result<(), FormatError> {
-        let v = u8::try_from(x).map_err(|_| err(field, "more than 255 entries"))?;
-        self.0.push(v);
-        Ok(())
-    }
-    fn f(&mut self, x: f64) {
-        self.0.extend_from_slice(&(x as f32).to_le_bytes());
-    }
-    fn fs(&mut self, xs: &[f64]) {
-        for &x in xs {
-            self.f(x);
-        }
-    }
-    fn rows(&mut self, m: &Rows) {
-        for r in m {
-            self.fs(r);
-        }
-    }
-    fn list(&mut self, xs: &[f64], field: &str) -> Result<(), FormatError> {
-        self.u8(xs.len(), field)?;
-        self.fs(xs);
-        Ok(())
-    }
-    fn pairs(&mut self, xs: &[[f64; 2]], field: &str) -> Result<(), FormatError> {
-        self.u8(xs.len(), field)?;
-        for p in xs {
-            self.fs(p);
-        }
-        Ok(())
-    }
-    fn link(&mut self, l: &LinkRef, field: &str) -> Result<(), FormatError> {
-        self.0.push(link_code(l, field)? as u8);
-        Ok(())
-    }
-    /// A DH chain: rows, jaw, end-effector offset.
-    fn chain(&mut self, d: &RobotDescription, field: &str) -> Result<(), FormatError> {
-        let robot = d.chain::<f64>(1, field)?;
-        self.u8(robot.rows().len(), field)?;
-        for r in robot.rows() {
-            self.0.push(u8::from(r.kind == JointKind::Prismatic));
-            self.fs(&[r.alpha, r.a, r.theta, r.d, r.offset]);
-        }
-        self.0.push(u8::from(d.gripper.is_some()));
-        self.rows(d.end_effector.as_ref().map_or(&IDENTITY, |e| &e.offset));
-        Ok(())
-    }
 }
 
 /// A link as the blob numbers it (`Link::code`, in one signed byte).
@@ -66,97 +15,37 @@ fn link_code(l: &LinkRef, field: &str) -> Result<i8, FormatError> {
     i8::try_from(link.code()).map_err(|_| err(field, "link out of range"))
 }
 
-/// The blob of the first `frames` frames of a sequence without keypoints,
-/// run in `mode` with `particles` particles and `seed`.
+/// The blob of the first `frames` frames of a sequence, run in `mode` with
+/// `particles` particles and `seed`, in `f32` (as the firmware tracks).
 pub fn encode(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize) -> Result<Vec<u8>, FormatError> {
-    let h = &seq.header;
-    if !h.robot.keypoints.is_empty() {
-        return Err(err("robot.keypoints", "the blob carries no keypoints"));
-    }
-    let config = seq.config::<f64>(mode)?;
-    // Validate the scene as the tracker will see it.
-    seq.scene::<f64>()?;
-    let mut o = Out(b"LMPD".to_vec());
-    o.0.extend_from_slice(&4u16.to_le_bytes());
-    o.0.push(mode.code());
-    o.u8(h.n_b, "n_b")?;
-    o.0.extend_from_slice(&particles.to_le_bytes());
-    o.0.extend_from_slice(&seed.to_le_bytes());
-    o.chain(&h.robot, "robot")?;
-    o.u8(h.robot.points.len(), "robot.points")?;
-    for p in &h.robot.points {
-        o.link(&p.link, "robot.points.link")?;
-        o.fs(&p.position);
-    }
-    o.u8(h.robot.cylinders.len(), "robot.cylinders")?;
-    for c in &h.robot.cylinders {
-        o.link(&c.link, "robot.cylinders.link")?;
-        o.fs(&c.point);
-        o.fs(&c.direction);
-        o.f(c.radius);
-    }
-    o.u8(h.cameras.len(), "cameras")?;
-    for c in &h.cameras {
-        o.fs(&[c.width, c.height, c.fx, c.fy, c.cx, c.cy]);
-        o.rows(&c.camera_from_rig);
-    }
-    // `seq.scene` checked that exactly one mount is given.
-    match (&h.camera_from_base, &h.camera_arm, &h.camera_base_from_base) {
-        (Some(m), _, _) => {
-            o.0.push(0);
-            o.rows(m);
-        }
-        (None, Some(a), Some(b)) => {
-            o.0.push(1);
-            o.chain(&a.robot, "camera_arm.robot")?;
-            o.rows(&a.camera_from_last_link);
-            o.rows(b);
-        }
-        _ => return Err(err("camera_from_base", "no camera mount")),
-    }
-    o.f(config.resample_threshold);
-    o.fs(&config.lumped_init_std);
-    o.fs(&config.lumped_walk_std);
-    o.list(&config.joint_init_halfwidth, "filter.joint_init_halfwidth")?;
-    o.list(&config.joint_walk_std, "filter.joint_walk_std")?;
-    o.list(&config.camera_joint_init_halfwidth, "filter.camera_joint_init_halfwidth")?;
-    o.list(&config.camera_joint_walk_std, "filter.camera_joint_walk_std")?;
-    o.list(&config.camera_joint_noise_std, "filter.camera_joint_noise_std")?;
-    o.fs(&[
-        config.point_gamma,
-        config.point_max_cost,
-        config.edge_gamma_rho,
-        config.edge_gamma_phi,
-        config.edge_max_cost,
-        config.keypoint_gamma,
-        config.keypoint_max_cost,
-    ]);
-    o.0.extend_from_slice(&config.lost_after.to_le_bytes());
-    o.u8(config.max_stages, "max_stages")?;
-    o.f(config.stage_jitter);
-    o.u8(config.init_tries, "init_tries")?;
-    o.u8(config.step_tries, "step_tries")?;
-    o.u8(config.noise_search, "noise_search")?;
-    o.f(config.frame_period);
-    o.0.push(config.feature_combination.code());
-    let n = frames.min(seq.frames.len());
-    o.0.extend_from_slice(&u16::try_from(n).map_err(|_| err("frames", "more than 65535 frames"))?.to_le_bytes());
-    for f in &seq.frames[..n] {
-        o.0.extend_from_slice(&f.t.to_le_bytes());
-        o.list(&f.joints, "joints")?;
-        o.list(&f.camera_joints, "camera_joints")?;
-        for c in 0..h.cameras.len() {
-            o.pairs(f.points.get(c).map_or(&[][..], |v| v), "points")?;
-            o.pairs(f.edges.get(c).map_or(&[][..], |v| v), "edges")?;
-        }
-    }
-    Ok(o.0)
+    encode_in::<f32>(seq, mode, particles, seed, frames)
 }
 
-/// A real as the blob stores it (f32), written as a C `double` literal that
-/// parses back to exactly that value.
+/// As [`encode`], with the sequence's scene, settings and frames in `T`
+/// (an `f64` blob decodes to the sequence's own `f64` values), written by
+/// `lumped::blob::encode`.
+pub fn encode_in<T: Real>(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize) -> Result<Vec<u8>, FormatError> {
+    let scene = seq.scene::<T>()?;
+    let config = seq.config::<T>(mode)?;
+    let cameras = seq.header.cameras.len();
+    let n = frames.min(seq.frames.len());
+    let mut owned = Vec::with_capacity(n);
+    for (i, f) in seq.frames[..n].iter().enumerate() {
+        // Line numbers count the header as line 1.
+        let frame = f.owned::<T>(cameras).map_err(|e| FormatError { line: i + 2, field: "frame".into(), message: e.to_string() })?;
+        owned.push(frame);
+    }
+    let mut out = Vec::new();
+    lumped::blob::encode(&scene, &config, usize::from(particles), seed, owned.iter(), &mut out)
+        .map_err(|e| err("blob", &e.to_string()))?;
+    Ok(out)
+}
+
+/// A real as a C `double` literal that parses back to exactly that value
+/// (Rust's shortest round-trip form): the C ABI converts it to its own
+/// precision as the formats crate does.
 fn c_real(x: f64) -> String {
-    format!("{:?}", x as f32 as f64)
+    format!("{x:?}")
 }
 
 /// A frame time as the blob stores it (f64), exactly.
@@ -172,15 +61,19 @@ fn c_rows(m: &Rows) -> String {
     c_reals(&m.iter().flatten().copied().collect::<Vec<_>>())
 }
 
-/// The same scene, settings and frames as [`encode`] writes, as C source
+/// The same scene, settings and frames as [`encode_in`] writes, as C source
 /// for firmware that links the C ABI (`lumped.h`): a `LumpedSetup`
 /// (`seq_setup`), a `seq_config(LumpedConfig *)` that sets every setting
-/// the blob carries, and `seq_frames[SEQ_FRAMES]`. Every real is rounded to
-/// f32 as in the blob, so that both encodings give the tracker the same inputs.
+/// the blob carries, and `seq_frames[SEQ_FRAMES]`. Every real is the
+/// sequence's own double, so that a C ABI in f64 gets the inputs of an f64
+/// blob ([`encode_in::<f64>`](encode_in)) and one in f32 those of an f32 blob.
 pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize) -> Result<String, FormatError> {
     use std::fmt::Write;
     let h = &seq.header;
     let camera_from_base = h.camera_from_base.as_ref().ok_or_else(|| err("camera_from_base", "stationary-camera scenes only"))?;
+    if !h.robot.keypoints.is_empty() {
+        return Err(err("robot.keypoints", "the C source carries no keypoints"));
+    }
     // The same run as the blob's: refuse what `encode` refuses (it is
     // cheap, so it is simply run).
     encode(seq, mode, particles, seed, frames)?;

@@ -1,7 +1,7 @@
 //! Replaying a sequence through the tracker (`lumped replay`).
 
 use crate::format::{EstimateLine, FormatError, FrameDesc, Header, Rows, Sequence, IDENTITY};
-use lumped::filter::{CameraObservations, Diagnostics, Frame, KeypointDetection, StepError};
+use lumped::filter::{Diagnostics, StepError};
 use lumped::se3::rows_from_pose;
 use lumped::{DhChain, HeapTracker, Kinematics, Mode, Mount, Real};
 use rand_core::SeedableRng;
@@ -132,66 +132,6 @@ pub fn replay_stream(
     }
 }
 
-/// One frame's readings and detections, owned and converted to `T`, with
-/// one list per camera (missing lists empty): what [`Frame`] borrows.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FrameInput<T> {
-    /// The tool's readings.
-    pub joints: Vec<T>,
-    /// The camera arm's readings.
-    pub camera_joints: Vec<T>,
-    /// Point detections per camera.
-    pub points: Vec<Vec<[T; 2]>>,
-    /// Hough lines per camera.
-    pub edges: Vec<Vec<[T; 2]>>,
-    /// Keypoints per camera.
-    pub keypoints: Vec<Vec<KeypointDetection<T>>>,
-    /// The frame's time `t` (s).
-    pub time: Option<f64>,
-}
-
-impl<T: Real> FrameInput<T> {
-    /// Converts frame `f` of a sequence with `cameras` cameras.
-    pub fn of(f: &FrameDesc, cameras: usize) -> Self {
-        let pair = |p: &[f64; 2]| [T::of(p[0]), T::of(p[1])];
-        let per = |v: &Vec<Vec<[f64; 2]>>| {
-            (0..cameras).map(|c| v.get(c).map_or(Vec::new(), |l| l.iter().map(pair).collect())).collect()
-        };
-        let keypoints = (0..cameras)
-            .map(|c| {
-                f.keypoints.get(c).map_or(Vec::new(), |l| {
-                    l.iter()
-                        .map(|k| KeypointDetection {
-                            id: k.id,
-                            uv: [T::of(k.u), T::of(k.v)],
-                            confidence: T::of(k.confidence),
-                        })
-                        .collect()
-                })
-            })
-            .collect();
-        Self {
-            joints: f.joints.iter().map(|&x| T::of(x)).collect(),
-            camera_joints: f.camera_joints.iter().map(|&x| T::of(x)).collect(),
-            points: per(&f.points),
-            edges: per(&f.edges),
-            keypoints,
-            time: Some(f.t),
-        }
-    }
-
-    /// The per-camera observations a [`Frame`] takes.
-    pub fn observations(&self) -> Vec<CameraObservations<'_, T>> {
-        (0..self.points.len())
-            .map(|c| CameraObservations {
-                points: &self.points[c],
-                edges: &self.edges[c],
-                keypoints: &self.keypoints[c],
-            })
-            .collect()
-    }
-}
-
 fn to64<T: Real>(x: T) -> f64 {
     x.to_f64()
 }
@@ -230,11 +170,10 @@ fn run<T: Real + Default>(
     let mut ess = n as f64;
     for (i, f) in frames.enumerate() {
         let f = &f?;
-        let input = FrameInput::<T>::of(f, cameras);
-        let obs = input.observations();
-        let frame = Frame { joints: &input.joints, camera_joints: &input.camera_joints, cameras: &obs, time: input.time };
+        // A list past the tracker's capacity is refused as a step refuses it.
+        let input = f.owned::<T>(cameras);
         let start = Instant::now();
-        let result = tracker.step(&frame, &mut rng);
+        let result = input.and_then(|input| input.with(|frame| tracker.step(frame, &mut rng)));
         let step_us = start.elapsed().as_secs_f64() * 1e6;
         let diag = match result {
             Ok(d) => Some(Diagnostics {

@@ -37,6 +37,7 @@ pub mod lanes;
 mod layout;
 pub mod motion;
 pub mod observation;
+mod owned;
 mod regularize;
 pub mod resample;
 pub mod storage;
@@ -50,6 +51,7 @@ pub use config::{
 };
 #[cfg(feature = "alloc")]
 pub use storage::Heap;
+pub use owned::{CameraDetections, OwnedFrame};
 pub use storage::{Fixed, Particle, Particles};
 pub use types::{
     CameraObservations, Diagnostics, Estimate, Frame, KeypointDetection, Scene, SetupError, StepError, MAX_DETECTIONS,

@@ -15,7 +15,7 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use lumped::blob::Blob;
 use core::mem::MaybeUninit;
-use lumped::{DhChain, Frame, Tracker};
+use lumped::{DhChain, Tracker};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -113,7 +113,7 @@ fn run(slot: &'static mut MaybeUninit<Tracker32>) -> Result<(), &'static str> {
     count_down(loops);
     let t1 = SYST::get_current();
     hprintln!("calibration {} instructions {} ticks", 3 * loops, t0.wrapping_sub(t1) & 0x00FF_FFFF);
-    let blob = Blob::parse(sequence()).map_err(|_| "bad sequence blob")?;
+    let blob = Blob::parse_prefix(sequence()).map_err(|_| "bad sequence blob")?;
     let scene = blob.scene::<f32>().map_err(|_| "bad scene")?;
     let config = blob.config::<f32>().map_err(|_| "bad settings")?;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(blob.seed);
@@ -121,12 +121,12 @@ fn run(slot: &'static mut MaybeUninit<Tracker32>) -> Result<(), &'static str> {
         .map_err(|_| "the tracker rejected the scene")?;
     for (i, frame) in blob.frames::<f32>().enumerate() {
         let f = frame.map_err(|_| "bad frame")?;
-        let obs = f.observations();
-        let t0 = SYST::get_current();
-        tracker
-            .step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time: f.time }, &mut rng)
-            .map_err(|_| "frame refused")?;
-        let t1 = SYST::get_current();
+        let (stepped, t0, t1) = f.with(|frame| {
+            let t0 = SYST::get_current();
+            let stepped = tracker.step(frame, &mut rng);
+            (stepped, t0, SYST::get_current())
+        });
+        stepped.map_err(|_| "frame refused")?;
         hprintln!("ticks {}", t0.wrapping_sub(t1) & 0x00FF_FFFF);
         let l = tracker.estimate().lumped.map(f32::to_bits);
         hprintln!("frame {} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x}", i, l[0], l[1], l[2], l[3], l[4], l[5]);

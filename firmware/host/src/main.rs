@@ -5,7 +5,7 @@
 //! bits of the six Lumped Error entries.
 
 use lumped::blob::Blob;
-use lumped::{DhChain, Frame, Real, Tracker};
+use lumped::{DhChain, Real, Tracker};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -21,8 +21,7 @@ fn run<T: Real>(blob: &Blob<'_>, bits: impl Fn(T) -> String) {
     );
     for (i, frame) in blob.frames::<T>().enumerate() {
         let f = frame.expect("bad frame");
-        let obs = f.observations();
-        tracker.step(&Frame { joints: &f.joints, camera_joints: &f.camera_joints, cameras: &obs, time: f.time }, &mut rng).expect("frame refused");
+        f.with(|frame| tracker.step(frame, &mut rng)).expect("frame refused");
         let l: Vec<String> = tracker.estimate().lumped.iter().map(|&x| bits(x)).collect();
         println!("frame {} {}", i, l.join(" "));
     }
