@@ -4,9 +4,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# Toolchain pieces (rustup is on the machine; both calls are no-ops when present).
+# Toolchain pieces (rustup is on the machine; these calls are no-ops when
+# present): the Cortex-M target, clippy, and nightly with Miri for the
+# fuzzing and interpreter stages (cargo-fuzz itself: scripts/fuzz.sh).
 rustup target add thumbv7em-none-eabihf
 rustup component add clippy
+rustup toolchain list | grep -q '^nightly' || rustup toolchain install nightly --profile minimal
+rustup component add --toolchain nightly miri rust-src
 
 # System packages for the C/C++ client tests (compilers with ASan/UBSan,
 # valgrind, CMake, pkg-config, ViSP, OpenCV) and the firmware tests (QEMU's
@@ -33,9 +37,10 @@ stage() { echo "== [$((SECONDS / 60)) min] $*"; }
 stage "clippy (all targets, warnings are errors)"
 cargo clippy --workspace --all-targets --release -- -D warnings
 
-stage "no_std core for thumbv7em-none-eabihf (f32 and f64, host-identical libm)"
+# The core with host-identical libm (`libm-force`) is built for the target
+# by the firmware tests (firmware/, its own workspace).
+stage "no_std core for thumbv7em-none-eabihf"
 cargo build -p lumped --release --target thumbv7em-none-eabihf
-cargo build -p lumped --release --target thumbv7em-none-eabihf --features libm-force
 stage "C ABI as a no_std static library for thumbv7em-none-eabihf (caller memory, no allocator)"
 # With `panic-never` (it links only if no panic path is reachable), as the
 # C firmware test links it (tests/tests/firmware_c_qemu.rs), which then
@@ -81,4 +86,19 @@ cp target/ci/lib_lumped.so "$pkg/lumped/_lumped.abi3.so"
 # only import the package above.
 "$venv/bin/python" -m pip uninstall -q -y lumped >/dev/null 2>&1 || true
 PYTHONPATH="$pkg" LUMPED_BIN=target/ci/lumped LUMPED_REQUIRE_EXAMPLES=1 "$venv/bin/python" -m pytest -q python/tests
+
+# Nightly Rust: every fuzz target for a short smoke under AddressSanitizer
+# (scripts/fuzz.sh; a longer run: scripts/fuzz.sh 600), the C clients
+# against that ASan-built Rust library, and Miri over the unsafe code
+# (`Tracker::init_in`, the blob and frame buffers; the C ABI's heap and
+# caller-memory handles). Miri cannot interpret libm's inline assembly
+# (feature `soft-floats`) and varies float rounding unless told not to.
+stage "fuzz smoke (cargo-fuzz, libFuzzer, AddressSanitizer)"
+scripts/fuzz.sh --smoke
+stage "C clients against the AddressSanitizer-built Rust library"
+scripts/asan_clients.sh
+stage "Miri"
+export MIRIFLAGS="-Zmiri-deterministic-floats"
+cargo +nightly miri test -p lumped --lib --features soft-floats -- filter::tests blob owned
+cargo +nightly miri test -p lumped-ffi --features lumped/soft-floats --test lifetimes
 stage "done"

@@ -17,13 +17,22 @@
 #![deny(missing_docs)]
 
 mod convert;
+// Its functions are C entry points that check every pointer (NULL, the
+// handle registry) before they read it; re-exported for Rust callers (the
+// fuzz targets), which then see a safe `pub fn` taking raw pointers, as C
+// does.
 #[cfg(feature = "std")]
+#[allow(clippy::not_unsafe_ptr_arg_deref)]
 mod hosted;
 #[cfg(feature = "std")]
 mod registry;
 mod types;
 
 pub use types::*;
+// The hosted functions for Rust callers too (the fuzz targets call them
+// as C does).
+#[cfg(feature = "std")]
+pub use hosted::*;
 
 use convert::{config_from_c, frame_from_c, rows16};
 use core::ffi::c_char;

@@ -4,6 +4,7 @@
 //! `cargo test -p lumped-tests --profile ci -- claim1::`.
 
 mod blob;
+mod c_clients;
 mod claim1;
 mod cylinder_edges;
 mod dvrk_files;

@@ -82,6 +82,14 @@ impl Crc {
     }
 }
 
+/// The CRC-32 a blob ends with, of `bytes` (everything before it): for tools
+/// that patch a blob, and for fuzzing past the checksum.
+pub fn checksum(bytes: &[u8]) -> u32 {
+    let mut c = Crc::new();
+    c.update(bytes);
+    c.value()
+}
+
 /// The settings a blob carries equal `c`'s but for `threads` (always 1 in a
 /// decoded configuration): the comparison a round trip is checked with.
 pub fn carried<T: Clone>(c: &Config<T>) -> Config<T> {
@@ -90,13 +98,9 @@ pub fn carried<T: Clone>(c: &Config<T>) -> Config<T> {
 
 #[cfg(test)]
 mod tests {
-    use super::Crc;
-
     #[test]
     fn crc_is_the_ieee_check_value() {
         // The CRC-32 catalogue's check value for "123456789".
-        let mut c = Crc::new();
-        c.update(b"123456789");
-        assert_eq!(c.value(), 0xCBF4_3926);
+        assert_eq!(super::checksum(b"123456789"), 0xCBF4_3926);
     }
 }

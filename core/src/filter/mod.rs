@@ -43,6 +43,8 @@ pub mod resample;
 pub mod storage;
 pub mod types;
 mod update;
+#[cfg(test)]
+mod tests;
 
 pub use config::{
     worst_case_evaluations, Config, ConfigError, FeatureCombination, KeypointCombination, Mode, PerReading, MAX_FRAME_PERIOD, MAX_GAIN,
