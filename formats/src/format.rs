@@ -59,8 +59,12 @@ pub fn parse_json<'de, D: Deserialize<'de>>(text: &'de str, line: usize) -> Resu
     serde_path_to_error::deserialize(de).map_err(|e| {
         let field = e.path().to_string();
         let inner = e.into_inner();
-        // serde_json appends " at line L column C" of the JSON text; keep the
-        // message, the path already says where.
+        // Text that is not JSON at all says so, with serde_json's column;
+        // otherwise serde_json appends " at line L column C" of the JSON
+        // text, which the field path already says better.
+        if inner.is_syntax() || inner.is_eof() {
+            return err(line, "", format!("not JSON: {inner}"));
+        }
         let msg = inner.to_string();
         let msg = msg.split(" at line ").next().unwrap_or(&msg).to_string();
         err(line, field, msg)

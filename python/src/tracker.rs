@@ -10,7 +10,7 @@ use crate::errors::{self, InputError};
 use lumped::filter::{KeypointDetection, OwnedFrame};
 use lumped::se3::{pose_from_rows, rows_from_pose};
 use lumped::{DhChain, HeapTracker, Kinematics, Link};
-use lumped_formats::format::{FilterDesc, Sequence};
+use lumped_formats::format::{FilterDesc, Sequence, SequenceReader};
 use lumped_tools::replay::{HOST_STATE, MAX_PARTICLES};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
@@ -299,10 +299,12 @@ impl Tracker {
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let value = match header.extract::<String>() {
-            // JSON text, or a whole sequence file's text: its first line.
+            // JSON text, or a whole sequence file's text: its header, read
+            // as a file's is (a byte-order mark, `\r\n`, blank lines, the
+            // line limit; errors with the line and field).
             Ok(text) => {
-                let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
-                serde_json::from_str(first).map_err(|e| errors::FormatError::new_err(format!("line 1: not JSON: {e}")))?
+                let reader = SequenceReader::new(text.as_bytes()).map_err(errors::format)?;
+                serde_json::to_value(reader.header()).map_err(|e| errors::FormatError::new_err(format!("line 1: {e}")))?
             }
             Err(_) => convert::json(header, "header")?,
         };

@@ -159,3 +159,21 @@ def test_file_errors_name_the_line(tmp_path):
     with pytest.raises(lumped.FormatError) as e:
         lumped.read_sequence(p)
     assert "line 4" in str(e.value) and "joints" in str(e.value)
+
+
+def test_header_text_is_read_as_a_file_is(stationary):
+    """A header given as text (or a whole file's text) is read as a file's
+    first line is: a byte-order mark, a `\\r\\n` end and blank lines before
+    it change nothing; a line over the 4 MiB limit is refused with its
+    number; a negative count is refused by Python's own conversion."""
+    text = json.dumps(header(stationary))
+    plain = lumped.Tracker(text, particles=30, seed=4)
+    marked = lumped.Tracker("\ufeff\r\n" + text + "\r\n" + "{not a frame", particles=30, seed=4)
+    for t in (plain, marked):
+        t.step(**frame(stationary, 0))
+    assert plain.lumped_error.tolist() == marked.lumped_error.tolist()
+    with pytest.raises(lumped.FormatError) as e:
+        lumped.Tracker("x" * ((4 << 20) + 1))
+    assert "line 1" in str(e.value) and "longer than" in str(e.value), str(e.value)
+    with pytest.raises(OverflowError):
+        lumped.Tracker(text, particles=-1)

@@ -299,6 +299,14 @@ fn a_single_glitched_reading_is_set_aside() {
             let mut bad = short.clone();
             bad.frames[at].joints[k] = f(bad.frames[at].joints[k]);
             let r = replay(&bad, opts).unwrap();
+            if name == "insertion 1e308" {
+                // Beyond MAX_LENGTH: refused outright (the tracker unchanged),
+                // and tracking goes on as well as without the frame.
+                assert_eq!(r.refused, vec![(at, StepError::OutsideLimits)], "{mode:?} {name}");
+                let (mm, _) = lumped_tools::evaluate::converged_error(&truth, &replay_poses(&r), at + 5..at + 11);
+                assert!(mm < 1.5 * held_mm.max(2e-4), "{mode:?} {name}: {mm} m against {held_mm} m without the frame");
+                continue;
+            }
             let d = r.diagnostics[at].expect("the glitched frame is accepted, its readings set aside");
             assert!(d.outlier_readings && !d.updated, "{mode:?} {name}: {d:?}");
             assert!(r.diagnostics.iter().enumerate().all(|(i, d)| i == at || !d.unwrap().outlier_readings), "{mode:?} {name}: only that frame");
@@ -431,4 +439,51 @@ fn replay_output_is_never_null_and_says_what_each_frame_did() {
     assert!(r.estimates[0].lost && r.estimates[0].effective_particles == 200.0);
     assert!(!r.estimates[1].lost && !r.estimates[29].lost);
     assert_eq!(r.estimates[10].effective_particles, r.estimates[9].effective_particles);
+}
+
+/// Lengths beyond `MAX_LENGTH` (1 km) are refused, naming their part: the
+/// fuzzer's blob with a camera-base translation of -1.96e38 m (finite in
+/// f32) set up a tracker whose estimate went infinite on the first frame
+/// (fuzz/seeds/blob/regression_translation_2e38.bin keeps that input in the
+/// fuzz corpus). A prismatic reading beyond it is outside any joint's range.
+#[test]
+fn lengths_beyond_a_kilometre_are_refused() {
+    use lumped::filter::{SetupError, MAX_LENGTH};
+    let seq = sequence("psm_eye_in_hand_seed1");
+    let config = seq.config::<f32>(Mode::Lumped).unwrap();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+    let mut far = seq.scene::<f32>().unwrap();
+    let lumped::Mount::OnArm(a) = &mut far.mount else { panic!("an ECM scene") };
+    a.camera_base_from_base.translation.vector.y = -1.9588285e38;
+    let r = Small::<f32>::with_particles(far, config.clone(), 16, &mut rng).map(|_| ());
+    assert_eq!(r, Err(SetupError::TooLarge("camera_base_from_base")));
+    // The same blob as the fuzzer's, decoded: refused at set-up too.
+    let bytes = std::fs::read(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../fuzz/seeds/blob/regression_translation_2e38.bin")).unwrap();
+    let mut b = bytes.clone();
+    let n = b.len() - 4;
+    let len = b.len() as u32;
+    b[7..11].copy_from_slice(&len.to_le_bytes());
+    let crc = lumped::blob::checksum(&b[..n]);
+    b[n..].copy_from_slice(&crc.to_le_bytes());
+    let blob = [&bytes, &b].into_iter().find_map(|x| lumped::blob::Blob::parse_prefix(x).ok()).expect("the fuzzer's blob parses");
+    let r = Small::<f32>::with_particles(blob.scene().unwrap(), blob.config().unwrap(), 8, &mut rng).map(|_| ());
+    assert_eq!(r, Err(SetupError::TooLarge("camera_base_from_base")));
+    // A feature 2 km out, in f64.
+    let mut wide = seq.scene::<f64>().unwrap();
+    wide.model.points[0].position.x = 2.0 * MAX_LENGTH;
+    let r = Small::<f64>::with_particles(wide, seq.config(Mode::Lumped).unwrap(), 16, &mut rng).map(|_| ());
+    assert_eq!(r, Err(SetupError::TooLarge("features")));
+    // An insertion reading of 1e30 m (finite, no limits given) is refused,
+    // the tracker unchanged; 0.2 m is a reading.
+    let (mut t, mut rng) = tracker::<f64>(&seq, Mode::Lumped, 3);
+    let f = owned::<f64>(&seq, &seq.frames[0]);
+    let mut q = f.joints.to_vec();
+    q[2] = 1e30;
+    let before = t.clone();
+    let obs = f.observations();
+    let r = t.step(&Frame { joints: &q, camera_joints: &f.camera_joints, cameras: &obs, time: f.time }, &mut rng);
+    assert_eq!(r.map(|_| ()), Err(StepError::OutsideLimits));
+    assert!(*t == *before);
+    q[2] = 0.2;
+    assert!(t.step(&Frame { joints: &q, camera_joints: &f.camera_joints, cameras: &obs, time: f.time }, &mut rng).is_ok());
 }

@@ -7,7 +7,7 @@
 use super::config::{per_reading, Config, PerReading};
 use super::lanes::Rigid;
 use super::layout::Layout;
-use super::types::{Frame, Scene, StepError, MAX_DETECTIONS};
+use super::types::{Frame, Scene, StepError, MAX_DETECTIONS, MAX_LENGTH};
 use crate::camera::{HoughLine, MAX_CAMERAS};
 use crate::features::{MAX_CYLINDERS, MAX_KEYPOINTS, MAX_POINTS};
 use crate::kinematics::{JointKind, Kinematics, Link, MAX_JOINTS};
@@ -170,7 +170,16 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             crate::lumped::Mount::OnArm(a) => outside(&|k| a.arm.reading_limits(k), frame.camera_joints),
             crate::lumped::Mount::Stationary { .. } => false,
         };
-        if outside(&|k| robot.reading_limits(k), frame.joints) || arm_outside {
+        // A prismatic reading beyond `MAX_LENGTH` is outside any joint's range.
+        let far = |k: &dyn Fn(usize) -> bool, readings: &[T]| readings.iter().enumerate().any(|(j, q)| k(j) && q.abs() > T::of(MAX_LENGTH));
+        let prismatic = |j: usize| j < robot.joint_count() && robot.joint_kind(j) == crate::kinematics::JointKind::Prismatic;
+        let arm_far = match &scene.mount {
+            crate::lumped::Mount::OnArm(a) => {
+                far(&|j| j < a.arm.joint_count() && a.arm.joint_kind(j) == crate::kinematics::JointKind::Prismatic, frame.camera_joints)
+            }
+            crate::lumped::Mount::Stationary { .. } => false,
+        };
+        if outside(&|k| robot.reading_limits(k), frame.joints) || arm_outside || far(&prismatic, frame.joints) || arm_far {
             return Err(StepError::OutsideLimits);
         }
         let cams = scene.rig.cameras();

@@ -2,8 +2,10 @@
 //! slices of a state or a per-reading list that belong to each part.
 
 use super::config::{Config, Mode, MAX_READINGS};
-use super::types::{Scene, SetupError};
+use super::types::{Scene, SetupError, MAX_LENGTH};
 use crate::kinematics::{Kinematics, MAX_JOINTS};
+use crate::lumped::Mount;
+use crate::se3::Pose;
 use crate::Real;
 
 /// Which readings carry tracked errors.
@@ -36,6 +38,37 @@ pub(super) fn part_mut<X>(x: &mut [X], at: usize, len: usize) -> &mut [X] {
     x.get_mut(at..at.saturating_add(len)).unwrap_or(&mut [])
 }
 
+/// [`SetupError::TooLarge`] unless every length of the scene is within
+/// [`MAX_LENGTH`]: the robots' link frames and end effectors at zero
+/// readings (which covers their DH lengths and offsets), the features, the
+/// cameras and the mount.
+fn bounded_lengths<T: Real, K: Kinematics<T>>(scene: &Scene<T, K>) -> Result<(), SetupError> {
+    let max = T::of(MAX_LENGTH);
+    let short = |p: &Pose<T>| p.translation.vector.norm() <= max;
+    let check = |ok: bool, part: &'static str| if ok { Ok(()) } else { Err(SetupError::TooLarge(part)) };
+    let chain_ok = |k: &K| {
+        let zeros = [T::zero(); MAX_READINGS];
+        let q = zeros.get(..k.reading_count()).unwrap_or(&zeros);
+        (0..=k.joint_count()).all(|j| short(&k.chain(0, j, q))) && short(&k.end_effector_pose(0, q))
+    };
+    check(chain_ok(&scene.robot), "robot")?;
+    let m = &scene.model;
+    let near = |v: &nalgebra::Vector3<T>| v.norm() <= max;
+    let features = m.points.iter().all(|p| near(&p.position))
+        && m.cylinders.iter().all(|c| near(&c.point) && c.radius <= max)
+        && m.keypoints.iter().all(|k| near(&k.position));
+    check(features, "features")?;
+    check(scene.rig.cameras().iter().all(|c| short(&c.camera_from_rig)), "cameras.camera_from_rig")?;
+    match &scene.mount {
+        Mount::Stationary { camera_from_base } => check(short(camera_from_base), "camera_from_base"),
+        Mount::OnArm(a) => {
+            check(chain_ok(&a.arm), "camera_arm")?;
+            check(short(&a.camera_from_last_link), "camera_arm.camera_from_last_link")?;
+            check(short(&a.camera_base_from_base), "camera_base_from_base")
+        }
+    }
+}
+
 impl Layout {
     /// Checks a scene and settings and works out the layout for state capacity `s`.
     pub fn check<T: Real, K: Kinematics<T>>(scene: &Scene<T, K>, config: &Config<T>, s: usize) -> Result<Self, SetupError> {
@@ -55,6 +88,7 @@ impl Layout {
         if scene.model.first_visible_frame(robot) < scene.n_b {
             return Err(SetupError::FeatureBeforeNb);
         }
+        bounded_lengths(scene)?;
         config.validate(readings, cam_readings).map_err(SetupError::Config)?;
         let noise_count = if config.camera_joint_noise_std.is_empty() { 0 } else { cam_readings };
         let (n_b, tool_count, camera_count) = match config.mode {

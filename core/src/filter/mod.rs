@@ -56,7 +56,7 @@ pub use storage::Heap;
 pub use owned::{CameraDetections, OwnedFrame};
 pub use storage::{Fixed, Particle, Particles};
 pub use types::{
-    CameraObservations, Diagnostics, Estimate, Frame, KeypointDetection, Scene, SetupError, StepError, MAX_DETECTIONS,
+    CameraObservations, Diagnostics, Estimate, Frame, KeypointDetection, Scene, SetupError, StepError, MAX_DETECTIONS, MAX_LENGTH,
 };
 
 use crate::kinematics::{JointKind, Kinematics, Link};

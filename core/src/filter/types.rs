@@ -10,6 +10,14 @@ use crate::Real;
 /// The most detections of one kind one camera may report in a frame.
 pub const MAX_DETECTIONS: usize = 32;
 
+/// The largest length anywhere in a scene or a reading, in metres: every
+/// translation of the calibration and the mount, every link frame of a
+/// robot at zero readings, every feature position and radius, every
+/// prismatic reading. A kilometre is beyond any robot or camera, and keeps
+/// the products of a step finite in f32 (a translation of 1e38 m, finite in
+/// f32, made the estimate infinite: found by fuzzing the blob).
+pub const MAX_LENGTH: f64 = 1e3;
+
 /// What the tracker looks at: the robot, its features, the cameras and where
 /// they are mounted, and n_b (joints 1..n_b never appear in the images).
 #[derive(Debug, Clone, PartialEq)]
@@ -105,6 +113,8 @@ pub enum SetupError {
     TooManyReadings,
     /// The particle count is 0 or above the capacity `N`.
     ParticleCount,
+    /// A length in the named part of the scene exceeds [`MAX_LENGTH`].
+    TooLarge(&'static str),
 }
 
 /// Why a frame was refused. A refused frame leaves the tracker untouched.
@@ -142,6 +152,7 @@ impl core::fmt::Display for SetupError {
             Self::StateCapacity => write!(f, "the configuration tracks more joint errors than the tracker has room for"),
             Self::TooManyReadings => write!(f, "the robot has more readings than {}", super::MAX_READINGS),
             Self::ParticleCount => write!(f, "the particle count is 0 or above the tracker's capacity"),
+            Self::TooLarge(part) => write!(f, "{part}: a length beyond {MAX_LENGTH} m"),
         }
     }
 }
