@@ -35,8 +35,9 @@ for t in "${targets[@]}"; do
         cp -n fuzz/seeds/"$t"/* "fuzz/corpus/$t/"
     fi
     echo "== fuzz $t for ${seconds} s"
-    # -rss_limit_mb: a heap tracker of the largest count is far below it;
-    # -max_len: frames and headers of the samples are a few kilobytes.
+    # -rss_limit_mb: the targets keep their trackers small (at most 32
+    # particles); -max_len: frames and headers of the samples are a few
+    # kilobytes.
     set +e
     cargo +nightly fuzz run "${profile[@]}" --fuzz-dir fuzz "$t" "fuzz/corpus/$t" -- \
         -max_total_time="$seconds" -rss_limit_mb=4096 -max_len=65536 -print_final_stats=1 >"fuzz/$t.log" 2>&1
