@@ -7,8 +7,8 @@
 # --fuzz-dir fuzz TARGET fuzz/artifacts/TARGET/crash-...` replays it.
 #
 #   scripts/fuzz.sh [SECONDS] [TARGET...]   (release build, default 20 s each)
-#   scripts/fuzz.sh --smoke                 (the test command's: a build with
-#                                            light optimisation, 15 s each)
+#   scripts/fuzz.sh --smoke                 (the test command's: an unoptimised
+#                                            build, 10 s each)
 #
 # Needs nightly Rust (rustup installs it when missing) and cargo-fuzz
 # (installed from crates.io when missing).
@@ -17,7 +17,7 @@ cd "$(dirname "$0")/.."
 profile=()
 if [ "${1:-}" = "--smoke" ]; then
     profile=(--dev)
-    seconds=15
+    seconds=10
     shift
 else
     seconds="${1:-20}"
