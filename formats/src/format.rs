@@ -446,9 +446,8 @@ impl FrameDesc {
         let of = |x: &f64| T::of(*x);
         let pair = |p: &[f64; 2]| [T::of(p[0]), T::of(p[1])];
         let mut f = OwnedFrame::new(self.joints.iter().map(of), self.camera_joints.iter().map(of), Some(self.t))?;
-        let none = Vec::new();
         for c in 0..cameras {
-            let keypoints = self.keypoints.get(c).unwrap_or(&none).iter().map(|k| KeypointDetection {
+            let keypoints = self.keypoints.get(c).map_or(&[][..], |l| l).iter().map(|k| KeypointDetection {
                 id: k.id,
                 uv: [T::of(k.u), T::of(k.v)],
                 confidence: T::of(k.confidence),

@@ -444,8 +444,8 @@ fn replay_output_is_never_null_and_says_what_each_frame_did() {
 /// Lengths beyond `MAX_LENGTH` (1 km) are refused, naming their part: the
 /// fuzzer's blob with a camera-base translation of -1.96e38 m (finite in
 /// f32) set up a tracker whose estimate went infinite on the first frame
-/// (fuzz/seeds/blob/regression_translation_2e38.bin keeps that input in the
-/// fuzz corpus). A prismatic reading beyond it is outside any joint's range.
+/// (fuzz/seeds/blob/regression_translation_2e38.bin is that blob, its
+/// checksum sealed as the fuzz target seals it, kept in the fuzz corpus). A prismatic reading beyond it is outside any joint's range.
 #[test]
 fn lengths_beyond_a_kilometre_are_refused() {
     use lumped::filter::{SetupError, MAX_LENGTH};
@@ -459,13 +459,7 @@ fn lengths_beyond_a_kilometre_are_refused() {
     assert_eq!(r, Err(SetupError::TooLarge("camera_base_from_base")));
     // The same blob as the fuzzer's, decoded: refused at set-up too.
     let bytes = std::fs::read(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../fuzz/seeds/blob/regression_translation_2e38.bin")).unwrap();
-    let mut b = bytes.clone();
-    let n = b.len() - 4;
-    let len = b.len() as u32;
-    b[7..11].copy_from_slice(&len.to_le_bytes());
-    let crc = lumped::blob::checksum(&b[..n]);
-    b[n..].copy_from_slice(&crc.to_le_bytes());
-    let blob = [&bytes, &b].into_iter().find_map(|x| lumped::blob::Blob::parse_prefix(x).ok()).expect("the fuzzer's blob parses");
+    let blob = lumped::blob::Blob::parse(&bytes).expect("the fuzzer's blob parses");
     let r = Small::<f32>::with_particles(blob.scene().unwrap(), blob.config().unwrap(), 8, &mut rng).map(|_| ());
     assert_eq!(r, Err(SetupError::TooLarge("camera_base_from_base")));
     // A feature 2 km out, in f64.

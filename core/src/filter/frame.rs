@@ -141,6 +141,13 @@ pub(super) fn frame_slot(link: Link, n_b: usize, n: usize) -> Option<usize> {
     }
 }
 
+/// Whether a prismatic reading of `k` is beyond [`MAX_LENGTH`]: outside
+/// any joint's range, limits given or not.
+fn beyond_reach<T: Real, K: Kinematics<T>>(k: &K, readings: &[T]) -> bool {
+    let far = |(j, q): (usize, &T)| k.joint_kind(j) == JointKind::Prismatic && q.abs() > T::of(MAX_LENGTH);
+    readings.iter().take(k.joint_count()).enumerate().any(far)
+}
+
 impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// Validates a frame and filters its detections, or refuses it.
     pub fn prepare(&self, frame: &Frame<'_, T>) -> Result<FrameData<T>, StepError> {
@@ -167,19 +174,12 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             })
         };
         let arm_outside = match &scene.mount {
-            crate::lumped::Mount::OnArm(a) => outside(&|k| a.arm.reading_limits(k), frame.camera_joints),
-            crate::lumped::Mount::Stationary { .. } => false,
-        };
-        // A prismatic reading beyond `MAX_LENGTH` is outside any joint's range.
-        let far = |k: &dyn Fn(usize) -> bool, readings: &[T]| readings.iter().enumerate().any(|(j, q)| k(j) && q.abs() > T::of(MAX_LENGTH));
-        let prismatic = |j: usize| j < robot.joint_count() && robot.joint_kind(j) == crate::kinematics::JointKind::Prismatic;
-        let arm_far = match &scene.mount {
             crate::lumped::Mount::OnArm(a) => {
-                far(&|j| j < a.arm.joint_count() && a.arm.joint_kind(j) == crate::kinematics::JointKind::Prismatic, frame.camera_joints)
+                outside(&|k| a.arm.reading_limits(k), frame.camera_joints) || beyond_reach(&a.arm, frame.camera_joints)
             }
             crate::lumped::Mount::Stationary { .. } => false,
         };
-        if outside(&|k| robot.reading_limits(k), frame.joints) || arm_outside || far(&prismatic, frame.joints) || arm_far {
+        if outside(&|k| robot.reading_limits(k), frame.joints) || beyond_reach(robot, frame.joints) || arm_outside {
             return Err(StepError::OutsideLimits);
         }
         let cams = scene.rig.cameras();
