@@ -554,7 +554,9 @@ enum LumpedStatus lumped_tracker_new_with_robot_json(const char *robot_json,
 // tooltip offset and jaw are appended, as the dVRK does) and whose features,
 // cameras and mount come from `setup` (the rows and jaw of `setup->robot`
 // are ignored; its features are used). `tool_path` may be NULL. The
-// files' joint limits (`qmin`, `qmax`) reach the tracker. Keys the loader
+// files' joint limits (`qmin`, `qmax`) reach the tracker; a snake-like
+// tool takes 8 kinematic joint values (see
+// `lumped_tracker_new_with_dvrk_arm`). Keys the loader
 // does not know are skipped without a report here: use
 // `lumped_tracker_new_with_dvrk_arm`, which counts them.
 // `LUMPED_STATUS_PARSE` for a missing or malformed file.
@@ -574,8 +576,11 @@ enum LumpedStatus lumped_tracker_new_with_dvrk_files(const char *arm_path,
 // `AUTOMATIC` tool detection. `*out_skipped_keys` (may be NULL) receives
 // the number of keys in the files the loader neither uses nor knows as
 // control-only: anything but 0 deserves a look (`lumped dvrk` names them).
-// `LUMPED_STATUS_PARSE` for a missing or malformed file, an unknown tool
-// or a snake-like (5 mm) instrument.
+// A snake-like (5 mm) instrument's chain has 8 rows: its readings are the
+// dVRK's kinematic joint positions (`measured_js`: 8 values, then the
+// jaw), in which each wrist joint is already split in halves over two
+// rows. `LUMPED_STATUS_PARSE` for a missing or malformed file or an
+// unknown tool.
 enum LumpedStatus lumped_tracker_new_with_dvrk_arm(const char *share_dir,
                                                    const char *arm_config_path,
                                                    const char *tool,

@@ -9,9 +9,13 @@
 //! - Tool files: the tooltip as `tooltip_offset` (the dVRK's spelling since
 //!   2025) or `tooltip-offset` (older files); both at once must agree. A
 //!   `jaw` entry (with its own `qmin` / `qmax`) is the symmetric two-jaw
-//!   gripper. `snake-like` instruments (the 5 mm tools: 5 DH rows driven by 3
-//!   readings, halves of one reading on two rows) are refused with an error
-//!   naming the key: their rows are not one joint per reading.
+//!   gripper. `snake-like` instruments (the 5 mm tools) have 5 tool rows
+//!   where the others have 3: their chain has 8 rows, and the tracker's
+//!   readings are the dVRK's kinematic joint positions (`measured_js`, 8
+//!   values and the jaw), in which the two wrist actuators' joints are
+//!   already split in halves over rows 4 and 7, 5 and 6
+//!   ([`DvrkRobot::kinematic_readings`] splits them for a caller that has
+//!   the 6 actuator-side values).
 //! - An arm file and a tool file combine as the dVRK does it: the arm is cut
 //!   to its first [`ARM_ROWS`] rows and the tool's rows are appended.
 //! - Keys the dVRK uses for control only are read past on purpose (see
@@ -130,6 +134,8 @@ pub struct DvrkFile {
     /// Keys present that the loader neither uses nor knows as control-only,
     /// as paths (`DH.joints[2].foo`).
     pub skipped: Vec<String>,
+    /// `snake-like: true`: a 5 mm instrument (5 tool rows).
+    pub snake_like: bool,
 }
 
 /// A chain loaded from dVRK files, and what the loader did not read.
@@ -140,6 +146,47 @@ pub struct DvrkRobot<T: Real> {
     /// Keys the loader skipped, as `file: path` (empty for the dVRK's own
     /// files). Show them to the user: a key here may change the robot.
     pub skipped: Vec<String>,
+    /// The tool is snake-like (a 5 mm instrument): the chain has 8 rows and
+    /// takes the dVRK's 8 kinematic joint values (see
+    /// [`DvrkRobot::kinematic_readings`]).
+    pub snake_like: bool,
+}
+
+/// Tool rows of a snake-like instrument (roll, then two pairs of wrist
+/// rows), where other tools have [`TOOL_ROWS`].
+pub const SNAKE_TOOL_ROWS: usize = 5;
+
+/// Tool rows of the other instruments (roll, wrist pitch, wrist yaw).
+pub const TOOL_ROWS: usize = 3;
+
+impl<T: Real> DvrkRobot<T> {
+    /// The chain's readings from the joint values the dVRK's controller
+    /// works in (`pid/measured_js`: one per actuated joint, then the jaw).
+    ///
+    /// For most tools they are the same. A snake-like tool's chain has two
+    /// rows per wrist joint (its two bending disks), and the dVRK turns its
+    /// 6 joint values into 8 for the kinematics (`mtsIntuitiveResearchKitPSM
+    /// ::UpdateStateJointKinematics`): rows 4 and 7 take half of joint 4,
+    /// rows 5 and 6 half of joint 5. Its `measured_js` already carries the
+    /// 8; this is for a caller that has the 6. `None` if `joints` does not
+    /// have the count the tool needs (6 or 7 with the jaw for a snake-like
+    /// tool).
+    pub fn kinematic_readings(&self, joints: &[T]) -> Option<Vec<T>> {
+        use lumped::Kinematics;
+        let branches = self.chain.reading_count() - self.chain.joint_count();
+        if !self.snake_like {
+            return (joints.len() == self.chain.reading_count()).then(|| joints.to_vec());
+        }
+        if joints.len() != ARM_ROWS + TOOL_ROWS + branches {
+            return None;
+        }
+        let half = T::of(0.5);
+        let (a, b) = (joints[4] * half, joints[5] * half);
+        let mut out = joints[..4].to_vec();
+        out.extend([a, b, b, a]);
+        out.extend_from_slice(&joints[6..]);
+        Some(out)
+    }
 }
 
 /// Records the keys of `obj` outside `used` and [`CONTROL_ONLY`].
@@ -196,13 +243,10 @@ fn rigid_rows(v: &Value, name: &str, field: &str) -> Result<[[f64; 4]; 4], Forma
 pub fn parse(text: &str, name: &str) -> Result<DvrkFile, FormatError> {
     let clean = strip_comments(text);
     let v: Value = serde_json::from_str(&clean).map_err(|e| err(name, "", format!("not JSON after removing comments: {e}")))?;
-    if v.get("snake-like").and_then(Value::as_bool) == Some(true) {
-        return Err(err(
-            name,
-            "snake-like",
-            "snake-like instruments (5 DH rows from 3 wrist readings, as the 5 mm tools) are not supported: their rows are not one joint per reading",
-        ));
-    }
+    let snake_like = match v.get("snake-like") {
+        None => false,
+        Some(x) => x.as_bool().ok_or_else(|| err(name, "snake-like", "not true or false"))?,
+    };
     let mut skipped = Vec::new();
     skip_unknown(&v, "", &["DH", "jaw", "tooltip_offset", "tooltip-offset", "snake-like"], &mut skipped);
     let dh = v.get("DH").ok_or_else(|| err(name, "DH", "missing"))?;
@@ -274,7 +318,7 @@ pub fn parse(text: &str, name: &str) -> Result<DvrkFile, FormatError> {
             Some(limits(j, name, &|f: &str| format!("jaw.{f}"))?)
         }
     };
-    Ok(DvrkFile { rows: out, limits: row_limits, tooltip_offset, jaw, skipped })
+    Ok(DvrkFile { rows: out, limits: row_limits, tooltip_offset, jaw, skipped, snake_like })
 }
 
 /// A chain from an arm file alone, or an arm and a tool (the arm cut to
@@ -285,6 +329,12 @@ pub fn chain<T: Real>(arm: &DvrkFile, tool: Option<&DvrkFile>) -> Result<DhChain
     let mut offset = arm.tooltip_offset;
     let mut jaw = arm.jaw;
     if let Some(t) = tool {
+        // As the dVRK (`ConfigureTool`): 3 tool rows, 5 for a snake-like one.
+        let want = if t.snake_like { SNAKE_TOOL_ROWS } else { TOOL_ROWS };
+        if t.rows.len() != want {
+            let kind = if t.snake_like { "a snake-like tool" } else { "a tool (5 for a snake-like one)" };
+            return Err(err("tool file", "DH.joints", format!("{} rows where {kind} has {want}", t.rows.len())));
+        }
         rows.truncate(ARM_ROWS);
         lims.truncate(ARM_ROWS);
         rows.extend(t.rows.iter().copied());
@@ -336,7 +386,8 @@ pub fn load_robot<T: Real>(arm: &Path, tool: Option<&Path>) -> Result<DvrkRobot<
     if let (Some(p), Some(t)) = (tool, &t) {
         skipped.extend(named(p, t));
     }
-    Ok(DvrkRobot { chain: chain(&a, t.as_ref())?, skipped })
+    let snake_like = t.as_ref().map_or(a.snake_like, |t| t.snake_like);
+    Ok(DvrkRobot { chain: chain(&a, t.as_ref())?, skipped, snake_like })
 }
 
 /// [`load_robot`]'s chain alone (skipped keys dropped).
@@ -375,7 +426,15 @@ impl ToolName {
                 (&s[..open], v)
             }
         };
-        let (name, model) = name_model.split_once(':').ok_or_else(|| format!("{s:?}: expected NAME:MODEL"))?;
+        let (name, model) = name_model.split_once(':').ok_or_else(|| {
+            // The dVRK's own files have written `NAME_MODEL` (a tool file's
+            // stem), which its tool list does not find either.
+            let hint = match name_model.rsplit_once('_') {
+                Some((n, m)) if !n.is_empty() && !m.is_empty() && m.bytes().all(|b| b.is_ascii_digit()) => format!(" ({n}:{m}?)"),
+                _ => String::new(),
+            };
+            format!("{s:?}: expected NAME:MODEL{hint}")
+        })?;
         if model.is_empty() {
             return Err(format!("{s:?}: no model number"));
         }
@@ -495,12 +554,13 @@ pub fn load_arm<T: Real>(share: &Path, arm_config: &Path, tool: Option<&str>) ->
             Some(f)
         }
     };
+    let snake_like = tool_file.as_ref().map_or(arm.snake_like, |t| t.snake_like);
     let mut chain = chain(&arm, tool_file.as_ref())?;
     if let Some(kind) = v.get("endoscope").and_then(Value::as_str) {
         let tip = endoscope_tip(kind).ok_or_else(|| err(&name, "endoscope", format!("{kind:?}: not a dVRK endoscope type")))?;
         chain = chain.with_end_effector(crate::format::pose(&tip, 0, "endoscope")?);
     }
-    Ok(DvrkRobot { chain, skipped })
+    Ok(DvrkRobot { chain, skipped, snake_like })
 }
 
 /// The share folder of an arm configuration file in the dVRK's layout

@@ -170,10 +170,153 @@ fn ecm_configuration_with_an_angled_endoscope() {
     assert!(max_diff(&r.chain.end_effector_pose(0, &q).to_homogeneous(), &(last * tip)) < 1e-12);
 }
 
+/// A snake-like (5 mm) instrument as the dVRK builds it, by hand: the PSM's
+/// first 3 rows, the tool's 5 (roll, two bending disks of two rows), the
+/// joint values split as the dVRK's `UpdateStateJointKinematics` does
+/// (rows 4 and 7 take half of joint 4, rows 5 and 6 half of joint 5), then
+/// the tooltip with its 0.7071 entries as the exact 1/sqrt(2).
+fn snake_by_hand(q: &[f64]) -> lumped::nalgebra::Matrix4<f64> {
+    use std::f64::consts::FRAC_PI_2 as H;
+    let rows = [
+        (H, 0.0, H, 0.0, false),
+        (-H, 0.0, -H, 0.0, false),
+        (H, 0.0, -0.4318, 0.0, true),
+        (0.0, 0.0, 0.0, 0.4024, false),
+        (-H, 0.0, -H, 0.0, false),
+        (-H, 0.0034, 0.0, 0.0, false),
+        (0.0, 0.0034, 0.0, 0.0, false),
+        (H, 0.0034, H, 0.0, false),
+    ];
+    let values = [q[0], q[1], q[2], q[3], q[4] / 2.0, q[5] / 2.0, q[5] / 2.0, q[4] / 2.0];
+    let mut m = lumped::nalgebra::Matrix4::<f64>::identity();
+    for ((alpha, a, offset, d, prismatic), q) in rows.into_iter().zip(values) {
+        m *= if prismatic { craig(alpha, a, 0.0, d + offset + q) } else { craig(alpha, a, offset + q, d) };
+    }
+    let s = 0.5f64.sqrt();
+    m * lumped::nalgebra::Matrix4::new(s, s, 0.0, 0.0, 0.0, 0.0, -1.0, -0.0171, -s, s, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// A snake-like tool loads as 8 rows and the jaw; its readings are the
+/// dVRK's 8 kinematic joint values, which `kinematic_readings` makes from
+/// the 6 joint values as the dVRK does; the end effector matches the
+/// construction by hand. A tool file with the wrong number of rows for its
+/// kind is refused, as the dVRK refuses it.
 #[test]
-fn snake_like_instruments_are_refused_by_name() {
-    let e = dvrk::load_arm::<f64>(&share(), &share().join("arm/PSM_MANUAL.json"), Some("NEEDLE_DRIVER:400117")).unwrap_err();
-    assert_eq!(e.field, "snake-like");
+fn snake_like_instruments_have_eight_rows_from_six_joints() {
+    let r = dvrk::load_arm::<f64>(&share(), &share().join("arm/PSM_MANUAL.json"), Some("NEEDLE_DRIVER:400117")).unwrap();
+    assert!(r.snake_like && r.skipped.is_empty(), "{:?}", r.skipped);
+    assert_eq!((r.chain.joint_count(), r.chain.reading_count()), (8, 9));
+    for q in qs().into_iter().chain([[0.3, 0.2, 0.12, -1.0, 0.7, -0.6, 0.4]]) {
+        let kin = r.kinematic_readings(&q).unwrap();
+        assert_eq!(kin.len(), 9);
+        assert_eq!(kin[8], q[6], "the jaw stays the last reading");
+        let got = r.chain.end_effector_pose(0, &kin).to_homogeneous();
+        let want = snake_by_hand(&q);
+        assert!(max_diff(&got, &want) < 1e-9, "{q:?}: {got} vs {want}");
+    }
+    assert_eq!(r.kinematic_readings(&[0.0; 9]), None, "the 8 kinematic values are not joint values");
+    assert_eq!(r.chain.reading_limits(4), Some((-0.3926991, 0.3926991)), "a wrist row's limits are half a joint's");
+    // Another tool: the readings are its joint values as they are.
+    let lnd = dvrk::load_arm::<f64>(&share(), &share().join("arm/PSM_LARGE_NEEDLE_DRIVER_400006.json"), None).unwrap();
+    assert!(!lnd.snake_like);
+    assert_eq!(lnd.kinematic_readings(&qs()[1]).as_deref(), Some(&qs()[1][..]));
+    // Row counts as the dVRK checks them.
+    let text = std::fs::read_to_string(share().join("tool/NEEDLE_DRIVER_400117.json")).unwrap();
+    let arm = dvrk::parse(&std::fs::read_to_string(share().join("kinematic/PSM.json")).unwrap(), "PSM.json").unwrap();
+    let not_snake = dvrk::parse(&text.replacen("\"snake-like\" : true", "\"snake-like\" : false", 1), "t.json").unwrap();
+    assert_eq!(dvrk::chain::<f64>(&arm, Some(&not_snake)).unwrap_err().field, "DH.joints");
+    let lnd_text = std::fs::read_to_string(share().join("tool/LARGE_NEEDLE_DRIVER_400006.json")).unwrap();
+    let three_rows_snake = dvrk::parse(&lnd_text.replacen("{", "{ \"snake-like\": true,", 1), "t.json").unwrap();
+    assert_eq!(dvrk::chain::<f64>(&arm, Some(&three_rows_snake)).unwrap_err().field, "DH.joints");
+    assert_eq!(dvrk::parse(&text.replacen("\"snake-like\" : true", "\"snake-like\" : 1", 1), "t.json").unwrap_err().field, "snake-like");
+}
+
+/// A snake-like instrument is tracked: a scene of its own (markers on the
+/// shaft, on both bending disks and the jaws; the sample's stereo camera),
+/// readings in the dVRK's 8 kinematic values with biased wrist joints and a
+/// mis-calibrated camera, detections projected by hand from the truth. With
+/// Lumped Error + Observable Joints the corrected end effector ends far
+/// closer to the truth than calibration only.
+#[test]
+fn a_snake_like_instrument_is_tracked() {
+    use lumped::features::{PointFeature, ToolModel};
+    use lumped::filter::{CameraObservations, Frame};
+    use lumped::nalgebra::{Point3, Translation3, UnitQuaternion, Vector3};
+    use lumped::{Config, Mode, Pose, Tracker};
+    use rand_core::SeedableRng;
+    let r = dvrk::load_arm::<f64>(&share(), &share().join("arm/PSM_MANUAL.json"), Some("NEEDLE_DRIVER:400117")).unwrap();
+    let seq = lumped_tests::sequence("psm_stationary_seed1");
+    let mut scene = seq.scene::<f64>().unwrap();
+    let lumped::Mount::Stationary { camera_from_base: nominal } = scene.mount else { panic!("a stationary sample") };
+    let mut model = ToolModel::default();
+    let points = [
+        (Link::Frame(4), [0.0025, 0.0, -0.004]),
+        (Link::Frame(4), [-0.0025, 0.0, -0.008]),
+        (Link::Frame(4), [0.0, 0.0025, -0.012]),
+        (Link::Frame(6), [0.0025, 0.0, 0.0015]),
+        (Link::Frame(8), [0.0, 0.0025, 0.0015]),
+        (Link::JAW_LEFT, [0.0, 0.007, 0.001]),
+        (Link::JAW_RIGHT, [0.0, 0.007, -0.001]),
+    ];
+    for (link, p) in points {
+        model.add_point(PointFeature { link, position: Vector3::from(p) }).unwrap();
+    }
+    scene.robot = r.chain.clone();
+    scene.model = model.clone();
+    scene.n_b = 4;
+    // The camera is 4 mm and 1.5 degrees off its calibration.
+    let off = Pose::from_parts(Translation3::new(0.003, -0.002, 0.002), UnitQuaternion::from_euler_angles(0.015, -0.015, 0.01));
+    let camera_from_base = nominal * off;
+    // Joint values: the sample's, the wrist kept inside the 5 mm tool's
+    // range; the truth has biased wrist joints and jaw, and an arm whose
+    // yaw and insertion are off (absorbed by the Lumped Error).
+    let bias = [0.01, 0.0, 0.002, 0.0, 0.04, -0.03, 0.05];
+    let clamp = |q: &[f64]| -> Vec<f64> { q.iter().enumerate().map(|(k, x)| if (4..6).contains(&k) { x.clamp(-0.65, 0.65) } else { *x }).collect() };
+    let cams = scene.rig.cameras().to_vec();
+    let mut config = Config::paper_dvrk(Mode::LumpedJoints);
+    let list = |v: &[f64]| v.iter().copied().collect();
+    config.joint_init_halfwidth = list(&[0.004, 0.004, 0.002, 0.004, 0.03, 0.03, 0.03, 0.03, 0.06]);
+    config.joint_walk_std = list(&[0.0025, 0.0025, 0.001, 0.0025, 0.0015, 0.0015, 0.0015, 0.0015, 0.005]);
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+    let mut t = Box::new(Tracker::<f64, lumped::DhChain<f64>, 600, 8>::with_particles(scene, config, 600, &mut rng).unwrap());
+    let (mut tracked, mut calibrated) = (Vec::new(), Vec::new());
+    let mut seen = 0;
+    for f in seq.frames.iter().take(80) {
+        let q = clamp(&f.joints);
+        let truth_q: Vec<f64> = q.iter().zip(bias).map(|(a, b)| a + b).collect();
+        let (kin, truth) = (r.kinematic_readings(&q).unwrap(), r.kinematic_readings(&truth_q).unwrap());
+        // Each camera's detections, projected by hand (pinhole) from the truth.
+        let dets: Vec<Vec<[f64; 2]>> = cams
+            .iter()
+            .map(|c| {
+                let k = &c.intrinsics;
+                model
+                    .points
+                    .iter()
+                    .filter_map(|p| {
+                        let x = c.camera_from_rig * camera_from_base * r.chain.link_pose(0, p.link, &truth)? * Point3::from(p.position);
+                        let uv = [k.fx * x.x / x.z + k.cx, k.fy * x.y / x.z + k.cy];
+                        (x.z > 0.0 && (0.0..k.width).contains(&uv[0]) && (0.0..k.height).contains(&uv[1])).then_some(uv)
+                    })
+                    .collect()
+            })
+            .collect();
+        seen += dets.iter().map(Vec::len).sum::<usize>();
+        let obs: Vec<CameraObservations<f64>> = dets.iter().map(|d| CameraObservations { points: d, ..Default::default() }).collect();
+        t.step(&Frame { joints: &kin, camera_joints: &[], cameras: &obs, time: None }, &mut rng).unwrap();
+        let want = camera_from_base * r.chain.end_effector_pose(0, &truth);
+        let dist = |p: &Pose<f64>| (p.translation.vector - want.translation.vector).norm();
+        tracked.push(dist(&t.camera_from_end_effector().unwrap()));
+        calibrated.push(dist(&(nominal * r.chain.end_effector_pose(0, &kin))));
+    }
+    assert!(seen > 80 * 7, "the camera sees the tool: {seen} detections over 80 frames, 2 cameras");
+    let median = |x: &[f64]| {
+        let mut v = x[60..].to_vec();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (got, before) = (median(&tracked), median(&calibrated));
+    assert!(got < 0.25 * before && got < 1.5e-3, "end effector {:.2} mm tracked, {:.2} mm calibration only", got * 1e3, before * 1e3);
 }
 
 /// A key that is not the dVRK's is reported, never dropped silently; both
@@ -230,4 +373,41 @@ fn custom_tool_index() {
     assert!(max_diff(&r.chain.end_effector_pose(0, &q[..6]).to_homogeneous(), &psm_by_hand(&q, 0.4162, ISI_TIP)) < 1e-12);
     let lnd = dvrk::load_arm::<f64>(&share(), &arm, Some("LARGE_NEEDLE_DRIVER:400006")).unwrap();
     assert_eq!(lnd.chain.reading_count(), 7);
+}
+
+/// `replay` with the tool's kinematics from dVRK files: the fixture's PSM
+/// with the large needle driver has the sample's DH rows, so the particles
+/// and the Lumped Error are the same bit for bit, and the end effector
+/// differs by the dVRK's tooltip rotation alone (the sample's description
+/// has the tooltip's translation without its rotation). A robot that takes
+/// another number of readings is refused, naming `robot`.
+#[test]
+fn replay_takes_the_robot_from_dvrk_files() {
+    use lumped_tools::replay::{replay, replay_stream_with_robot, Options};
+    let seq = lumped_tests::sequence("psm_stationary_seed1");
+    let seq = lumped_tools::format::Sequence { frames: seq.frames[..30].to_vec(), ..seq };
+    let opts = Options { mode: lumped::Mode::LumpedJoints, particles: Some(200), seed: 4, ..Default::default() };
+    let plain = replay(&seq, opts).unwrap();
+    let lnd = dvrk::load_arm::<f64>(&share(), &share().join("arm/PSM_LARGE_NEEDLE_DRIVER_400006.json"), None).unwrap();
+    let mut with = Vec::new();
+    let mut frames = seq.frames.iter().cloned().map(Ok);
+    replay_stream_with_robot(&seq.header, Some(&lnd.chain), &mut frames, opts, &mut |r| {
+        assert!(r.refused.is_none(), "frame {}: {:?}", r.index, r.refused);
+        with.push(r.estimate);
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(with.len(), plain.estimates.len());
+    let tip = lumped::nalgebra::Matrix3::from_fn(|i, j| ISI_TIP[i][j]);
+    for (a, b) in plain.estimates.iter().zip(&with) {
+        assert_eq!(a.lumped, b.lumped);
+        let (pa, pb) = (lumped_tests::rows(&a.camera_from_end_effector), lumped_tests::rows(&b.camera_from_end_effector));
+        assert!((pa.translation.vector - pb.translation.vector).norm() < 1e-12);
+        let relative = pa.rotation.to_rotation_matrix().matrix().transpose() * pb.rotation.to_rotation_matrix().matrix();
+        assert!((relative - tip).abs().max() < 1e-9, "{relative}");
+    }
+    let no_jaw = dvrk::load_arm::<f64>(&share(), &share().join("arm/PSM_MANUAL.json"), Some("OLD_NEEDLE_DRIVER:400199")).unwrap();
+    let mut frames = seq.frames.iter().cloned().map(Ok);
+    let e = replay_stream_with_robot(&seq.header, Some(&no_jaw.chain), &mut frames, opts, &mut |_| Ok(())).unwrap_err();
+    assert!(matches!(&e, lumped_tools::replay::ReplayError::Format(f) if f.field == "robot"), "{e}");
 }

@@ -7,7 +7,7 @@ use clap::{Args, CommandFactory, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use lumped::Mode;
 use lumped_tools::format::{Sequence, SequenceReader};
-use lumped_tools::replay::{replay_stream, Options, ReplayError, MAX_PARTICLES};
+use lumped_tools::replay::{replay_stream_with_robot, Options, ReplayError, MAX_PARTICLES};
 use lumped_tools::sim::Scenario;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -110,6 +110,17 @@ struct ReplayArgs {
     /// Threads per step (the estimates do not depend on it).
     #[arg(long, default_value = "1", value_parser = threads)]
     threads: usize,
+    /// The tool's kinematics (and joint limits) from a dVRK arm
+    /// configuration file (share/arm/*.json) instead of the header's robot;
+    /// the header's features, cameras and settings stay.
+    #[arg(long, value_name = "ARM_CONFIG")]
+    dvrk_arm: Option<PathBuf>,
+    /// With --dvrk-arm: the tool, NAME:MODEL[version], instead of the file's `tool`.
+    #[arg(long, requires = "dvrk_arm")]
+    dvrk_tool: Option<String>,
+    /// With --dvrk-arm: the share folder (default: the configuration's folder's parent).
+    #[arg(long, requires = "dvrk_arm")]
+    dvrk_share: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -236,6 +247,19 @@ fn progress_bar(quiet: bool, total: usize, unit: &str) -> ProgressBar {
 fn cmd_replay(a: ReplayArgs, quiet: bool) -> Result<(), String> {
     let path = a.sequence.display().to_string();
     let opts = Options { mode: a.mode.into(), particles: a.particles, seed: a.seed, single_precision: a.single_precision, threads: a.threads };
+    let robot = match &a.dvrk_arm {
+        None => None,
+        Some(arm) => {
+            let share = a.dvrk_share.clone().unwrap_or_else(|| lumped_tools::dvrk::share_of(arm));
+            let r = lumped_tools::dvrk::load_arm::<f64>(&share, arm, a.dvrk_tool.as_deref()).map_err(|e| e.to_string())?;
+            if !quiet {
+                for k in &r.skipped {
+                    eprintln!("skipped key {k}");
+                }
+            }
+            Some(r.chain)
+        }
+    };
     let open = || SequenceReader::open(&a.sequence).map_err(|e| format!("{path}: {e}"));
     for frame in open()? {
         frame.map_err(|e| format!("{path}: {e}"))?;
@@ -252,7 +276,7 @@ fn cmd_replay(a: ReplayArgs, quiet: bool) -> Result<(), String> {
     });
     let stdout = std::io::stdout();
     let mut w = std::io::BufWriter::new(stdout.lock());
-    let result = replay_stream(&header, &mut frames, opts, &mut |r| {
+    let result = replay_stream_with_robot(&header, robot.as_ref(), &mut frames, opts, &mut |r| {
         if let (Some(e), false) = (r.refused, quiet) {
             let line = lines.borrow().get(r.index).copied().unwrap_or(r.index + 2);
             eprintln!("{path}: line {line}: frame refused: {e}; estimate carried over");

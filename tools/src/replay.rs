@@ -123,12 +123,34 @@ pub fn replay_stream(
     opts: Options,
     sink: &mut dyn FnMut(FrameResult) -> std::io::Result<()>,
 ) -> Result<(), ReplayError> {
+    replay_stream_with_robot(header, None, frames, opts, sink)
+}
+
+/// [`replay_stream`] with the header's kinematics replaced by `robot` (the
+/// features, cameras and settings stay the header's): a chain loaded from
+/// the robot's own files (`lumped_formats::dvrk`), with their joint
+/// limits. It must take as many readings as the header's robot, and the
+/// header's features must sit on links it has.
+pub fn replay_stream_with_robot(
+    header: &Header,
+    robot: Option<&DhChain<f64>>,
+    frames: &mut dyn Iterator<Item = Result<FrameDesc, FormatError>>,
+    opts: Options,
+    sink: &mut dyn FnMut(FrameResult) -> std::io::Result<()>,
+) -> Result<(), ReplayError> {
     let seq = Sequence::of_header(header.clone());
+    if let Some(r) = robot {
+        let want = header.robot.reading_count();
+        if r.reading_count() != want {
+            let message = format!("the given robot takes {} readings, the sequence's frames carry {want}", r.reading_count());
+            return Err(ReplayError::Format(FormatError { line: 1, field: "robot".into(), message }));
+        }
+    }
     match opts.particles.unwrap_or_else(|| seq.suggested_particles()) {
         0 => Err(ReplayError::Setup(lumped::filter::SetupError::ParticleCount)),
         n if n > MAX_PARTICLES => Err(ReplayError::TooManyParticles(n)),
-        n if opts.single_precision => run::<f32>(&seq, frames, opts, n, sink),
-        n => run::<f64>(&seq, frames, opts, n, sink),
+        n if opts.single_precision => run::<f32>(&seq, robot, frames, opts, n, sink),
+        n => run::<f64>(&seq, robot, frames, opts, n, sink),
     }
 }
 
@@ -153,19 +175,24 @@ fn calibration_rows(scene: &lumped::Scene<f64, DhChain<f64>>, f: &FrameDesc) -> 
 
 fn run<T: Real + Default>(
     seq: &Sequence,
+    robot: Option<&DhChain<f64>>,
     frames: &mut dyn Iterator<Item = Result<FrameDesc, FormatError>>,
     opts: Options,
     n: usize,
     sink: &mut dyn FnMut(FrameResult) -> std::io::Result<()>,
 ) -> Result<(), ReplayError> {
-    let scene = seq.scene::<T>()?;
+    let mut scene = seq.scene::<T>()?;
+    let mut scene64 = seq.scene::<f64>()?;
+    if let Some(r) = robot {
+        scene.robot = r.cast();
+        scene64.robot = r.clone();
+    }
     let mut config = seq.config::<T>(opts.mode)?;
     config.threads = opts.threads;
     let cameras = seq.header.cameras.len();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(opts.seed);
     let mut tracker =
         HeapTracker::<T, DhChain<T>, HOST_STATE>::on_heap(scene, config, n, &mut rng).map_err(ReplayError::Setup)?;
-    let scene64 = seq.scene::<f64>()?;
     // Equal weights before the first frame.
     let mut ess = n as f64;
     for (i, f) in frames.enumerate() {

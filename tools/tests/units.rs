@@ -33,6 +33,9 @@ fn tool_names_as_the_dvrk_writes_them() {
     assert_eq!(ToolName::parse("X:1[..]").unwrap().version, None);
     assert!(ToolName::parse("X:1[3").is_err());
     assert!(ToolName::parse("LARGE_NEEDLE_DRIVER").is_err());
+    // A tool file's stem, as one of the dVRK's own arm files writes it (its
+    // tool list does not find it either): refused, with the name it meant.
+    assert!(ToolName::parse("5MM_NEEDLE_DRIVER_400117").unwrap_err().contains("(5MM_NEEDLE_DRIVER:400117?)"));
 }
 
 #[test]

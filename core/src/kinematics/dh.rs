@@ -152,6 +152,22 @@ impl<T: Real, const J: usize> DhChain<T, J> {
         self.symmetric_jaw
     }
 
+    /// The same chain in another precision (each value rounded once, from
+    /// its f64 value): a robot loaded once serves f32 and f64 trackers.
+    pub fn cast<U: Real>(&self) -> DhChain<U, J> {
+        let c = |x: T| U::of(x.to_f64());
+        let row = |r: &DhJoint<T>| DhJoint { kind: r.kind, alpha: c(r.alpha), a: c(r.a), theta: c(r.theta), d: c(r.d), offset: c(r.offset) };
+        let (t, q) = (&self.end_effector.translation.vector, self.end_effector.rotation.quaternion());
+        let rotation = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(c(q.w), c(q.i), c(q.j), c(q.k)));
+        DhChain {
+            joints: self.joints.iter().map(row).collect(),
+            limits: self.limits.iter().map(|&(lo, hi)| (c(lo), c(hi))).collect(),
+            symmetric_jaw: self.symmetric_jaw,
+            jaw_limits: (c(self.jaw_limits.0), c(self.jaw_limits.1)),
+            end_effector: Pose::from_parts(Translation3::new(c(t.x), c(t.y), c(t.z)), rotation),
+        }
+    }
+
     /// Keeps the first `n` rows (the dVRK loader cuts the arm before appending a tool).
     pub fn truncate(&mut self, n: usize) {
         self.joints.truncate(n);
