@@ -215,7 +215,9 @@ fn snake_like_instruments_have_eight_rows_from_six_joints() {
         assert!(max_diff(&got, &want) < 1e-9, "{q:?}: {got} vs {want}");
     }
     assert_eq!(r.kinematic_readings(&[0.0; 9]), None, "the 8 kinematic values are not joint values");
-    assert_eq!(r.chain.reading_limits(4), Some((-0.3926991, 0.3926991)), "a wrist row's limits are half a joint's");
+    // A wrist row's limits are half a joint's: 22.5 degrees.
+    let (lo, hi) = r.chain.reading_limits(4).unwrap();
+    assert!(lo == -hi && (hi - std::f64::consts::FRAC_PI_8).abs() < 1e-7, "{lo} {hi}");
     // Another tool: the readings are its joint values as they are.
     let lnd = dvrk::load_arm::<f64>(&share(), &share().join("arm/PSM_LARGE_NEEDLE_DRIVER_400006.json"), None).unwrap();
     assert!(!lnd.snake_like);
