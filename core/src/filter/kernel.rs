@@ -501,8 +501,13 @@ fn associate<T: Real, D, P>(
     // Pairs under the gate in any lane: cost, hit (1 or 0 per lane), indexes.
     let mut hits: heapless::Vec<(V<T>, V<T>, u8, u8), GATED> = heapless::Vec::new();
     let mut overflow = false;
-    let mut per_det = [zero; crate::filter::MAX_DETECTIONS];
-    let mut per_model = [zero; MAX_PAIRS];
+    // Pairs per detection and per model feature, per lane (for the conflict
+    // test): only as many entries as there are, zeroed (the full arrays
+    // were 1.5 KiB of memset per call at f64).
+    let mut per_det: heapless::Vec<V<T>, { crate::filter::MAX_DETECTIONS }> = heapless::Vec::new();
+    let mut per_model: heapless::Vec<V<T>, MAX_PAIRS> = heapless::Vec::new();
+    per_det.extend(core::iter::repeat_n(zero, detections.len().min(crate::filter::MAX_DETECTIONS)));
+    per_model.extend(core::iter::repeat_n(zero, projected.len().min(MAX_PAIRS)));
     for ((k, det), dn) in detections.iter().enumerate().zip(per_det.iter_mut()) {
         for ((i, p), mn) in projected.iter().enumerate().zip(per_model.iter_mut()) {
             if !reach(det, i) {
@@ -518,23 +523,18 @@ fn associate<T: Real, D, P>(
             }
         }
     }
-    let mut conflict = Mask::splat(overflow);
-    for x in per_det.iter().take(detections.len()).chain(per_model.iter().take(projected.len())) {
-        conflict = or(conflict, one.lt(*x));
+    // Most pairs per detection or per model feature, per lane: a lane with
+    // more than one has a conflict.
+    let mut most = splat(T::of(if overflow { 2.0 } else { 0.0 }));
+    for x in per_det.iter().chain(per_model.iter()) {
+        most = most.max(*x);
     }
+    let conflict = one.lt(most);
     // No conflict: every gated pair is associated.
-    let mut cmin = gate_v;
-    for (c, h, _, _) in hits.iter() {
-        cmin = V::select(zero.lt(*h), c.min(cmin), cmin);
-    }
     let mut matched = zero;
-    let mut sum = zero;
-    for (c, h, _, _) in hits.iter() {
+    for (_, h, _, _) in hits.iter() {
         matched += *h;
-        sum += V::select(zero.lt(*h), (cmin - *c).exp(), zero);
     }
-    // ln( (n - |A|) e^{-C_max} + sum_A e^{-C} ), relative to the smallest cost.
-    let n_model = T::of(projected.len() as f64);
     let mut ll = if product {
         // Independent detections: each associated pair credits its margin
         // under the gate (`-sum_k min(C_k, C_max)` up to a constant).
@@ -544,6 +544,16 @@ fn associate<T: Real, D, P>(
         }
         credit
     } else {
+        let mut cmin = gate_v;
+        for (c, h, _, _) in hits.iter() {
+            cmin = V::select(zero.lt(*h), c.min(cmin), cmin);
+        }
+        let mut sum = zero;
+        for (c, h, _, _) in hits.iter() {
+            sum += V::select(zero.lt(*h), (cmin - *c).exp(), zero);
+        }
+        // ln( (n - |A|) e^{-C_max} + sum_A e^{-C} ), relative to the smallest cost.
+        let n_model = T::of(projected.len() as f64);
         (sum + (splat(n_model) - matched).max(zero) * (cmin - gate_v).exp()).ln() - cmin
     };
     for l in 0..L {
