@@ -82,7 +82,7 @@ impl<T: FastMath> LaneMath for V<T> {
 }
 
 macro_rules! fast_math {
-    ($t:ty, $bits:ty, $mant:expr, $bias:expr, $lo:expr, $hi:expr, $pio2:expr, $exp_terms:expr, $log_terms:expr, $trig_terms:expr, $atan_halvings:expr, $atan_terms:expr) => {
+    ($t:ty, $bits:ty, $mant:expr, $bias:expr, $lo:expr, $hi:expr, $pio2:expr, $exp_terms:expr, $log_poly:expr, $sin_poly:expr, $cos_poly:expr, $atan_poly:expr) => {
         impl FastMath for $t {
             #[inline(always)]
             fn lane_exp(this: V<$t>) -> V<$t> {
@@ -122,20 +122,12 @@ macro_rules! fast_math {
 
             #[inline(always)]
             fn lane_ln(this: V<$t>) -> V<$t> {
-                // x = 2^e m, m in [sqrt(1/2), sqrt(2)); ln m = 2 atanh(s),
-                // s = (m - 1) / (m + 1), |s| <= 0.172, by its series.
+                // x = 2^e m, m in [sqrt(1/2), sqrt(2)); ln m = 2 atanh(s) =
+                // 2 s (1 + w P(w)), s = (m - 1) / (m + 1), w = s^2 <= 0.0295,
+                // P a near-minimax polynomial.
                 const MANT_MASK: $bits = (1 << $mant) - 1;
                 const ONE_BITS: $bits = ($bias as $bits) << $mant;
                 const MAGIC: $t = 1.5 * ((1u64 << $mant) as $t);
-                const C: [$t; $log_terms + 1] = {
-                    let mut c = [0.0; $log_terms + 1];
-                    let mut k = 1;
-                    while k <= $log_terms {
-                        c[k] = 1.0 / (2 * k + 1) as $t;
-                        k += 1;
-                    }
-                    c
-                };
                 let (mut m, mut e) = (this, this);
                 for l in 0..L {
                     let b = this.0[l].to_bits();
@@ -148,46 +140,25 @@ macro_rules! fast_math {
                 let m = V::select(big, m * 0.5, m);
                 let e = V::select(big, e + 1.0, e) - (MAGIC + $bias as $t);
                 let s = (m - 1.0) / (m + 1.0);
-                let s2 = s * s;
-                let mut p = splat(0.0);
-                let mut k = $log_terms;
-                while k > 0 {
-                    p = p * s2 + C[k];
-                    k -= 1;
-                }
-                let ln_m = s * 2.0 * (p * s2 + 1.0);
+                let w = s * s;
+                let ln_m = s * 2.0 * (w * estrin(&$log_poly, w) + 1.0);
                 e * (core::f64::consts::LN_2 as $t) + ln_m
             }
 
             #[inline(always)]
             fn lane_sin_cos(this: V<$t>) -> (V<$t>, V<$t>) {
                 // r = x - j pi/2 with pi/2 in three parts (Cody-Waite), then
-                // Taylor series on |r| <= pi/4 and the quadrant j mod 4.
+                // on |r| <= pi/4, z = r^2: sin r = r + r z S(z), cos r = 1 -
+                // z/2 + z^2 C(z), S and C near-minimax polynomials; and the
+                // quadrant j mod 4.
                 const MAGIC: $t = 1.5 * ((1u64 << $mant) as $t);
                 const P: [$t; 3] = $pio2;
-                // (-1)^k / (2k+1)! and (-1)^k / (2k)!, at compile time.
-                const CS: [($t, $t); $trig_terms + 1] = {
-                    let mut c = [(1.0, 1.0); $trig_terms + 1];
-                    let mut k = 1;
-                    while k <= $trig_terms {
-                        let (s, c2) = c[k - 1];
-                        c[k] = (-s / ((2 * k) * (2 * k + 1)) as $t, -c2 / ((2 * k - 1) * (2 * k)) as $t);
-                        k += 1;
-                    }
-                    c
-                };
                 let y = this * (core::f64::consts::FRAC_2_PI as $t) + MAGIC;
                 let j = y - MAGIC;
                 let r = ((this - j * P[0]) - j * P[1]) - j * P[2];
-                let r2 = r * r;
-                let (mut s, mut c) = (splat(CS[$trig_terms].0), splat(CS[$trig_terms].1));
-                let mut k = $trig_terms;
-                while k > 0 {
-                    k -= 1;
-                    s = s * r2 + CS[k].0;
-                    c = c * r2 + CS[k].1;
-                }
-                let s = s * r;
+                let z = r * r;
+                let s = r + r * z * estrin(&$sin_poly, z);
+                let c = (splat(1.0) - z * 0.5) + z * z * estrin(&$cos_poly, z);
                 // Quadrant j: (sin, cos) = (s, c), (c, -s), (-s, -c), (-c, s).
                 let (mut odd, mut neg_s, mut neg_c) = (y, y, y);
                 for l in 0..L {
@@ -203,39 +174,26 @@ macro_rules! fast_math {
 
             #[inline(always)]
             fn lane_atan2(this: V<$t>, x: V<$t>) -> V<$t> {
-                // t = min/max in [0, 1]; halve the angle with
-                // atan t = 2 atan(t / (1 + sqrt(1 + t^2))) until t is small,
-                // then the Taylor series; unfold the octant.
-                const C: [$t; $atan_terms + 1] = {
-                    let mut c = [0.0; $atan_terms + 1];
-                    let mut k = 1;
-                    while k <= $atan_terms {
-                        let sign: $t = if k % 2 == 1 { -1.0 } else { 1.0 };
-                        c[k] = sign / (2 * k + 1) as $t;
-                        k += 1;
-                    }
-                    c
-                };
+                // t = min/max in [0, 1]; above tan(pi/8), atan t = pi/4 +
+                // atan((t - 1)/(t + 1)), so one division gives |t'| <=
+                // tan(pi/8) either way; then atan t' = t' + t' z P(z), z =
+                // t'^2, P a near-minimax polynomial (Chebyshev fit) in
+                // Estrin's scheme (a short dependency chain: the old
+                // argument halvings were three divisions and two square
+                // roots in a row); unfold the octant.
+                const TAN_PI_8: $t = 0.41421356237309504880;
                 let y = this;
                 let (ax, ay) = (x.abs(), y.abs());
                 let swap = ax.lt(ay);
-                let (num, den) = (V::select(swap, ax, ay), V::select(swap, ay, ax));
+                let (n, d) = (V::select(swap, ax, ay), V::select(swap, ay, ax));
                 let zero = splat(0.0);
+                let big = (d * TAN_PI_8).lt(n);
+                let (num, den) = (V::select(big, n - d, n), V::select(big, n + d, d));
                 let positive = zero.lt(den);
-                let mut t = V::select(positive, num / V::select(positive, den, splat(1.0)), zero);
-                let mut h = $atan_halvings;
-                while h > 0 {
-                    t = t / ((t * t + 1.0).sqrt() + 1.0);
-                    h -= 1;
-                }
-                let t2 = t * t;
-                let mut p = splat(0.0);
-                let mut k = $atan_terms;
-                while k > 0 {
-                    p = p * t2 + C[k];
-                    k -= 1;
-                }
-                let a = t * (p * t2 + 1.0) * ((1u32 << $atan_halvings) as $t);
+                let t = V::select(positive, num / V::select(positive, den, splat(1.0)), zero);
+                let z = t * t;
+                let a = t + t * z * estrin(&$atan_poly, z);
+                let a = V::select(big, a + (core::f64::consts::FRAC_PI_4 as $t), a);
                 let a = V::select(swap, splat(core::f64::consts::FRAC_PI_2 as $t) - a, a);
                 let a = V::select(x.lt(zero), splat(core::f64::consts::PI as $t) - a, a);
                 let mut neg = y;
@@ -282,18 +240,57 @@ macro_rules! fast_math {
     };
 }
 
+// The polynomials are near-minimax fits (mpmath `chebyfit`) on the reduced
+// ranges, their errors there (times the factors they enter with):
 // f64: fdlibm's pi/2 split (33-bit parts: j p1 and j p2 exact for
-// |j| < 2^20); 13 Taylor terms of e^r (|r| <= 0.347: remainder 2e-17), 9 of
-// atanh (s^2 <= 0.0295), 11 of sin/cos (|r| <= pi/4), atan after two
-// halvings (t <= 0.199) with 11 terms.
+// |j| < 2^20); 13 Taylor terms of e^r (|r| <= 0.347: remainder 2e-17); ln's
+// P of degree 6 on w <= 0.0295 (2e-18); sin's S and cos's C of degree 5 on
+// z <= (pi/4)^2 (1e-17, 5e-19); atan's P of degree 9 on z <= tan^2(pi/8)
+// (of (atan(sqrt z)/sqrt z - 1)/z; 6e-17 in the angle).
 fast_math!(f64, u64, 52, 1023, -708.0, 709.0,
     [1.57079632673412561417e+00, 6.07710050630396597660e-11, 2.02226624879595063154e-21],
-    13, 9, 11, 2, 11);
+    13,
+    [0.33333333333333348431, 0.19999999999949752245, 0.14285714312987742461, 0.11111105567397539928, 0.090914445626308610401,
+     0.076658608002780206343, 0.073082248425217029302],
+    [-0.16666666666666664624, 0.0083333333333309484855, -0.00019841269836758574323, 2.7557316102552440119e-6,
+     -2.5051131845003624417e-8, 1.5918129294866608667e-10],
+    [0.041666666666666665389, -0.0013888888888887397237, 0.000024801587298765687927, -2.7557317271729792882e-7,
+     2.0876146268403197893e-9, -1.1382632425521718005e-11],
+    [-0.3333333333333324625, 0.1999999999989840813, -0.14285714266096617917, 0.11111109636534361442, -0.090908525571760493567,
+     0.07691055158393149258, -0.066496136952916693446, 0.057363321659076425088, -0.0448333462227288608, 0.022750526993361672084]);
 // f32: the split of `trig` (j p1, j p2 exact for |j| < 2^13); 7 terms of
-// e^r, 4 of atanh, 6 of sin/cos, atan after one halving (t <= 0.414) with 7.
+// e^r; ln's P of degree 2 (1e-9); S and C of degree 2 (1e-8, 8e-10);
+// atan's P of degree 4 (1e-9).
 fast_math!(f32, u32, 23, 127, -87.0, 88.0,
     [1.570_312_5, 4.837_512_969_970_703_125e-4, 7.549_789_954_891_882e-8],
-    7, 4, 6, 1, 7);
+    7,
+    [0.33333342519787927511, 0.1999439028301099095, 0.14789974695986392355],
+    [-0.1666666466231437862, 0.0083327482706297494849, -0.00019587890880412385786],
+    [0.041666664659502206772, -0.0013888303035894866037, 0.000024547942085071572513],
+    [-0.333333317612, 0.199995404836, -0.14263955598, 0.107437314908, -0.0645192820812]);
+
+/// `c[0] + c[1] z + c[2] z^2 + ...` by Estrin's scheme: pairs `c[2i] +
+/// c[2i+1] z`, then pairs of those with `z^2`, and so on; the same
+/// operations in the same order on every target.
+#[inline(always)]
+fn estrin<T: crate::Real, const N: usize>(c: &[T; N], z: V<T>) -> V<T> {
+    let mut terms = [splat(T::zero()); N];
+    for (t, c) in terms.iter_mut().zip(c) {
+        *t = splat(*c);
+    }
+    let (mut n, mut x) = (N, z);
+    while n > 1 {
+        for i in 0..n / 2 {
+            terms[i] = terms[2 * i] + terms[2 * i + 1] * x;
+        }
+        if n % 2 == 1 {
+            terms[n / 2] = terms[n - 1];
+        }
+        n = n.div_ceil(2);
+        x = x * x;
+    }
+    terms[0]
+}
 
 #[cfg(test)]
 mod tests {
