@@ -16,7 +16,7 @@
 
 use super::config::{FeatureCombination, KeypointCombination, MAX_READINGS};
 use super::frame::{frame_slot, ArmFrame, ErrorChain, FrameData, Model, SharedFeatures};
-use super::lanes::{and, or, splat, Block, Mask, Points, Poses, Rigid, L, V};
+use super::lanes::{and, or, splat, Block, Constant, Mask, Points, Poses, Rigid, L, V};
 use crate::fastmath::LaneMath;
 use super::observation::{clipped_gaussian_sum, greedy_gated, greedy_scan, Gated, GATED};
 use crate::camera::{HoughLine, Intrinsics, MIN_DEPTH};
@@ -138,22 +138,35 @@ pub(super) fn arm_fk_inverse<T: Real, K: Kinematics<T>, const S: usize>(
 
 /// Features of every lane in the tool's base frame, when joint errors move
 /// them (else they are `FrameData::shared`).
-///
-/// 4 KiB at f64: a caller that evaluates many blocks keeps one (see
-/// [`evaluate_in`]) instead of zeroing and returning a new one per block,
-/// which cost 6% of a step in `memset` and `memmove`. [`features`] writes
-/// every entry the model has on every call (the model does not change
-/// between blocks), and the rest are never read.
-pub(super) struct Features<T> {
+pub(super) struct Moved<T> {
     points: [Points<T>; MAX_POINTS],
     cylinders: [(Points<T>, Points<T>); MAX_CYLINDERS],
     keypoints: [Points<T>; MAX_KEYPOINTS],
 }
 
+/// The features of a block on their way to the cameras: in the tool's base
+/// frame when joint errors move them, and the points and cylinders in the
+/// rig's frame (computed once for every camera of the rig).
+///
+/// 5.5 KiB at f64: a caller that evaluates many blocks keeps one (see
+/// [`evaluate_in`]) instead of zeroing and returning a new one per block,
+/// which cost 6% of a step in `memset` and `memmove`. Every entry the model
+/// has is written on every call (the model does not change between
+/// blocks), and the rest are never read.
+pub(super) struct Features<T> {
+    moved: Moved<T>,
+    rig_points: [Points<T>; MAX_POINTS],
+    rig_cylinders: [(Points<T>, Points<T>); MAX_CYLINDERS],
+}
+
 impl<T: Real> Features<T> {
     pub(super) fn new() -> Self {
         let z = [splat(T::zero()); 3];
-        Features { points: [z; MAX_POINTS], cylinders: [(z, z); MAX_CYLINDERS], keypoints: [z; MAX_KEYPOINTS] }
+        Features {
+            moved: Moved { points: [z; MAX_POINTS], cylinders: [(z, z); MAX_CYLINDERS], keypoints: [z; MAX_KEYPOINTS] },
+            rig_points: [z; MAX_POINTS],
+            rig_cylinders: [(z, z); MAX_CYLINDERS],
+        }
     }
 }
 
@@ -161,7 +174,7 @@ impl<T: Real> Features<T> {
 /// passes that frame.
 struct Attach<'a, T: Real> {
     model: &'a ToolModel<T>,
-    out: &'a mut Features<T>,
+    out: &'a mut Moved<T>,
     n_b: usize,
     n: usize,
 }
@@ -191,7 +204,7 @@ impl<T: Real> Visit<T> for Attach<'_, T> {
 }
 
 #[inline(always)]
-fn features<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>, out: &mut Features<T>) {
+fn features<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>, out: &mut Moved<T>) {
     let Some(chain) = &d.tool_chain else { return };
     let robot = &m.scene.robot;
     let mut attach = Attach { model: &m.scene.model, out, n_b: m.layout.n_b, n: robot.joint_count() };
@@ -203,14 +216,14 @@ fn features<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &
 /// move them).
 struct Placed<'a, T> {
     shared: Option<&'a SharedFeatures<T>>,
-    own: Option<&'a Features<T>>,
+    own: Option<&'a Moved<T>>,
 }
 
 impl<T: Real> Placed<'_, T> {
     /// Entry `i` of a list of points (the shared one or the lanes' own, as
     /// this frame has them) in frame `x` (camera from base), every lane.
     #[inline(always)]
-    fn placed(&self, x: &Poses<T>, i: usize, shared: impl Fn(&SharedFeatures<T>) -> &[[T; 3]], own: impl Fn(&Features<T>) -> &[Points<T>]) -> Points<T> {
+    fn placed(&self, x: &Poses<T>, i: usize, shared: impl Fn(&SharedFeatures<T>) -> &[[T; 3]], own: impl Fn(&Moved<T>) -> &[Points<T>]) -> Points<T> {
         let z3 = [splat(T::zero()); 3];
         match (self.shared, self.own) {
             (Some(s), _) => shared(s).get(i).map_or(z3, |p| x.apply(p)),
@@ -313,30 +326,45 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
         Some((arm, inv)) => inv.after(&arm.camera_from_last_link).then(&arm.camera_base_from_base).then_each(&lumped),
         None => lumped.after(&d.camera_from_base),
     };
+    let Features { moved, rig_points, rig_cylinders } = scratch;
     let own = if d.shared.is_none() {
-        features(m, d, b, scratch);
-        Some(&*scratch)
+        features(m, d, b, moved);
+        Some(&*moved)
     } else {
         None
     };
     let placed = Placed { shared: d.shared.as_ref(), own };
+    // The points and cylinders in the rig's frame, once for all cameras
+    // (each camera then shifts or turns them by a constant transform: for
+    // a stereo pair, the rig's own camera leaves them and the other one
+    // shifts them).
+    let cameras = m.scene.rig.cameras().len().min(d.points.len());
+    let (n_points, n_cylinders) = (model.points.len().min(MAX_POINTS), model.cylinders.len().min(MAX_CYLINDERS));
+    if d.points.iter().take(cameras).any(|p| !p.is_empty()) {
+        for (i, o) in rig_points.iter_mut().enumerate().take(n_points) {
+            *o = placed.point(&rig_from_lumped, i);
+        }
+    }
+    if d.edges.iter().take(cameras).any(|e| !e.is_empty()) {
+        for (i, o) in rig_cylinders.iter_mut().enumerate().take(n_cylinders) {
+            *o = placed.cylinder(&rig_from_lumped, i);
+        }
+    }
     let mut s = Scores { log_likelihood: splat(T::zero()), points: [0; L], edges: [0; L], keypoints: [0; L] };
     let lists = d.points.iter().zip(&d.edges).zip(&d.keypoints).zip(&d.cameras);
     for (cam, (((points, edges), keypoints), camera_from_rig)) in m.scene.rig.cameras().iter().zip(lists) {
-        let use_points = !points.is_empty() && !model.points.is_empty();
-        let use_edges = !edges.is_empty() && !model.cylinders.is_empty();
+        let use_points = !points.is_empty() && n_points > 0;
+        let use_edges = !edges.is_empty() && n_cylinders > 0;
         if !(use_points || use_edges || !keypoints.is_empty()) {
             continue;
         }
-        let x = rig_from_lumped.after(camera_from_rig);
+        let x = Constant::of(camera_from_rig);
         let k = &cam.intrinsics;
         if use_points {
-            let n = model.points.len().min(MAX_POINTS);
-            let zero = splat(T::zero());
-            let mut proj = [(zero, zero, Mask::splat(false)); MAX_POINTS];
-            for (i, o) in proj.iter_mut().enumerate().take(n) {
-                *o = project(k, &placed.point(&x, i));
-            }
+            // Lists with only the entries in use (a full array is zeroed
+            // on every call: 1.5 KiB per camera and block at f64).
+            let mut proj: heapless::Vec<(V<T>, V<T>, Mask<T>), MAX_POINTS> = heapless::Vec::new();
+            proj.extend(rig_points.iter().take(n_points).map(|p| project(k, &x.point(p))));
             let gamma = c.point_gamma;
             let cost = |det: &[T; 2], (u, v, ok): &(V<T>, V<T>, Mask<T>)| {
                 let (du, dv) = (splat(det[0]) - *u, splat(det[1]) - *v);
@@ -345,29 +373,29 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
             // Each model point's pixels over the block's lanes, widened by
             // the gate's radius: a detection outside cannot pair with it.
             let radius = (c.point_max_cost / gamma).sqrt();
-            let mut boxes = [[T::zero(); 4]; MAX_POINTS];
-            for (b, (u, v, ok)) in boxes.iter_mut().zip(&proj[..n]) {
+            let mut boxes: heapless::Vec<[T; 4], MAX_POINTS> = heapless::Vec::new();
+            for (u, v, ok) in proj.iter() {
                 let far = splat(T::of(1e30));
                 let (lo_u, hi_u) = (V::select(*ok, *u, far), V::select(*ok, *u, -far));
                 let (lo_v, hi_v) = (V::select(*ok, *v, far), V::select(*ok, *v, -far));
                 let fold = |x: V<T>, f: fn(T, T) -> T| x.0.iter().skip(1).fold(x.0[0], |a, b| f(a, *b));
                 let min = |a: T, b: T| if b < a { b } else { a };
                 let max = |a: T, b: T| if b > a { b } else { a };
-                *b = [fold(lo_u, min) - radius, fold(hi_u, max) + radius, fold(lo_v, min) - radius, fold(hi_v, max) + radius];
+                // At most MAX_POINTS entries, as `proj`.
+                let _ = boxes.push([fold(lo_u, min) - radius, fold(hi_u, max) + radius, fold(lo_v, min) - radius, fold(hi_v, max) + radius]);
             }
             let reach = |det: &[T; 2], i: usize| {
                 boxes.get(i).is_some_and(|b| det[0] >= b[0] && det[0] <= b[1] && det[1] >= b[2] && det[1] <= b[3])
             };
             let rule = Rule { gate: c.point_max_cost, combination: c.feature_combination };
-            associate(points, &proj[..n], rule, cost, reach, &mut s.log_likelihood, &mut s.points);
+            associate(points, &proj, rule, cost, reach, &mut s.log_likelihood, &mut s.points);
         }
         if use_edges {
-            let n = model.cylinders.len().min(MAX_CYLINDERS);
+            let n = n_cylinders;
             let zero = (splat(T::zero()), splat(T::zero()), Mask::splat(false));
             let mut proj = [zero; 2 * MAX_CYLINDERS];
-            for (i, (pair, cyl)) in proj.chunks_exact_mut(2).zip(model.cylinders.iter()).enumerate().take(n) {
-                let (p0, dir) = placed.cylinder(&x, i);
-                let e = cylinder_edges(k, &p0, &dir, cyl.radius);
+            for ((pair, cyl), (p0, dir)) in proj.chunks_exact_mut(2).zip(model.cylinders.iter()).zip(rig_cylinders.iter()).take(n) {
+                let e = cylinder_edges(k, &x.point(p0), &x.direction(dir), cyl.radius);
                 pair[0] = e[0];
                 pair[1] = e[1];
             }
@@ -386,11 +414,12 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
         if !keypoints.is_empty() {
             // Each keypoint's squared pixel residual per lane, and where its
             // model point has an image.
-            let mut residuals = [(splat(T::zero()), Mask::splat(false)); crate::filter::MAX_DETECTIONS];
-            for (o, &(i, uv, _)) in residuals.iter_mut().zip(keypoints.iter()) {
-                let (u, v, ok) = project(k, &placed.keypoint(&x, i as usize));
+            let mut residuals: heapless::Vec<(V<T>, Mask<T>), { crate::filter::MAX_DETECTIONS }> = heapless::Vec::new();
+            for &(i, uv, _) in keypoints.iter() {
+                let (u, v, ok) = project(k, &x.point(&placed.keypoint(&rig_from_lumped, i as usize)));
                 let (du, dv) = (splat(uv[0]) - u, splat(uv[1]) - v);
-                *o = (du * du + dv * dv, ok);
+                // At most MAX_DETECTIONS, as `keypoints`.
+                let _ = residuals.push((du * du + dv * dv, ok));
                 for (l, n) in s.keypoints.iter_mut().enumerate() {
                     *n += u16::from(ok.get(l));
                 }

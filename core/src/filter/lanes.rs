@@ -446,6 +446,51 @@ impl<T: Real> Rigid<T> {
     }
 }
 
+/// A constant transform applied to every lane's points, the common cases
+/// of a camera rig cheap: the identity (the rig's own camera) and a pure
+/// shift (the other camera of a parallel stereo pair).
+#[derive(Debug, Clone, Copy)]
+pub enum Constant<T> {
+    /// Leaves points as they are.
+    Identity,
+    /// Adds a translation.
+    Shift([T; 3]),
+    /// Any other rigid transform.
+    General(Rigid<T>),
+}
+
+impl<T: Real> Constant<T> {
+    /// `r`, recognising the identity rotation (exactly) and a zero shift.
+    #[inline(always)]
+    pub fn of(r: &Rigid<T>) -> Self {
+        let (o, z) = (T::one(), T::zero());
+        if r.r != [o, z, z, z, o, z, z, z, o] {
+            Constant::General(*r)
+        } else if r.t == [z; 3] {
+            Constant::Identity
+        } else {
+            Constant::Shift(r.t)
+        }
+    }
+    /// The transform of every lane's point.
+    #[inline(always)]
+    pub fn point(&self, p: &Points<T>) -> Points<T> {
+        match self {
+            Constant::Identity => *p,
+            Constant::Shift(t) => [p[0] + t[0], p[1] + t[1], p[2] + t[2]],
+            Constant::General(r) => Poses::splat(r).apply_each(p),
+        }
+    }
+    /// The rotation of every lane's direction.
+    #[inline(always)]
+    pub fn direction(&self, d: &Points<T>) -> Points<T> {
+        match self {
+            Constant::Identity | Constant::Shift(_) => *d,
+            Constant::General(r) => Poses::splat(r).rotate_each(d),
+        }
+    }
+}
+
 /// One rigid transform per lane.
 #[derive(Debug, Clone, Copy)]
 pub struct Poses<T> {

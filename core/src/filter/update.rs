@@ -7,7 +7,7 @@
 //! result is the same, bit for bit, for any thread count and SIMD width.
 
 use super::frame::{FrameData, Model};
-use super::kernel::{evaluate_in, Features};
+use super::kernel::{evaluate_in, Features, Scores};
 use super::lanes::{fastest, splat, Block, Pass, Rigid, L, V};
 use crate::fastmath::LaneMath;
 use super::motion::NoiseProposal;
@@ -101,6 +101,30 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
     for chunk in states.chunks_mut(L) {
         let index = first + at;
         let base = Block::load_n(chunk, len);
+        if tries == 1 {
+            // One candidate (the usual case): proposed and evaluated in
+            // place, as the loop below does for its first (no copies of
+            // the block: they were 3% of a step).
+            let mut cand = base;
+            let st = job.stream.fork(0);
+            let mut log_ratio = splat(T::zero());
+            match job.proposal {
+                Proposal::Initial => {}
+                Proposal::Frame(scale) => {
+                    m.draw_walk(&job.chart, scale, st, index, &mut cand);
+                    if noise {
+                        log_ratio = m.draw_noise(&job.noise, st.fork(1), index, &mut cand);
+                    }
+                }
+                Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, st, index, &mut cand),
+            }
+            let sc = evaluate_in(m, d, &cand, &mut scratch);
+            cand.store_n(chunk, len);
+            let lse = sc.log_likelihood + log_ratio;
+            record(&mut best, first, at, chunk.len(), lse - ln_tries, &sc, log_w, log_l);
+            at += chunk.len();
+            continue;
+        }
         let mut kept = base;
         let mut scores = None;
         let mut walked = base;
@@ -152,18 +176,27 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
         }
         kept.store_n(chunk, len);
         let Some(sc) = scores else { continue };
-        for l in 0..chunk.len().min(L) {
-            let i = at + l;
-            let (Some(ll), Some(w)) = (log_l.get_mut(i), log_w.get(i)) else { continue };
-            *ll = lse.at(l) - ln_tries;
-            let lw = *w + *ll;
-            if best.is_none_or(|b| lw > b.log_weight) {
-                best = Some(Best { index: first + i, log_weight: lw, points: sc.points[l], edges: sc.edges[l], keypoints: sc.keypoints[l] });
-            }
-        }
+        record(&mut best, first, at, chunk.len(), lse - ln_tries, &sc, log_w, log_l);
         at += chunk.len();
     }
     best
+}
+
+/// Writes a block's log-likelihoods (`ll`, per lane) for the `len`
+/// particles at `at` of the range starting at particle `first`, and keeps
+/// the best weight so far.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn record<T: Real>(best: &mut Option<Best<T>>, first: usize, at: usize, len: usize, ll: V<T>, sc: &Scores<T>, log_w: &[T], log_l: &mut [T]) {
+    for l in 0..len.min(L) {
+        let i = at + l;
+        let (Some(out), Some(w)) = (log_l.get_mut(i), log_w.get(i)) else { continue };
+        *out = ll.at(l);
+        let lw = *w + *out;
+        if best.is_none_or(|b| lw > b.log_weight) {
+            *best = Some(Best { index: first + i, log_weight: lw, points: sc.points[l], edges: sc.edges[l], keypoints: sc.keypoints[l] });
+        }
+    }
 }
 
 /// [`weigh_range`]'s arguments, as a [`Pass`].
