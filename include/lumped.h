@@ -394,6 +394,14 @@ typedef struct LumpedDiagnostics {
   // (`LumpedConfig.reading_jump`): the tracker predicted from the last
   // accepted readings.
   int32_t outlier_readings;
+  // The estimate's fit to the frame in [0, 1]: the share of the features
+  // it should explain that it does (1 when the frame offers too little
+  // to judge).
+  double fit;
+  // 1 if the fit averaged over about `lost_after` frames is below 0.35:
+  // the estimate does not explain the images (a converged wrong mode),
+  // and `lost` is 1.
+  int32_t poor_fit;
 } LumpedDiagnostics;
 
 #ifdef __cplusplus

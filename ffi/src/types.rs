@@ -492,6 +492,14 @@ pub struct LumpedDiagnostics {
     /// (`LumpedConfig.reading_jump`): the tracker predicted from the last
     /// accepted readings.
     pub outlier_readings: i32,
+    /// The estimate's fit to the frame in [0, 1]: the share of the features
+    /// it should explain that it does (1 when the frame offers too little
+    /// to judge).
+    pub fit: f64,
+    /// 1 if the fit averaged over about `lost_after` frames is below 0.35:
+    /// the estimate does not explain the images (a converged wrong mode),
+    /// and `lost` is 1.
+    pub poor_fit: i32,
 }
 
 impl LumpedDiagnostics {
@@ -508,6 +516,8 @@ impl LumpedDiagnostics {
             skipped_detections: d.skipped_detections.into(),
             lost: d.lost.into(),
             outlier_readings: d.outlier_readings.into(),
+            fit: d.fit.to_f64(),
+            poor_fit: d.poor_fit.into(),
         }
     }
 }

@@ -42,6 +42,8 @@ class Diagnostics:
     skipped_detections: int
     lost: bool
     outlier_readings: bool
+    fit: float
+    poor_fit: bool
 
 class Tracker:
     def __init__(

@@ -46,6 +46,12 @@ pub struct Diagnostics {
     pub lost: bool,
     /// Whether the readings were set aside as a glitch (Config.reading_jump).
     pub outlier_readings: bool,
+    /// The estimate's fit to the frame in [0, 1]: the share of the features
+    /// it should explain that it does (1 when too little to judge).
+    pub fit: f64,
+    /// Whether the fit averaged over about lost_after frames is below 0.35
+    /// (a converged wrong mode): the tool is then reported lost.
+    pub poor_fit: bool,
 }
 
 #[pymethods]
@@ -53,7 +59,8 @@ impl Diagnostics {
     fn __repr__(&self) -> String {
         format!(
             "Diagnostics(effective_particles={:.1}, log_likelihood={:.3}, points_associated={}, edges_associated={}, \
-             keypoints_used={}, resampled={}, stages={}, updated={}, skipped_detections={}, lost={}, outlier_readings={})",
+             keypoints_used={}, resampled={}, stages={}, updated={}, skipped_detections={}, lost={}, outlier_readings={}, \
+             fit={:.3}, poor_fit={})",
             self.effective_particles,
             self.log_likelihood,
             self.points_associated,
@@ -64,7 +71,9 @@ impl Diagnostics {
             py_bool(self.updated),
             self.skipped_detections,
             py_bool(self.lost),
-            py_bool(self.outlier_readings)
+            py_bool(self.outlier_readings),
+            self.fit,
+            py_bool(self.poor_fit)
         )
     }
 }
@@ -91,6 +100,8 @@ impl From<lumped::filter::Diagnostics<f64>> for Diagnostics {
             skipped_detections: d.skipped_detections,
             lost: d.lost,
             outlier_readings: d.outlier_readings,
+            fit: d.fit,
+            poor_fit: d.poor_fit,
         }
     }
 }

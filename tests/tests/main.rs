@@ -20,3 +20,4 @@ mod simulator;
 mod threads_and_storage;
 mod time;
 mod tracking_accuracy;
+mod wrong_mode;

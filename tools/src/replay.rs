@@ -214,6 +214,8 @@ fn run<T: Real + Default>(
                 updated: d.updated,
                 skipped_detections: d.skipped_detections,
                 lost: d.lost,
+                fit: to64(d.fit),
+                poor_fit: d.poor_fit,
                 outlier_readings: d.outlier_readings,
             }),
             Err(_) => None,

@@ -31,6 +31,7 @@
 
 pub mod config;
 mod estimate;
+pub mod fit;
 mod frame;
 mod kernel;
 pub mod lanes;
@@ -90,6 +91,9 @@ pub struct TrackerIn<T: Real, K, P, const S: usize> {
     /// No frame has updated the particles since the initial draw.
     fresh: bool,
     lost_frames: u16,
+    /// The estimate's fit to the image, averaged over about `lost_after`
+    /// updated frames (see `fit`).
+    fit_average: T,
     /// Frames in a row whose readings were set aside (`Config::reading_jump`).
     outlier_frames: u8,
     last_joints: PerReading<T>,
@@ -183,6 +187,7 @@ impl<T: Real, K: Kinematics<T> + Sync, const N: usize, const S: usize> Tracker<T
             addr_of_mut!((*p).estimate).write(empty_estimate());
             addr_of_mut!((*p).fresh).write(true);
             addr_of_mut!((*p).lost_frames).write(0);
+            addr_of_mut!((*p).fit_average).write(T::one());
             addr_of_mut!((*p).outlier_frames).write(0);
             addr_of_mut!((*p).last_joints).write(Vec::new());
             addr_of_mut!((*p).last_camera_joints).write(Vec::new());
@@ -201,6 +206,7 @@ impl<T: Real, K: Kinematics<T> + Sync, const N: usize, const S: usize> Tracker<T
             estimate: _,
             fresh: _,
             lost_frames: _,
+            fit_average: _,
             outlier_frames: _,
             last_joints: _,
             last_camera_joints: _,
@@ -238,6 +244,7 @@ impl<T: Real + Default, K: Kinematics<T> + Sync, const S: usize> HeapTracker<T, 
             estimate: empty_estimate(),
             fresh: true,
             lost_frames: 0,
+            fit_average: T::one(),
             outlier_frames: 0,
             last_joints: Vec::new(),
             last_camera_joints: Vec::new(),
@@ -277,6 +284,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         }
         self.fresh = true;
         self.lost_frames = 0;
+        self.fit_average = T::one();
         self.compute_estimate();
     }
 
@@ -319,7 +327,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
 
     /// Whether the tracker currently reports the tool as lost.
     pub fn is_lost(&self) -> bool {
-        self.lost_frames >= self.config.lost_after
+        self.lost_frames >= self.config.lost_after || self.fit_average < T::of(fit::FIT_LOST)
     }
 
     /// One frame: predict with the motion model, weight by the observation
@@ -380,6 +388,17 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         self.compute_estimate();
         if data.any {
             let seen = diag.points_associated + diag.edges_associated + diag.keypoints_used;
+            // Nothing associated, or a converged wrong mode: the estimate's
+            // fit, averaged over about `lost_after` frames (one frame's fit
+            // is noisy: misses, clutter, a wrong match under the gate),
+            // below `fit::FIT_LOST` (see `fit`).
+            let fit = self.estimate_fit(&data);
+            if let Some(f) = fit {
+                let span = T::of(f64::from(self.config.lost_after.max(1)));
+                self.fit_average += (f - self.fit_average) / span;
+            }
+            diag.fit = fit.unwrap_or_else(T::one);
+            diag.poor_fit = self.fit_average < T::of(fit::FIT_LOST);
             self.lost_frames = if seen == 0 { self.lost_frames.saturating_add(1) } else { 0 };
         }
         diag.lost = self.is_lost();
@@ -631,13 +650,16 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         }
         let m = self.model();
         let data = m.prepare(frame)?;
-        let q = so3_exp(&Vector3::new(lumped[0], lumped[1], lumped[2]));
-        let mut s = Particle { pose: [q.w, q.i, q.j, q.k, lumped[3], lumped[4], lumped[5]], errors: [T::zero(); S] };
-        for (o, e) in s.errors.iter_mut().zip(errors) {
-            *o = *e;
-        }
+        let s: Particle<T, S> = particle_of(lumped, errors);
         let scores = kernel::evaluate(&m, &data, &Block::load(core::slice::from_ref(&s)));
         Ok(scores.log_likelihood.at(0))
+    }
+
+    /// The estimate's fit to a prepared frame (see [`fit`]).
+    fn estimate_fit(&self, data: &FrameData<T>) -> Option<T> {
+        let e = &self.estimate;
+        let s: Particle<T, S> = particle_of(&e.lumped, e.errors.get(..e.error_count).unwrap_or(&[]));
+        fit::estimate_fit(&self.model(), data, &s, |link| self.camera_from_link(link))
     }
 
     /// The corrected readings and camera-from-base transform of the last
@@ -686,6 +708,17 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let (_, c) = self.corrected()?;
         Some(c * self.lumped_pose())
     }
+}
+
+/// A particle with Lumped Error `[w; b]` (axis-angle, translation) and
+/// tracked errors `errors` (the rest zero).
+fn particle_of<T: Real, const S: usize>(lumped: &[T; 6], errors: &[T]) -> Particle<T, S> {
+    let q = so3_exp(&Vector3::new(lumped[0], lumped[1], lumped[2]));
+    let mut s = Particle { pose: [q.w, q.i, q.j, q.k, lumped[3], lumped[4], lumped[5]], errors: [T::zero(); S] };
+    for (o, e) in s.errors.iter_mut().zip(errors) {
+        *o = *e;
+    }
+    s
 }
 
 /// `ln sum exp(x)` without overflow.

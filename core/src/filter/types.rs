@@ -198,8 +198,18 @@ pub struct Diagnostics<T> {
     /// Detections skipped: points/keypoints outside the image, unknown keypoint
     /// ids, keypoints of confidence 0, a second detection of one keypoint id.
     pub skipped_detections: u16,
-    /// Whether the tool is reported lost (see [`super::Config::lost_after`]).
+    /// Whether the tool is reported lost: [`super::Config::lost_after`]
+    /// frames in a row associated nothing, or the estimate's average fit is
+    /// poor (`poor_fit`).
     pub lost: bool,
+    /// The estimate's fit to this frame, in [0, 1]: the share of the
+    /// features it should explain that it does (see [`super::fit`]); 1 when
+    /// the frame offers too little to judge or did not update.
+    pub fit: T,
+    /// The fit averaged over about `lost_after` frames is below
+    /// [`super::fit::FIT_LOST`]: the estimate does not explain the images
+    /// (a converged wrong mode), and the tool is reported lost.
+    pub poor_fit: bool,
     /// Whether the frame's readings were set aside as a glitch (see
     /// `Config::reading_jump`): the step predicted from the last accepted
     /// readings, and the estimate's poses use those.
@@ -219,6 +229,8 @@ impl<T: Real> Diagnostics<T> {
             updated: false,
             skipped_detections: skipped,
             lost: false,
+            fit: T::one(),
+            poor_fit: false,
             outlier_readings: false,
         }
     }
