@@ -278,18 +278,28 @@ fn estrin<T: crate::Real, const N: usize>(c: &[T; N], z: V<T>) -> V<T> {
     for (t, c) in terms.iter_mut().zip(c) {
         *t = splat(*c);
     }
+    // `get`, not indexing: no panic path for the firmware's link check.
     let (mut n, mut x) = (N, z);
     while n > 1 {
-        for i in 0..n / 2 {
-            terms[i] = terms[2 * i] + terms[2 * i + 1] * x;
+        let half = n / 2;
+        for i in 0..half {
+            if let (Some(&a), Some(&b)) = (terms.get(2 * i), terms.get(2 * i + 1)) {
+                if let Some(t) = terms.get_mut(i) {
+                    *t = a + b * x;
+                }
+            }
         }
         if n % 2 == 1 {
-            terms[n / 2] = terms[n - 1];
+            if let Some(&last) = terms.get(n - 1) {
+                if let Some(t) = terms.get_mut(half) {
+                    *t = last;
+                }
+            }
         }
         n = n.div_ceil(2);
         x = x * x;
     }
-    terms[0]
+    terms.first().copied().unwrap_or(splat(T::zero()))
 }
 
 #[cfg(test)]

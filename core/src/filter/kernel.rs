@@ -364,7 +364,9 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
             // Lists with only the entries in use (a full array is zeroed
             // on every call: 1.5 KiB per camera and block at f64).
             let mut proj: heapless::Vec<(V<T>, V<T>, Mask<T>), MAX_POINTS> = heapless::Vec::new();
-            proj.extend(rig_points.iter().take(n_points).map(|p| project(k, &x.point(p))));
+            for p in rig_points.iter().take(n_points) {
+                let _ = proj.push(project(k, &x.point(p)));
+            }
             let gamma = c.point_gamma;
             let cost = |det: &[T; 2], (u, v, ok): &(V<T>, V<T>, Mask<T>)| {
                 let (du, dv) = (splat(det[0]) - *u, splat(det[1]) - *v);
@@ -535,8 +537,14 @@ fn associate<T: Real, D, P>(
     // were 1.5 KiB of memset per call at f64).
     let mut per_det: heapless::Vec<V<T>, { crate::filter::MAX_DETECTIONS }> = heapless::Vec::new();
     let mut per_model: heapless::Vec<V<T>, MAX_PAIRS> = heapless::Vec::new();
-    per_det.extend(core::iter::repeat_n(zero, detections.len().min(crate::filter::MAX_DETECTIONS)));
-    per_model.extend(core::iter::repeat_n(zero, projected.len().min(MAX_PAIRS)));
+    // (`push`, not `extend`, which panics when full: the firmware links
+    // only without panic paths.)
+    for _ in 0..detections.len() {
+        let _ = per_det.push(zero);
+    }
+    for _ in 0..projected.len() {
+        let _ = per_model.push(zero);
+    }
     for ((k, det), dn) in detections.iter().enumerate().zip(per_det.iter_mut()) {
         for ((i, p), mn) in projected.iter().enumerate().zip(per_model.iter_mut()) {
             if !reach(det, i) {
