@@ -249,16 +249,7 @@ fn cmd_replay(a: ReplayArgs, quiet: bool) -> Result<(), String> {
     let opts = Options { mode: a.mode.into(), particles: a.particles, seed: a.seed, single_precision: a.single_precision, threads: a.threads };
     let robot = match &a.dvrk_arm {
         None => None,
-        Some(arm) => {
-            let share = a.dvrk_share.clone().unwrap_or_else(|| lumped_tools::dvrk::share_of(arm));
-            let r = lumped_tools::dvrk::load_arm::<f64>(&share, arm, a.dvrk_tool.as_deref()).map_err(|e| e.to_string())?;
-            if !quiet {
-                for k in &r.skipped {
-                    eprintln!("skipped key {k}");
-                }
-            }
-            Some(r.chain)
-        }
+        Some(arm) => Some(load_dvrk(arm, a.dvrk_share.clone(), a.dvrk_tool.as_deref(), quiet)?.chain),
     };
     let open = || SequenceReader::open(&a.sequence).map_err(|e| format!("{path}: {e}"));
     for frame in open()? {
@@ -481,11 +472,24 @@ fn cmd_bench(a: BenchArgs, quiet: bool) -> Result<(), String> {
     Ok(())
 }
 
+/// A dVRK arm configuration as `lumped dvrk` and `lumped replay --dvrk-arm`
+/// load it (`share`: default the configuration's folder's parent), its
+/// skipped keys named on standard error unless `quiet`.
+fn load_dvrk(arm_config: &Path, share: Option<PathBuf>, tool: Option<&str>, quiet: bool) -> Result<lumped_tools::dvrk::DvrkRobot<f64>, String> {
+    let share = share.unwrap_or_else(|| lumped_tools::dvrk::share_of(arm_config));
+    let r = lumped_tools::dvrk::load_arm::<f64>(&share, arm_config, tool).map_err(|e| e.to_string())?;
+    if !quiet {
+        for k in &r.skipped {
+            eprintln!("skipped key {k}");
+        }
+    }
+    Ok(r)
+}
+
 /// `lumped dvrk`: `Ok(false)` when keys were skipped (exit status 2).
 fn cmd_dvrk(a: DvrkArgs, quiet: bool) -> Result<bool, String> {
     use lumped::kinematics::Kinematics;
-    let share = a.share.unwrap_or_else(|| lumped_tools::dvrk::share_of(&a.arm_config));
-    let r = lumped_tools::dvrk::load_arm::<f64>(&share, &a.arm_config, a.tool.as_deref()).map_err(|e| e.to_string())?;
+    let r = load_dvrk(&a.arm_config, a.share, a.tool.as_deref(), quiet)?;
     let c = &r.chain;
     let limits = |k: usize| c.reading_limits(k).map(|(lo, hi)| [lo, hi]);
     let zero = vec![0.0; c.reading_count()];
@@ -518,11 +522,6 @@ fn cmd_dvrk(a: DvrkArgs, quiet: bool) -> Result<bool, String> {
         println!("end effector at zero readings (base frame, rows):");
         for row in ee {
             println!("  {row:?}");
-        }
-    }
-    if !quiet {
-        for k in &r.skipped {
-            eprintln!("skipped key {k}");
         }
     }
     Ok(r.skipped.is_empty())

@@ -67,7 +67,6 @@ pub(super) fn estimate_fit<T: Real, K: Kinematics<T>, const S: usize>(
     let scores = kernel::evaluate(m, d, &Block::load(core::slice::from_ref(state)));
     // (explained, expected) per kind: points, edges, keypoints.
     let mut kinds = [(T::zero(), T::zero()), (T::of(f64::from(scores.edges[0])), T::zero()), (T::zero(), T::zero())];
-    let mut explained_points = T::zero();
     let lists = d.points.iter().zip(&d.edges).zip(&d.keypoints);
     for (cam, ((points, edges), keypoints)) in m.scene.rig.cameras().iter().zip(lists) {
         let k = &cam.intrinsics;
@@ -90,7 +89,7 @@ pub(super) fn estimate_fit<T: Real, K: Kinematics<T>, const S: usize>(
                 };
                 near += usize::from(points.iter().any(close));
             }
-            explained_points += T::of(near.min(points.len()) as f64);
+            kinds[0].0 += T::of(near.min(points.len()) as f64);
             kinds[0].1 += T::of(visible.min(points.len()) as f64);
         }
         if !edges.is_empty() {
@@ -109,7 +108,6 @@ pub(super) fn estimate_fit<T: Real, K: Kinematics<T>, const S: usize>(
             }
         }
     }
-    kinds[0].0 = explained_points;
     // The worst kind with enough evidence: one kind that fits (the shaft's
     // edges under a wrong roll) must not hide another that does not.
     let mut fit: Option<T> = None;

@@ -106,18 +106,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
             // place, as the loop below does for its first (no copies of
             // the block: they were 3% of a step).
             let mut cand = base;
-            let st = job.stream.fork(0);
-            let mut log_ratio = splat(T::zero());
-            match job.proposal {
-                Proposal::Initial => {}
-                Proposal::Frame(scale) => {
-                    m.draw_walk(&job.chart, scale, st, index, &mut cand);
-                    if noise {
-                        log_ratio = m.draw_noise(&job.noise, st.fork(1), index, &mut cand);
-                    }
-                }
-                Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, st, index, &mut cand),
-            }
+            let log_ratio = first_candidate(m, job, noise, index, &mut cand, None);
             let sc = evaluate_in(m, d, &cand, &mut scratch);
             cand.store_n(chunk, len);
             let lse = sc.log_likelihood + log_ratio;
@@ -134,10 +123,10 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
             let mut cand = base;
             let mut log_ratio = splat(T::zero());
             match job.proposal {
-                Proposal::Initial if k == 0 => {}
+                _ if k == 0 => log_ratio = first_candidate(m, job, noise, index, &mut cand, Some(&mut walked)),
                 Proposal::Initial => m.draw_initial(st, index, &mut cand),
                 Proposal::Frame(scale) => {
-                    if k == 0 || !noise {
+                    if !noise {
                         walked = base;
                         m.draw_walk(&job.chart, scale, st, index, &mut walked);
                     }
@@ -180,6 +169,37 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
         at += chunk.len();
     }
     best
+}
+
+/// Candidate 0 of a slot, in place in `b` (the slot's state): the state
+/// itself (`Initial`), the state moved by the frame's walk and, with
+/// camera-reading noise, given fresh noise (`Frame`; `walked`, if given,
+/// receives the state after the walk and before the noise, which the later
+/// tries share), or jittered (`Jitter`). Returns its log proposal ratio.
+#[inline(always)]
+fn first_candidate<T: Real, K: Kinematics<T>, const S: usize>(
+    m: &Model<'_, T, K>,
+    job: &Job<T>,
+    noise: bool,
+    index: usize,
+    b: &mut Block<T, S>,
+    walked: Option<&mut Block<T, S>>,
+) -> V<T> {
+    let st = job.stream.fork(0);
+    match job.proposal {
+        Proposal::Initial => {}
+        Proposal::Frame(scale) => {
+            m.draw_walk(&job.chart, scale, st, index, b);
+            if let Some(w) = walked {
+                *w = *b;
+            }
+            if noise {
+                return m.draw_noise(&job.noise, st.fork(1), index, b);
+            }
+        }
+        Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, st, index, b),
+    }
+    splat(T::zero())
 }
 
 /// Writes a block's log-likelihoods (`ll`, per lane) for the `len`
