@@ -22,7 +22,7 @@
 // Constants are written with all their digits; the compiler rounds them.
 #![allow(clippy::excessive_precision, clippy::unreadable_literal)]
 
-use crate::filter::lanes::{splat, Mask, V, L};
+use crate::filter::lanes::{per_lane, splat, Mask, V};
 
 /// The kernels on a lane vector (see the module documentation).
 pub trait LaneMath: Copy {
@@ -113,11 +113,7 @@ macro_rules! fast_math {
                     p = p * r + C[k];
                 }
                 // 2^n: n's bits plus the bias, shifted into the exponent field.
-                let mut scale = y;
-                for l in 0..L {
-                    scale.0[l] = <$t>::from_bits((y.0[l].to_bits().wrapping_add($bias)) << $mant);
-                }
-                p * scale
+                p * per_lane!(|l| <$t>::from_bits((y.0[l].to_bits().wrapping_add($bias)) << $mant))
             }
 
             #[inline(always)]
@@ -128,14 +124,10 @@ macro_rules! fast_math {
                 const MANT_MASK: $bits = (1 << $mant) - 1;
                 const ONE_BITS: $bits = ($bias as $bits) << $mant;
                 const MAGIC: $t = 1.5 * ((1u64 << $mant) as $t);
-                let (mut m, mut e) = (this, this);
-                for l in 0..L {
-                    let b = this.0[l].to_bits();
-                    m.0[l] = <$t>::from_bits((b & MANT_MASK) | ONE_BITS);
-                    // The exponent as a float without an int-to-float
-                    // conversion: MAGIC's low bits hold it.
-                    e.0[l] = <$t>::from_bits(MAGIC.to_bits() + (b >> $mant));
-                }
+                let m = per_lane!(|l| <$t>::from_bits((this.0[l].to_bits() & MANT_MASK) | ONE_BITS));
+                // The exponent as a float without an int-to-float
+                // conversion: MAGIC's low bits hold it.
+                let e = per_lane!(|l| <$t>::from_bits(MAGIC.to_bits() + (this.0[l].to_bits() >> $mant)));
                 let big = splat(core::f64::consts::SQRT_2 as $t).lt(m);
                 let m = V::select(big, m * 0.5, m);
                 let e = V::select(big, e + 1.0, e) - (MAGIC + $bias as $t);
@@ -160,14 +152,10 @@ macro_rules! fast_math {
                 let s = r + r * z * estrin(&$sin_poly, z);
                 let c = (splat(1.0) - z * 0.5) + z * z * estrin(&$cos_poly, z);
                 // Quadrant j: (sin, cos) = (s, c), (c, -s), (-s, -c), (-c, s).
-                let (mut odd, mut neg_s, mut neg_c) = (y, y, y);
-                for l in 0..L {
-                    let q = y.0[l].to_bits() & 3;
-                    odd.0[l] = if q & 1 != 0 { 1.0 } else { 0.0 };
-                    neg_s.0[l] = if q & 2 != 0 { 1.0 } else { 0.0 };
-                    neg_c.0[l] = if (q + 1) & 2 != 0 { 1.0 } else { 0.0 };
-                }
-                let (odd, neg_s, neg_c) = (Mask(odd), Mask(neg_s), Mask(neg_c));
+                let q = per_lane!(|l| y.0[l].to_bits() & 3).0;
+                let odd = Mask(per_lane!(|l| if q[l] & 1 != 0 { 1.0 } else { 0.0 }));
+                let neg_s = Mask(per_lane!(|l| if q[l] & 2 != 0 { 1.0 } else { 0.0 }));
+                let neg_c = Mask(per_lane!(|l| if (q[l] + 1) & 2 != 0 { 1.0 } else { 0.0 }));
                 let (sv, cv) = (V::select(odd, c, s), V::select(odd, s, c));
                 (V::select(neg_s, -sv, sv), V::select(neg_c, -cv, cv))
             }
@@ -196,27 +184,17 @@ macro_rules! fast_math {
                 let a = V::select(big, a + (core::f64::consts::FRAC_PI_4 as $t), a);
                 let a = V::select(swap, splat(core::f64::consts::FRAC_PI_2 as $t) - a, a);
                 let a = V::select(x.lt(zero), splat(core::f64::consts::PI as $t) - a, a);
-                let mut neg = y;
-                for l in 0..L {
-                    neg.0[l] = if y.0[l].is_sign_negative() { 1.0 } else { 0.0 };
-                }
-                V::select(Mask(neg), -a, a)
+                let neg = Mask(per_lane!(|l| if y.0[l].is_sign_negative() { 1.0 } else { 0.0 }));
+                V::select(neg, -a, a)
             }
 
             #[inline(always)]
             fn lane_sqrt(x: V<$t>) -> V<$t> {
-                let mut out = x;
-                for l in 0..L {
-                    #[cfg(feature = "std")]
-                    {
-                        out.0[l] = x.0[l].sqrt();
-                    }
-                    #[cfg(not(feature = "std"))]
-                    {
-                        out.0[l] = nalgebra::ComplexField::sqrt(x.0[l]);
-                    }
-                }
-                out
+                #[cfg(feature = "std")]
+                let root = per_lane!(|l| x.0[l].sqrt());
+                #[cfg(not(feature = "std"))]
+                let root = per_lane!(|l| nalgebra::ComplexField::sqrt(x.0[l]));
+                root
             }
 
             #[inline(always)]

@@ -19,9 +19,43 @@ use crate::Real;
 /// times longer.
 pub const L: usize = 4;
 
-/// One value per lane. Every operation is one loop over the lanes with one
-/// arithmetic operation in its body, which the compiler unrolls and packs
-/// into a single SIMD instruction (a long body per lane it often does not).
+/// The lanes written out, `V([e(0), e(1), e(2), e(3)])` for
+/// `per_lane!(|l| e(l))`: straight-line code that the compiler packs into
+/// SIMD instructions, not a loop. The kernel inlines thousands of lane
+/// operations into one function; as four-iteration loops each had to be
+/// rotated and fully unrolled by LLVM first, passes whose cost grows with
+/// the function's size: 70% of the optimiser's time and minutes per build
+/// (lumped-ffi for thumbv7em: 208 s, now 60 s; `-Z time-llvm-passes`).
+/// The same operations in the same order, so the same bits.
+macro_rules! per_lane {
+    (|$l:ident| $e:expr) => {
+        $crate::filter::lanes::V([
+            {
+                let $l = 0;
+                $e
+            },
+            {
+                let $l = 1;
+                $e
+            },
+            {
+                let $l = 2;
+                $e
+            },
+            {
+                let $l = 3;
+                $e
+            },
+        ])
+    };
+}
+pub(crate) use per_lane;
+// `per_lane!` writes out exactly L lanes.
+const _: () = assert!(L == 4);
+
+/// One value per lane. Every operation has one arithmetic operation per
+/// lane ([`per_lane!`]), which the compiler packs into a single SIMD
+/// instruction (a long body per lane it often does not).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct V<T>(pub [T; L]);
 
@@ -52,11 +86,8 @@ impl<T: Real> Mask<T> {
     /// Whether any lane is set.
     #[inline(always)]
     pub fn any(&self) -> bool {
-        let mut r = false;
-        for l in 0..L {
-            r |= self.0 .0[l] != T::zero();
-        }
-        r
+        let v = &self.0 .0;
+        (v[0] != T::zero()) | (v[1] != T::zero()) | (v[2] != T::zero()) | (v[3] != T::zero())
     }
     /// Per lane `self && o`.
     #[inline(always)]
@@ -124,11 +155,7 @@ macro_rules! lane_op {
             #[inline(always)]
             fn $f(self, o: V<T>) -> V<T> {
                 crate::flops::add(L);
-                let mut out = self;
-                for l in 0..L {
-                    out.0[l] = self.0[l] $op o.0[l];
-                }
-                out
+                per_lane!(|l| self.0[l] $op o.0[l])
             }
         }
         impl<T: Real> core::ops::$tr<T> for V<T> {
@@ -136,11 +163,7 @@ macro_rules! lane_op {
             #[inline(always)]
             fn $f(self, o: T) -> V<T> {
                 crate::flops::add(L);
-                let mut out = self;
-                for l in 0..L {
-                    out.0[l] = self.0[l] $op o;
-                }
-                out
+                per_lane!(|l| self.0[l] $op o)
             }
         }
         impl<T: Real> core::ops::$atr for V<T> {
@@ -161,11 +184,7 @@ impl<T: Real> core::ops::Neg for V<T> {
     #[inline(always)]
     fn neg(self) -> V<T> {
         crate::flops::add(L);
-        let mut out = self;
-        for l in 0..L {
-            out.0[l] = -self.0[l];
-        }
-        out
+        per_lane!(|l| -self.0[l])
     }
 }
 
@@ -184,47 +203,27 @@ impl<T: Real> V<T> {
     /// Absolute values.
     #[inline(always)]
     pub fn abs(self) -> Self {
-        let mut out = self;
-        for l in 0..L {
-            out.0[l] = self.0[l].abs();
-        }
-        out
+        per_lane!(|l| self.0[l].abs())
     }
     /// `self < o`, per lane.
     #[inline(always)]
     pub fn lt(self, o: Self) -> Mask<T> {
-        let mut m = self;
-        for l in 0..L {
-            m.0[l] = if self.0[l] < o.0[l] { T::one() } else { T::zero() };
-        }
-        Mask(m)
+        Mask(per_lane!(|l| if self.0[l] < o.0[l] { T::one() } else { T::zero() }))
     }
     /// `self <= o`, per lane.
     #[inline(always)]
     pub fn le(self, o: Self) -> Mask<T> {
-        let mut m = self;
-        for l in 0..L {
-            m.0[l] = if self.0[l] <= o.0[l] { T::one() } else { T::zero() };
-        }
-        Mask(m)
+        Mask(per_lane!(|l| if self.0[l] <= o.0[l] { T::one() } else { T::zero() }))
     }
     /// Whether each lane is finite.
     #[inline(always)]
     pub fn finite(self) -> Mask<T> {
-        let mut m = self;
-        for l in 0..L {
-            m.0[l] = if self.0[l].is_finite() { T::one() } else { T::zero() };
-        }
-        Mask(m)
+        Mask(per_lane!(|l| if self.0[l].is_finite() { T::one() } else { T::zero() }))
     }
     /// `a` where `m`, else `b`.
     #[inline(always)]
     pub fn select(m: Mask<T>, a: Self, b: Self) -> Self {
-        let mut out = b;
-        for l in 0..L {
-            out.0[l] = if m.0 .0[l] != T::zero() { a.0[l] } else { b.0[l] };
-        }
-        out
+        per_lane!(|l| if m.0 .0[l] != T::zero() { a.0[l] } else { b.0[l] })
     }
     /// The smaller per lane (`o` where `self` is NaN).
     #[inline(always)]
