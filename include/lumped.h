@@ -521,6 +521,17 @@ enum LumpedStatus lumped_tracker_orientation_target(const struct LumpedTracker *
                                                     const double *goal_rotation,
                                                     double *out_rotation);
 
+// Writes this thread's message about the last `lumped_*` call that
+// failed on it (what its status cannot say: the line and field of a file
+// error, the setting out of range, the rule a frame broke; else the
+// status's own message) into `buf`: UTF-8, NUL-terminated, cut to fit
+// `len` bytes. Returns the message's whole length in bytes without the
+// NUL (0 after a call that succeeded: every call that returns a status
+// clears it first),
+// like `snprintf`: a result of `len` or more means it was cut. `buf` may
+// be NULL with `len` 0 to ask for the length. Hosted builds.
+size_t lumped_last_error(char *buf, size_t len);
+
 // Creates a tracker on the heap; free it with `lumped_tracker_free`.
 enum LumpedStatus lumped_tracker_new(const struct LumpedSetup *setup,
                                      const struct LumpedConfig *config,

@@ -206,6 +206,7 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
 }
 
 pub(crate) fn setup_status(e: SetupError) -> LumpedStatus {
+    crate::last_error::record(&e);
     match e {
         SetupError::Config(_) | SetupError::ParticleCount => LumpedStatus::InvalidArgument,
         SetupError::StateCapacity | SetupError::TooManyReadings => LumpedStatus::InvalidLength,
@@ -214,6 +215,7 @@ pub(crate) fn setup_status(e: SetupError) -> LumpedStatus {
 }
 
 pub(crate) fn step_status(e: StepError) -> LumpedStatus {
+    crate::last_error::record(&e);
     match e {
         StepError::WrongReadingCount | StepError::WrongCameraReadingCount | StepError::TooManyCameras => {
             LumpedStatus::InvalidLength

@@ -2,12 +2,27 @@
 //! and recorded sequence files for C replays.
 
 use crate::types::*;
+use crate::last_error::told;
 use crate::registry::{self, Kind};
 use crate::{engine, guard, out, parts, parts_with, slice, LumpedTracker, Parts, Scalar, MAGIC_HEAP};
 use core::ffi::c_char;
 use lumped::Mode;
 use rand_core::SeedableRng;
 use lumped_formats::format::Sequence;
+
+/// Writes this thread's message about the last `lumped_*` call that
+/// failed on it (what its status cannot say: the line and field of a file
+/// error, the setting out of range, the rule a frame broke; else the
+/// status's own message) into `buf`: UTF-8, NUL-terminated, cut to fit
+/// `len` bytes. Returns the message's whole length in bytes without the
+/// NUL (0 after a call that succeeded: every call that returns a status
+/// clears it first),
+/// like `snprintf`: a result of `len` or more means it was cut. `buf` may
+/// be NULL with `len` 0 to ask for the length. Hosted builds.
+#[no_mangle]
+pub extern "C" fn lumped_last_error(buf: *mut c_char, len: usize) -> usize {
+    crate::last_error::copy_to(buf.cast(), len)
+}
 
 /// Creates a tracker on the heap; free it with `lumped_tracker_free`.
 #[no_mangle]
@@ -30,7 +45,7 @@ fn c_str<'a>(p: *const c_char) -> Result<&'a str, LumpedStatus> {
         return Err(LumpedStatus::NullPointer);
     }
     // SAFETY: non-null; C promises a NUL-terminated string that outlives the call.
-    unsafe { core::ffi::CStr::from_ptr(p) }.to_str().map_err(|_| LumpedStatus::Parse)
+    unsafe { core::ffi::CStr::from_ptr(p) }.to_str().map_err(told(LumpedStatus::Parse))
 }
 
 /// `c_str`, with NULL meaning "not given".
@@ -117,8 +132,8 @@ fn tracker_from_sequence(
     seed: u64,
 ) -> Result<Box<HeapHandle>, LumpedStatus> {
     let m: Mode = crate::convert::mode(mode)?;
-    let scene = seq.scene::<Scalar>().map_err(|_| LumpedStatus::Parse)?;
-    let config = seq.config::<Scalar>(m).map_err(|_| LumpedStatus::Parse)?;
+    let scene = seq.scene::<Scalar>().map_err(told(LumpedStatus::Parse))?;
+    let config = seq.config::<Scalar>(m).map_err(told(LumpedStatus::Parse))?;
     let n = match particles {
         0 => seq.suggested_particles(),
         n => n as usize,
@@ -154,8 +169,8 @@ pub extern "C" fn lumped_tracker_new_from_json(
     guard(|| {
         let o = out(out_tracker)?;
         let bytes = slice(header_json.cast::<u8>(), len)?;
-        let text = core::str::from_utf8(bytes).map_err(|_| LumpedStatus::Parse)?;
-        let seq = Sequence::parse(text).map_err(|_| LumpedStatus::Parse)?;
+        let text = core::str::from_utf8(bytes).map_err(told(LumpedStatus::Parse))?;
+        let seq = Sequence::parse(text).map_err(told(LumpedStatus::Parse))?;
         *o = heap_handle(tracker_from_sequence(&seq, mode, particles, seed)?);
         Ok(())
     })
@@ -176,11 +191,11 @@ pub extern "C" fn lumped_tracker_new_with_robot_json(
     guard(|| {
         let o = out(out_tracker)?;
         let bytes = slice(robot_json.cast::<u8>(), len)?;
-        let text = core::str::from_utf8(bytes).map_err(|_| LumpedStatus::Parse)?;
+        let text = core::str::from_utf8(bytes).map_err(told(LumpedStatus::Parse))?;
         let desc: lumped_formats::format::RobotDescription =
-            lumped_formats::format::parse_json(text, 0).map_err(|_| LumpedStatus::Parse)?;
-        let robot = desc.chain::<Scalar>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
-        let model = desc.model::<Scalar>(0, "robot").map_err(|_| LumpedStatus::Parse)?;
+            lumped_formats::format::parse_json(text, 0).map_err(told(LumpedStatus::Parse))?;
+        let robot = desc.chain::<Scalar>(0, "robot").map_err(told(LumpedStatus::Parse))?;
+        let model = desc.model::<Scalar>(0, "robot").map_err(told(LumpedStatus::Parse))?;
         *o = heap_handle(boxed(parts_with(setup, config, Some(robot), Some(model))?)?);
         Ok(())
     })
@@ -210,7 +225,7 @@ pub extern "C" fn lumped_tracker_new_with_dvrk_files(
         let o = out(out_tracker)?;
         let arm = std::path::Path::new(c_str(arm_path)?);
         let tool = c_str_or_null(tool_path)?.map(std::path::Path::new);
-        let robot = lumped_formats::dvrk::load::<Scalar>(arm, tool).map_err(|_| LumpedStatus::Parse)?;
+        let robot = lumped_formats::dvrk::load::<Scalar>(arm, tool).map_err(told(LumpedStatus::Parse))?;
         *o = heap_handle(boxed(parts_with(setup, config, Some(robot), None)?)?);
         Ok(())
     })
@@ -246,7 +261,7 @@ pub extern "C" fn lumped_tracker_new_with_dvrk_arm(
         let share = std::path::Path::new(c_str(share_dir)?);
         let arm = std::path::Path::new(c_str(arm_config_path)?);
         let tool = c_str_or_null(tool)?;
-        let robot = lumped_formats::dvrk::load_arm::<Scalar>(share, arm, tool).map_err(|_| LumpedStatus::Parse)?;
+        let robot = lumped_formats::dvrk::load_arm::<Scalar>(share, arm, tool).map_err(told(LumpedStatus::Parse))?;
         let skipped = u32::try_from(robot.skipped.len()).unwrap_or(u32::MAX);
         *o = heap_handle(boxed(parts_with(setup, config, Some(robot.chain), None)?)?);
         if !out_skipped_keys.is_null() {
@@ -302,7 +317,7 @@ fn sequence<'a>(s: *mut LumpedSequence) -> Result<&'a mut LumpedSequence, Lumped
 pub extern "C" fn lumped_sequence_open(path: *const c_char, out_sequence: *mut *mut LumpedSequence) -> LumpedStatus {
     guard(|| {
         let o = out(out_sequence)?;
-        let seq = Sequence::load(std::path::Path::new(c_str(path)?)).map_err(|_| LumpedStatus::Parse)?;
+        let seq = Sequence::load(std::path::Path::new(c_str(path)?)).map_err(told(LumpedStatus::Parse))?;
         let cams = seq.header.cameras.len();
         let frames = seq
             .frames

@@ -17,6 +17,7 @@
 #![deny(missing_docs)]
 
 mod convert;
+mod last_error;
 // Its functions are C entry points that check every pointer (NULL, the
 // handle registry) before they read it; re-exported for Rust callers (the
 // fuzz targets), which then see a safe `pub fn` taking raw pointers, as C
@@ -149,13 +150,17 @@ fn panic(_: &core::panic::PanicInfo) -> ! {
 
 /// Runs `f`, turning errors, and on hosted builds panics, into a status.
 fn guard(f: impl FnOnce() -> Result<(), LumpedStatus>) -> LumpedStatus {
+    last_error::clear();
     #[cfg(feature = "std")]
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or(Err(LumpedStatus::Panic));
     #[cfg(not(feature = "std"))]
     let r = f();
     match r {
         Ok(()) => LumpedStatus::Ok,
-        Err(s) => s,
+        Err(s) => {
+            last_error::failed(s);
+            s
+        }
     }
 }
 

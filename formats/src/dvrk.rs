@@ -53,6 +53,20 @@ fn err(file: &str, field: impl Into<String>, message: impl Into<String>) -> Form
     FormatError { line: 0, field: field.into(), message: format!("{file}: {}", message.into()) }
 }
 
+/// `e` with the line of its field in `text` (the file it is about; comments
+/// stripped with their line breaks kept), unless it has a line already.
+fn placed(mut e: FormatError, text: &str) -> FormatError {
+    if e.line == 0 {
+        e.line = crate::json_line::line_of(text, &e.field);
+    }
+    e
+}
+
+/// A file's text as JSON, a syntax error with its line.
+fn json(text: &str, file: &str) -> Result<Value, FormatError> {
+    serde_json::from_str(text).map_err(|e| FormatError { line: e.line(), field: String::new(), message: format!("{file}: not JSON: {e}") })
+}
+
 /// Removes `//` and `/* */` comments outside strings.
 pub fn strip_comments(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
@@ -239,16 +253,20 @@ fn rigid_rows(v: &Value, name: &str, field: &str) -> Result<[[f64; 4]; 4], Forma
     Ok(out)
 }
 
-/// Parses one dVRK kinematics file's text; `name` is used in messages.
+/// Parses one dVRK kinematics file's text; `name` is used in messages,
+/// which give the line and field of what is wrong.
 pub fn parse(text: &str, name: &str) -> Result<DvrkFile, FormatError> {
     let clean = strip_comments(text);
-    let v: Value = serde_json::from_str(&clean).map_err(|e| err(name, "", format!("not JSON after removing comments: {e}")))?;
+    parse_value(&json(&clean, name)?, name).map_err(|e| placed(e, &clean))
+}
+
+fn parse_value(v: &Value, name: &str) -> Result<DvrkFile, FormatError> {
     let snake_like = match v.get("snake-like") {
         None => false,
         Some(x) => x.as_bool().ok_or_else(|| err(name, "snake-like", "not true or false"))?,
     };
     let mut skipped = Vec::new();
-    skip_unknown(&v, "", &["DH", "jaw", "tooltip_offset", "tooltip-offset", "snake-like"], &mut skipped);
+    skip_unknown(v, "", &["DH", "jaw", "tooltip_offset", "tooltip-offset", "snake-like"], &mut skipped);
     let dh = v.get("DH").ok_or_else(|| err(name, "DH", "missing"))?;
     let (rows, key) = match (dh.get("joints"), dh.get("links")) {
         (Some(r), _) => (r, "joints"),
@@ -448,7 +466,11 @@ impl ToolName {
 /// given); one match is taken, several need a version within an entry's
 /// `version_min..=version_max`.
 pub fn find_tool(index_text: &str, tool: &ToolName, index_name: &str) -> Result<String, FormatError> {
-    let v: Value = serde_json::from_str(&strip_comments(index_text)).map_err(|e| err(index_name, "", format!("not JSON: {e}")))?;
+    let clean = strip_comments(index_text);
+    find_in_index(&json(&clean, index_name)?, tool, index_name).map_err(|e| placed(e, &clean))
+}
+
+fn find_in_index(v: &Value, tool: &ToolName, index_name: &str) -> Result<String, FormatError> {
     let list = v.get("instruments").and_then(Value::as_array).ok_or_else(|| err(index_name, "instruments", "missing or not a list"))?;
     let matches: Vec<&Value> = list
         .iter()
@@ -503,13 +525,17 @@ pub fn endoscope_tip(kind: &str) -> Option<[[f64; 4]; 4]> {
 /// `endoscope` tip for an ECM.
 pub fn load_arm<T: Real>(share: &Path, arm_config: &Path, tool: Option<&str>) -> Result<DvrkRobot<T>, FormatError> {
     let name = arm_config.display().to_string();
-    let v: Value = serde_json::from_str(&strip_comments(&read_text(arm_config)?)).map_err(|e| err(&name, "", format!("not JSON: {e}")))?;
+    let text = strip_comments(&read_text(arm_config)?);
+    let v = json(&text, &name)?;
+    // Errors about the configuration itself, with their lines (those of the
+    // files it names come placed in their own files).
+    let err = |field: &str, message: String| placed(err(&name, field, message), &text);
     let mut skipped = Vec::new();
     skip_unknown(&v, &format!("{name}: "), &["kinematic", "tool", "endoscope", "custom_tool_index"], &mut skipped);
-    let kinematic = v.get("kinematic").and_then(Value::as_str).ok_or_else(|| err(&name, "kinematic", "missing or not a string"))?;
+    let kinematic = v.get("kinematic").and_then(Value::as_str).ok_or_else(|| err("kinematic", "missing or not a string".into()))?;
     let here = arm_config.parent().unwrap_or(Path::new("."));
     let arm_path = [share.join(kinematic), here.join(kinematic)].into_iter().find(|p| p.is_file()).ok_or_else(|| {
-        err(&name, "kinematic", format!("{kinematic:?} found neither under {} nor under {}", share.display(), here.display()))
+        err("kinematic", format!("{kinematic:?} found neither under {} nor under {}", share.display(), here.display()))
     })?;
     let arm = read_file(&arm_path)?;
     skipped.extend(named(&arm_path, &arm));
@@ -518,12 +544,12 @@ pub fn load_arm<T: Real>(share: &Path, arm_config: &Path, tool: Option<&str>) ->
         None => {
             let detection = v.get("tool_detection").and_then(Value::as_str);
             if matches!(detection, Some(d) if d != "FIXED") {
-                return Err(err(&name, "tool", format!("tool_detection {:?}: name the tool (NAME:MODEL)", detection.unwrap_or(""))));
+                return Err(err("tool", format!("tool_detection {:?}: name the tool (NAME:MODEL)", detection.unwrap_or(""))));
             }
             None
         }
         Some(spec) => {
-            let t = ToolName::parse(spec).map_err(|m| err(&name, "tool", m))?;
+            let t = ToolName::parse(spec).map_err(|m| err("tool", m))?;
             // A `custom_tool_index` (beside the configuration, else under
             // the share folder) is searched first, then the share's index.
             let custom = v.get("custom_tool_index").and_then(Value::as_str).map(|c| {
@@ -546,7 +572,7 @@ pub fn load_arm<T: Real>(share: &Path, arm_config: &Path, tool: Option<&str>) ->
                     Err(_) => {}
                 }
             }
-            let (dir, file) = found.ok_or_else(|| err(&name, "tool", format!("{spec:?} not found")))?;
+            let (dir, file) = found.ok_or_else(|| err("tool", format!("{spec:?} not found")))?;
             // Tool files sit beside their index (the share's `tool/`).
             let p = [dir.join(&file), share.join("tool").join(&file)].into_iter().find(|p| p.is_file()).unwrap_or_else(|| share.join("tool").join(&file));
             let f = read_file(&p)?;
@@ -557,7 +583,7 @@ pub fn load_arm<T: Real>(share: &Path, arm_config: &Path, tool: Option<&str>) ->
     let snake_like = tool_file.as_ref().map_or(arm.snake_like, |t| t.snake_like);
     let mut chain = chain(&arm, tool_file.as_ref())?;
     if let Some(kind) = v.get("endoscope").and_then(Value::as_str) {
-        let tip = endoscope_tip(kind).ok_or_else(|| err(&name, "endoscope", format!("{kind:?}: not a dVRK endoscope type")))?;
+        let tip = endoscope_tip(kind).ok_or_else(|| err("endoscope", format!("{kind:?}: not a dVRK endoscope type")))?;
         chain = chain.with_end_effector(crate::format::pose(&tip, 0, "endoscope")?);
     }
     Ok(DvrkRobot { chain, skipped, snake_like })

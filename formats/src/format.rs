@@ -102,6 +102,15 @@ pub struct JointRow {
     /// Offset added to the reading.
     #[serde(default)]
     pub offset: f64,
+    /// The reading's lower limit (rad or m; an addition to FORMATS.md, as
+    /// the dVRK's files give it): a frame with a reading beyond its limits
+    /// (by more than a margin for overshoot) is refused. Optional, either
+    /// end alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qmin: Option<f64>,
+    /// The reading's upper limit (see `qmin`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qmax: Option<f64>,
 }
 
 /// The optional gripper.
@@ -110,6 +119,12 @@ pub struct Gripper {
     /// `"symmetric_jaw"`.
     #[serde(rename = "type")]
     pub kind: String,
+    /// The opening's lower limit (rad; see [`JointRow::qmin`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qmin: Option<f64>,
+    /// The opening's upper limit (rad).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qmax: Option<f64>,
 }
 
 /// The optional end-effector offset.
@@ -222,6 +237,28 @@ impl RobotDescription {
         }
         if let Some(ee) = &self.end_effector {
             chain = chain.with_end_effector(pose::<T>(&ee.offset, line, &format!("{at}.end_effector.offset"))?);
+        }
+        // Limits, where any are given: one range per reading, infinite ends
+        // for those not given.
+        let given = self.joints.iter().map(|j| (j.qmin, j.qmax, format!("{at}.joints")));
+        let jaw = self.gripper.iter().map(|g| (g.qmin, g.qmax, format!("{at}.gripper")));
+        let ranges: Vec<_> = given.chain(jaw).collect();
+        if ranges.iter().any(|(lo, hi, _)| lo.is_some() || hi.is_some()) {
+            let mut limits = Vec::new();
+            for (i, (lo, hi, list)) in ranges.iter().enumerate() {
+                let place = if list.ends_with("gripper") { list.clone() } else { format!("{list}[{i}]") };
+                for (v, end) in [(lo, "qmin"), (hi, "qmax")] {
+                    if v.is_some_and(|v| !(v.is_finite() && v.abs() <= lumped::filter::MAX_LENGTH)) {
+                        return Err(err(line, format!("{place}.{end}"), "not a finite number within the length bound"));
+                    }
+                }
+                let (lo, hi) = (lo.unwrap_or(f64::NEG_INFINITY), hi.unwrap_or(f64::INFINITY));
+                if lo > hi {
+                    return Err(err(line, format!("{place}.qmin"), format!("{lo} is above qmax {hi}")));
+                }
+                limits.push((T::of(lo), T::of(hi)));
+            }
+            chain = chain.with_limits(&limits).map_err(|e| err(line, format!("{at}.joints"), format!("{e:?}")))?;
         }
         Ok(chain)
     }

@@ -11,4 +11,5 @@
 
 pub mod dvrk;
 pub mod format;
+mod json_line;
 mod reader;

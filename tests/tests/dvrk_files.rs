@@ -62,6 +62,41 @@ fn broken_files_name_the_field() {
     assert!(dvrk::parse("// just a comment", "x.json").is_err());
 }
 
+/// Errors give the line of the field in the file (its comments counted),
+/// or of the innermost enclosing value that exists when the field is
+/// missing; the expected lines are found here by searching the text.
+#[test]
+fn broken_files_give_the_line_of_the_field() {
+    let text = std::fs::read_to_string(share().join("tool/LARGE_NEEDLE_DRIVER_400006.json")).unwrap();
+    let line_with = |t: &str, needle: &str| t.lines().position(|l| l.contains(needle)).unwrap() + 1;
+    // A limit out of order: the line of the second row's qmin.
+    let second = text.replacen("\"qmin\": -1.39626", "\"qmin\": 3.0", 1);
+    let e = dvrk::parse(&second, "x.json").unwrap_err();
+    assert_eq!((e.field.as_str(), e.line), ("DH.joints[1].qmin", line_with(&second, "\"qmin\": 3.0")), "{e}");
+    assert!(e.to_string().starts_with(&format!("line {}: ", e.line)), "{e}");
+    // A missing field: the line where its row begins.
+    let missing = text.replacen("\"type\"", "\"kind\"", 1);
+    let e = dvrk::parse(&missing, "x.json").unwrap_err();
+    assert_eq!(e.field, "DH.joints[0].type", "{e}");
+    assert_eq!(e.line, line_with(&missing, "\"name\": \"roll\"") - 1, "{e}");
+    // The jaw's limits, after a comment on the line before.
+    let jaw = text.replacen("\"qmin\": -0.698132", "\"qmin\": \"-40 deg\"", 1);
+    let e = dvrk::parse(&jaw, "x.json").unwrap_err();
+    assert_eq!((e.field.as_str(), e.line), ("jaw.qmin", line_with(&jaw, "-40 deg")), "{e}");
+    // Not JSON: the parser's line.
+    let broken = text.replacen("\"qmax\": 1.39626,", "\"qmax\": 1.39626,,", 1);
+    assert_eq!(dvrk::parse(&broken, "x.json").unwrap_err().line, line_with(&broken, ",,"));
+    // An arm configuration naming a kinematics file that does not exist.
+    let dir = std::env::temp_dir().join(format!("lumped-dvrk-lines-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("ECM_NOWHERE.json");
+    let ecm = std::fs::read_to_string(share().join("arm/ECM_UP.json")).unwrap().replace("kinematic/ECM.json", "kinematic/NOWHERE.json");
+    std::fs::write(&config, &ecm).unwrap();
+    let e = dvrk::load_arm::<f64>(&share(), &config, None).unwrap_err();
+    assert_eq!((e.field.as_str(), e.line), ("kinematic", line_with(&ecm, "NOWHERE")), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 // ---- The dVRK's current layout: share folder, arm configurations, tool index.
 
 fn share() -> PathBuf {

@@ -318,6 +318,38 @@ fn a_single_glitched_reading_is_set_aside() {
     }
 }
 
+/// A glitch on the very first frame has nothing to be compared with: only
+/// joint limits catch it. Limits written in the sequence's robot
+/// description (`qmin`/`qmax`, the dVRK PSM's insertion range 0-0.24 m of
+/// its files) refuse a first frame whose insertion is read in millimetres;
+/// without them that frame is taken as the truth.
+#[test]
+fn limits_in_the_robot_description_catch_a_first_frame_glitch() {
+    let seq = sequence("psm_stationary_seed1");
+    let truth = lumped_tools::evaluate::truth_poses(&seq).unwrap();
+    let mut glitched = seq.clone();
+    glitched.frames.truncate(60);
+    glitched.frames[0].joints[2] *= 1000.0;
+    let mut limited = glitched.clone();
+    limited.header.robot.joints[2].qmin = Some(0.0);
+    limited.header.robot.joints[2].qmax = Some(0.24);
+    // Through the text format, as a user's file would carry them.
+    let limited = Sequence::parse(&limited.to_jsonl()).unwrap();
+    assert_eq!(limited.header.robot.joints[2].qmax, Some(0.24));
+    let opts = Options { mode: Mode::LumpedJoints, particles: Some(500), seed: 2, single_precision: false, threads: 1 };
+    let r = replay(&limited, opts).unwrap();
+    assert_eq!(r.refused, vec![(0, StepError::OutsideLimits)]);
+    let (mm, _) = lumped_tools::evaluate::converged_error(&truth, &replay_poses(&r), 50..60);
+    assert!(mm < 1e-3, "{mm} m after the refused first frame");
+    assert!(replay(&glitched, opts).unwrap().refused.is_empty(), "without limits the first frame is taken");
+    // A range the wrong way round is refused with its field.
+    let mut wrong = seq.clone();
+    wrong.header.robot.joints[2].qmin = Some(0.3);
+    wrong.header.robot.joints[2].qmax = Some(0.1);
+    let e = Sequence::parse(&wrong.to_jsonl()).and_then(|s| s.header.robot.chain::<f64>(1, "robot")).unwrap_err();
+    assert_eq!(e.field, "robot.joints[2].qmin", "{e}");
+}
+
 /// A real jump is taken after `OUTLIER_PATIENCE` frames: readings that stay
 /// where they jumped to are the arm's motion, not a glitch.
 #[test]

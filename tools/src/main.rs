@@ -87,6 +87,11 @@ fn steps(s: &str) -> Result<usize, String> {
     s.parse().ok().filter(|n| (1..=max).contains(n)).ok_or(format!("a whole number from 1 to {max}"))
 }
 
+fn stream_steps(s: &str) -> Result<usize, String> {
+    let max = lumped_tools::sim::MAX_STREAM_STEPS;
+    s.parse().ok().filter(|n| (1..=max).contains(n)).ok_or(format!("a whole number from 1 to {max}"))
+}
+
 fn positive(s: &str) -> Result<usize, String> {
     s.parse().ok().filter(|&n: &usize| n > 0).ok_or("a positive whole number".to_string())
 }
@@ -152,8 +157,8 @@ struct SimulateArgs {
     /// Trial seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Frames.
-    #[arg(long, default_value_t = lumped_tools::sim::STEPS, value_parser = steps)]
+    /// Frames (written as they are made: memory does not grow with them).
+    #[arg(long, default_value_t = lumped_tools::sim::STEPS, value_parser = stream_steps)]
     steps: usize,
     /// Output file (default: standard output).
     #[arg(long)]
@@ -338,11 +343,28 @@ fn cmd_evaluate(a: EvaluateArgs, quiet: bool) -> Result<(), String> {
     Ok(())
 }
 
+/// Streams the frames as they are made (memory does not grow with
+/// `--steps`); a reader that closes the pipe early (`| head`) ends it
+/// quietly.
 fn cmd_simulate(a: SimulateArgs) -> Result<(), String> {
-    let text = a.scenario.simulate(a.seed, a.steps).to_jsonl();
-    match a.out {
-        Some(path) => std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display())),
-        None => std::io::stdout().write_all(text.as_bytes()).map_err(|e| e.to_string()),
+    use lumped_tools::sim::JsonLines;
+    let result = match &a.out {
+        Some(path) => {
+            let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let mut sink = JsonLines(std::io::BufWriter::new(file));
+            a.scenario.simulate_to(a.seed, a.steps, &mut sink).and_then(|()| sink.0.flush())
+        }
+        None => {
+            let mut sink = JsonLines(std::io::BufWriter::new(std::io::stdout().lock()));
+            a.scenario.simulate_to(a.seed, a.steps, &mut sink).and_then(|()| sink.0.flush())
+        }
+    };
+    match result {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.map_err(|e| match &a.out {
+            Some(path) => format!("{}: {e}", path.display()),
+            None => e.to_string(),
+        }),
     }
 }
 

@@ -94,11 +94,37 @@ fn simulate_writes_a_sequence_replay_reads() {
     // The same seed writes the same scene.
     let again = lumped(&["simulate", "--scenario", "eye-in-hand", "--seed", "3", "--steps", "25"]);
     assert_eq!(String::from_utf8(again.stdout).unwrap(), text);
-    // A size the simulator would not hold in memory is refused up front.
+    // Beyond the streaming bound (10 million frames) is refused up front.
     let huge = lumped(&["simulate", "--steps", "1000000000"]);
     assert!(!huge.status.success() && String::from_utf8_lossy(&huge.stderr).contains("1000000000"));
     let bad = lumped(&["simulate", "--scenario", "moon"]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("unknown scenario"));
+}
+
+/// `simulate` streams: the header and the first frames of a 10-million
+/// frame scene (some 15 GB of text, held in memory it could not be) arrive
+/// while it is still running, and a reader that stops early (`| head`)
+/// ends it without an error.
+#[test]
+fn simulate_streams_its_frames() {
+    use std::io::BufRead;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_lumped"))
+        .args(["simulate", "--steps", "10000000"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    let header: serde_json::Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+    assert_eq!(header["format"], "lumped-sequence");
+    for t in 0..3 {
+        let frame: serde_json::Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+        assert!((frame["t"].as_f64().unwrap() - t as f64 / 30.0).abs() < 1e-12, "{frame}");
+    }
+    assert!(child.try_wait().unwrap().is_none(), "still writing frames");
+    drop(lines); // closes the pipe: the next write fails with a broken pipe
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success() && out.stderr.is_empty(), "{out:?}");
 }
 
 /// Lines are bounded (a 5 MiB line is refused by number, not read into

@@ -54,7 +54,7 @@ pub(crate) use per_lane;
 const _: () = assert!(L == 4);
 
 /// One value per lane. Every operation has one arithmetic operation per
-/// lane ([`per_lane!`]), which the compiler packs into a single SIMD
+/// lane (`per_lane!`), which the compiler packs into a single SIMD
 /// instruction (a long body per lane it often does not).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct V<T>(pub [T; L]);

@@ -3,6 +3,7 @@
  * tracker still works afterwards. Run by ffi/tests/c_clients.rs.
  *
  *   api_checks SEQUENCE.jsonl [DVRK_ARM.json DVRK_TOOL.json] */
+#define _POSIX_C_SOURCE 200809L /* getline */
 #include "lumped.h"
 
 #include <math.h>
@@ -314,11 +315,42 @@ int main(int argc, char **argv) {
     EXPECT_STATUS(lumped_tracker_free((LumpedTracker *)&config), LUMPED_STATUS_INVALID_HANDLE); /* never a tracker */
     setup.n_b = 5; /* reusing the memory for a set-up that fails ... */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_SETUP);
+    /* lumped_last_error says what the status cannot: here the rule broken. */
+    char why[256];
+    size_t why_len = lumped_last_error(why, sizeof why);
+    EXPECT(why_len == strlen(why) && strstr(why, "before frame n_b") != NULL);
+    char tiny[8];
+    EXPECT(lumped_last_error(tiny, sizeof tiny) == why_len && strlen(tiny) == 7); /* cut, NUL-terminated */
+    EXPECT(lumped_last_error(NULL, 0) == why_len);
     setup.n_b = 4;
     EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_INVALID_HANDLE);     /* ... ends the old tracker */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_OK);
+    EXPECT(lumped_last_error(NULL, 0) == 0); /* a call that succeeds clears it */
     const char *not_json = "{\"format\": 3}";
     EXPECT_STATUS(lumped_tracker_new_from_json(not_json, strlen(not_json), LUMPED_MODE_LUMPED, 0, 0, &h), LUMPED_STATUS_PARSE);
+    lumped_last_error(why, sizeof why);
+    EXPECT(strstr(why, "format") != NULL);
+    /* A sequence whose third line is bad: the message names the line. */
+    {
+        char bad_path[4096];
+        snprintf(bad_path, sizeof bad_path, "%s.bad.jsonl", argv[0]);
+        FILE *in = fopen(argv[1], "r"), *bad_file = fopen(bad_path, "w");
+        EXPECT(in != NULL && bad_file != NULL);
+        if (in && bad_file) {
+            char *line = NULL;
+            size_t cap = 0;
+            for (int k = 0; k < 2 && getline(&line, &cap, in) > 0; k++) fputs(line, bad_file);
+            fputs("{\"t\": \"later\"}\n", bad_file);
+            free(line);
+        }
+        if (in) fclose(in);
+        if (bad_file) fclose(bad_file);
+        LumpedSequence *bad_seq = NULL;
+        EXPECT_STATUS(lumped_sequence_open(bad_path, &bad_seq), LUMPED_STATUS_PARSE);
+        lumped_last_error(why, sizeof why);
+        EXPECT(strncmp(why, "line 3: ", 8) == 0);
+        remove(bad_path);
+    }
     EXPECT_STATUS(lumped_sequence_new_tracker(seq, 9, 0, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
     EXPECT_STATUS(lumped_sequence_new_tracker(seq, LUMPED_MODE_LUMPED, LUMPED_MAX_HEAP_PARTICLES + 1, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
     EXPECT_STATUS(lumped_sequence_new_tracker(seq, LUMPED_MODE_LUMPED, 3000, 0, &h), LUMPED_STATUS_OK);

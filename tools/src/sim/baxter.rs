@@ -139,6 +139,13 @@ fn play(reading: f64, q: f64, h: f64) -> f64 {
 
 /// One trial.
 pub fn simulate(p: &Params, seed: u64, steps: usize) -> Sequence {
+    let mut out = super::Collect::default();
+    simulate_to(p, seed, steps, &mut out).expect("collecting in memory does not fail");
+    out.0.expect("a simulation writes its header")
+}
+
+/// [`simulate`] into `sink`, frame by frame.
+pub fn simulate_to(p: &Params, seed: u64, steps: usize, sink: &mut dyn super::Sink) -> std::io::Result<()> {
     let mut rng = trial_rng(3, seed);
     let robot = robot();
     let chain = robot.chain::<f64>(0, "robot").expect("built-in Baxter chain");
@@ -164,6 +171,7 @@ pub fn simulate(p: &Params, seed: u64, steps: usize) -> Sequence {
         filter: Some(filter()),
     };
     let calibrated = camera_from_base_true * base_error.inverse();
+    sink.header(&header)?;
 
     let phase: Vec<f64> = (0..7).map(|_| uniform(&mut rng, 0.0, TAU)).collect();
     let bias: Vec<f64> = (0..7).map(|_| uniform(&mut rng, -p.bias, p.bias)).collect();
@@ -172,7 +180,6 @@ pub fn simulate(p: &Params, seed: u64, steps: usize) -> Sequence {
     let q0 = path(0.0);
     let mut play_state: Vec<f64> = (0..7).map(|i| q0[i] + uniform(&mut rng, -band[i], band[i])).collect();
 
-    let mut frames = Vec::new();
     for t in 0..steps {
         let q = path(t as f64);
         for i in 0..7 {
@@ -191,7 +198,7 @@ pub fn simulate(p: &Params, seed: u64, steps: usize) -> Sequence {
         let keypoints = p.detector.detect(&mut rng, &cam, &truth_px);
         let ee_true = camera_from_base_true * chain.end_effector_pose(0, &q);
         let lumped = lumped_error_from_truth(&calibrated, &camera_from_base_true, &chain.chain(0, n_b, &q), &chain.chain(0, n_b, &readings));
-        frames.push(FrameDesc {
+        sink.frame(FrameDesc {
             t: t as f64 * super::DT,
             joints: readings,
             keypoints: vec![keypoints],
@@ -204,7 +211,7 @@ pub fn simulate(p: &Params, seed: u64, steps: usize) -> Sequence {
                 lumped: Some(vector_from_pose(&lumped)),
             }),
             ..FrameDesc::default()
-        });
+        })?;
     }
-    Sequence { header, frames }
+    Ok(())
 }

@@ -190,6 +190,13 @@ fn link_of(l: &crate::format::LinkRef) -> Link {
 
 /// One trial of the scene: `eye_in_hand` puts the endoscope on the ECM.
 pub fn simulate(p: &Params, eye_in_hand: bool, seed: u64, steps: usize) -> Sequence {
+    let mut out = super::Collect::default();
+    simulate_to(p, eye_in_hand, seed, steps, &mut out).expect("collecting in memory does not fail");
+    out.0.expect("a simulation writes its header")
+}
+
+/// [`simulate`] into `sink`, frame by frame.
+pub fn simulate_to(p: &Params, eye_in_hand: bool, seed: u64, steps: usize, sink: &mut dyn super::Sink) -> std::io::Result<()> {
     let mut rng = trial_rng(if eye_in_hand { 2 } else { 1 }, seed);
     let robot = psm();
     let chain = robot.chain::<f64>(0, "robot").expect("built-in PSM chain");
@@ -229,8 +236,8 @@ pub fn simulate(p: &Params, eye_in_hand: bool, seed: u64, steps: usize) -> Seque
         // track da Vinci tools") is the replay default; only N is suggested.
         filter: Some(FilterDesc { particles: Some(1000), ..FilterDesc::default() }),
     };
-    let mut seq = Sequence { header, frames: Vec::new() };
-    let scene = seq.scene::<f64>().expect("the simulated header describes a scene");
+    sink.header(&header)?;
+    let scene = Sequence::of_header(header).scene::<f64>().expect("the simulated header describes a scene");
 
     // What every frame reuses: the cameras in the rig, each marker's link,
     // position and whether it sits on the shaft, the cylinders' links.
@@ -314,8 +321,8 @@ pub fn simulate(p: &Params, eye_in_hand: bool, seed: u64, steps: usize) -> Seque
             camera_joints: eye_in_hand.then(|| qc.clone()),
             lumped: Some(vector_from_pose(&lumped)),
         });
-        seq.frames.push(frame);
+        sink.frame(frame)?;
     }
-    seq
+    Ok(())
 }
 

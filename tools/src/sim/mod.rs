@@ -18,7 +18,7 @@ pub mod detect;
 pub mod dvrk;
 mod ik;
 
-use crate::format::{Rows, Sequence};
+use crate::format::{FrameDesc, Header, Rows, Sequence};
 use lumped::nalgebra::{UnitQuaternion, Vector3};
 use lumped::rng::{normal, unit};
 use lumped::se3::{pose_from_vector, rows_from_pose};
@@ -28,9 +28,69 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 /// Frames per trial (Appendix "da Vinci Simulation Details": 140 time steps).
 pub const STEPS: usize = 140;
 
-/// The most frames one simulated sequence has (about 55 minutes at 30
-/// frames/s): the simulator keeps a sequence in memory, 1-2 KB a frame.
+/// The most frames a simulated sequence kept in memory has (about 55
+/// minutes at 30 frames/s, 1-2 KB a frame): [`Scenario::simulate`],
+/// `lumped reproduce`, Python's `simulate`.
 pub const MAX_STEPS: usize = 100_000;
+
+/// The most frames `lumped simulate` writes ([`Scenario::simulate_to`]
+/// streams them: memory does not grow with the count): about 3.9 days at
+/// 30 frames/s, some 15 GB of text.
+pub const MAX_STREAM_STEPS: usize = 10_000_000;
+
+/// Where a simulation puts what it makes, as it makes it: the header
+/// first, then each frame.
+pub trait Sink {
+    /// The sequence's header.
+    fn header(&mut self, header: &Header) -> std::io::Result<()>;
+    /// The next frame.
+    fn frame(&mut self, frame: FrameDesc) -> std::io::Result<()>;
+}
+
+/// A sequence in memory.
+#[derive(Default)]
+pub struct Collect(pub Option<Sequence>);
+
+impl Sink for Collect {
+    fn header(&mut self, header: &Header) -> std::io::Result<()> {
+        self.0 = Some(Sequence::of_header(header.clone()));
+        Ok(())
+    }
+    fn frame(&mut self, frame: FrameDesc) -> std::io::Result<()> {
+        if let Some(s) = self.0.as_mut() {
+            s.frames.push(frame);
+        }
+        Ok(())
+    }
+}
+
+/// JSON Lines written as they come (what [`Sequence::to_jsonl`] writes).
+pub struct JsonLines<W: std::io::Write>(pub W);
+
+impl<W: std::io::Write> Sink for JsonLines<W> {
+    fn header(&mut self, header: &Header) -> std::io::Result<()> {
+        serde_json::to_writer(&mut self.0, header)?;
+        self.0.write_all(b"\n")
+    }
+    fn frame(&mut self, frame: FrameDesc) -> std::io::Result<()> {
+        serde_json::to_writer(&mut self.0, &frame)?;
+        self.0.write_all(b"\n")
+    }
+}
+
+/// A sink that edits the header on its way to `inner`.
+struct EditHeader<'a, F: Fn(&mut Header)>(&'a mut dyn Sink, F);
+
+impl<F: Fn(&mut Header)> Sink for EditHeader<'_, F> {
+    fn header(&mut self, header: &Header) -> std::io::Result<()> {
+        let mut h = header.clone();
+        (self.1)(&mut h);
+        self.0.header(&h)
+    }
+    fn frame(&mut self, frame: FrameDesc) -> std::io::Result<()> {
+        self.0.frame(frame)
+    }
+}
 
 /// Frame period (s): the sample sequences' 30 Hz.
 pub const DT: f64 = 1.0 / 30.0;
@@ -82,18 +142,26 @@ impl Scenario {
         Self::ALL.into_iter().find(|x| x.name() == s)
     }
 
-    /// The scene for trial `seed`, `steps` frames long.
+    /// The scene for trial `seed`, `steps` frames long, in memory.
     pub fn simulate(self, seed: u64, steps: usize) -> Sequence {
+        let mut out = Collect::default();
+        self.simulate_to(seed, steps, &mut out).expect("collecting in memory does not fail");
+        out.0.expect("a simulation writes its header")
+    }
+
+    /// The same scene into `sink`, frame by frame; the sink's errors end it.
+    pub fn simulate_to(self, seed: u64, steps: usize, sink: &mut dyn Sink) -> std::io::Result<()> {
         match self {
-            Scenario::Stationary => dvrk::simulate(&dvrk::Params::paper(), false, seed, steps),
-            Scenario::EyeInHand => dvrk::simulate(&dvrk::Params::paper(), true, seed, steps),
-            Scenario::Baxter => baxter::simulate(&baxter::Params::default(), seed, steps),
+            Scenario::Stationary => dvrk::simulate_to(&dvrk::Params::paper(), false, seed, steps, sink),
+            Scenario::EyeInHand => dvrk::simulate_to(&dvrk::Params::paper(), true, seed, steps, sink),
+            Scenario::Baxter => baxter::simulate_to(&baxter::Params::default(), seed, steps, sink),
             Scenario::BaxterPaperSum => {
-                let mut seq = baxter::simulate(&baxter::Params::default(), seed, steps);
-                if let Some(f) = seq.header.filter.as_mut() {
-                    f.keypoint_combination = Some("sum".into());
-                }
-                seq
+                let sum = |h: &mut Header| {
+                    if let Some(f) = h.filter.as_mut() {
+                        f.keypoint_combination = Some("sum".into());
+                    }
+                };
+                baxter::simulate_to(&baxter::Params::default(), seed, steps, &mut EditHeader(sink, sum))
             }
         }
     }
