@@ -19,11 +19,25 @@
 
 namespace lumped {
 
-/// A failed call: the C status and its message.
+/// The thread's message about the call that just failed
+/// (`lumped_last_error`: the line and field of a file error, the setting or
+/// rule; else the status's own message).
+inline std::string last_error(LumpedStatus status) {
+    std::string m(256, '\0');
+    size_t n = lumped_last_error(&m[0], m.size());
+    if (n >= m.size()) {
+        m.assign(n + 1, '\0');
+        n = lumped_last_error(&m[0], m.size());
+    }
+    m.resize(n < m.size() ? n : m.size() - 1);
+    return m.empty() ? std::string(lumped_status_message(static_cast<int32_t>(status))) : m;
+}
+
+/// A failed call: the C status and what went wrong (`last_error`, read
+/// when it is thrown, right after the call).
 class Error : public std::runtime_error {
 public:
-    Error(LumpedStatus status, const std::string& what)
-        : std::runtime_error(what + ": " + lumped_status_message(static_cast<int32_t>(status))), status_(status) {}
+    Error(LumpedStatus status, const std::string& what) : std::runtime_error(what + ": " + last_error(status)), status_(status) {}
     LumpedStatus status() const noexcept { return status_; }
 
 private:

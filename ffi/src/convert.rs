@@ -11,6 +11,19 @@ use lumped::nalgebra::Vector3;
 use lumped::se3::{pose_from_rows, rows_from_pose};
 use lumped::{bounded, Config, DhChain, DhJoint, FeatureCombination, JointKind, KeypointCombination, Link, Mode, Pose, Real, Scene};
 
+/// `$r`, and if it failed, the thread's message (`lumped_last_error`) names
+/// the field before what was wrong: `field!(finite(&v), "setup.robot.rows[{i}]")`
+/// gives "setup.robot.rows[2]: a reading or value is NaN or infinite"
+/// (nothing at all in `no_std` builds, which keep no message).
+macro_rules! field {
+    ($r:expr, $($name:tt)+) => {
+        $r.map_err(|s: LumpedStatus| {
+            crate::last_error::within(&format_args!($($name)+), s);
+            s
+        })
+    };
+}
+
 /// The core's value of a C code (`LumpedMode`, a combination's number): the
 /// codes are the core's own (`Mode::code`, ...).
 fn code<T>(c: impl TryInto<u8>, from_code: fn(u8) -> Option<T>) -> Result<T, LumpedStatus> {
@@ -57,31 +70,32 @@ pub(crate) fn rows16(p: &Pose<Scalar>) -> [f64; 16] {
     o
 }
 
-pub(crate) fn chain(r: &LumpedRobot) -> Result<DhChain<Scalar>, LumpedStatus> {
-    let rows = slice(r.rows, r.row_count)?;
+/// `at` names the robot in messages (`setup.robot`, `setup.camera_arm`).
+pub(crate) fn chain(r: &LumpedRobot, at: &str) -> Result<DhChain<Scalar>, LumpedStatus> {
+    let rows = field!(slice(r.rows, r.row_count), "{at}.rows")?;
     if rows.len() > LUMPED_MAX_JOINTS {
-        return Err(LumpedStatus::InvalidLength);
+        return field!(Err(LumpedStatus::InvalidLength), "{at}.row_count: {} (at most {LUMPED_MAX_JOINTS})", rows.len());
     }
     let mut dh: Vec<DhJoint<Scalar>, LUMPED_MAX_JOINTS> = Vec::new();
-    for row in rows {
-        finite(&[row.alpha, row.a, row.theta, row.d, row.offset])?;
+    for (i, row) in rows.iter().enumerate() {
+        field!(finite(&[row.alpha, row.a, row.theta, row.d, row.offset]), "{at}.rows[{i}]")?;
         let kind = match row.kind {
             x if x == LumpedJointKind::Revolute as i32 => JointKind::Revolute,
             x if x == LumpedJointKind::Prismatic as i32 => JointKind::Prismatic,
-            _ => return Err(LumpedStatus::InvalidArgument),
+            k => return field!(Err(LumpedStatus::InvalidArgument), "{at}.rows[{i}].kind: {k} is not a LumpedJointKind"),
         };
         let r = Scalar::of;
         let j = DhJoint { kind, alpha: r(row.alpha), a: r(row.a), theta: r(row.theta), d: r(row.d), offset: r(row.offset) };
         dh.push(j).map_err(|_| LumpedStatus::InvalidLength)?;
     }
-    let mut c = DhChain::new(&dh).map_err(|_| LumpedStatus::InvalidArgument)?;
+    let mut c = field!(DhChain::new(&dh).map_err(|_| LumpedStatus::InvalidArgument), "{at}.rows")?;
     match r.symmetric_jaw {
         0 => {}
         1 => c = c.with_symmetric_jaw(),
-        _ => return Err(LumpedStatus::InvalidArgument),
+        j => return field!(Err(LumpedStatus::InvalidArgument), "{at}.symmetric_jaw: {j} (0 or 1)"),
     }
     if !r.end_effector.is_null() {
-        c = c.with_end_effector(pose16(r.end_effector)?);
+        c = c.with_end_effector(field!(pose16(r.end_effector), "{at}.end_effector")?);
     }
     Ok(c)
 }
@@ -93,86 +107,101 @@ pub(crate) fn model(r: &LumpedRobot) -> Result<ToolModel<Scalar>, LumpedStatus> 
         Ok(Vector3::new(Scalar::of(p[0]), Scalar::of(p[1]), Scalar::of(p[2])))
     };
     let full = |_| LumpedStatus::InvalidLength;
-    for p in slice(r.points, r.point_count)? {
-        m.add_point(PointFeature { link: link(p.link)?, position: v3(&p.position)? }).map_err(full)?;
+    let feature = |e| match e {
+        lumped::features::FeatureError::Full => LumpedStatus::InvalidLength,
+        _ => LumpedStatus::InvalidArgument,
+    };
+    for (i, p) in field!(slice(r.points, r.point_count), "setup.robot.points")?.iter().enumerate() {
+        let point = (|| Ok(PointFeature { link: link(p.link)?, position: v3(&p.position)? }))();
+        field!(point.and_then(|f| m.add_point(f).map_err(full)), "setup.robot.points[{i}]")?;
     }
-    for c in slice(r.cylinders, r.cylinder_count)? {
-        finite(&[c.radius])?;
-        let cyl = Cylinder { link: link(c.link)?, point: v3(&c.point)?, direction: v3(&c.direction)?, radius: Scalar::of(c.radius) };
-        m.add_cylinder(cyl).map_err(|e| match e {
-            lumped::features::FeatureError::Full => LumpedStatus::InvalidLength,
-            _ => LumpedStatus::InvalidArgument,
-        })?;
+    for (i, c) in field!(slice(r.cylinders, r.cylinder_count), "setup.robot.cylinders")?.iter().enumerate() {
+        let cylinder = (|| {
+            finite(&[c.radius])?;
+            Ok(Cylinder { link: link(c.link)?, point: v3(&c.point)?, direction: v3(&c.direction)?, radius: Scalar::of(c.radius) })
+        })();
+        field!(cylinder.and_then(|f| m.add_cylinder(f).map_err(feature)), "setup.robot.cylinders[{i}]")?;
     }
-    for k in slice(r.keypoints, r.keypoint_count)? {
-        m.add_keypoint(Keypoint { id: k.id, link: link(k.link)?, position: v3(&k.position)? }).map_err(|e| match e {
-            lumped::features::FeatureError::Full => LumpedStatus::InvalidLength,
-            _ => LumpedStatus::InvalidArgument,
-        })?;
+    for (i, k) in field!(slice(r.keypoints, r.keypoint_count), "setup.robot.keypoints")?.iter().enumerate() {
+        let keypoint = (|| Ok(Keypoint { id: k.id, link: link(k.link)?, position: v3(&k.position)? }))();
+        field!(keypoint.and_then(|f| m.add_keypoint(f).map_err(feature)), "setup.robot.keypoints[{i}]")?;
     }
     Ok(m)
 }
 
 /// The cameras and mount of a setup, with an empty robot to fill in.
 pub(crate) fn scene_without_robot(s: &LumpedSetup) -> Result<Scene<Scalar, DhChain<Scalar>>, LumpedStatus> {
-    let cams = slice(s.cameras, s.camera_count)?;
+    let cams = field!(slice(s.cameras, s.camera_count), "setup.cameras")?;
     if cams.is_empty() || cams.len() > MAX_CAMERAS {
-        return Err(LumpedStatus::InvalidLength);
+        return field!(Err(LumpedStatus::InvalidLength), "setup.camera_count: {} (1 to {MAX_CAMERAS})", cams.len());
     }
     let mut rig = Rig::new();
-    for c in cams {
-        finite(&[c.width, c.height, c.fx, c.fy, c.cx, c.cy])?;
-        let r = Scalar::of;
-        let intrinsics = Intrinsics { width: r(c.width), height: r(c.height), fx: r(c.fx), fy: r(c.fy), cx: r(c.cx), cy: r(c.cy) };
-        let camera = Camera { intrinsics, camera_from_rig: pose16(c.camera_from_rig.as_ptr())? };
-        rig.add(camera).map_err(|_| LumpedStatus::InvalidArgument)?;
+    for (i, c) in cams.iter().enumerate() {
+        let camera = (|| {
+            finite(&[c.width, c.height, c.fx, c.fy, c.cx, c.cy])?;
+            let r = Scalar::of;
+            let intrinsics = Intrinsics { width: r(c.width), height: r(c.height), fx: r(c.fx), fy: r(c.fy), cx: r(c.cx), cy: r(c.cy) };
+            Ok(Camera { intrinsics, camera_from_rig: pose16(c.camera_from_rig.as_ptr())? })
+        })();
+        // The intrinsics' bounds (a lens's focal lengths, an image's size).
+        field!(camera.and_then(|c| rig.add(c).map_err(|_| LumpedStatus::InvalidArgument)), "setup.cameras[{i}]")?;
     }
     let mount = match (s.camera_from_base.is_null(), s.camera_arm.is_null()) {
-        (false, true) => Mount::Stationary { camera_from_base: pose16(s.camera_from_base)? },
+        (false, true) => Mount::Stationary { camera_from_base: field!(pose16(s.camera_from_base), "setup.camera_from_base")? },
         (true, false) => Mount::OnArm(CameraArm {
-            arm: chain(input(s.camera_arm)?)?,
-            camera_from_last_link: pose16(s.camera_from_last_link)?,
-            camera_base_from_base: pose16(s.camera_base_from_base)?,
+            arm: chain(input(s.camera_arm)?, "setup.camera_arm")?,
+            camera_from_last_link: field!(pose16(s.camera_from_last_link), "setup.camera_from_last_link")?,
+            camera_base_from_base: field!(pose16(s.camera_base_from_base), "setup.camera_base_from_base")?,
         }),
         // Both or neither: say which is missing.
-        (true, true) => return Err(LumpedStatus::NullPointer),
-        (false, false) => return Err(LumpedStatus::InvalidArgument),
+        (true, true) => return field!(Err(LumpedStatus::NullPointer), "setup.camera_from_base or setup.camera_arm"),
+        (false, false) => return field!(Err(LumpedStatus::InvalidArgument), "setup.camera_from_base and setup.camera_arm: give one"),
     };
     let robot = DhChain::new(&[]).map_err(|_| LumpedStatus::InvalidArgument)?;
     Ok(Scene { robot, model: ToolModel::new(), rig, mount, n_b: s.n_b })
 }
 
 pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, u64), LumpedStatus> {
-    let list = |v: &[f64; LUMPED_MAX_READINGS], n: u32| -> Result<PerReading<Scalar>, LumpedStatus> {
+    let list = |v: &[f64; LUMPED_MAX_READINGS], n: u32, name: &str| -> Result<PerReading<Scalar>, LumpedStatus> {
         let n = n as usize;
         if n > LUMPED_MAX_READINGS {
-            return Err(LumpedStatus::InvalidLength);
+            return field!(Err(LumpedStatus::InvalidLength), "config.{name}: {n} entries (at most {LUMPED_MAX_READINGS})");
         }
         let v = v.get(..n).ok_or(LumpedStatus::InvalidLength)?;
-        finite(v)?;
+        field!(finite(v), "config.{name}")?;
         Ok(bounded::collect(v.iter().map(|x| Scalar::of(*x))))
     };
     let scalars = [
-        c.resample_threshold, c.point_gamma, c.point_max_cost, c.edge_gamma_rho, c.edge_gamma_phi,
-        c.edge_max_cost, c.keypoint_gamma, c.keypoint_max_cost, c.stage_jitter, c.keypoint_std,
+        (c.resample_threshold, "resample_threshold"),
+        (c.point_gamma, "point_gamma"),
+        (c.point_max_cost, "point_max_cost"),
+        (c.edge_gamma_rho, "edge_gamma_rho"),
+        (c.edge_gamma_phi, "edge_gamma_phi"),
+        (c.edge_max_cost, "edge_max_cost"),
+        (c.keypoint_gamma, "keypoint_gamma"),
+        (c.keypoint_max_cost, "keypoint_max_cost"),
+        (c.stage_jitter, "stage_jitter"),
+        (c.keypoint_std, "keypoint_std"),
     ];
-    finite(&scalars)?;
-    finite(&c.lumped_init_std)?;
-    finite(&c.lumped_walk_std)?;
-    let mut noise = list(&c.camera_joint_noise_std, c.camera_joint_count)?;
+    for (x, name) in scalars {
+        field!(finite(&[x]), "config.{name}")?;
+    }
+    field!(finite(&c.lumped_init_std), "config.lumped_init_std")?;
+    field!(finite(&c.lumped_walk_std), "config.lumped_walk_std")?;
+    let mut noise = list(&c.camera_joint_noise_std, c.camera_joint_count, "camera_joint_noise_std")?;
     if noise.iter().all(|x| *x == Scalar::of(0.0)) {
         noise.clear();
     }
     let r = Scalar::of;
     let config = Config {
-        mode: mode(c.mode)?,
+        mode: field!(mode(c.mode), "config.mode: {} is not a LumpedMode", c.mode)?,
         resample_threshold: r(c.resample_threshold),
         lumped_init_std: c.lumped_init_std.map(r),
         lumped_walk_std: c.lumped_walk_std.map(r),
-        joint_init_halfwidth: list(&c.joint_init_halfwidth, c.joint_count)?,
-        joint_walk_std: list(&c.joint_walk_std, c.joint_count)?,
-        camera_joint_init_halfwidth: list(&c.camera_joint_init_halfwidth, c.camera_joint_count)?,
-        camera_joint_walk_std: list(&c.camera_joint_walk_std, c.camera_joint_count)?,
+        joint_init_halfwidth: list(&c.joint_init_halfwidth, c.joint_count, "joint_init_halfwidth")?,
+        joint_walk_std: list(&c.joint_walk_std, c.joint_count, "joint_walk_std")?,
+        camera_joint_init_halfwidth: list(&c.camera_joint_init_halfwidth, c.camera_joint_count, "camera_joint_init_halfwidth")?,
+        camera_joint_walk_std: list(&c.camera_joint_walk_std, c.camera_joint_count, "camera_joint_walk_std")?,
         camera_joint_noise_std: noise,
         point_gamma: r(c.point_gamma),
         point_max_cost: r(c.point_max_cost),
@@ -181,14 +210,14 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         edge_max_cost: r(c.edge_max_cost),
         keypoint_gamma: r(c.keypoint_gamma),
         keypoint_max_cost: r(c.keypoint_max_cost),
-        lost_after: u16::try_from(c.lost_after).map_err(|_| LumpedStatus::InvalidArgument)?,
+        lost_after: field!(u16::try_from(c.lost_after).map_err(|_| LumpedStatus::InvalidArgument), "config.lost_after: {} (at most 65535)", c.lost_after)?,
         max_stages: c.max_stages as usize,
         stage_jitter: r(c.stage_jitter),
         init_tries: c.init_tries as usize,
         step_tries: c.step_tries as usize,
         noise_search: c.noise_search as usize,
-        keypoint_combination: code(c.keypoint_combination, KeypointCombination::from_code)?,
-        feature_combination: code(c.feature_combination, FeatureCombination::from_code)?,
+        keypoint_combination: field!(code(c.keypoint_combination, KeypointCombination::from_code), "config.keypoint_combination")?,
+        feature_combination: field!(code(c.feature_combination, FeatureCombination::from_code), "config.feature_combination")?,
         keypoint_std: r(c.keypoint_std),
         threads: c.threads as usize,
         // Infinite is allowed (the check off); NaN is refused by validation.
@@ -200,7 +229,7 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
     // the heap (checked where heap trackers are made).
     let particles = c.particles as usize;
     if particles == 0 {
-        return Err(LumpedStatus::InvalidArgument);
+        return field!(Err(LumpedStatus::InvalidArgument), "config.particles: 0");
     }
     Ok((config, particles, c.seed))
 }
@@ -231,29 +260,29 @@ pub(crate) fn step_status(e: StepError) -> LumpedStatus {
 /// Checks a C frame and copies it out of C memory (every count is checked
 /// before its array is read).
 pub(crate) fn frame_from_c(f: &LumpedFrame) -> Result<OwnedFrame<Scalar>, LumpedStatus> {
-    let j = slice(f.joints, f.joint_count)?;
-    let cj = slice(f.camera_joints, f.camera_joint_count)?;
+    let j = field!(slice(f.joints, f.joint_count), "frame.joints")?;
+    let cj = field!(slice(f.camera_joints, f.camera_joint_count), "frame.camera_joints")?;
     if j.len() > LUMPED_MAX_READINGS || cj.len() > LUMPED_MAX_READINGS {
-        return Err(LumpedStatus::InvalidLength);
+        return field!(Err(LumpedStatus::InvalidLength), "frame.joint_count or camera_joint_count: at most {LUMPED_MAX_READINGS}");
     }
-    let cams = slice(f.cameras, f.camera_count)?;
+    let cams = field!(slice(f.cameras, f.camera_count), "frame.cameras")?;
     if cams.len() > MAX_CAMERAS {
-        return Err(LumpedStatus::InvalidLength);
+        return field!(Err(LumpedStatus::InvalidLength), "frame.camera_count: {} (at most {MAX_CAMERAS})", cams.len());
     }
     let time = match f.has_time {
         0 => None,
         1 => Some(f.time),
-        _ => return Err(LumpedStatus::InvalidArgument),
+        h => return field!(Err(LumpedStatus::InvalidArgument), "frame.has_time: {h} (0 or 1)"),
     };
     let of = |x: &f64| Scalar::of(*x);
     let mut frame = OwnedFrame::new(j.iter().map(of), cj.iter().map(of), time).map_err(step_status)?;
-    for cam in cams {
+    for (i, cam) in cams.iter().enumerate() {
         if cam.point_count > MAX_DETECTIONS || cam.edge_count > MAX_DETECTIONS || cam.keypoint_count > MAX_DETECTIONS {
-            return Err(LumpedStatus::TooManyDetections);
+            return field!(Err(LumpedStatus::TooManyDetections), "frame.cameras[{i}]: more than {MAX_DETECTIONS} of one kind");
         }
-        let pts = slice(cam.points, 2 * cam.point_count)?;
-        let edges = slice(cam.edges, 2 * cam.edge_count)?;
-        let kps = slice(cam.keypoints, cam.keypoint_count)?;
+        let pts = field!(slice(cam.points, 2 * cam.point_count), "frame.cameras[{i}].points")?;
+        let edges = field!(slice(cam.edges, 2 * cam.edge_count), "frame.cameras[{i}].edges")?;
+        let kps = field!(slice(cam.keypoints, cam.keypoint_count), "frame.cameras[{i}].keypoints")?;
         let pair = |p: &[f64]| match p {
             [u, v] => [Scalar::of(*u), Scalar::of(*v)],
             _ => [Scalar::of(0.0); 2],
@@ -263,7 +292,8 @@ pub(crate) fn frame_from_c(f: &LumpedFrame) -> Result<OwnedFrame<Scalar>, Lumped
             uv: [Scalar::of(k.u), Scalar::of(k.v)],
             confidence: Scalar::of(k.confidence),
         });
-        frame.add_camera(pts.chunks_exact(2).map(pair), edges.chunks_exact(2).map(pair), keypoints).map_err(step_status)?;
+        let added = frame.add_camera(pts.chunks_exact(2).map(pair), edges.chunks_exact(2).map(pair), keypoints);
+        field!(added.map_err(step_status), "frame.cameras[{i}]")?;
     }
     Ok(frame)
 }

@@ -24,6 +24,20 @@ pub(crate) fn record(what: &dyn Display) {
     let _ = what;
 }
 
+/// Puts `name` (a field) before the message recorded so far, or before the
+/// status's own message if there is none.
+pub(crate) fn within(name: &dyn Display, s: LumpedStatus) {
+    #[cfg(feature = "std")]
+    LAST.with(|m| {
+        let mut m = m.borrow_mut();
+        let inner = if m.is_empty() { s.message().trim_end_matches('\0').to_string() } else { core::mem::take(&mut *m) };
+        use core::fmt::Write;
+        let _ = write!(m, "{name}: {inner}");
+    });
+    #[cfg(not(feature = "std"))]
+    let _ = (name, s);
+}
+
 /// Starts a call: no message.
 pub(crate) fn clear() {
     #[cfg(feature = "std")]

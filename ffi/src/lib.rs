@@ -372,7 +372,7 @@ pub(crate) fn parts_with(
     let mut scene = convert::scene_without_robot(s)?;
     scene.robot = match robot {
         Some(r) => r,
-        None => convert::chain(&s.robot)?,
+        None => convert::chain(&s.robot, "setup.robot")?,
     };
     scene.model = match model {
         Some(m) => m,

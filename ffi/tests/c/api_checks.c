@@ -25,6 +25,15 @@ static int passed = 0, failed = 0;
 
 #define EXPECT_STATUS(call, want) EXPECT((call) == (want))
 
+/* The last call's message (lumped_last_error) contains `needle`. */
+#define EXPECT_MESSAGE(needle)                                              \
+    do {                                                                    \
+        char m_[512];                                                       \
+        lumped_last_error(m_, sizeof m_);                                   \
+        if (strstr(m_, needle) == NULL) fprintf(stderr, "message: %s\n", m_); \
+        EXPECT(strstr(m_, needle) != NULL);                                 \
+    } while (0)
+
 /* The dVRK PSM with the Large Needle Driver (psm_large_needle_driver.json). */
 static const double HALF_PI = 1.5707963267948966;
 
@@ -101,12 +110,14 @@ int main(int argc, char **argv) {
     rows[2].kind = LUMPED_JOINT_KIND_PRISMATIC;
     rows[3].d = NAN;
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NOT_FINITE);
+    EXPECT_MESSAGE("setup.robot.rows[3]: ");
     rows[3].d = 0.4162;
     camera_from_base[0] = 1.5; /* not a rotation */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NOT_RIGID);
     camera_from_base[0] = 1.0;
     cameras[0].fx = 1e308; /* finite, but no lens: focal lengths are bounded */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_MESSAGE("setup.cameras[0]: ");
     cameras[0].fx = 467.65;
     setup.robot.row_count = 7; /* more rows than the array: the count is the contract */
     setup.robot.rows = NULL;
@@ -121,9 +132,11 @@ int main(int argc, char **argv) {
     setup.n_b = 4;
     config.particles = 0;
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_MESSAGE("config.particles");
     config.particles = 200;
     config.mode = 42;
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_MESSAGE("config.mode: 42");
     config.mode = LUMPED_MODE_LUMPED_JOINTS;
     config.joint_count = 6; /* the robot has 7 readings */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
@@ -175,6 +188,7 @@ int main(int argc, char **argv) {
     bad = frame;
     bad.cameras = cams;
     EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_TOO_MANY_DETECTIONS);
+    EXPECT_MESSAGE("frame.cameras[0]: ");
     cams[0] = frame.cameras[0];
     cams[0].points = NULL; /* count > 0 with NULL */
     EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_NULL_POINTER);
@@ -183,6 +197,7 @@ int main(int argc, char **argv) {
     cams[0].keypoints = &kp;
     cams[0].keypoint_count = 1;
     EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_CONFIDENCE);
+    EXPECT_MESSAGE("a keypoint confidence is outside [0, 1]");
     cams[0] = frame.cameras[0];
     bad.camera_count = 5;
     EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_LENGTH);
