@@ -1,7 +1,8 @@
 //! What a status code cannot say, per thread (hosted builds): the line and
 //! field of a file error, the setting out of range, the rule a frame broke.
 //! Every C entry point clears it when it starts (`guard`) and records a
-//! message when it fails; `lumped_last_error` reads it.
+//! message when it fails; `lumped_last_error` reads it. `try_with`: a call
+//! from a thread being torn down gets no message rather than a panic.
 
 use crate::types::LumpedStatus;
 use core::fmt::Display;
@@ -14,7 +15,7 @@ std::thread_local! {
 /// Records `what` as this thread's message (hosted builds; nothing otherwise).
 pub(crate) fn record(what: &dyn Display) {
     #[cfg(feature = "std")]
-    LAST.with(|m| {
+    let _ = LAST.try_with(|m| {
         use core::fmt::Write;
         let mut m = m.borrow_mut();
         m.clear();
@@ -28,7 +29,7 @@ pub(crate) fn record(what: &dyn Display) {
 /// status's own message if there is none.
 pub(crate) fn within(name: &dyn Display, s: LumpedStatus) {
     #[cfg(feature = "std")]
-    LAST.with(|m| {
+    let _ = LAST.try_with(|m| {
         let mut m = m.borrow_mut();
         let inner = if m.is_empty() { s.message().trim_end_matches('\0').to_string() } else { core::mem::take(&mut *m) };
         use core::fmt::Write;
@@ -41,14 +42,14 @@ pub(crate) fn within(name: &dyn Display, s: LumpedStatus) {
 /// Starts a call: no message.
 pub(crate) fn clear() {
     #[cfg(feature = "std")]
-    LAST.with(|m| m.borrow_mut().clear());
+    let _ = LAST.try_with(|m| m.borrow_mut().clear());
 }
 
 /// Ends a failed call: the status's own message unless a more precise one
 /// was recorded.
 pub(crate) fn failed(s: LumpedStatus) {
     #[cfg(feature = "std")]
-    if LAST.with(|m| m.borrow().is_empty()) {
+    if LAST.try_with(|m| m.borrow().is_empty()).unwrap_or(false) {
         record(&s.message().trim_end_matches('\0'));
     }
     #[cfg(not(feature = "std"))]
@@ -69,7 +70,7 @@ pub(crate) fn told<E: Display>(status: LumpedStatus) -> impl FnOnce(E) -> Lumped
 /// buffer if the result is `len` or more.
 #[cfg(feature = "std")]
 pub(crate) fn copy_to(buf: *mut u8, len: usize) -> usize {
-    LAST.with(|m| {
+    LAST.try_with(|m| {
         let m = m.borrow();
         if !buf.is_null() && len > 0 {
             let mut n = m.len().min(len - 1);
@@ -85,4 +86,5 @@ pub(crate) fn copy_to(buf: *mut u8, len: usize) -> usize {
         }
         m.len()
     })
+    .unwrap_or(0)
 }
