@@ -240,13 +240,12 @@ impl RobotDescription {
         }
         // Limits, where any are given: one range per reading, infinite ends
         // for those not given.
-        let given = self.joints.iter().map(|j| (j.qmin, j.qmax, format!("{at}.joints")));
+        let given = self.joints.iter().enumerate().map(|(i, j)| (j.qmin, j.qmax, format!("{at}.joints[{i}]")));
         let jaw = self.gripper.iter().map(|g| (g.qmin, g.qmax, format!("{at}.gripper")));
         let ranges: Vec<_> = given.chain(jaw).collect();
         if ranges.iter().any(|(lo, hi, _)| lo.is_some() || hi.is_some()) {
             let mut limits = Vec::new();
-            for (i, (lo, hi, list)) in ranges.iter().enumerate() {
-                let place = if list.ends_with("gripper") { list.clone() } else { format!("{list}[{i}]") };
+            for (lo, hi, place) in &ranges {
                 for (v, end) in [(lo, "qmin"), (hi, "qmax")] {
                     if v.is_some_and(|v| !(v.is_finite() && v.abs() <= lumped::filter::MAX_LENGTH)) {
                         return Err(err(line, format!("{place}.{end}"), "not a finite number within the length bound"));

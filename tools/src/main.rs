@@ -82,14 +82,18 @@ fn particles(s: &str) -> Result<usize, String> {
     s.parse().ok().filter(|n| (1..=MAX_PARTICLES).contains(n)).ok_or(format!("a whole number from 1 to {MAX_PARTICLES}"))
 }
 
-fn steps(s: &str) -> Result<usize, String> {
-    let max = lumped_tools::sim::MAX_STEPS;
+fn up_to(s: &str, max: usize) -> Result<usize, String> {
     s.parse().ok().filter(|n| (1..=max).contains(n)).ok_or(format!("a whole number from 1 to {max}"))
 }
 
+/// Frames of a sequence held in memory (`reproduce`).
+fn steps(s: &str) -> Result<usize, String> {
+    up_to(s, lumped_tools::sim::MAX_STEPS)
+}
+
+/// Frames of a streamed sequence (`simulate`).
 fn stream_steps(s: &str) -> Result<usize, String> {
-    let max = lumped_tools::sim::MAX_STREAM_STEPS;
-    s.parse().ok().filter(|n| (1..=max).contains(n)).ok_or(format!("a whole number from 1 to {max}"))
+    up_to(s, lumped_tools::sim::MAX_STREAM_STEPS)
 }
 
 fn positive(s: &str) -> Result<usize, String> {
@@ -347,24 +351,18 @@ fn cmd_evaluate(a: EvaluateArgs, quiet: bool) -> Result<(), String> {
 /// `--steps`); a reader that closes the pipe early (`| head`) ends it
 /// quietly.
 fn cmd_simulate(a: SimulateArgs) -> Result<(), String> {
-    use lumped_tools::sim::JsonLines;
-    let result = match &a.out {
-        Some(path) => {
-            let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-            let mut sink = JsonLines(std::io::BufWriter::new(file));
-            a.scenario.simulate_to(a.seed, a.steps, &mut sink).and_then(|()| sink.0.flush())
-        }
-        None => {
-            let mut sink = JsonLines(std::io::BufWriter::new(std::io::stdout().lock()));
-            a.scenario.simulate_to(a.seed, a.steps, &mut sink).and_then(|()| sink.0.flush())
-        }
+    let place = |e: std::io::Error| match &a.out {
+        Some(path) => format!("{}: {e}", path.display()),
+        None => e.to_string(),
     };
-    match result {
+    let out: Box<dyn Write> = match &a.out {
+        Some(path) => Box::new(std::fs::File::create(path).map_err(place)?),
+        None => Box::new(std::io::stdout().lock()),
+    };
+    let mut sink = lumped_tools::sim::JsonLines(std::io::BufWriter::new(out));
+    match a.scenario.simulate_to(a.seed, a.steps, &mut sink).and_then(|()| sink.0.flush()) {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-        r => r.map_err(|e| match &a.out {
-            Some(path) => format!("{}: {e}", path.display()),
-            None => e.to_string(),
-        }),
+        r => r.map_err(place),
     }
 }
 
