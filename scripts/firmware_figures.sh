@@ -7,7 +7,7 @@
 # calibrated against a loop of known length, then counts instructions). Then the same for the C
 # firmware (firmware/c) over the C ABI's embedded variant (f32, capacity
 # 256), for N = 64 and 256. Needs arm-none-eabi-gcc and -size (Debian's
-# gcc-arm-none-eabi).
+# gcc-arm-none-eabi). FIRMWARE_N="256" (say) runs only those particle counts.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data_dir="${LUMPED_DATA:-data}"
@@ -41,7 +41,8 @@ qemu() {
 # One firmware build per capacity runs both scenes (the blob is not built in).
 scenes=(psm_stationary_seed1 psm_eye_in_hand_seed1)
 rows=$(mktemp -d)
-for n in 64 256 1024; do
+sizes="${FIRMWARE_N:-64 256 1024}"
+for n in $sizes; do
     (cd firmware && LUMPED_CAPACITY=$n cargo build -q --release -p lumped-firmware --target thumbv7em-none-eabihf)
     elf=firmware/target/thumbv7em-none-eabihf/release/lumped-firmware
     for scene in "${scenes[@]}"; do
@@ -64,7 +65,8 @@ target_dir=target/c-firmware/embedded
 cargo build -q -p lumped-ffi --release --no-default-features --features panic-never,embedded \
     --target thumbv7em-none-eabihf --target-dir "$target_dir" 2>/dev/null
 inc=$(mktemp -d)
-for n in 64 256; do
+for n in $sizes; do
+    [ "$n" -le 256 ] || continue
     cargo run -q --release -p lumped-tools --example encode_blob -- \
         "$data_dir/sequences/psm_stationary_seed1.jsonl" "$inc/sequence.h" lumped-joints "$n" 11 12 >/dev/null
     elf="$inc/c-firmware.elf"

@@ -249,35 +249,59 @@ fast_math!(f32, u32, 23, 127, -87.0, 88.0,
 
 /// `c[0] + c[1] z + c[2] z^2 + ...` by Estrin's scheme: pairs `c[2i] +
 /// c[2i+1] z`, then pairs of those with `z^2`, and so on; the same
-/// operations in the same order on every target.
+/// operations in the same order on every target. Up to 16 coefficients.
+///
+/// Written as four fixed levels rather than a loop that halves the count:
+/// the compiler cannot count that loop's trips, so it stayed a loop over an
+/// array in memory with an index check per term (the profile put 20% of a
+/// step in it); here every count is a constant once `N` is known and the
+/// polynomial is straight-line code.
 #[inline(always)]
 fn estrin<T: crate::Real, const N: usize>(c: &[T; N], z: V<T>) -> V<T> {
-    let mut terms = [splat(T::zero()); N];
-    for (t, c) in terms.iter_mut().zip(c) {
+    const { assert!(N >= 1 && N <= 16, "estrin: 1 to 16 coefficients") };
+    let mut t = [splat(T::zero()); 16];
+    for (t, c) in t.iter_mut().zip(c) {
         *t = splat(*c);
     }
-    // `get`, not indexing: no panic path for the firmware's link check.
-    let (mut n, mut x) = (N, z);
-    while n > 1 {
-        let half = n / 2;
-        for i in 0..half {
-            if let (Some(&a), Some(&b)) = (terms.get(2 * i), terms.get(2 * i + 1)) {
-                if let Some(t) = terms.get_mut(i) {
-                    *t = a + b * x;
-                }
+    let n = estrin_level(&mut t, N, z);
+    let z2 = z * z;
+    let n = estrin_level(&mut t, n, z2);
+    let z4 = z2 * z2;
+    let n = estrin_level(&mut t, n, z4);
+    let z8 = z4 * z4;
+    estrin_level(&mut t, n, z8);
+    t[0]
+}
+
+/// One level of [`estrin`]: the first `n` terms become `ceil(n / 2)`,
+/// `t[i] = t[2i] + t[2i+1] x` and an odd last term carried over. `n` is a
+/// constant after inlining, so every `if` below folds away.
+#[inline(always)]
+fn estrin_level<T: crate::Real>(t: &mut [V<T>; 16], n: usize, x: V<T>) -> usize {
+    macro_rules! pair {
+        ($i:literal) => {
+            if $i < n / 2 {
+                t[$i] = t[2 * $i] + t[2 * $i + 1] * x;
             }
-        }
-        if n % 2 == 1 {
-            if let Some(&last) = terms.get(n - 1) {
-                if let Some(t) = terms.get_mut(half) {
-                    *t = last;
-                }
-            }
-        }
-        n = n.div_ceil(2);
-        x = x * x;
+        };
     }
-    terms.first().copied().unwrap_or(splat(T::zero()))
+    pair!(0);
+    pair!(1);
+    pair!(2);
+    pair!(3);
+    pair!(4);
+    pair!(5);
+    pair!(6);
+    pair!(7);
+    if n % 2 == 1 {
+        // (`get`: no panic path for the firmware's link check.)
+        if let Some(&last) = t.get(n - 1) {
+            if let Some(slot) = t.get_mut(n / 2) {
+                *slot = last;
+            }
+        }
+    }
+    n.div_ceil(2)
 }
 
 #[cfg(test)]
