@@ -26,7 +26,9 @@
 //! - [`features`]: points, cylinders and keypoints on links.
 //! - [`camera`]: pinhole cameras, rigs, point and cylinder-edge projection.
 //! - [`lumped`]: the Lumped Error algebra (analytical value, placements, eye-in-hand).
-//! - [`filter`]: the particle filter of Algorithm 1, in three configurations.
+//! - [`filter`]: the particle filter of Algorithm 1, in three configurations;
+//!   [`Corrector`] applies a step's [`Correction`] to newer readings at the
+//!   controller's rate.
 //! - [`control`]: the camera-frame controllers of Appendix "Previous Works".
 //! - [`blob`]: the compact flash encoding of a sequence for the firmware.
 //! - [`bounded`]: filling fixed-capacity lists without a panic path.
@@ -134,8 +136,8 @@ mod trig;
 pub use camera::{Camera, HoughLine, Intrinsics, Rig};
 pub use features::{Cylinder, Keypoint, PointFeature, ToolModel};
 pub use filter::{
-    CameraDetections, CameraObservations, Config, Diagnostics, Estimate, FeatureCombination, Frame, KeypointCombination, KeypointDetection,
-    Mode, OwnedFrame, Scene, SetupError, StepError, Tracker, TrackerIn,
+    CameraDetections, CameraObservations, Config, Correction, Corrector, Diagnostics, Estimate, FeatureCombination, Frame, KeypointCombination,
+    KeypointDetection, Mode, OwnedFrame, PoseError, Scene, SetupError, StepError, Tracker, TrackerIn,
 };
 #[cfg(feature = "alloc")]
 pub use filter::HeapTracker;

@@ -6,6 +6,7 @@
 mod blob;
 mod c_clients;
 mod claim1;
+mod controller_rate;
 mod cylinder_edges;
 mod dvrk_files;
 mod firmware_c_qemu;

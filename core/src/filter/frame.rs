@@ -306,16 +306,6 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         out
     }
 
-    /// Readings `joints` with the tracked tool errors `errors` (the mode's
-    /// order) added to the joints from n_b on.
-    pub fn with_tool_errors(&self, joints: &[T], errors: &[T]) -> PerReading<T> {
-        let mut q = per_reading(joints);
-        for (x, e) in self.layout.tool_readings_mut(&mut q).iter_mut().zip(errors) {
-            *x += *e;
-        }
-        q
-    }
-
     /// A state's offsets to the camera-arm readings: tracked errors plus
     /// noise under All Unknowns; the noise alone in the Lumped Error modes.
     pub fn camera_offsets(&self, errors: &[T], out: &mut [T]) {

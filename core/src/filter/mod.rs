@@ -30,6 +30,7 @@
 //! particles live in a [`storage`] (fixed arrays, or the heap).
 
 pub mod config;
+mod correction;
 mod estimate;
 pub mod fit;
 mod frame;
@@ -54,6 +55,7 @@ pub use config::{
 };
 #[cfg(feature = "alloc")]
 pub use storage::Heap;
+pub use correction::{Correction, Corrector, PoseError};
 pub use owned::{CameraDetections, OwnedFrame};
 pub use storage::{Fixed, Particle, Particles};
 pub use types::{
@@ -662,38 +664,54 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         fit::estimate_fit(&self.model(), data, &s, |link| self.camera_from_link(link))
     }
 
-    /// The corrected readings and camera-from-base transform of the last
-    /// frame, with the estimated errors applied.
-    fn corrected(&self) -> Option<(PerReading<T>, Pose<T>)> {
-        let robot = &self.scene.robot;
-        if self.last_joints.len() != robot.reading_count() {
-            return None;
+    /// What the estimate corrects, as a value a control loop keeps and
+    /// applies to newer readings with a [`Corrector`] (poses at the
+    /// controller's rate, between frames): zero before the first frame.
+    pub fn correction(&self) -> Correction<T, S> {
+        let e = &self.estimate;
+        let count = self.layout.tool_count + self.layout.camera_count;
+        if self.last_joints.is_empty() {
+            return Correction::none(count);
         }
-        let l = self.layout;
-        let e = &self.estimate.errors;
-        let q = self.model().with_tool_errors(&self.last_joints, e);
-        let mut qc = self.last_camera_joints.clone();
-        for (x, d) in qc.iter_mut().zip(l.camera(e)) {
-            *x += *d;
+        let mut errors = [T::zero(); S];
+        for (o, x) in errors.iter_mut().zip(e.joint_errors().iter().take(count)) {
+            *o = *x;
         }
-        let c = self.scene.mount.camera_from_base(&qc);
-        Some((q, c))
+        let mut camera_readings = [T::zero(); MAX_READINGS];
+        for (o, x) in camera_readings.iter_mut().zip(self.last_camera_joints.iter()) {
+            *o = *x;
+        }
+        let camera_count = self.last_camera_joints.len().min(MAX_READINGS);
+        Correction { lumped: e.lumped, errors, error_count: count.min(S), camera_readings, camera_count, started: true }
+    }
+
+    /// The robot's kinematics and the camera's mount, for applying
+    /// [`TrackerIn::correction`]s to readings on another thread.
+    pub fn corrector(&self) -> Corrector<T, K>
+    where
+        K: Clone,
+    {
+        Corrector::new(self.scene.robot.clone(), self.scene.mount.clone(), self.layout)
     }
 
     /// The tracked camera-from-end-effector pose for the last frame's readings
     /// (rig frame); `None` before the first frame.
     pub fn camera_from_end_effector(&self) -> Option<Pose<T>> {
-        let (q, c) = self.corrected()?;
-        let robot = &self.scene.robot;
-        let n_b = self.layout.n_b;
-        Some(c * pose_from_vector(&self.estimate.lumped) * robot.chain(0, n_b, &q) * robot.end_effector_pose(n_b, &q))
+        if self.last_joints.is_empty() {
+            return None;
+        }
+        let (s, c) = (&self.scene, self.correction());
+        correction::end_effector(&s.robot, &s.mount, self.layout, &c, &self.last_joints, &self.last_camera_joints).ok()
     }
 
     /// The tracked camera-from-link pose for the last frame's readings;
     /// `None` before the first frame or for a link before frame n_b.
     pub fn camera_from_link(&self, link: Link) -> Option<Pose<T>> {
-        let (q, c) = self.corrected()?;
-        crate::lumped::camera_from_link(&c, &pose_from_vector(&self.estimate.lumped), &self.scene.robot, self.layout.n_b, &q, link)
+        if self.last_joints.is_empty() {
+            return None;
+        }
+        let (s, c) = (&self.scene, self.correction());
+        correction::link_pose(&s.robot, &s.mount, self.layout, &c, &self.last_joints, &self.last_camera_joints, link).ok()
     }
 
     /// The tracked Lumped Error as a pose.
@@ -705,8 +723,12 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
     /// estimated Lumped Error: the virtual base `T^c_{b-} T_L` the control
     /// helpers of Appendix "Previous Works" work in.
     pub fn camera_from_virtual_base(&self) -> Option<Pose<T>> {
-        let (_, c) = self.corrected()?;
-        Some(c * self.lumped_pose())
+        if self.last_joints.is_empty() {
+            return None;
+        }
+        let (s, c) = (&self.scene, self.correction());
+        let (_, camera_from_base, lumped) = correction::corrected(&s.robot, &s.mount, self.layout, &c, &self.last_joints, &self.last_camera_joints).ok()?;
+        Some(camera_from_base * lumped)
     }
 }
 
