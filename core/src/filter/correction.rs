@@ -158,8 +158,8 @@ pub(super) fn end_effector<T: Real, K: Kinematics<T>, const S: usize>(
     joints: &[T],
     camera_joints: &[T],
 ) -> Result<Pose<T>, PoseError> {
-    let (q, c, lumped) = corrected(robot, mount, layout, correction, joints, camera_joints)?;
-    finite(crate::lumped::camera_from_end_effector(&c, &lumped, robot, layout.n_b, &q))
+    let c = corrected(robot, mount, layout, correction, joints, camera_joints)?;
+    finite(crate::lumped::camera_from_end_effector(&c.camera_from_base, &c.lumped, robot, layout.n_b, &c.q))
 }
 
 /// [`Corrector::camera_from_link`] on borrowed parts.
@@ -172,8 +172,8 @@ pub(super) fn link_pose<T: Real, K: Kinematics<T>, const S: usize>(
     camera_joints: &[T],
     link: Link,
 ) -> Result<Pose<T>, PoseError> {
-    let (q, c, lumped) = corrected(robot, mount, layout, correction, joints, camera_joints)?;
-    let pose = crate::lumped::camera_from_link(&c, &lumped, robot, layout.n_b, &q, link).ok_or(PoseError::NoSuchLink)?;
+    let c = corrected(robot, mount, layout, correction, joints, camera_joints)?;
+    let pose = crate::lumped::camera_from_link(&c.camera_from_base, &c.lumped, robot, layout.n_b, &c.q, link).ok_or(PoseError::NoSuchLink)?;
     finite(pose)
 }
 
@@ -187,7 +187,7 @@ pub(super) fn corrected<T: Real, K: Kinematics<T>, const S: usize>(
     c: &Correction<T, S>,
     joints: &[T],
     camera_joints: &[T],
-) -> Result<(PerReading<T>, Pose<T>, Pose<T>), PoseError> {
+) -> Result<Corrected<T>, PoseError> {
     if joints.len() != robot.reading_count() {
         return Err(PoseError::WrongReadingCount);
     }
@@ -210,7 +210,17 @@ pub(super) fn corrected<T: Real, K: Kinematics<T>, const S: usize>(
     for (x, d) in qc.iter_mut().zip(l.camera(e)) {
         *x += *d;
     }
-    Ok((q, mount.camera_from_base(&qc), pose_from_vector(&c.lumped)))
+    Ok(Corrected { q, camera_from_base: mount.camera_from_base(&qc), lumped: pose_from_vector(&c.lumped) })
+}
+
+/// What [`corrected`] gives.
+pub(super) struct Corrected<T: Real> {
+    /// The tool readings with their tracked errors added.
+    pub q: PerReading<T>,
+    /// The camera-from-base transform at the corrected camera readings.
+    pub camera_from_base: Pose<T>,
+    /// The Lumped Error.
+    pub lumped: Pose<T>,
 }
 
 /// `pose`, unless a reading far out of range made it NaN or infinite.

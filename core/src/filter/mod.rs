@@ -727,8 +727,8 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             return None;
         }
         let (s, c) = (&self.scene, self.correction());
-        let (_, camera_from_base, lumped) = correction::corrected(&s.robot, &s.mount, self.layout, &c, &self.last_joints, &self.last_camera_joints).ok()?;
-        Some(camera_from_base * lumped)
+        let parts = correction::corrected(&s.robot, &s.mount, self.layout, &c, &self.last_joints, &self.last_camera_joints).ok()?;
+        Some(parts.camera_from_base * parts.lumped)
     }
 }
 
