@@ -113,6 +113,10 @@ typedef enum LumpedJointKind {
   LUMPED_JOINT_KIND_PRISMATIC = 1,
 } LumpedJointKind;
 
+// An opaque corrector: a tracker's kinematics and camera mount, copied
+// once (`lumped_corrector_init`), for applying `LumpedCorrection`s.
+typedef struct LumpedCorrector LumpedCorrector;
+
 // A recorded FORMATS.md sequence, read by `lumped_sequence_open`.
 typedef struct LumpedSequence LumpedSequence;
 
@@ -404,6 +408,31 @@ typedef struct LumpedDiagnostics {
   int32_t poor_fit;
 } LumpedDiagnostics;
 
+// What a step learned, copied out of a tracker (`lumped_tracker_correction`)
+// for a control loop: apply it to newer readings with a `LumpedCorrector`,
+// on any thread, without touching the tracker. A plain value: copy it
+// between threads as you like (under your own lock or double buffer).
+typedef struct LumpedCorrection {
+  // The Lumped Error `[wx, wy, wz, bx, by, bz]` (axis-angle rad, m).
+  double lumped[6];
+  // The tracked joint errors (tool readings from n_b on, then camera-arm
+  // readings under All Unknowns); the first `error_count`.
+  double errors[LUMPED_MAX_STATE];
+  // How many entries of `errors` are tracked.
+  uint32_t error_count;
+  // How many entries of `camera_joints` there are (0: stationary camera).
+  uint32_t camera_count;
+  // The camera-arm readings of the frame the correction was made at. On
+  // a camera arm, pass these as the pose call's camera readings to keep
+  // the camera where the frame's image put it (right while the arm holds
+  // still, and when its readings carry white noise, which the tracker
+  // estimated for that frame); pass the newest while the camera arm moves.
+  double camera_joints[LUMPED_MAX_READINGS];
+  // 1 once the tracker had taken a frame; 0 before (the correction is then
+  // zero: poses are calibration only).
+  int32_t started;
+} LumpedCorrection;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -520,6 +549,55 @@ enum LumpedStatus lumped_tracker_position_step(const struct LumpedTracker *track
 enum LumpedStatus lumped_tracker_orientation_target(const struct LumpedTracker *tracker,
                                                     const double *goal_rotation,
                                                     double *out_rotation);
+
+// Bytes a corrector needs in caller memory.
+size_t lumped_corrector_size(void);
+
+// Alignment a corrector needs in caller memory.
+size_t lumped_corrector_align(void);
+
+// Makes a corrector for `tracker`'s robot and camera mount in caller memory
+// `mem` of `len` bytes (at least `lumped_corrector_size()`, aligned to
+// `lumped_corrector_align()`) and sets `*out_corrector` to it. Call it on
+// the thread that owns the tracker, once; the corrector then serves any
+// thread for as long as the memory lives (nothing to free). On failure
+// `*out_corrector` is not written.
+enum LumpedStatus lumped_corrector_init(const struct LumpedTracker *tracker,
+                                        void *mem,
+                                        size_t len,
+                                        struct LumpedCorrector **out_corrector);
+
+// Writes what the tracker's estimate corrects to `*out_correction`: the
+// value to hand to the control thread after each step (before the first
+// frame, a zero correction with `started` 0).
+enum LumpedStatus lumped_tracker_correction(const struct LumpedTracker *tracker,
+                                            struct LumpedCorrection *out_correction);
+
+// Writes the corrected end-effector pose in the (rig) camera frame,
+// row-major, to `out_pose[16]`, for tool readings `joints[joint_count]` and
+// camera-arm readings `camera_joints[camera_count]` (none for a stationary
+// camera; see `LumpedCorrection::camera_joints`) under `correction`.
+// Constant time; no lock, no allocation.
+enum LumpedStatus lumped_corrector_camera_from_end_effector(const struct LumpedCorrector *corrector,
+                                                            const struct LumpedCorrection *correction,
+                                                            const double *joints,
+                                                            size_t joint_count,
+                                                            const double *camera_joints,
+                                                            size_t camera_count,
+                                                            double *out_pose);
+
+// As `lumped_corrector_camera_from_end_effector`, for link `link` (k >=
+// n_b: frame k; `LUMPED_LINK_JAW_LEFT`, `LUMPED_LINK_JAW_RIGHT`).
+// `LUMPED_STATUS_INVALID_ARGUMENT` for a link before frame n_b or not on
+// the robot.
+enum LumpedStatus lumped_corrector_camera_from_link(const struct LumpedCorrector *corrector,
+                                                    const struct LumpedCorrection *correction,
+                                                    const double *joints,
+                                                    size_t joint_count,
+                                                    const double *camera_joints,
+                                                    size_t camera_count,
+                                                    int32_t link_code,
+                                                    double *out_pose);
 
 // Writes this thread's message about the last `lumped_*` call that
 // failed on it (what its status cannot say: the line and field of a file

@@ -17,6 +17,7 @@
 #![deny(missing_docs)]
 
 mod convert;
+mod corrector;
 mod last_error;
 // Its functions are C entry points that check every pointer (NULL, the
 // handle registry) before they read it; re-exported for Rust callers (the
@@ -29,6 +30,7 @@ mod hosted;
 mod registry;
 mod types;
 
+pub use corrector::*;
 pub use types::*;
 // The hosted functions for Rust callers too (the fuzz targets call them
 // as C does).
@@ -89,6 +91,8 @@ pub(crate) trait Engine {
     fn camera_from_virtual_base(&self) -> Option<lumped::Pose<Scalar>>;
     fn is_lost(&self) -> bool;
     fn scene(&self) -> &lumped::Scene<Scalar, DhChain<Scalar>>;
+    fn correction(&self) -> lumped::Correction<Scalar, LUMPED_MAX_STATE>;
+    fn corrector(&self) -> lumped::Corrector<Scalar, DhChain<Scalar>>;
 }
 
 /// [`Engine`] for a handle struct with fields `tracker` and `rng`.
@@ -118,6 +122,12 @@ macro_rules! engine {
             }
             fn scene(&self) -> &lumped::Scene<Scalar, lumped::DhChain<Scalar>> {
                 self.tracker.scene()
+            }
+            fn correction(&self) -> lumped::Correction<Scalar, LUMPED_MAX_STATE> {
+                self.tracker.correction()
+            }
+            fn corrector(&self) -> lumped::Corrector<Scalar, lumped::DhChain<Scalar>> {
+                self.tracker.corrector()
             }
         }
     };

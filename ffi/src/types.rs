@@ -521,3 +521,49 @@ impl LumpedDiagnostics {
         }
     }
 }
+
+/// What a step learned, copied out of a tracker (`lumped_tracker_correction`)
+/// for a control loop: apply it to newer readings with a `LumpedCorrector`,
+/// on any thread, without touching the tracker. A plain value: copy it
+/// between threads as you like (under your own lock or double buffer).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LumpedCorrection {
+    /// The Lumped Error `[wx, wy, wz, bx, by, bz]` (axis-angle rad, m).
+    pub lumped: [f64; 6],
+    /// The tracked joint errors (tool readings from n_b on, then camera-arm
+    /// readings under All Unknowns); the first `error_count`.
+    pub errors: [f64; LUMPED_MAX_STATE],
+    /// How many entries of `errors` are tracked.
+    pub error_count: u32,
+    /// How many entries of `camera_joints` there are (0: stationary camera).
+    pub camera_count: u32,
+    /// The camera-arm readings of the frame the correction was made at. On
+    /// a camera arm, pass these as the pose call's camera readings to keep
+    /// the camera where the frame's image put it (right while the arm holds
+    /// still, and when its readings carry white noise, which the tracker
+    /// estimated for that frame); pass the newest while the camera arm moves.
+    pub camera_joints: [f64; LUMPED_MAX_READINGS],
+    /// 1 once the tracker had taken a frame; 0 before (the correction is then
+    /// zero: poses are calibration only).
+    pub started: i32,
+}
+
+impl LumpedCorrection {
+    /// The C value of a core correction.
+    pub fn from_core(c: &lumped::Correction<crate::Scalar, LUMPED_MAX_STATE>) -> Self {
+        use lumped::Real;
+        let mut camera_joints = [0.0; LUMPED_MAX_READINGS];
+        for (o, x) in camera_joints.iter_mut().zip(c.camera_joints()) {
+            *o = x.to_f64();
+        }
+        LumpedCorrection {
+            lumped: c.lumped.map(Real::to_f64),
+            errors: c.errors.map(Real::to_f64),
+            error_count: c.error_count as u32,
+            camera_count: c.camera_joints().len() as u32,
+            camera_joints,
+            started: i32::from(c.started),
+        }
+    }
+}

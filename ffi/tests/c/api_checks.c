@@ -49,6 +49,39 @@ static void psm_rows(LumpedDhRow rows[6]) {
     memcpy(rows, r, sizeof r);
 }
 
+/* c = a b, row-major 4x4. */
+static void mul4(const double a[16], const double b[16], double c[16]) {
+    for (int i = 0; i < 4; i++)
+        for (int j = 0; j < 4; j++) {
+            double s = 0.0;
+            for (int k = 0; k < 4; k++) s += a[4 * i + k] * b[4 * k + j];
+            c[4 * i + j] = s;
+        }
+}
+
+/* The pose [exp(w) | b] of a Lumped Error [w; b] (Rodrigues' formula). */
+static void pose_of_lumped(const double v[6], double m[16]) {
+    double t = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    double k[3] = {0, 0, 0};
+    if (t > 0) { k[0] = v[0] / t; k[1] = v[1] / t; k[2] = v[2] / t; }
+    double c = cos(t), s = sin(t), C = 1.0 - c;
+    double r[9] = {c + k[0] * k[0] * C, k[0] * k[1] * C - k[2] * s, k[0] * k[2] * C + k[1] * s,
+                   k[1] * k[0] * C + k[2] * s, c + k[1] * k[1] * C, k[1] * k[2] * C - k[0] * s,
+                   k[2] * k[0] * C - k[1] * s, k[2] * k[1] * C + k[0] * s, c + k[2] * k[2] * C};
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++) m[4 * i + j] = r[3 * i + j];
+        m[4 * i + 3] = v[3 + i];
+    }
+    m[12] = m[13] = m[14] = 0.0;
+    m[15] = 1.0;
+}
+
+static double max_diff(const double a[16], const double b[16]) {
+    double d = 0.0;
+    for (int i = 0; i < 16; i++) d = fmax(d, fabs(a[i] - b[i]));
+    return d;
+}
+
 static void identity(double m[16]) {
     memset(m, 0, 16 * sizeof *m);
     m[0] = m[5] = m[10] = m[15] = 1.0;
@@ -253,6 +286,82 @@ int main(int argc, char **argv) {
     EXPECT(np == 3 && nc == 1);
     EXPECT_STATUS(lumped_tracker_features(t, fp, 3, &np, fc, 1, &nc), LUMPED_STATUS_OK);
     EXPECT(fp[1].link == LUMPED_LINK_JAW_LEFT && fc[0].radius == 0.0042);
+
+    /* Poses at the controller's rate: a correction copied out of the
+       tracker, applied by a corrector to newer readings. Checked against a
+       construction in C: camera_from_base * [exp(w) | b] * FK(q + e), the
+       errors added to the readings from n_b = 4 on (eq:final_estimation_equation). */
+    {
+        size_t csize = lumped_corrector_size(), calign = lumped_corrector_align();
+        EXPECT(csize > 0 && (calign & (calign - 1)) == 0);
+        unsigned char *cmem = aligned_alloc(calign, (csize + calign) / calign * calign + calign);
+        LumpedCorrector *k = NULL;
+        EXPECT_STATUS(lumped_corrector_init(NULL, cmem, csize, &k), LUMPED_STATUS_NULL_POINTER);
+        EXPECT_STATUS(lumped_corrector_init(t, NULL, csize, &k), LUMPED_STATUS_NULL_POINTER);
+        EXPECT_STATUS(lumped_corrector_init(t, cmem, csize - 1, &k), LUMPED_STATUS_BUFFER_TOO_SMALL);
+        EXPECT_STATUS(lumped_corrector_init(t, cmem + 1, csize, &k), LUMPED_STATUS_MISALIGNED);
+        EXPECT(k == NULL);
+        memset(cmem, 0, csize);
+        LumpedCorrection c;
+        EXPECT_STATUS(lumped_tracker_correction(t, NULL), LUMPED_STATUS_NULL_POINTER);
+        EXPECT_STATUS(lumped_tracker_correction(t, &c), LUMPED_STATUS_OK);
+        EXPECT(c.started == 1 && c.error_count == 3 && c.camera_count == 0);
+        double kp[16], want[16], fk[16], tl[16], tmp[16];
+        /* Memory that holds no corrector. */
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector((LumpedCorrector *)cmem, &c, q, 7, NULL, 0, kp),
+                      LUMPED_STATUS_INVALID_HANDLE);
+        EXPECT_STATUS(lumped_corrector_init(t, cmem, csize, &k), LUMPED_STATUS_OK);
+        EXPECT(k == (LumpedCorrector *)cmem);
+        double qn[7] = {0.1, -0.2, 0.12, 0.3, 0.2, -0.1, 0.4}, qe[7];
+        for (int j = 0; j < 7; j++) qe[j] = qn[j] + (j >= 4 ? c.errors[j - 4] : 0.0);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 7, NULL, 0, kp), LUMPED_STATUS_OK);
+        EXPECT_STATUS(lumped_tracker_forward_kinematics(t, LUMPED_LINK_END_EFFECTOR, qe, 7, fk), LUMPED_STATUS_OK);
+        pose_of_lumped(c.lumped, tl);
+        mul4(camera_from_base, tl, tmp);
+        mul4(tmp, fk, want);
+        EXPECT(max_diff(kp, want) < 1e-9);
+        /* The tracker's own pose is the same call at its last frame's readings. */
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, frame.joints, frame.joint_count, NULL, 0, kp), LUMPED_STATUS_OK);
+        EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, pose), LUMPED_STATUS_OK);
+        EXPECT(max_diff(kp, pose) < 1e-12);
+        /* A zero correction is calibration only. */
+        LumpedCorrection zero;
+        memset(&zero, 0, sizeof zero);
+        zero.error_count = 3;
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &zero, qn, 7, NULL, 0, kp), LUMPED_STATUS_OK);
+        EXPECT_STATUS(lumped_tracker_forward_kinematics(t, LUMPED_LINK_END_EFFECTOR, qn, 7, fk), LUMPED_STATUS_OK);
+        mul4(camera_from_base, fk, want);
+        EXPECT(max_diff(kp, want) < 1e-12);
+        /* A link: the jaw. */
+        EXPECT_STATUS(lumped_corrector_camera_from_link(k, &c, qn, 7, NULL, 0, LUMPED_LINK_JAW_LEFT, kp), LUMPED_STATUS_OK);
+        EXPECT_STATUS(lumped_corrector_camera_from_link(k, &c, qn, 7, NULL, 0, 2, kp), LUMPED_STATUS_INVALID_ARGUMENT);
+        EXPECT_MESSAGE("link: before frame n_b");
+        /* Bad input: a status and a message, nothing written. */
+        kp[0] = 42.0;
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 6, NULL, 0, kp), LUMPED_STATUS_INVALID_LENGTH);
+        EXPECT_MESSAGE("joints: not one per tool reading");
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 7, qn, 1, kp), LUMPED_STATUS_INVALID_LENGTH);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 100, NULL, 0, kp), LUMPED_STATUS_INVALID_LENGTH);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, NULL, 7, NULL, 0, kp), LUMPED_STATUS_NULL_POINTER);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, NULL, qn, 7, NULL, 0, kp), LUMPED_STATUS_NULL_POINTER);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 7, NULL, 0, NULL), LUMPED_STATUS_NULL_POINTER);
+        qe[1] = NAN;
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qe, 7, NULL, 0, kp), LUMPED_STATUS_NOT_FINITE);
+        qe[1] = 1e308;
+        qe[2] = 1e308;
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qe, 7, NULL, 0, kp), LUMPED_STATUS_NOT_FINITE);
+        LumpedCorrection bad_c = c;
+        bad_c.error_count = 99;
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &bad_c, qn, 7, NULL, 0, kp), LUMPED_STATUS_INVALID_LENGTH);
+        bad_c.error_count = 0; /* a Lumped Error tracker's */
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &bad_c, qn, 7, NULL, 0, kp), LUMPED_STATUS_INVALID_ARGUMENT);
+        EXPECT_MESSAGE("another configuration");
+        bad_c = c;
+        bad_c.lumped[4] = INFINITY;
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &bad_c, qn, 7, NULL, 0, kp), LUMPED_STATUS_NOT_FINITE);
+        EXPECT(kp[0] == 42.0);
+        free(cmem);
+    }
 
     /* Controllers. */
     double goal[3] = {0.0, 0.0, 0.1}, here[3] = {0.0, 0.0, 0.0}, target[3], dist = -1.0;
