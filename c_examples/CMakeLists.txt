@@ -25,6 +25,10 @@ target_link_libraries(track_sequence PRIVATE lumped::lumped m)
 add_executable(track_sequence_cpp track_sequence.cpp)
 target_link_libraries(track_sequence_cpp PRIVATE lumped::lumped)
 
+find_package(Threads REQUIRED)
+add_executable(control_loop control_loop.cpp)
+target_link_libraries(control_loop PRIVATE lumped::lumped Threads::Threads)
+
 # The ViSP client and the OpenCV pipeline, where those libraries are installed
 # (Debian: libvisp-dev, libopencv-dev).
 find_package(VISP QUIET)

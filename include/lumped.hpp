@@ -4,7 +4,10 @@
 // Ownership: lumped::Tracker and lumped::Sequence own their C handles and
 // free them on destruction; they move but do not copy. Every failed call
 // throws lumped::Error with the C status and its message. Not thread-safe:
-// use one object from one thread at a time.
+// use one object from one thread at a time. The exception: a
+// lumped::Corrector never changes once made, so any number of threads may
+// call it at once (its try_* calls do not throw, lock or allocate: for a
+// control loop).
 #ifndef LUMPED_HPP
 #define LUMPED_HPP
 
@@ -13,6 +16,7 @@
 #include <array>
 #include <cstddef>
 #include <memory>
+#include <new>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -162,6 +166,14 @@ public:
 
     void reinitialize() { check(lumped_tracker_reinitialize(get()), "lumped_tracker_reinitialize"); }
 
+    /// What the estimate corrects, as a plain value to hand to a control
+    /// thread after each step (apply it with a lumped::Corrector).
+    LumpedCorrection correction() const {
+        LumpedCorrection c{};
+        check(lumped_tracker_correction(get(), &c), "lumped_tracker_correction");
+        return c;
+    }
+
     LumpedTracker* get() const noexcept { return handle_.get(); }
 
 private:
@@ -171,6 +183,49 @@ private:
         void operator()(LumpedTracker* t) const noexcept { lumped_tracker_free(t); }
     };
     std::unique_ptr<LumpedTracker, Free> handle_;
+};
+
+/// Corrected poses at the controller's rate: a tracker's kinematics and
+/// camera mount, copied once; applies a LumpedCorrection to newer readings
+/// on any thread, without touching the tracker.
+class Corrector {
+public:
+    explicit Corrector(const Tracker& tracker)
+        : mem_(static_cast<unsigned char*>(::operator new(lumped_corrector_size(), std::align_val_t(lumped_corrector_align())))) {
+        check(lumped_corrector_init(tracker.get(), mem_.get(), lumped_corrector_size(), &k_), "lumped_corrector_init");
+    }
+
+    /// The end-effector pose in the camera frame for tool readings
+    /// `joints[n]` (and camera-arm readings `camera[nc]`; see
+    /// LumpedCorrection::camera_joints) under `c`: a status, never an exception.
+    LumpedStatus try_camera_from_end_effector(const LumpedCorrection& c, const double* joints, size_t n, const double* camera,
+                                              size_t nc, Pose& out) const noexcept {
+        return lumped_corrector_camera_from_end_effector(k_, &c, joints, n, camera, nc, out.data());
+    }
+
+    /// As try_camera_from_end_effector, for link `link`.
+    LumpedStatus try_camera_from_link(const LumpedCorrection& c, const double* joints, size_t n, const double* camera, size_t nc,
+                                      int32_t link, Pose& out) const noexcept {
+        return lumped_corrector_camera_from_link(k_, &c, joints, n, camera, nc, link, out.data());
+    }
+
+    /// try_camera_from_end_effector, throwing lumped::Error on failure.
+    Pose camera_from_end_effector(const LumpedCorrection& c, const std::vector<double>& joints,
+                                  const std::vector<double>& camera = {}) const {
+        Pose p{};
+        check(try_camera_from_end_effector(c, joints.data(), joints.size(), camera.data(), camera.size(), p),
+              "lumped_corrector_camera_from_end_effector");
+        return p;
+    }
+
+    const LumpedCorrector* get() const noexcept { return k_; }
+
+private:
+    struct Free {
+        void operator()(unsigned char* p) const noexcept { ::operator delete(p, std::align_val_t(lumped_corrector_align())); }
+    };
+    std::unique_ptr<unsigned char, Free> mem_;
+    LumpedCorrector* k_ = nullptr;
 };
 
 /// A recorded FORMATS.md sequence.

@@ -93,6 +93,32 @@ fn cpp_wrapper_tracks_below_calibration_only_under_sanitizers() {
 }
 
 #[test]
+fn control_loop_ticks_at_1khz_beside_the_stepping_thread_under_thread_sanitizer() {
+    // The C++ control example: a 1 kHz loop asks a Corrector for the pose
+    // every tick while another thread steps the tracker and hands each
+    // correction over (a lock-free triple buffer). ThreadSanitizer checks
+    // the hand-over; the poses at the frames' instants must track.
+    let dir = out_dir();
+    let exe = dir.join("control_loop");
+    let mut cmd = Command::new("g++");
+    cmd.args(["-std=c++17", "-Wall", "-Wextra", "-Werror", "-g", "-O1", "-fsanitize=thread", "-pthread"]);
+    cmd.arg("-I").arg(repo().join("include")).arg(repo().join("c_examples/control_loop.cpp")).arg(static_lib()).args(NATIVE_LIBS).arg("-o").arg(&exe);
+    let o = cmd.output().unwrap();
+    assert!(o.status.success(), "g++ control_loop.cpp:\n{}", String::from_utf8_lossy(&o.stderr));
+    let out = run(Command::new(&exe).arg(data("psm_stationary_seed1")).arg("4").env("TSAN_OPTIONS", "halt_on_error=1"));
+    let value = |key: &str| -> Vec<f64> {
+        let line = out.lines().find(|l| l.starts_with(key)).unwrap_or_else(|| panic!("no {key:?} line in:\n{out}"));
+        line[key.len()..].split_whitespace().filter_map(|x| x.parse().ok()).collect()
+    };
+    assert_eq!(value("ticks")[0], 4000.0, "{out}");
+    let tick = value("tick us");
+    assert!(tick[0] < 100.0, "the pose call's median tick {} us:\n{out}", tick[0]);
+    let mm = value("frame-instant error mm median")[0];
+    let (cal_mm, _) = calibration_only_mm_deg("psm_stationary_seed1");
+    assert!(mm < cal_mm / 5.0, "{mm} mm at the frames' instants vs calibration only {cal_mm} mm:\n{out}");
+}
+
+#[test]
 fn misuse_gets_the_documented_statuses_under_sanitizers() {
     let dir = out_dir();
     let exe = dir.join("api_checks");
