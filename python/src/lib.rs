@@ -12,6 +12,7 @@
 use pyo3::prelude::*;
 
 mod convert;
+mod correction;
 mod errors;
 mod sequence;
 mod tracker;
@@ -46,6 +47,8 @@ fn _lumped(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FrameRefused", py.get_type::<FrameRefused>())?;
     m.add_class::<tracker::Tracker>()?;
     m.add_class::<tracker::Diagnostics>()?;
+    m.add_class::<correction::Correction>()?;
+    m.add_class::<correction::Corrector>()?;
     m.add_class::<sequence::Sequence>()?;
     m.add_class::<sequence::Replay>()?;
     m.add_function(wrap_pyfunction!(sequence::read_sequence, m)?)?;

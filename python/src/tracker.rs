@@ -204,7 +204,7 @@ pub(crate) fn build(
 
 /// A link from Python: a frame index (0 is the base), "jaw_left",
 /// "jaw_right"; `end_effector` is handled by the callers.
-fn link(obj: &Bound<'_, PyAny>) -> PyResult<Option<Link>> {
+pub(crate) fn link(obj: &Bound<'_, PyAny>) -> PyResult<Option<Link>> {
     if let Ok(k) = obj.extract::<i64>() {
         return u8::try_from(k)
             .map(|k| Some(Link::Frame(k)))
@@ -485,6 +485,19 @@ impl Tracker {
     #[getter]
     fn joint_errors<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
         convert::vec1(py, self.core.estimate().joint_errors().to_vec())
+    }
+
+    /// correction() -> Correction: what the estimate corrects, as a frozen
+    /// value to hand to a control thread after each step (apply it to newer
+    /// readings with corrector()).
+    fn correction(&self) -> crate::correction::Correction {
+        crate::correction::Correction { core: self.core.correction() }
+    }
+
+    /// corrector() -> Corrector: the kinematics and camera mount, copied
+    /// once, for poses at the controller's rate.
+    fn corrector(&self) -> crate::correction::Corrector {
+        crate::correction::Corrector { core: self.core.corrector() }
     }
 
     /// The corrected end effector in the rig camera frame (4x4) for the

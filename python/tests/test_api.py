@@ -115,3 +115,65 @@ def test_reinitialize_with_a_seed_is_a_new_tracker(stationary):
         b.step(**stationary.frame(i))
     assert np.array_equal(a.camera_from_end_effector, b.camera_from_end_effector)
     assert a.seed == 6
+
+
+def rodrigues(v):
+    """[exp(w) | b] of a Lumped Error [w; b]."""
+    w, b = np.asarray(v[:3]), np.asarray(v[3:])
+    t = np.linalg.norm(w)
+    k = w / t if t > 0 else w
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    m = np.eye(4)
+    m[:3, :3] = np.eye(3) + np.sin(t) * K + (1 - np.cos(t)) * K @ K
+    m[:3, 3] = b
+    return m
+
+
+def test_corrector_applies_a_correction_to_newer_readings(stationary):
+    # eq:final_estimation_equation built here with numpy: camera_from_base
+    # exp(lumped) FK(q + e), the errors on the readings from n_b on.
+    h = stationary.header
+    t = lumped.Tracker(h, mode="lumped-joints", particles=200, seed=4)
+    k = t.corrector()
+    assert not t.correction().started
+    for i in range(30):
+        t.step(**stationary.frame(i))
+    c = t.correction()
+    assert c.started and len(c.joint_errors) == len(h["robot"]["joints"]) + 1 - h["n_b"]
+    assert len(c.camera_joints) == 0 and k.camera_reading_count == 0
+    q = np.asarray(stationary.frame(31)["joints"], dtype=float)
+    qe = q.copy()
+    qe[h["n_b"]:] += c.joint_errors
+    ee = np.array(h["robot"].get("end_effector", {}).get("offset", np.eye(4)))
+    want = np.array(h["camera_from_base"]) @ rodrigues(c.lumped) @ chain(h["robot"]["joints"], qe) @ ee
+    assert np.allclose(k.camera_from_end_effector(c, q), want, atol=1e-9)
+    # The tracker's own pose is the same call at its last frame's readings.
+    assert np.allclose(k.camera_from_end_effector(c, stationary.frame(29)["joints"]), t.camera_from_end_effector, atol=1e-12)
+    with pytest.raises(lumped.InputError, match="joints"):
+        k.camera_from_end_effector(c, q[:-1])
+    with pytest.raises(lumped.InputError, match="NaN"):
+        k.camera_from_end_effector(c, np.full_like(q, np.nan))
+    with pytest.raises(lumped.InputError, match="link"):
+        k.camera_from_link(c, q, 1)
+
+
+def test_corrector_serves_another_thread_while_the_tracker_steps(stationary):
+    import threading
+
+    t = lumped.Tracker(stationary.header, mode="lumped-joints", particles=300, seed=2)
+    t.step(**stationary.frame(0))
+    k, box, stop, poses = t.corrector(), [t.correction()], threading.Event(), []
+
+    def control():
+        q = stationary.frame(0)["joints"]
+        while not stop.is_set():
+            poses.append(k.camera_from_end_effector(box[-1], q))
+
+    th = threading.Thread(target=control)
+    th.start()
+    for i in range(1, 20):
+        t.step(**stationary.frame(i))
+        box.append(t.correction())
+    stop.set()
+    th.join()
+    assert len(poses) > 0 and all(np.isfinite(p).all() for p in poses)
