@@ -133,3 +133,58 @@ fn caller_memory_tracker_steps_like_a_heap_one_and_is_not_freed() {
         unsafe { std::alloc::dealloc(mem, layout) };
     });
 }
+
+#[test]
+fn corrector_in_caller_memory_outlives_the_tracker_and_serves_another_thread() {
+    // A corrector copies what it needs: it gives the same pose after its
+    // tracker is freed, from another thread, and refuses memory that holds
+    // no corrector (zeroed) without a reference to it being made.
+    with_setup(|setup, config| {
+        let (size, align) = (lumped_corrector_size(), lumped_corrector_align());
+        let layout = std::alloc::Layout::from_size_align(size, align).unwrap();
+        // SAFETY: a non-zero size; freed below with the same layout.
+        let mem = unsafe { std::alloc::alloc_zeroed(layout) };
+        assert!(!mem.is_null());
+        let mut t = std::ptr::null_mut();
+        assert_eq!(lumped_tracker_new(setup, config, &mut t), LumpedStatus::Ok);
+        assert_eq!(step(t), LumpedStatus::Ok);
+        let mut c = std::mem::MaybeUninit::<LumpedCorrection>::uninit();
+        assert_eq!(lumped_tracker_correction(t, c.as_mut_ptr()), LumpedStatus::Ok);
+        // SAFETY: written by lumped_tracker_correction.
+        let c = unsafe { c.assume_init() };
+        assert_eq!((c.started, c.error_count, c.camera_count), (1, 0, 0));
+        let q = [0.0, 0.0];
+        let pose = |k: *const LumpedCorrector| {
+            let mut p = [0.0; 16];
+            match lumped_corrector_camera_from_end_effector(k, &c, q.as_ptr(), 2, std::ptr::null(), 0, p.as_mut_ptr()) {
+                LumpedStatus::Ok => Ok(p),
+                s => Err(s),
+            }
+        };
+        assert_eq!(pose(mem.cast()), Err(LumpedStatus::InvalidHandle));
+        let mut k = std::ptr::null_mut();
+        assert_eq!(lumped_corrector_init(t, mem.cast(), size - 1, &mut k), LumpedStatus::BufferTooSmall);
+        assert_eq!(lumped_corrector_init(t, mem.cast(), size, &mut k), LumpedStatus::Ok);
+        let mut own = [0.0; 16];
+        assert_eq!(lumped_tracker_camera_from_end_effector(t, own.as_mut_ptr()), LumpedStatus::Ok);
+        assert_eq!(pose(k).unwrap(), own);
+        assert_eq!(lumped_tracker_free(t), LumpedStatus::Ok);
+        /// The corrector's pointer, handed to another thread (a corrector
+        /// never changes, so sharing it is what the C ABI promises).
+        struct Shared(*const LumpedCorrector);
+        // SAFETY: see above; the memory outlives the thread (joined below).
+        unsafe impl Send for Shared {}
+        let shared = Shared(k);
+        let other = std::thread::spawn(move || {
+            let shared = shared;
+            let mut p = [0.0; 16];
+            let s = lumped_corrector_camera_from_end_effector(shared.0, &c, q.as_ptr(), 2, std::ptr::null(), 0, p.as_mut_ptr());
+            (s, p)
+        })
+        .join()
+        .unwrap();
+        assert_eq!(other, (LumpedStatus::Ok, own));
+        // SAFETY: allocated above with this layout; the corrector in it is not used again.
+        unsafe { std::alloc::dealloc(mem, layout) };
+    });
+}
