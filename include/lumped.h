@@ -586,7 +586,7 @@ enum LumpedStatus lumped_corrector_camera_from_end_effector(const struct LumpedC
                                                             size_t camera_count,
                                                             double *out_pose);
 
-// As `lumped_corrector_camera_from_end_effector`, for link `link` (k >=
+// As `lumped_corrector_camera_from_end_effector`, for link `link_code` (k >=
 // n_b: frame k; `LUMPED_LINK_JAW_LEFT`, `LUMPED_LINK_JAW_RIGHT`).
 // `LUMPED_STATUS_INVALID_ARGUMENT` for a link before frame n_b or not on
 // the robot.
