@@ -3,7 +3,10 @@
 //! arrays, so counts here always match them): no call panics or touches
 //! freed memory (the fuzz build runs under AddressSanitizer), a handle
 //! stays refused after it is freed, a step that returns OK leaves finite
-//! results, and a refused step leaves them as they were.
+//! results, and a refused step leaves them as they were. A corrector made
+//! at the start serves pose calls with any readings and any (possibly
+//! tampered) correction, before and after its tracker is freed: a pose
+//! returned OK is finite, a refused one writes nothing.
 #![no_main]
 
 use libfuzzer_sys::arbitrary::{self, Arbitrary};
@@ -27,6 +30,9 @@ enum Op {
     Reinitialize,
     Query,
     Free,
+    /// The tracker's correction now (if live), tampered with or not, applied
+    /// to readings near the sample's or raw ones.
+    Pose { offsets: Vec<f64>, raw: bool, camera_joints: Vec<f64>, link: Option<i32>, tamper: Option<(u32, u32, usize, f64)> },
 }
 
 fn first_readings() -> &'static Vec<f64> {
@@ -58,6 +64,17 @@ fuzz_target!(|ops: Vec<Op>| {
     let s = lumped_tracker_new_from_json(header.as_ptr().cast(), header.len(), 1, 32, 7, &mut t);
     assert_eq!(s, LumpedStatus::Ok);
     let mut freed = false;
+    let (size, align) = (lumped_corrector_size(), lumped_corrector_align());
+    let layout = std::alloc::Layout::from_size_align(size, align).expect("corrector layout");
+    // SAFETY: a non-zero size; freed at the end with the same layout.
+    let mem = unsafe { std::alloc::alloc(layout) };
+    assert!(!mem.is_null());
+    let mut k: *mut LumpedCorrector = std::ptr::null_mut();
+    assert_eq!(lumped_corrector_init(t, mem.cast(), size, &mut k), LumpedStatus::Ok);
+    let mut correction = std::mem::MaybeUninit::<LumpedCorrection>::uninit();
+    assert_eq!(lumped_tracker_correction(t, correction.as_mut_ptr()), LumpedStatus::Ok);
+    // SAFETY: written by lumped_tracker_correction.
+    let mut correction = unsafe { correction.assume_init() };
     for op in ops.into_iter().take(12) {
         match op {
             Op::Step { offsets, raw, cameras, time, camera_joints } => {
@@ -120,9 +137,38 @@ fuzz_target!(|ops: Vec<Op>| {
                 assert_eq!(s == LumpedStatus::Ok, !freed, "{s:?}");
                 freed = true;
             }
+            Op::Pose { offsets, raw, camera_joints, link, tamper } => {
+                let mut c = correction;
+                let s = lumped_tracker_correction(t, &mut c);
+                assert_eq!(s == LumpedStatus::Ok, !freed, "{s:?}");
+                if s == LumpedStatus::Ok {
+                    correction = c;
+                }
+                if let Some((errors, cameras, at, value)) = tamper {
+                    c.error_count = errors;
+                    c.camera_count = cameras;
+                    let mut all = c.lumped.iter_mut().chain(c.errors.iter_mut()).chain(c.camera_joints.iter_mut());
+                    if let Some(x) = all.nth(at % (6 + LUMPED_MAX_STATE + LUMPED_MAX_READINGS)) {
+                        *x = value;
+                    }
+                }
+                let q: Vec<f64> = if raw { offsets } else { first_readings().iter().zip(offsets.iter().chain(std::iter::repeat(&0.0))).map(|(a, b)| a + b).collect() };
+                let mut pose = [7.0; 16];
+                let s = match link {
+                    None => lumped_corrector_camera_from_end_effector(k, &c, q.as_ptr(), q.len(), camera_joints.as_ptr(), camera_joints.len(), pose.as_mut_ptr()),
+                    Some(l) => lumped_corrector_camera_from_link(k, &c, q.as_ptr(), q.len(), camera_joints.as_ptr(), camera_joints.len(), l, pose.as_mut_ptr()),
+                };
+                if s == LumpedStatus::Ok {
+                    assert!(pose.iter().all(|x| x.is_finite()), "{pose:?}");
+                } else {
+                    assert!(pose.iter().all(|&x| x == 7.0), "{s:?} wrote {pose:?}");
+                }
+            }
         }
     }
     if !freed {
         assert_eq!(lumped_tracker_free(t), LumpedStatus::Ok);
     }
+    // SAFETY: allocated above with this layout; the corrector is not used again.
+    unsafe { std::alloc::dealloc(mem, layout) };
 });
