@@ -12,7 +12,7 @@
 
 use crate::convert::{link, rows16};
 use crate::last_error;
-use crate::{guard, handle_ref, input, out, slice, LumpedCorrection, LumpedStatus, LumpedTracker, Scalar, LUMPED_MAX_READINGS, LUMPED_MAX_STATE};
+use crate::{caller_memory, guard, handle_ref, input, out, slice, LumpedCorrection, LumpedStatus, LumpedTracker, Scalar, LUMPED_MAX_READINGS, LUMPED_MAX_STATE};
 use lumped::{DhChain, PoseError, Real};
 
 /// The first word of a live corrector.
@@ -55,16 +55,7 @@ pub extern "C" fn lumped_corrector_init(
     guard(|| {
         let h = handle_ref(tracker)?;
         let o = out(out_corrector)?;
-        if mem.is_null() {
-            return Err(LumpedStatus::NullPointer);
-        }
-        if len < lumped_corrector_size() {
-            return Err(LumpedStatus::BufferTooSmall);
-        }
-        let p = mem.cast::<LumpedCorrector>();
-        if !p.is_aligned() {
-            return Err(LumpedStatus::Misaligned);
-        }
+        let p = caller_memory::<LumpedCorrector>(mem, len)?;
         let corrector = h.corrector();
         // SAFETY: `mem` is non-null, aligned and large enough (checked
         // above); the caller hands it over. The magic goes last, so memory

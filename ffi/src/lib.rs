@@ -282,6 +282,22 @@ fn slice<'a, T>(p: *const T, len: usize) -> Result<&'a [T], LumpedStatus> {
     Ok(unsafe { core::slice::from_raw_parts(p, len) })
 }
 
+/// Checked caller memory for one `T` (a tracker, a corrector): non-null, at
+/// least `size_of::<T>()` bytes (what `lumped_*_size()` report), aligned.
+fn caller_memory<T>(mem: *mut core::ffi::c_void, len: usize) -> Result<*mut T, LumpedStatus> {
+    if mem.is_null() {
+        return Err(LumpedStatus::NullPointer);
+    }
+    if len < core::mem::size_of::<T>() {
+        return Err(LumpedStatus::BufferTooSmall);
+    }
+    let p = mem.cast::<T>();
+    if !p.is_aligned() {
+        return Err(LumpedStatus::Misaligned);
+    }
+    Ok(p)
+}
+
 /// A checked mutable slice from a C pointer and length; NULL is fine for length 0.
 fn out_slice<'a, T>(p: *mut T, len: usize) -> Result<&'a mut [T], LumpedStatus> {
     if len == 0 {
@@ -412,16 +428,7 @@ pub extern "C" fn lumped_tracker_init(
 ) -> LumpedStatus {
     guard(|| {
         let o = out(out_tracker)?;
-        if mem.is_null() {
-            return Err(LumpedStatus::NullPointer);
-        }
-        if len < lumped_tracker_size() {
-            return Err(LumpedStatus::BufferTooSmall);
-        }
-        if !mem.cast::<LumpedTracker>().is_aligned() {
-            return Err(LumpedStatus::Misaligned);
-        }
-        let p = mem.cast::<LumpedTracker>();
+        let p = caller_memory::<LumpedTracker>(mem, len)?;
         // SAFETY: `mem` is non-null, aligned and large enough (checked above);
         // the caller hands it over for the tracker's lifetime.
         unsafe { make_at(p, parts(setup, config)?)? };

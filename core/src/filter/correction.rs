@@ -132,7 +132,7 @@ impl<T: Real, K: Kinematics<T>> Corrector<T, K> {
     /// (and `camera_joints` on a camera arm; empty otherwise) under
     /// `correction`.
     pub fn camera_from_end_effector<const S: usize>(&self, correction: &Correction<T, S>, joints: &[T], camera_joints: &[T]) -> Result<Pose<T>, PoseError> {
-        end_effector(&self.robot, &self.mount, self.layout, correction, joints, camera_joints)
+        pose(&self.robot, &self.mount, self.layout, correction, joints, camera_joints, None)
     }
 
     /// The camera-from-link pose for `link` (frame n_b or later, or a
@@ -144,36 +144,27 @@ impl<T: Real, K: Kinematics<T>> Corrector<T, K> {
         camera_joints: &[T],
         link: Link,
     ) -> Result<Pose<T>, PoseError> {
-        link_pose(&self.robot, &self.mount, self.layout, correction, joints, camera_joints, link)
+        pose(&self.robot, &self.mount, self.layout, correction, joints, camera_joints, Some(link))
     }
 }
 
-/// [`Corrector::camera_from_end_effector`] on borrowed parts (the tracker's
-/// own queries use it too).
-pub(super) fn end_effector<T: Real, K: Kinematics<T>, const S: usize>(
+/// The corrected pose of `link` (`None`: the end effector) on borrowed
+/// parts: the [`Corrector`]'s calls and the tracker's own queries.
+pub(super) fn pose<T: Real, K: Kinematics<T>, const S: usize>(
     robot: &K,
     mount: &Mount<T, K>,
     layout: Layout,
     correction: &Correction<T, S>,
     joints: &[T],
     camera_joints: &[T],
+    link: Option<Link>,
 ) -> Result<Pose<T>, PoseError> {
     let c = corrected(robot, mount, layout, correction, joints, camera_joints)?;
-    finite(crate::lumped::camera_from_end_effector(&c.camera_from_base, &c.lumped, robot, layout.n_b, &c.q))
-}
-
-/// [`Corrector::camera_from_link`] on borrowed parts.
-pub(super) fn link_pose<T: Real, K: Kinematics<T>, const S: usize>(
-    robot: &K,
-    mount: &Mount<T, K>,
-    layout: Layout,
-    correction: &Correction<T, S>,
-    joints: &[T],
-    camera_joints: &[T],
-    link: Link,
-) -> Result<Pose<T>, PoseError> {
-    let c = corrected(robot, mount, layout, correction, joints, camera_joints)?;
-    let pose = crate::lumped::camera_from_link(&c.camera_from_base, &c.lumped, robot, layout.n_b, &c.q, link).ok_or(PoseError::NoSuchLink)?;
+    let (n_b, base, lumped, q) = (layout.n_b, &c.camera_from_base, &c.lumped, &c.q);
+    let pose = match link {
+        None => crate::lumped::camera_from_end_effector(base, lumped, robot, n_b, q),
+        Some(l) => crate::lumped::camera_from_link(base, lumped, robot, n_b, q, l).ok_or(PoseError::NoSuchLink)?,
+    };
     finite(pose)
 }
 

@@ -661,7 +661,9 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
     fn estimate_fit(&self, data: &FrameData<T>) -> Option<T> {
         let e = &self.estimate;
         let s: Particle<T, S> = particle_of(&e.lumped, e.errors.get(..e.error_count).unwrap_or(&[]));
-        fit::estimate_fit(&self.model(), data, &s, |link| self.camera_from_link(link))
+        // One correction for every link the fit asks about.
+        let c = self.correction();
+        fit::estimate_fit(&self.model(), data, &s, |link| self.at_last_frame(&c, Some(link)))
     }
 
     /// What the estimate corrects, as a value a control loop keeps and
@@ -697,21 +699,23 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
     /// The tracked camera-from-end-effector pose for the last frame's readings
     /// (rig frame); `None` before the first frame.
     pub fn camera_from_end_effector(&self) -> Option<Pose<T>> {
-        if self.last_joints.is_empty() {
-            return None;
-        }
-        let (s, c) = (&self.scene, self.correction());
-        correction::end_effector(&s.robot, &s.mount, self.layout, &c, &self.last_joints, &self.last_camera_joints).ok()
+        self.at_last_frame(&self.correction(), None)
     }
 
     /// The tracked camera-from-link pose for the last frame's readings;
     /// `None` before the first frame or for a link before frame n_b.
     pub fn camera_from_link(&self, link: Link) -> Option<Pose<T>> {
+        self.at_last_frame(&self.correction(), Some(link))
+    }
+
+    /// The pose of `link` (`None`: the end effector) under `c` at the last
+    /// frame's readings; `None` before the first frame.
+    fn at_last_frame(&self, c: &Correction<T, S>, link: Option<Link>) -> Option<Pose<T>> {
         if self.last_joints.is_empty() {
             return None;
         }
-        let (s, c) = (&self.scene, self.correction());
-        correction::link_pose(&s.robot, &s.mount, self.layout, &c, &self.last_joints, &self.last_camera_joints, link).ok()
+        let s = &self.scene;
+        correction::pose(&s.robot, &s.mount, self.layout, c, &self.last_joints, &self.last_camera_joints, link).ok()
     }
 
     /// The tracked Lumped Error as a pose.
