@@ -207,6 +207,12 @@ typedef struct LumpedConfig {
   // Pixel noise (px, per axis) of a keypoint detected with confidence 1,
   // for `keypoint_combination` 2 (1.5 by default; 1e-3 to 1e4).
   double keypoint_std;
+  // How much more a tracked tool joint error walks in a frame in which
+  // its joint moved: its step's deviation is
+  // `sqrt(joint_walk_std^2 + (joint_motion_walk * dq)^2)`, `dq` the
+  // reading's change since the last frame (0.05 by default; 0, the
+  // paper's walk, to 1; see `lumped::Config::joint_motion_walk`).
+  double joint_motion_walk;
 } LumpedConfig;
 
 // One modified-DH row: `T_x(alpha, a) T_z(theta_i, d_i)` (FORMATS.md).

@@ -182,6 +182,7 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         (c.keypoint_max_cost, "keypoint_max_cost"),
         (c.stage_jitter, "stage_jitter"),
         (c.keypoint_std, "keypoint_std"),
+        (c.joint_motion_walk, "joint_motion_walk"),
     ];
     for (x, name) in scalars {
         field!(finite(&[x]), "config.{name}")?;
@@ -203,6 +204,7 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         camera_joint_init_halfwidth: list(&c.camera_joint_init_halfwidth, c.camera_joint_count, "camera_joint_init_halfwidth")?,
         camera_joint_walk_std: list(&c.camera_joint_walk_std, c.camera_joint_count, "camera_joint_walk_std")?,
         camera_joint_noise_std: noise,
+        joint_motion_walk: r(c.joint_motion_walk),
         point_gamma: r(c.point_gamma),
         point_max_cost: r(c.point_max_cost),
         edge_gamma_rho: r(c.edge_gamma_rho),

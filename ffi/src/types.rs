@@ -356,6 +356,12 @@ pub struct LumpedConfig {
     /// Pixel noise (px, per axis) of a keypoint detected with confidence 1,
     /// for `keypoint_combination` 2 (1.5 by default; 1e-3 to 1e4).
     pub keypoint_std: f64,
+    /// How much more a tracked tool joint error walks in a frame in which
+    /// its joint moved: its step's deviation is
+    /// `sqrt(joint_walk_std^2 + (joint_motion_walk * dq)^2)`, `dq` the
+    /// reading's change since the last frame (0.05 by default; 0, the
+    /// paper's walk, to 1; see `lumped::Config::joint_motion_walk`).
+    pub joint_motion_walk: f64,
 }
 
 fn pad(v: &[f64]) -> [f64; LUMPED_MAX_READINGS] {
@@ -402,6 +408,7 @@ impl LumpedConfig {
             frame_period: c.frame_period,
             feature_combination: u32::from(c.feature_combination.code()),
             keypoint_std: c.keypoint_std,
+            joint_motion_walk: c.joint_motion_walk,
         }
     }
 }

@@ -364,6 +364,10 @@ pub struct FilterDesc {
     pub edge_max_cost: Option<f64>,
     pub keypoint_gamma: Option<f64>,
     pub keypoint_max_cost: Option<f64>,
+    /// Extension (optional): see `lumped::Config::joint_motion_walk` (0 is
+    /// the paper's walk).
+    #[serde(default)]
+    pub joint_motion_walk: Option<f64>,
     /// Extension (optional): see `lumped::Config::max_stages`.
     pub max_stages: Option<usize>,
     /// Extension (optional): see `lumped::Config::stage_jitter`.
@@ -623,6 +627,7 @@ impl Sequence {
         set(&mut c.keypoint_std, f.keypoint_std);
         set(&mut c.stage_jitter, f.stage_jitter);
         set(&mut c.frame_period, f.frame_period);
+        set(&mut c.joint_motion_walk, f.joint_motion_walk);
         if let Some(j) = f.reading_jump {
             c.reading_jump = j.map(T::of);
         }

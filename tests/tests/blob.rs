@@ -101,6 +101,7 @@ fn core_encoder_round_trips_every_setting() {
     (c.init_tries, c.step_tries, c.noise_search) = (13, 3, 1000);
     c.reading_jump = [f32::INFINITY, 0.07];
     c.frame_period = 0.02;
+    c.joint_motion_walk = 0.031;
     c.threads = 4;
     let default = lumped::Config::<f32>::paper_dvrk(Mode::AllUnknowns);
     assert_ne!(c.keypoint_combination, default.keypoint_combination);

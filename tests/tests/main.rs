@@ -14,6 +14,7 @@ mod firmware_qemu;
 mod keypoints;
 mod kinematics_reference;
 mod lumped_truth;
+mod motion_walk;
 mod properties;
 mod reproduction;
 mod robustness;

@@ -63,15 +63,18 @@ fn all_unknowns_is_never_worse_than_calibration_only() {
 /// 1000 particles. Where today's filter meets the issue's figure with room
 /// the bound is the issue's; where it meets it narrowly the bound has a
 /// margin; where it does not (yet) the bound is today's level with a margin
-/// and the issue's figure is in the comment. Measured (worst / median):
-/// stationary 0.12-0.29 mm / 0.40-0.48 deg, 0.09-0.19 mm / 0.25-0.31 deg;
-/// eye-in-hand 0.67-0.75 mm / 0.90-1.19 deg, 0.59-0.66 mm / 0.66 deg;
-/// fast wrist 1.21 mm / 0.51 deg, 0.79 mm / 0.37 deg; UR5 0.82 mm / 0.28 deg,
-/// 0.64 mm / 0.23 deg; Baxter 3.23 mm / 0.70 deg, 2.22 mm / 0.49 deg.
+/// and the issue's figure is in the comment. Measured (worst / median),
+/// with the motion walk (`Config::joint_motion_walk`, default 0.05):
+/// stationary 0.12-0.26 mm / 0.38-0.64 deg, 0.10-0.23 mm / 0.25-0.39 deg;
+/// eye-in-hand 0.71-0.91 mm / 0.79-1.07 deg, 0.56-0.62 mm / 0.65-0.70 deg;
+/// fast wrist 0.91 mm / 0.52 deg, 0.55 mm / 0.39 deg; UR5 0.76 mm / 0.26 deg,
+/// 0.65 mm / 0.19 deg; Baxter 3.26 mm / 0.66 deg, 2.36 mm / 0.56 deg.
 const TARGETS: [(&str, f64, f64, f64, f64); 8] = [
     // Issue: 0.5 mm / 0.6 deg worst, 0.2 mm / 0.35 deg median.
     ("psm_stationary_seed1", 0.5, 0.7, 0.2, 0.4),
-    ("psm_stationary_seed2", 0.5, 0.7, 0.2, 0.4),
+    // Median orientation 0.39 deg over seeds 0-9 (0.33 over seeds 0-19;
+    // 0.31 / 0.31 with the paper's walk): the issue's 0.35 not met.
+    ("psm_stationary_seed2", 0.5, 0.75, 0.2, 0.45),
     // Median position 0.25 mm: the issue's 0.2 not met.
     ("psm_stationary_hard_seed3", 0.5, 0.7, 0.3, 0.4),
     // Issue: 1.0 mm / 1.2 deg worst, 0.6 mm / 0.7 deg median; medians of
@@ -79,12 +82,11 @@ const TARGETS: [(&str, f64, f64, f64, f64); 8] = [
     ("psm_eye_in_hand_seed1", 1.0, 1.2, 0.75, 0.8),
     // Worst orientation 1.78 deg (one seed): the issue's 1.2 not met.
     ("psm_eye_in_hand_hard_seed2", 1.0, 2.1, 0.75, 0.8),
-    // Issue: 1.0 mm / 0.9 deg worst, 0.5 mm / 0.5 deg median: position not
-    // met. One seed in ten or so ends near 1.2 mm: over seeds 0-29 the worst
-    // was 1.04 mm before the lane-form regularisation and its random
-    // streams and 1.21 mm after (medians 0.70 and 0.69 mm), so the bound
-    // holds the tail with a margin rather than seeds 0-9's luck.
-    ("psm_fast_wrist_seed4", 1.4, 0.9, 0.9, 0.55),
+    // Issue: 1.0 mm / 0.9 deg worst, 0.5 mm / 0.5 deg median: the median
+    // position (0.55 mm) not met. With the paper's walk 1.21 / 0.79 mm
+    // (the wrist-pitch error lagged its cable stretch); the motion walk
+    // brought 0.91 / 0.55 (0.91 / 0.54 over seeds 0-19).
+    ("psm_fast_wrist_seed4", 1.2, 0.9, 0.7, 0.55),
     // Issue: 1.5 mm / 0.5 deg worst, 1.0 mm / 0.3 deg median.
     ("ur5_stationary_seed1", 1.5, 0.5, 1.0, 0.3),
     // Issue: 4 mm / 1.0 deg worst, 3 mm / 0.6 deg median; median

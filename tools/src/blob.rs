@@ -154,6 +154,7 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
         ("stage_jitter", config.stage_jitter),
         ("frame_period", config.frame_period),
         ("keypoint_std", config.keypoint_std),
+        ("joint_motion_walk", config.joint_motion_walk),
     ] {
         let _ = writeln!(w, "    c->{name} = {};", c_real(x));
     }

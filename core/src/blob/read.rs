@@ -1,6 +1,6 @@
 //! Checking and decoding a blob (the layout is in the module above).
 
-use super::{Crc, PREAMBLE, VERSION};
+use super::{Crc, OLDEST_VERSION, PREAMBLE, VERSION};
 use crate::camera::{Camera, Intrinsics, Rig};
 use crate::features::{Cylinder, Keypoint, PointFeature, ToolModel};
 use crate::filter::{
@@ -32,7 +32,7 @@ pub enum BlobError {
 impl core::fmt::Display for BlobError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(match self {
-            Self::Magic => "not a lumped blob of version 5",
+            Self::Magic => "not a lumped blob of version 5 or 6",
             Self::Truncated => "the blob ends early or a count exceeds a capacity",
             Self::TrailingBytes => "bytes follow the blob's end",
             Self::Checksum => "the blob's checksum does not match (damaged bytes)",
@@ -51,6 +51,8 @@ struct Reader<'a> {
     b: &'a [u8],
     /// Reals are `f64` (else `f32`).
     wide: bool,
+    /// The blob's format version ([`OLDEST_VERSION`] to [`VERSION`]).
+    version: u16,
 }
 
 impl<'a> Reader<'a> {
@@ -180,8 +182,8 @@ impl<'a> Blob<'a> {
         if crc.value().to_le_bytes() != sum {
             return Err(BlobError::Checksum);
         }
-        let wide = Self::preamble(region)?.1;
-        let mut r = Reader { b: body.get(PREAMBLE..).ok_or(BlobError::Truncated)?, wide };
+        let (_, wide, version) = Self::preamble(region)?;
+        let mut r = Reader { b: body.get(PREAMBLE..).ok_or(BlobError::Truncated)?, wide, version };
         let particles = usize::from(r.u16()?);
         let seed = r.u64()?;
         let scene = r;
@@ -199,11 +201,15 @@ impl<'a> Blob<'a> {
         Ok(blob)
     }
 
-    /// The length and the width of reals the preamble gives, checked
-    /// against the magic and version.
-    fn preamble(bytes: &[u8]) -> Result<(usize, bool), BlobError> {
-        let mut r = Reader { b: bytes, wide: false };
-        if r.take(4)? != b"LMPD" || r.u16()? != VERSION {
+    /// The length, the width of reals and the version the preamble gives,
+    /// checked against the magic and the versions read.
+    fn preamble(bytes: &[u8]) -> Result<(usize, bool, u16), BlobError> {
+        let mut r = Reader { b: bytes, wide: false, version: VERSION };
+        if r.take(4)? != b"LMPD" {
+            return Err(BlobError::Magic);
+        }
+        let version = r.u16()?;
+        if !(OLDEST_VERSION..=VERSION).contains(&version) {
             return Err(BlobError::Magic);
         }
         let wide = match r.u8()? {
@@ -215,7 +221,7 @@ impl<'a> Blob<'a> {
         if length < PREAMBLE + 4 {
             return Err(BlobError::Invalid);
         }
-        Ok((length, wide))
+        Ok((length, wide, version))
     }
 
     /// Whether the blob's reals are `f64` (it was encoded from an `f64`
@@ -336,6 +342,8 @@ fn read_config<T: Real>(r: &mut Reader<'_>) -> Result<Config<T>, BlobError> {
     let noise_search = usize::from(r.u16()?);
     let reading_jump = [r.bound()?, r.bound()?];
     let frame_period = r.real()?;
+    // Version 5 had no motion walk: its runs walked as the paper's (0).
+    let joint_motion_walk = if r.version >= 6 { r.real()? } else { T::zero() };
     Ok(Config {
         mode,
         resample_threshold,
@@ -346,6 +354,7 @@ fn read_config<T: Real>(r: &mut Reader<'_>) -> Result<Config<T>, BlobError> {
         camera_joint_init_halfwidth,
         camera_joint_walk_std,
         camera_joint_noise_std,
+        joint_motion_walk,
         point_gamma,
         point_max_cost,
         edge_gamma_rho,

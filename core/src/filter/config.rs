@@ -137,6 +137,16 @@ pub struct Config<T> {
     pub camera_joint_init_halfwidth: PerReading<T>,
     /// As `joint_walk_std`, per camera-arm reading.
     pub camera_joint_walk_std: PerReading<T>,
+    /// How much more a tracked tool joint error walks in a frame in which its
+    /// joint moved: the standard deviation of the error's step is
+    /// `sqrt((joint_walk_std_j)^2 + (joint_motion_walk * dq_j)^2)`, `dq_j`
+    /// the reading's change since the last frame (unitless: rad per rad, m
+    /// per m). Beyond the paper (see `motion`, "Errors that move with their
+    /// joint"): cable stretch and backlash change a joint's error when, and
+    /// as far as, the joint moves (eq:simulated_joint_noise_1), so a walk
+    /// the same in every frame either lags fast motion or shakes a still
+    /// joint. 0 is the paper's walk.
+    pub joint_motion_walk: T,
     /// Standard deviation of the white noise on each camera-arm reading
     /// (eq:simulated_joint_noise_2), or empty for none; see `Tracker::predict`.
     pub camera_joint_noise_std: PerReading<T>,
@@ -208,6 +218,18 @@ pub struct Config<T> {
     /// [`MIN_FRAME_PERIOD`] and [`MAX_FRAME_PERIOD`].
     pub frame_period: T,
 }
+
+/// The default [`Config::joint_motion_walk`]: the largest cable-stretch
+/// coefficient of the paper's simulated PSM (its jaw's, 0.05; the joints'
+/// are 0.02: eq:simulated_joint_noise_1, Appendix "da Vinci Simulation
+/// Details"), so an unknown stretch up to that size is covered. Measured on
+/// the sample sequences in docs/filter.md: fast real-robot wrist motion
+/// tracked better, the other scenes as before; twice as much shakes the
+/// Baxter hand's backlash-only error.
+pub const DEFAULT_MOTION_WALK: f64 = 0.05;
+/// Largest [`Config::joint_motion_walk`]: an error whose step is as large
+/// as its joint's is no longer an error of the reading.
+pub const MAX_MOTION_WALK: f64 = 1.0;
 
 /// Frames in a row whose readings may be set aside as outliers (see
 /// [`Config::reading_jump`]) before they are taken as the arm's motion.
@@ -319,6 +341,7 @@ impl<T: Real> Config<T> {
             camera_joint_walk_std: list(&[0.01, 0.01, 2.5 * mm, 0.01]),
             // sigma_{c,l} of Table "Parameters used for simulated experiments".
             camera_joint_noise_std: list(&[0.0075, 0.0075, 0.75 * mm, 0.0075]),
+            joint_motion_walk: T::of(DEFAULT_MOTION_WALK),
             point_gamma: T::of(0.15),
             point_max_cost: T::of(25.0 * 0.15),
             edge_gamma_rho: T::of(0.1),
@@ -358,6 +381,8 @@ impl<T: Real> Config<T> {
         check(self.camera_joint_init_halfwidth.iter().all(spread), "camera_joint_init_halfwidth")?;
         check(self.camera_joint_walk_std.iter().all(spread), "camera_joint_walk_std")?;
         check(self.camera_joint_noise_std.iter().all(spread), "camera_joint_noise_std")?;
+        let motion = self.joint_motion_walk;
+        check(motion.is_finite() && motion >= T::zero() && motion.to_f64() <= MAX_MOTION_WALK, "joint_motion_walk")?;
         check(gain(&self.point_gamma), "point_gamma")?;
         check(gain(&self.point_max_cost), "point_max_cost")?;
         check(gain(&self.edge_gamma_rho), "edge_gamma_rho")?;

@@ -4,7 +4,7 @@
 //! joint's transform at its reading, the features in the Lumped Error's
 //! frame when no joint error moves them).
 
-use super::config::{per_reading, Config, PerReading};
+use super::config::{per_reading, Config, PerReading, MAX_READINGS};
 use super::lanes::Rigid;
 use super::layout::Layout;
 use super::types::{Frame, Scene, StepError, MAX_DETECTIONS, MAX_LENGTH};
@@ -127,6 +127,9 @@ pub(super) struct FrameData<T: Real> {
     pub edges: [Vec<HoughLine<T>, MAX_DETECTIONS>; MAX_CAMERAS],
     /// (model keypoint index, pixel, confidence).
     pub keypoints: [Vec<(u8, [T; 2], T), MAX_DETECTIONS>; MAX_CAMERAS],
+    /// How far each tracked tool reading moved since the last frame (zero
+    /// unless the tracker sets it: `prepare` sees one frame).
+    pub moved: [T; MAX_READINGS],
     pub skipped: u16,
     /// Whether anything in the frame can update the weights.
     pub any: bool,
@@ -201,6 +204,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             points: Default::default(),
             edges: Default::default(),
             keypoints: Default::default(),
+            moved: [T::zero(); MAX_READINGS],
             skipped: 0,
             any: false,
         };

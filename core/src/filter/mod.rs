@@ -51,7 +51,7 @@ mod tests;
 pub use config::{
     worst_case_evaluations, Config, ConfigError, FeatureCombination, KeypointCombination, Mode, PerReading, MAX_FRAME_PERIOD, MAX_GAIN,
     MAX_NOISE_SEARCH, MAX_READINGS, MAX_SPREAD, MAX_SPREAD_PX, MAX_STAGES, MAX_STAGE_JITTER, MAX_THREADS, MAX_TRIES, MAX_WALK_PERIODS,
-    MIN_FRAME_PERIOD, MIN_KEYPOINT_STD, OUTLIER_PATIENCE,
+    MIN_FRAME_PERIOD, MIN_KEYPOINT_STD, OUTLIER_PATIENCE, DEFAULT_MOTION_WALK, MAX_MOTION_WALK,
 };
 #[cfg(feature = "alloc")]
 pub use storage::Heap;
@@ -352,6 +352,14 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             self.outlier_frames = 0;
             frame
         };
+        // How far the tracked tool readings moved since the last frame, for
+        // the walk (`motion`): nothing on a fresh tracker or an outlier.
+        if !self.last_joints.is_empty() {
+            let (now, before) = (self.layout.tool_readings(frame.joints), self.layout.tool_readings(&self.last_joints));
+            for ((d, q), p) in data.moved.iter_mut().zip(now).zip(before) {
+                *d = *q - *p;
+            }
+        }
         let mut diag = Diagnostics::empty(data.skipped);
         diag.outlier_readings = outlier;
         // The walk's standard deviations grow with the square root of the
@@ -365,7 +373,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             let st = Stream::new(rng);
             let live = self.live();
             let m = Model { scene: &self.scene, config: &self.config, layout: self.layout };
-            update::predict(&m, &Rigid::of(&data.fk_nb), walk, st, &mut self.particles.parts().states[..live]);
+            update::predict(&m, &Rigid::of(&data.fk_nb), walk, &data.moved, st, &mut self.particles.parts().states[..live]);
         }
         self.last_joints = config::per_reading(frame.joints);
         self.last_camera_joints = config::per_reading(frame.camera_joints);
@@ -471,7 +479,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         } else {
             m.noise_prior()
         };
-        let job = Job { proposal, tries, stream: Stream::new(rng), noise, chart: Rigid::of(&data.fk_nb) };
+        let job = Job { proposal, tries, stream: Stream::new(rng), noise, chart: Rigid::of(&data.fk_nb), moved: data.moved };
         let threads = self.config.threads;
         update::weigh(&m, data, &job, threads, &mut parts.states[..live], &parts.log_w[..live], &mut parts.log_l[..live])
             .unwrap_or(update::Best { index: 0, log_weight: T::zero(), points: 0, edges: 0, keypoints: 0 })

@@ -20,6 +20,31 @@
 //! Lumped Error of the frame is `T_L = G(q~_t, n_t) T_slow` (`estimate`
 //! reports that one). The likelihood evaluates `C(q~ + n) T_slow` directly.
 //!
+//! ## Errors that move with their joint
+//! The paper walks each tracked joint error by the same deviation every
+//! frame (eq:pf_joint_motion_model). But the errors it models change with
+//! the joint's motion, not with time: cable stretch adds a fixed fraction of
+//! the angle (eq:simulated_joint_noise_1, 0.02-0.05 in the paper's
+//! simulation), backlash flips when the joint reverses. A walk tuned for
+//! slow motion lags fast motion: on joint paths recorded on a real dVRK
+//! (`psm_fast_wrist_seed4`, the wrist moving up to 0.08 rad a frame) the
+//! wrist-pitch error drifted by 55 mrad over the run and the estimate
+//! trailed it by 15-20 mrad, a 1.1 mm depth error. So each tracked tool
+//! error's step has deviation `sqrt(s_j^2 + (kappa dq_j)^2)`: `s_j` the
+//! walk (`joint_walk_std`), `dq_j` how far the reading moved since the last
+//! frame, `kappa = Config::joint_motion_walk` (default 0.05, the paper's
+//! largest stretch coefficient; 0 is the paper's walk). A still joint walks
+//! as before. Measured, over seeds 0-9 of the samples (docs/filter.md): the
+//! fast-wrist position error 0.79 / 1.21 mm (median / worst) -> 0.55 /
+//! 0.91 mm, the other scenes within their seeds' spread.
+//!
+//! Tried first and not kept: a stretch per joint as a tracked state,
+//! predicting `e_j += k_j dq_j`. With the slope known it halves that error
+//! again (0.30 mm median), but tracked it is barely learned in 140 frames
+//! (the wrist's errors are weakly seen) while its spread moves weakly seen
+//! errors in a persistent direction: the stationary scenes' worst-seed
+//! orientation grew from 0.47-0.57 deg to 0.65-0.84 deg.
+//!
 //! ## Where the noise is applied
 //! The state is the paper's left Lumped Error T_L at the base
 //! (eq:final_estimation_equation), and so is its initial spread (a
@@ -113,9 +138,12 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// between update stages); the Lumped Error's at frame n_b, `m` being the
     /// frame's `FK_{n_b}(q~)`:
     /// `M [exp(w) | v] M^-1 = [exp(R_M w) | R_M v + t_M - exp(R_M w) t_M]`.
-    /// The camera-reading noise is left as it is.
+    /// The camera-reading noise is left as it is. A frame's step (`moved`:
+    /// how far each tracked tool reading moved since the last frame) adds
+    /// `Config::joint_motion_walk` times that to each tool error's
+    /// deviation, in quadrature; a stage's jitter (`None`) does not.
     #[inline(always)]
-    pub fn draw_walk<const S: usize>(&self, m: &Rigid<T>, scale: T, st: Stream, first: usize, b: &mut Block<T, S>) {
+    pub fn draw_walk<const S: usize>(&self, m: &Rigid<T>, scale: T, moved: Option<&[T; MAX_READINGS]>, st: Stream, first: usize, b: &mut Block<T, S>) {
         let c = self.config;
         let lay = self.layout;
         let mut xi = [splat(T::zero()); 6];
@@ -138,21 +166,29 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             step_t[i] -= turned[i];
         }
         // T_L <- T_L step: t += R_L t_step, q <- q q_step (renormalised).
-        let moved = quat_rotate(&b.q, &step_t);
+        let shift = quat_rotate(&b.q, &step_t);
         for i in 0..3 {
-            b.t[i] += moved[i];
+            b.t[i] += shift[i];
         }
         let [qw, qx, qy, qz] = quat_mul(&b.q, &qs);
         let inv = splat(T::one()) / (qw * qw + qx * qx + qy * qy + qz * qz).sqrt();
         b.q = [qw * inv, qx * inv, qy * inv, qz * inv];
         let walks = self.tool_settings(&c.joint_walk_std).iter().chain(c.camera_joint_walk_std.iter().take(lay.camera_count));
         let tracked = (lay.tool_count + lay.camera_count).min(S);
+        let kappa = c.joint_motion_walk;
+        let moved = moved.filter(|_| kappa > T::zero());
         let mut pair = (splat(T::zero()), splat(T::zero()));
         for (j, (e, sd)) in b.e.iter_mut().take(tracked).zip(walks).enumerate() {
             if j % 2 == 0 {
                 pair = normal_pairs::<T>(st, first, 3 + (j / 2) as u64);
             }
-            *e += if j % 2 == 0 { pair.0 } else { pair.1 } * (*sd * scale);
+            let mut step = *sd * scale;
+            // The tool's errors (the first `tool_count`) move with their joints.
+            if let Some(dq) = moved.and_then(|d| d.get(j)).filter(|_| j < lay.tool_count) {
+                let by_motion = kappa * *dq;
+                step = (step * step + by_motion * by_motion).sqrt();
+            }
+            *e += if j % 2 == 0 { pair.0 } else { pair.1 } * step;
         }
     }
 

@@ -6,6 +6,7 @@
 //! over particles runs afterwards, in index order, on one thread: so the
 //! result is the same, bit for bit, for any thread count and SIMD width.
 
+use super::config::MAX_READINGS;
 use super::frame::{FrameData, Model};
 use super::kernel::{evaluate_in, Features, Scores};
 use super::lanes::{fastest, splat, Block, Pass, Rigid, L, V};
@@ -41,6 +42,9 @@ pub(super) struct Job<T> {
     pub noise: NoiseProposal<T>,
     /// The walk's chart `FK_{n_b}(q~)`.
     pub chart: Rigid<T>,
+    /// How far each tracked tool reading moved since the last frame (for
+    /// the stretches, see `motion`).
+    pub moved: [T; MAX_READINGS],
 }
 
 /// The particle with the highest weight after a pass, and what it matched.
@@ -128,14 +132,14 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
                 Proposal::Frame(scale) => {
                     if !noise {
                         walked = base;
-                        m.draw_walk(&job.chart, scale, st, index, &mut walked);
+                        m.draw_walk(&job.chart, scale, Some(&job.moved), st, index, &mut walked);
                     }
                     cand = walked;
                     if noise {
                         log_ratio = m.draw_noise(&job.noise, st.fork(1), index, &mut cand);
                     }
                 }
-                Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, st, index, &mut cand),
+                Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, None, st, index, &mut cand),
             }
             let s = evaluate_in(m, d, &cand, &mut scratch);
             let lw = s.log_likelihood + log_ratio;
@@ -189,7 +193,7 @@ fn first_candidate<T: Real, K: Kinematics<T>, const S: usize>(
     match job.proposal {
         Proposal::Initial => {}
         Proposal::Frame(scale) => {
-            m.draw_walk(&job.chart, scale, st, index, b);
+            m.draw_walk(&job.chart, scale, Some(&job.moved), st, index, b);
             if let Some(w) = walked {
                 *w = *b;
             }
@@ -197,7 +201,7 @@ fn first_candidate<T: Real, K: Kinematics<T>, const S: usize>(
                 return m.draw_noise(&job.noise, st.fork(1), index, b);
             }
         }
-        Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, st, index, b),
+        Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, None, st, index, b),
     }
     splat(T::zero())
 }
@@ -318,6 +322,7 @@ pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
     chart: &Rigid<T>,
     walk: T,
+    moved: &[T; MAX_READINGS],
     stream: Stream,
     states: &mut [Particle<T, S>],
 ) {
@@ -326,7 +331,7 @@ pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(
     let len = m.layout.state_len();
     for chunk in states.chunks_mut(L) {
         let mut b = Block::load_n(chunk, len);
-        m.draw_walk(chart, walk, stream, at, &mut b);
+        m.draw_walk(chart, walk, Some(moved), stream, at, &mut b);
         if m.has_camera_noise() {
             let _ = m.draw_noise(&prior, stream.fork(1), at, &mut b);
         }

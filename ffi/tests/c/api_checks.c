@@ -174,6 +174,11 @@ int main(int argc, char **argv) {
     config.joint_count = 6; /* the robot has 7 readings */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
     config.joint_count = 7;
+    EXPECT(config.joint_motion_walk == 0.05); /* the default: the paper's largest stretch coefficient */
+    config.joint_motion_walk = -0.05; /* a walk that shrinks with motion */
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_MESSAGE("joint_motion_walk");
+    config.joint_motion_walk = 0.05;
     EXPECT(t == NULL); /* nothing written on failure */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_OK);
     EXPECT(t == (LumpedTracker *)mem);

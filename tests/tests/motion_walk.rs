@@ -1,0 +1,118 @@
+//! The joint errors' walk grows with their joints' motion
+//! (`Config::joint_motion_walk`, see `lumped::filter::motion`): the model
+//! against its formula on a cloud of particles, and what it buys on real
+//! robot wrist motion against the sample's ground truth.
+
+use lumped::nalgebra::{Point3, Vector3};
+use lumped::{
+    Camera, CameraObservations, Config, DhChain, DhJoint, Frame, HeapTracker, Intrinsics, JointKind, Kinematics, Link, Mode, Mount,
+    PointFeature, Pose, Rig, Scene, ToolModel,
+};
+use lumped_tests::{converged_error, replay_poses, sequence, CONVERGED};
+use lumped_tools::replay::{replay, Options};
+use rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+const MARKERS: [[f64; 3]; 4] = [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.01, 0.01, 0.005], [-0.01, 0.005, 0.01]];
+
+/// Three revolute joints, markers on the last link, one camera 0.2 m away;
+/// n_b = 1, so Lumped Error + Observable Joints tracks readings 1 and 2.
+fn scene() -> (Scene<f64, DhChain<f64>>, Intrinsics<f64>) {
+    let row = |alpha, a| DhJoint { kind: JointKind::Revolute, alpha, a, theta: 0.0, d: 0.0, offset: 0.0 };
+    let half_pi = core::f64::consts::FRAC_PI_2;
+    let robot = DhChain::new(&[row(0.0, 0.0), row(half_pi, 0.03), row(-half_pi, 0.02)]).unwrap();
+    let mut model = ToolModel::new();
+    for p in MARKERS {
+        model.add_point(PointFeature { link: Link::Frame(3), position: Vector3::from(p) }).unwrap();
+    }
+    let k = Intrinsics { width: 640.0, height: 480.0, fx: 500.0, fy: 500.0, cx: 320.0, cy: 240.0 };
+    let mut rig = Rig::new();
+    rig.add(Camera { intrinsics: k, camera_from_rig: Pose::identity() }).unwrap();
+    let mount = Mount::Stationary { camera_from_base: Pose::translation(-0.04, 0.0, 0.2) };
+    (Scene { robot, model, rig, mount, n_b: 1 }, k)
+}
+
+/// Each tracked joint error's change over one frame without detections
+/// (prediction only), per particle, when reading 1 moves by `dq` and
+/// reading 2 stays: the standard deviations of the two changes.
+fn walk_spread(motion_walk: f64, dq: f64) -> [f64; 2] {
+    let (scene, k) = scene();
+    let mut config = Config::paper_dvrk(Mode::LumpedJoints);
+    config.joint_init_halfwidth = [0.004; 3].into_iter().collect();
+    config.joint_walk_std = [0.001; 3].into_iter().collect();
+    config.joint_motion_walk = motion_walk;
+    let n = 4000;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+    let mut tracker = HeapTracker::<f64, DhChain<f64>, 4>::on_heap(scene.clone(), config, n, &mut rng).unwrap();
+    // A first frame that shows the tool (a fresh tracker keeps its initial
+    // draw until one does).
+    let q0 = [0.1, 0.3, -0.2];
+    let link = scene.robot.link_pose(0, Link::Frame(3), &q0).unwrap();
+    let truth = Pose::translation(-0.04, 0.0, 0.2);
+    let seen = MARKERS.map(|p| k.project(&(truth * link * Point3::from(p))).unwrap());
+    let cams = [CameraObservations { points: &seen, ..Default::default() }];
+    tracker.step(&Frame { joints: &q0, cameras: &cams, ..Default::default() }, &mut rng).unwrap();
+    let errors = |t: &HeapTracker<f64, DhChain<f64>, 4>| (0..n).map(|i| t.particle(i).unwrap().1.to_vec()).collect::<Vec<_>>();
+    let before = errors(&tracker);
+    // Nothing seen: the particles only predict, and are not re-sampled
+    // (their weights do not change), so particle i is the same slot.
+    let q1 = [q0[0], q0[1] + dq, q0[2]];
+    let d = tracker.step(&Frame { joints: &q1, cameras: &[], ..Default::default() }, &mut rng).unwrap();
+    assert!(!d.resampled);
+    let after = errors(&tracker);
+    let spread = |j: usize| {
+        let steps: Vec<f64> = before.iter().zip(&after).map(|(b, a)| a[j] - b[j]).collect();
+        let mean = steps.iter().sum::<f64>() / n as f64;
+        let var = steps.iter().map(|s| (s - mean) * (s - mean)).sum::<f64>() / (n - 1) as f64;
+        // A zero-mean walk: the mean within 4 standard errors of 0.
+        assert!(mean.abs() < 4.0 * (var / n as f64).sqrt(), "joint {j}: mean step {mean}");
+        var.sqrt()
+    };
+    [spread(0), spread(1)]
+}
+
+#[test]
+fn a_moving_joint_walks_by_the_formula_and_a_still_one_as_the_paper() {
+    // sqrt(0.001^2 + (0.05 * 0.2)^2) = 0.010050 for the joint that moved;
+    // 0.001 for the one that did not; with 4000 particles the sample
+    // deviation is within about 1.1% (one standard error) of its value.
+    let [moved, still] = walk_spread(0.05, 0.2);
+    let expected = (0.001f64.powi(2) + (0.05f64 * 0.2).powi(2)).sqrt();
+    assert!((moved / expected - 1.0).abs() < 0.05, "moved joint: {moved} vs {expected}");
+    assert!((still / 0.001 - 1.0).abs() < 0.05, "still joint: {still}");
+    // 0 is the paper's walk: the same deviation whether the joint moved or not.
+    let [moved, still] = walk_spread(0.0, 0.2);
+    assert!((moved / 0.001 - 1.0).abs() < 0.05 && (still / 0.001 - 1.0).abs() < 0.05, "{moved} {still}");
+}
+
+/// The converged error (mm) per seed of Lumped Error + Observable Joints on
+/// a sample, with the header's settings and `motion_walk` for the walk.
+fn positions(stem: &str, motion_walk: Option<f64>, seeds: std::ops::Range<u64>) -> Vec<f64> {
+    let mut seq = sequence(stem);
+    if let Some(m) = motion_walk {
+        seq.header.filter.get_or_insert_with(Default::default).joint_motion_walk = Some(m);
+    }
+    seeds
+        .map(|seed| {
+            let r = replay(&seq, Options { mode: Mode::LumpedJoints, particles: None, seed, single_precision: false, threads: 1 }).unwrap();
+            converged_error(&seq, &replay_poses(&r), CONVERGED).0 * 1e3
+        })
+        .collect()
+}
+
+#[test]
+fn the_motion_walk_follows_fast_real_wrist_motion() {
+    // psm_fast_wrist_seed4: joint paths recorded on a real dVRK, the wrist
+    // moving up to 0.08 rad per frame, its errors growing with cable
+    // stretch. The paper's walk (0) lags the wrist-pitch error by tens of
+    // frames; the default follows it. Measured over seeds 0-9 (mm): the
+    // paper's walk 0.30-1.21, mean 0.73; the default 0.16-0.91, mean 0.53.
+    // The seeds split in two groups (about 0.2-0.4 and 0.7-0.9 mm with the
+    // default), so the mean, not a median of few seeds, is compared.
+    let paper = positions("psm_fast_wrist_seed4", Some(0.0), 0..10);
+    let default = positions("psm_fast_wrist_seed4", None, 0..10);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (p, d) = (mean(&paper), mean(&default));
+    assert!(d < 0.85 * p, "mean position: default {d:.2} mm, paper's walk {p:.2} mm");
+    assert!(lumped_tests::worst(&default) < lumped_tests::worst(&paper), "worst seed: default {default:.2?}, paper's walk {paper:.2?}");
+}
