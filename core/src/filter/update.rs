@@ -43,7 +43,7 @@ pub(super) struct Job<T> {
     /// The walk's chart `FK_{n_b}(q~)`.
     pub chart: Rigid<T>,
     /// How far each tracked tool reading moved since the last frame (for
-    /// the stretches, see `motion`).
+    /// the motion walk, see `motion`).
     pub moved: [T; MAX_READINGS],
 }
 
