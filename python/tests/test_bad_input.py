@@ -119,6 +119,7 @@ def test_bad_headers_and_settings(stationary):
         ("unknown setting", lambda: lumped.Tracker(h, point_gama=2.0), lumped.InputError, "point_gama"),
         ("setting out of range", lambda: lumped.Tracker(h, point_gamma=-1.0), lumped.FormatError, "point_gamma"),
         ("setting of the wrong length", lambda: lumped.Tracker(h, joint_walk_std=[0.1]), lumped.FormatError, "joint_walk_std"),
+        ("motion walk below 0", lambda: lumped.Tracker(h, joint_motion_walk=-0.05), lumped.FormatError, "joint_motion_walk"),
         ("unknown combination", lambda: lumped.Tracker(h, keypoint_combination="max"), lumped.FormatError, "keypoint_combination"),
         ("missing file", lambda: lumped.read_sequence("/nonexistent.jsonl"), lumped.FormatError, "nonexistent"),
         ("unknown scenario", lambda: lumped.simulate("moon"), lumped.InputError, "stationary"),
