@@ -174,7 +174,7 @@ impl<'a> Blob<'a> {
     /// As [`parse`](Self::parse), for a blob at the start of `region` (a
     /// flash partition): what follows the blob's length is never read.
     pub fn parse_prefix(region: &'a [u8]) -> Result<Self, BlobError> {
-        let length = Self::preamble(region)?.0;
+        let (length, wide, version) = Self::preamble(region)?;
         let bytes = region.get(..length).ok_or(BlobError::Truncated)?;
         let (body, sum) = bytes.split_at(length - 4);
         let mut crc = Crc::new();
@@ -182,7 +182,6 @@ impl<'a> Blob<'a> {
         if crc.value().to_le_bytes() != sum {
             return Err(BlobError::Checksum);
         }
-        let (_, wide, version) = Self::preamble(region)?;
         let mut r = Reader { b: body.get(PREAMBLE..).ok_or(BlobError::Truncated)?, wide, version };
         let particles = usize::from(r.u16()?);
         let seed = r.u64()?;

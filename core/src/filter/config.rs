@@ -371,7 +371,8 @@ impl<T: Real> Config<T> {
     /// Checks values and list lengths against the robot and camera arm;
     /// the error names the first setting that fails.
     pub fn validate(&self, tool_readings: usize, camera_readings: usize) -> Result<(), ConfigError> {
-        let spread = |x: &T| x.is_finite() && *x >= T::zero() && x.to_f64() <= MAX_SPREAD;
+        let within = |x: T, max: f64| x.is_finite() && x >= T::zero() && x.to_f64() <= max;
+        let spread = |x: &T| within(*x, MAX_SPREAD);
         let gain = |x: &T| x.is_finite() && *x > T::zero() && x.to_f64() <= MAX_GAIN;
         let check = |ok: bool, name: &'static str| if ok { Ok(()) } else { Err(ConfigError::Invalid(name)) };
         check(self.lumped_init_std.iter().all(spread), "lumped_init_std")?;
@@ -381,8 +382,7 @@ impl<T: Real> Config<T> {
         check(self.camera_joint_init_halfwidth.iter().all(spread), "camera_joint_init_halfwidth")?;
         check(self.camera_joint_walk_std.iter().all(spread), "camera_joint_walk_std")?;
         check(self.camera_joint_noise_std.iter().all(spread), "camera_joint_noise_std")?;
-        let motion = self.joint_motion_walk;
-        check(motion.is_finite() && motion >= T::zero() && motion.to_f64() <= MAX_MOTION_WALK, "joint_motion_walk")?;
+        check(within(self.joint_motion_walk, MAX_MOTION_WALK), "joint_motion_walk")?;
         check(gain(&self.point_gamma), "point_gamma")?;
         check(gain(&self.point_max_cost), "point_max_cost")?;
         check(gain(&self.edge_gamma_rho), "edge_gamma_rho")?;
@@ -394,8 +394,7 @@ impl<T: Real> Config<T> {
         check(self.keypoint_std.is_finite() && (MIN_KEYPOINT_STD..=MAX_SPREAD_PX).contains(&px), "keypoint_std")?;
         let fraction = self.resample_threshold;
         check(fraction.is_finite() && fraction > T::zero() && fraction <= T::one(), "resample_threshold")?;
-        let jitter = self.stage_jitter;
-        check(jitter.is_finite() && jitter >= T::zero() && jitter.to_f64() <= MAX_STAGE_JITTER, "stage_jitter")?;
+        check(within(self.stage_jitter, MAX_STAGE_JITTER), "stage_jitter")?;
         check((1..=MAX_STAGES).contains(&self.max_stages), "max_stages")?;
         check((1..=MAX_TRIES).contains(&self.init_tries), "init_tries")?;
         check((1..=MAX_TRIES).contains(&self.step_tries), "step_tries")?;
