@@ -66,7 +66,8 @@ fn all_unknowns_is_never_worse_than_calibration_only() {
 /// and the issue's figure is in the comment. Measured (worst / median),
 /// with the motion walk (`Config::joint_motion_walk`, default 0.05):
 /// stationary 0.12-0.26 mm / 0.38-0.64 deg, 0.10-0.23 mm / 0.25-0.39 deg;
-/// eye-in-hand 0.71-0.91 mm / 0.79-1.07 deg, 0.56-0.62 mm / 0.65-0.70 deg;
+/// eye-in-hand 0.59-0.62 mm / 0.89-1.06 deg, 0.47-0.52 mm / 0.50-0.59 deg
+/// (four rounds of the camera-noise fit, `filter::noise_fit_rounds`);
 /// fast wrist 0.91 mm / 0.52 deg, 0.55 mm / 0.39 deg; UR5 0.76 mm / 0.26 deg,
 /// 0.65 mm / 0.19 deg; Baxter 3.26 mm / 0.66 deg, 2.36 mm / 0.56 deg.
 const TARGETS: [(&str, f64, f64, f64, f64); 8] = [
@@ -77,11 +78,11 @@ const TARGETS: [(&str, f64, f64, f64, f64); 8] = [
     ("psm_stationary_seed2", 0.5, 0.75, 0.2, 0.45),
     // Median position 0.25 mm: the issue's 0.2 not met.
     ("psm_stationary_hard_seed3", 0.5, 0.7, 0.3, 0.4),
-    // Issue: 1.0 mm / 1.2 deg worst, 0.6 mm / 0.7 deg median; medians of
-    // 0.60-0.61 mm meet 0.6 only narrowly.
-    ("psm_eye_in_hand_seed1", 1.0, 1.2, 0.75, 0.8),
-    // Worst orientation 1.78 deg (one seed): the issue's 1.2 not met.
-    ("psm_eye_in_hand_hard_seed2", 1.0, 2.1, 0.75, 0.8),
+    // Issue: 1.0 mm / 1.2 deg worst, 0.6 mm / 0.7 deg median (with two
+    // rounds of the noise fit the medians were 0.62 and 0.56 mm, 0.65 and
+    // 0.70 deg).
+    ("psm_eye_in_hand_seed1", 1.0, 1.2, 0.6, 0.7),
+    ("psm_eye_in_hand_hard_seed2", 1.0, 1.2, 0.6, 0.7),
     // Issue: 1.0 mm / 0.9 deg worst, 0.5 mm / 0.5 deg median: the median
     // position (0.55 mm) not met. With the paper's walk 1.21 / 0.79 mm
     // (the wrist-pitch error lagged its cable stretch); the motion walk

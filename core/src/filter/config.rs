@@ -301,15 +301,39 @@ impl core::fmt::Display for ConfigError {
 /// evaluations (the observation models on one particle), counted from the
 /// settings: the first frame after (re-)initialisation weighs `init_tries`
 /// candidates per particle, a later one `step_tries` (each with up to
-/// `noise_search` noise draws on a camera arm, two rounds, on the best
-/// particle only), and every further stage one more evaluation per
-/// particle. A step's time is this count times one evaluation's (see the
-/// benchmark), so bounded settings bound the step.
+/// `noise_search` noise draws on a camera arm, [`noise_fit_rounds`] rounds,
+/// on the best particle only), and every further stage one more evaluation
+/// per particle. A step's time is this count times one evaluation's (see
+/// the benchmark), so bounded settings bound the step.
 pub fn worst_case_evaluations<T>(config: &Config<T>, particles: usize) -> u64 {
     let first = config.init_tries.max(config.step_tries) as u64;
     let stages = config.max_stages.saturating_sub(1) as u64;
-    let noise = 2 * config.noise_search as u64;
+    let noise = (noise_fit_rounds(config.mode) * config.noise_search) as u64;
     (particles as u64).saturating_mul(first + stages).saturating_add(noise)
+}
+
+/// Rounds of the camera-noise fit (`noise_search` draws each, see
+/// `Model::noise_proposal`): 4, but 2 under All Unknowns.
+///
+/// Each round draws from the Gaussian the one before fitted; the frame's
+/// likelihood is so sharp that a round's weight sits on a few draws, so
+/// the fit's mean closes in on the best noise by a fraction of its spread
+/// per round. Measured on the two camera-on-the-ECM samples (`lumped
+/// evaluate`, seeds 0-19, Lumped Error + Observable Joints, median / worst
+/// position in mm): 2 rounds 0.64 / 0.91 and 0.58 / 0.75, 4 rounds 0.56 /
+/// 0.80 and 0.47 / 0.62 (orientation 0.61 / 1.01 -> 0.51 / 0.89 deg and
+/// 0.74 / 1.13 -> 0.59 / 1.06), for about 2% more time per step; 6 and 8
+/// rounds were not better throughout. Under All Unknowns each particle also
+/// carries the camera arm's reading errors, which add to the noise, and a
+/// fit held at the best particle's errors starves the others the tighter
+/// it gets: 4 rounds took the reproduction's All Unknowns orientation with
+/// the camera on the ECM from 1.61 to 2.38 deg (median of 50 trials), so
+/// it keeps 2.
+pub const fn noise_fit_rounds(mode: Mode) -> usize {
+    match mode {
+        Mode::AllUnknowns => 2,
+        Mode::Lumped | Mode::LumpedJoints => 4,
+    }
 }
 
 impl<T: Real> Config<T> {

@@ -59,7 +59,7 @@
 //! next to the tool, rotation and translation steps act independently in
 //! the image. Under All Unknowns n_b = 0 and the charts coincide.
 
-use super::config::MAX_READINGS;
+use super::config::{noise_fit_rounds, MAX_READINGS};
 use super::frame::{FrameData, Model};
 use super::kernel::{evaluate_in, Features};
 use super::lanes::{quat_mul, quat_rotate, splat, Block, Points, Rigid, L, V};
@@ -235,8 +235,9 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// The noise is one physical camera shake shared by every particle, and
     /// the frame pins it down far more tightly than its prior: drawing it from
     /// the prior wastes most particles. So, with the best particle's slow
-    /// state held fixed, two rounds of `noise_search` draws (from the prior,
-    /// then from the fitted Gaussian) weighted by likelihood (and prior over
+    /// state held fixed, rounds of `noise_search` draws (from the prior,
+    /// then each from the Gaussian the round before fitted, see
+    /// [`noise_fit_rounds`]) weighted by likelihood (and prior over
     /// proposal) give a mean and spread; the particles then draw from that
     /// Gaussian, widened by half and kept between 0.2 and 1 prior standard
     /// deviation, with [`Self::draw_noise`]'s importance ratio keeping the
@@ -250,7 +251,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         }
         let base = Block::load(core::slice::from_ref(reference));
         let mut scratch = Features::new();
-        for round in 0..2u64 {
+        for round in 0..noise_fit_rounds(self.config.mode) as u64 {
             let mut max = T::zero();
             let mut sum_w = T::zero();
             let mut mean = [T::zero(); MAX_READINGS];
