@@ -18,6 +18,10 @@ profile=()
 if [ "${1:-}" = "--smoke" ]; then
     profile=(--dev)
     seconds=10
+    # Without debug info: the smoke's build took 6.1 min with it, 2.8
+    # without (4.7 with line tables only), on 2 cores from clean. A crash
+    # still names its functions; replaying it (below) rebuilds with it.
+    export CARGO_PROFILE_DEV_DEBUG=0
     shift
 else
     seconds="${1:-20}"
