@@ -76,7 +76,7 @@ const TARGETS: [(&str, f64, f64, f64, f64); 8] = [
     // Median orientation 0.39 deg over seeds 0-9 (0.33 over seeds 0-19;
     // 0.31 / 0.31 with the paper's walk): the issue's 0.35 not met.
     ("psm_stationary_seed2", 0.5, 0.75, 0.2, 0.45),
-    // Median position 0.25 mm: the issue's 0.2 not met.
+    // Median position 0.23 mm: the issue's 0.2 not met.
     ("psm_stationary_hard_seed3", 0.5, 0.7, 0.3, 0.4),
     // Issue: 1.0 mm / 1.2 deg worst, 0.6 mm / 0.7 deg median (with two
     // rounds of the noise fit the medians were 0.62 and 0.56 mm, 0.65 and
