@@ -11,7 +11,6 @@ mod cylinder_edges;
 mod dvrk_files;
 mod firmware_c_qemu;
 mod firmware_qemu;
-mod guided_walk;
 mod keypoints;
 mod kinematics_reference;
 mod lumped_truth;
