@@ -362,6 +362,10 @@ pub struct LumpedConfig {
     /// reading's change since the last frame (0.05 by default; 0, the
     /// paper's walk, to 1; see `lumped::Config::joint_motion_walk`).
     pub joint_motion_walk: f64,
+    /// 1 (the default): draw a frame's walk from the guided proposal, which
+    /// leans towards the frame's features with exact importance weights
+    /// (see `lumped::Config::guided_walk`); 0: the paper's plain walk.
+    pub guided_walk: u32,
 }
 
 fn pad(v: &[f64]) -> [f64; LUMPED_MAX_READINGS] {
@@ -409,6 +413,7 @@ impl LumpedConfig {
             feature_combination: u32::from(c.feature_combination.code()),
             keypoint_std: c.keypoint_std,
             joint_motion_walk: c.joint_motion_walk,
+            guided_walk: u32::from(c.guided_walk),
         }
     }
 }

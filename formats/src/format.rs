@@ -384,6 +384,10 @@ pub struct FilterDesc {
     pub step_tries: Option<usize>,
     /// Extension (optional): see `lumped::Config::noise_search`.
     pub noise_search: Option<usize>,
+    /// Extension (optional): see `lumped::Config::guided_walk` (default
+    /// true; false is the paper's plain walk).
+    #[serde(default)]
+    pub guided_walk: Option<bool>,
     /// Extension (optional): `"detector"` (default), `"product"` or `"sum"`
     /// (the paper's); see `lumped::KeypointCombination`.
     pub keypoint_combination: Option<String>,
@@ -635,6 +639,7 @@ impl Sequence {
         c.init_tries = f.init_tries.unwrap_or(c.init_tries);
         c.step_tries = f.step_tries.unwrap_or(c.step_tries);
         c.noise_search = f.noise_search.unwrap_or(c.noise_search);
+        c.guided_walk = f.guided_walk.unwrap_or(c.guided_walk);
         if let Some(name) = f.keypoint_combination.as_deref() {
             c.keypoint_combination = KeypointCombination::from_name(name).ok_or_else(|| {
                 err(1, "filter.keypoint_combination", format!("unknown combination {name:?} ({})", names(KeypointCombination::ALL, |k| k.name())))

@@ -102,9 +102,11 @@ fn core_encoder_round_trips_every_setting() {
     c.reading_jump = [f32::INFINITY, 0.07];
     c.frame_period = 0.02;
     c.joint_motion_walk = 0.031;
+    c.guided_walk = false;
     c.threads = 4;
     let default = lumped::Config::<f32>::paper_dvrk(Mode::AllUnknowns);
     assert_ne!(c.keypoint_combination, default.keypoint_combination);
+    assert_ne!(c.guided_walk, default.guided_walk);
     let frames: Vec<OwnedFrame<f32>> = seq.frames[..5].iter().map(|f| f.owned(2).unwrap()).collect();
 
     let mut bytes = Vec::new();

@@ -11,6 +11,7 @@ mod cylinder_edges;
 mod dvrk_files;
 mod firmware_c_qemu;
 mod firmware_qemu;
+mod guided_walk;
 mod keypoints;
 mod kinematics_reference;
 mod lumped_truth;

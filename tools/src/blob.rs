@@ -160,9 +160,9 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
     }
     let _ = writeln!(
         w,
-        "    c->lost_after = {};\n    c->max_stages = {};\n    c->init_tries = {};\n    c->step_tries = {};\n    c->feature_combination = {};\n}}\n",
+        "    c->lost_after = {};\n    c->max_stages = {};\n    c->init_tries = {};\n    c->step_tries = {};\n    c->feature_combination = {};\n    c->guided_walk = {};\n}}\n",
         config.lost_after, config.max_stages, config.init_tries, config.step_tries,
-        config.feature_combination.code()
+        config.feature_combination.code(), u8::from(config.guided_walk)
     );
     for (i, f) in seq.frames[..n].iter().enumerate() {
         let _ = writeln!(w, "static const double seq_joints_{i}[] = {{{}}};", c_reals(&f.joints));

@@ -343,6 +343,12 @@ fn read_config<T: Real>(r: &mut Reader<'_>) -> Result<Config<T>, BlobError> {
     let frame_period = r.real()?;
     // Version 5 had no motion walk: its runs walked as the paper's (0).
     let joint_motion_walk = if r.version >= 6 { r.real()? } else { T::zero() };
+    // Before version 7 every run drew from the plain walk.
+    let guided_walk = match (r.version >= 7).then(|| r.u8()).transpose()? {
+        None | Some(0) => false,
+        Some(1) => true,
+        Some(_) => return Err(BlobError::Invalid),
+    };
     Ok(Config {
         mode,
         resample_threshold,
@@ -370,6 +376,7 @@ fn read_config<T: Real>(r: &mut Reader<'_>) -> Result<Config<T>, BlobError> {
         init_tries,
         step_tries,
         noise_search,
+        guided_walk,
         threads: 1,
         reading_jump,
         frame_period,

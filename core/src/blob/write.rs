@@ -236,7 +236,8 @@ impl<S: Sink> Out<'_, S> {
         self.bound(c.reading_jump[0], "reading_jump")?;
         self.bound(c.reading_jump[1], "reading_jump")?;
         self.real(c.frame_period, "frame_period")?;
-        self.real(c.joint_motion_walk, "joint_motion_walk")
+        self.real(c.joint_motion_walk, "joint_motion_walk")?;
+        self.u8(u8::from(c.guided_walk))
     }
 
     fn frame<T: Real>(&mut self, f: &OwnedFrame<T>, cameras: usize) -> Result<(), EncodeError> {

@@ -195,6 +195,11 @@ pub struct Config<T> {
     /// Draws per round when fitting the camera-reading noise to a frame
     /// (see `motion`); 0 draws the noise from its prior.
     pub noise_search: usize,
+    /// Draw a frame's walk (and camera-reading noise) from a Gaussian
+    /// proposal linearised at the frame's paired features, with exact
+    /// importance weights (see `filter::guide`; default true). False is
+    /// the paper's bootstrap proposal, the motion model itself.
+    pub guided_walk: bool,
     /// Threads one step spreads its particles over, 1 to [`MAX_THREADS`]
     /// (default 1, so a real-time caller is never surprised). Needs the
     /// `std` feature (a build without it uses one); a step starts its
@@ -303,13 +308,17 @@ impl core::fmt::Display for ConfigError {
 /// candidates per particle, a later one `step_tries` (each with up to
 /// `noise_search` noise draws on a camera arm, [`noise_fit_rounds`] rounds,
 /// on the best particle only), and every further stage one more evaluation
-/// per particle. A step's time is this count times one evaluation's (see
-/// the benchmark), so bounded settings bound the step.
+/// per particle; with `guided_walk`, two pilots of the guided walk at
+/// most (at zero camera-reading noise, then at the fitted noise), each the
+/// projections of up to `1 + GUIDE_DIM` states (`filter::guide`). A step's
+/// time is this count times one evaluation's (see the benchmark), so
+/// bounded settings bound the step.
 pub fn worst_case_evaluations<T>(config: &Config<T>, particles: usize) -> u64 {
     let first = config.init_tries.max(config.step_tries) as u64;
     let stages = config.max_stages.saturating_sub(1) as u64;
     let noise = (noise_fit_rounds(config.mode) * config.noise_search) as u64;
-    (particles as u64).saturating_mul(first + stages).saturating_add(noise)
+    let pilots = if config.guided_walk { 2 * (1 + super::guide::GUIDE_DIM) as u64 } else { 0 };
+    (particles as u64).saturating_mul(first + stages).saturating_add(noise).saturating_add(pilots)
 }
 
 /// Rounds of the camera-noise fit (`noise_search` draws each, see
@@ -382,6 +391,7 @@ impl<T: Real> Config<T> {
             init_tries: 8,
             step_tries: 1,
             noise_search: 64,
+            guided_walk: true,
             threads: 1,
             // 15 rad/s and 1.5 m/s at 30 frames/s: beyond the da Vinci's
             // joint speeds (the sample sequences move at most 0.08 rad and

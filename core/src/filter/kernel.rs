@@ -303,6 +303,65 @@ fn cylinder_edges<T: Real>(k: &Intrinsics<T>, p: &Points<T>, d: &Points<T>, r: T
     out
 }
 
+/// Rig from tool base, times each lane's Lumped Error
+/// (eq:final_estimation_equation), the camera pose per lane when the
+/// camera arm's readings carry per-particle errors or noise.
+#[inline(always)]
+fn rig_from_lumped<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>) -> Poses<T> {
+    let lumped = Poses::from_quaternions(&b.q, &b.t);
+    let per_lane = d.arm.as_ref().and_then(|arm| Some((arm, arm_fk_inverse(m, arm, b)?)));
+    match per_lane {
+        Some((arm, inv)) => inv.after(&arm.camera_from_last_link).then(&arm.camera_base_from_base).then_each(&lumped),
+        None => lumped.after(&d.camera_from_base),
+    }
+}
+
+/// Which list a pixel of [`pixels_in`] belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum PixelOf {
+    /// Model point `i`.
+    Point(usize),
+    /// The camera's keypoint detection `i` (its model keypoint's image).
+    Keypoint(usize),
+}
+
+/// The block's images of the model points and of the detected keypoints'
+/// model points, per camera, handed to `out(camera, which, u, v, in_front)`:
+/// what [`evaluate_in`] compares with the detections, for a caller that
+/// needs the pixels themselves (the guided walk's pilot, `guide`).
+pub(super) fn pixels_in<T: Real, K: Kinematics<T>, const S: usize>(
+    m: &Model<'_, T, K>,
+    d: &FrameData<T>,
+    b: &Block<T, S>,
+    scratch: &mut Features<T>,
+    mut out: impl FnMut(usize, PixelOf, V<T>, V<T>, Mask<T>),
+) {
+    let rig_from_lumped = rig_from_lumped(m, d, b);
+    let own = if d.shared.is_none() {
+        features(m, d, b, &mut scratch.moved);
+        Some(&scratch.moved)
+    } else {
+        None
+    };
+    let placed = Placed { shared: d.shared.as_ref(), own };
+    let n_points = m.scene.model.points.len().min(MAX_POINTS);
+    let lists = d.points.iter().zip(&d.keypoints).zip(&d.cameras);
+    for (j, (cam, ((points, keypoints), camera_from_rig))) in m.scene.rig.cameras().iter().zip(lists).enumerate() {
+        let x = Constant::of(camera_from_rig);
+        let k = &cam.intrinsics;
+        if !points.is_empty() {
+            for i in 0..n_points {
+                let (u, v, ok) = project(k, &x.point(&placed.point(&rig_from_lumped, i)));
+                out(j, PixelOf::Point(i), u, v, ok);
+            }
+        }
+        for (n, &(i, _, _)) in keypoints.iter().enumerate() {
+            let (u, v, ok) = project(k, &x.point(&placed.keypoint(&rig_from_lumped, i as usize)));
+            out(j, PixelOf::Keypoint(n), u, v, ok);
+        }
+    }
+}
+
 /// The block's log-likelihoods for a prepared frame.
 #[inline(always)]
 pub(super) fn evaluate<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>) -> Scores<T> {
@@ -319,13 +378,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
 ) -> Scores<T> {
     let c = m.config;
     let model = &m.scene.model;
-    let lumped = Poses::from_quaternions(&b.q, &b.t);
-    // Rig from tool base, times the Lumped Error: eq:final_estimation_equation.
-    let per_lane = d.arm.as_ref().and_then(|arm| Some((arm, arm_fk_inverse(m, arm, b)?)));
-    let rig_from_lumped = match per_lane {
-        Some((arm, inv)) => inv.after(&arm.camera_from_last_link).then(&arm.camera_base_from_base).then_each(&lumped),
-        None => lumped.after(&d.camera_from_base),
-    };
+    let rig_from_lumped = rig_from_lumped(m, d, b);
     let Features { moved, rig_points, rig_cylinders } = scratch;
     let own = if d.shared.is_none() {
         features(m, d, b, moved);

@@ -21,6 +21,10 @@
 //!   particle slot (`init_tries`, `step_tries`), progressive correction for
 //!   frames far sharper than the prediction (`max_stages`), and the white
 //!   noise of camera-arm readings (`camera_joint_noise_std`, see [`motion`]).
+//! - A frame's walk is drawn from the guided walk (`guided_walk`, see
+//!   `guide`): a Gaussian proposal linearised at the frame's paired
+//!   features, with exact importance weights, so the target is the same
+//!   posterior and fewer update stages are needed.
 //!
 //! How a step runs, top to bottom ([`TrackerIn::step`]): `frame` checks the
 //! frame and computes what is the same for every particle; `update` weighs
@@ -34,6 +38,7 @@ mod correction;
 mod estimate;
 pub mod fit;
 mod frame;
+mod guide;
 mod kernel;
 pub mod lanes;
 mod layout;
@@ -74,6 +79,7 @@ use lanes::{Block, Rigid};
 use layout::{part, Layout};
 use nalgebra::Vector3;
 use rand_core::Rng;
+use motion::NoiseProposal;
 use update::{Job, Proposal};
 
 /// The Lumped Error tracker, its particles in storage `P`.
@@ -464,22 +470,39 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let live = self.live();
         let m = Model { scene: &self.scene, config: &self.config, layout: self.layout };
         let parts = self.particles.parts();
-        let noise = if matches!(proposal, Proposal::Frame(_)) && m.has_camera_noise() {
-            // The particle with the highest weight (the first of equals).
-            let mut best: Option<(usize, T)> = None;
-            for (i, w) in parts.log_w[..live].iter().enumerate() {
-                if best.is_none_or(|(_, b)| *w > b) {
-                    best = Some((i, *w));
+        // The particle with the highest weight (the first of equals): the
+        // reference of the frame's noise fit and guided walk.
+        let reference = match proposal {
+            Proposal::Frame(_) => {
+                let mut best: Option<(usize, T)> = None;
+                for (i, w) in parts.log_w[..live].iter().enumerate() {
+                    if best.is_none_or(|(_, b)| *w > b) {
+                        best = Some((i, *w));
+                    }
                 }
+                best.and_then(|(i, _)| parts.states.get(i))
             }
-            match best.and_then(|(i, _)| parts.states.get(i)) {
-                Some(reference) => m.noise_proposal(reference, data, Stream::new(rng)),
-                None => m.noise_prior(),
-            }
-        } else {
-            m.noise_prior()
+            _ => None,
         };
-        let job = Job { proposal, tries, stream: Stream::new(rng), noise, chart: Rigid::of(&data.fk_nb), moved: data.moved };
+        let chart = Rigid::of(&data.fk_nb);
+        // The guided walk (`guide`) for a frame's single candidate per slot;
+        // it draws the camera-reading noise too, linearised at zero noise
+        // or, where the reference pairs too few features there (a large
+        // camera shake), at the noise fitted to the frame
+        // (`motion::noise_proposal`), which is the noise's proposal when
+        // there is no guide.
+        let guided = tries == 1 && self.config.guided_walk;
+        let try_guide = |noise: &NoiseProposal<T>| match (reference, proposal) {
+            (Some(r), Proposal::Frame(scale)) if guided => m.guide(data, r, noise, &chart, scale, &data.moved),
+            _ => None,
+        };
+        let mut noise = m.noise_prior();
+        let mut guide = try_guide(&noise);
+        if let Some(r) = reference.filter(|_| guide.is_none() && m.has_camera_noise()) {
+            noise = m.noise_proposal(r, data, Stream::new(rng));
+            guide = try_guide(&noise);
+        }
+        let job = Job { proposal, tries, stream: Stream::new(rng), noise, chart, moved: data.moved, guide };
         let threads = self.config.threads;
         update::weigh(&m, data, &job, threads, &mut parts.states[..live], &parts.log_w[..live], &mut parts.log_l[..live])
             .unwrap_or(update::Best { index: 0, log_weight: T::zero(), points: 0, edges: 0, keypoints: 0 })

@@ -60,6 +60,7 @@
 //! the image. Under All Unknowns n_b = 0 and the charts coincide.
 
 use super::config::{noise_fit_rounds, MAX_READINGS};
+use super::guide::MAX_TRACKED;
 use super::frame::{FrameData, Model};
 use super::kernel::{evaluate_in, Features};
 use super::lanes::{quat_mul, quat_rotate, splat, Block, Points, Rigid, L, V};
@@ -74,6 +75,13 @@ use crate::Real;
 pub(super) struct NoiseProposal<T> {
     mean: [T; MAX_READINGS],
     std: [T; MAX_READINGS],
+}
+
+impl<T> NoiseProposal<T> {
+    /// The proposal's mean per camera-arm reading.
+    pub(super) fn mean(&self) -> &[T] {
+        &self.mean
+    }
 }
 
 /// Unit quaternions `exp(w)` of axis-angle vectors, lane by lane, with
@@ -145,13 +153,51 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     #[inline(always)]
     pub fn draw_walk<const S: usize>(&self, m: &Rigid<T>, scale: T, moved: Option<&[T; MAX_READINGS]>, st: Stream, first: usize, b: &mut Block<T, S>) {
         let c = self.config;
-        let lay = self.layout;
         let mut xi = [splat(T::zero()); 6];
         for k in 0..3 {
             let (z0, z1) = normal_pairs::<T>(st, first, k as u64);
             xi[2 * k] = z0 * (c.lumped_walk_std[2 * k] * scale);
             xi[2 * k + 1] = z1 * (c.lumped_walk_std[2 * k + 1] * scale);
         }
+        Self::step_lumped(m, &xi, b);
+        let steps = self.error_steps(scale, moved);
+        let mut pair = (splat(T::zero()), splat(T::zero()));
+        for (j, (e, step)) in b.e.iter_mut().zip(steps.iter()).enumerate() {
+            if j % 2 == 0 {
+                pair = normal_pairs::<T>(st, first, 3 + (j / 2) as u64);
+            }
+            *e += if j % 2 == 0 { pair.0 } else { pair.1 } * *step;
+        }
+    }
+
+    /// The walk's standard deviation for each tracked error (tool, then
+    /// camera arm), each times `scale`; a frame's step (`moved`) adds
+    /// `Config::joint_motion_walk` times each tool reading's motion in
+    /// quadrature (see the module's notes).
+    pub fn error_steps(&self, scale: T, moved: Option<&[T; MAX_READINGS]>) -> heapless::Vec<T, MAX_TRACKED> {
+        let c = self.config;
+        let lay = self.layout;
+        let walks = self.tool_settings(&c.joint_walk_std).iter().chain(c.camera_joint_walk_std.iter().take(lay.camera_count));
+        let kappa = c.joint_motion_walk;
+        let moved = moved.filter(|_| kappa > T::zero());
+        let mut out = heapless::Vec::new();
+        for (j, sd) in walks.take(lay.tool_count + lay.camera_count).enumerate() {
+            let mut step = *sd * scale;
+            // The tool's errors (the first `tool_count`) move with their joints.
+            if let Some(dq) = moved.and_then(|d| d.get(j)).filter(|_| j < lay.tool_count) {
+                let by_motion = kappa * *dq;
+                step = (step * step + by_motion * by_motion).sqrt();
+            }
+            let _ = out.push(step);
+        }
+        out
+    }
+
+    /// `T_L <- T_L M [exp(w) | v] M^-1` for the step `xi = [w; v]` at frame
+    /// n_b (`m` = `FK_{n_b}(q~)`), every lane:
+    /// `M [exp(w) | v] M^-1 = [exp(R_M w) | R_M v + t_M - exp(R_M w) t_M]`.
+    #[inline(always)]
+    pub fn step_lumped<const S: usize>(m: &Rigid<T>, xi: &[V<T>; 6], b: &mut Block<T, S>) {
         let r = &m.r;
         let tm = [splat(m.t[0]), splat(m.t[1]), splat(m.t[2])];
         let mut w = [splat(T::zero()); 3];
@@ -173,23 +219,6 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         let [qw, qx, qy, qz] = quat_mul(&b.q, &qs);
         let inv = splat(T::one()) / (qw * qw + qx * qx + qy * qy + qz * qz).sqrt();
         b.q = [qw * inv, qx * inv, qy * inv, qz * inv];
-        let walks = self.tool_settings(&c.joint_walk_std).iter().chain(c.camera_joint_walk_std.iter().take(lay.camera_count));
-        let tracked = (lay.tool_count + lay.camera_count).min(S);
-        let kappa = c.joint_motion_walk;
-        let moved = moved.filter(|_| kappa > T::zero());
-        let mut pair = (splat(T::zero()), splat(T::zero()));
-        for (j, (e, sd)) in b.e.iter_mut().take(tracked).zip(walks).enumerate() {
-            if j % 2 == 0 {
-                pair = normal_pairs::<T>(st, first, 3 + (j / 2) as u64);
-            }
-            let mut step = *sd * scale;
-            // The tool's errors (the first `tool_count`) move with their joints.
-            if let Some(dq) = moved.and_then(|d| d.get(j)).filter(|_| j < lay.tool_count) {
-                let by_motion = kappa * *dq;
-                step = (step * step + by_motion * by_motion).sqrt();
-            }
-            *e += if j % 2 == 0 { pair.0 } else { pair.1 } * step;
-        }
     }
 
     /// Whether particles carry camera-reading noise.

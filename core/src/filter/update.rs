@@ -11,6 +11,7 @@ use super::frame::{FrameData, Model};
 use super::kernel::{evaluate_in, Features, Scores};
 use super::lanes::{fastest, splat, Block, Pass, Rigid, L, V};
 use crate::fastmath::LaneMath;
+use super::guide::Guide;
 use super::motion::NoiseProposal;
 use super::storage::Particle;
 use crate::kinematics::Kinematics;
@@ -45,6 +46,9 @@ pub(super) struct Job<T> {
     /// How far each tracked tool reading moved since the last frame (for
     /// the motion walk, see `motion`).
     pub moved: [T; MAX_READINGS],
+    /// The frame's guided walk (`guide`), for `Proposal::Frame`; `None`
+    /// for the plain walk.
+    pub guide: Option<Guide<T>>,
 }
 
 /// The particle with the highest weight after a pass, and what it matched.
@@ -121,22 +125,24 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
         let mut kept = base;
         let mut scores = None;
         let mut walked = base;
+        let mut walk_ratio = splat(T::zero());
         let mut lse = splat(T::zero());
         for k in 0..tries {
             let st = job.stream.fork(k as u64);
             let mut cand = base;
             let mut log_ratio = splat(T::zero());
             match job.proposal {
-                _ if k == 0 => log_ratio = first_candidate(m, job, noise, index, &mut cand, Some(&mut walked)),
+                _ if k == 0 => log_ratio = first_candidate(m, job, noise, index, &mut cand, Some((&mut walked, &mut walk_ratio))),
                 Proposal::Initial => m.draw_initial(st, index, &mut cand),
                 Proposal::Frame(scale) => {
                     if !noise {
                         walked = base;
-                        m.draw_walk(&job.chart, scale, Some(&job.moved), st, index, &mut walked);
+                        walk_ratio = walk(m, job, scale, st, index, &mut walked);
                     }
                     cand = walked;
+                    log_ratio = walk_ratio;
                     if noise {
-                        log_ratio = m.draw_noise(&job.noise, st.fork(1), index, &mut cand);
+                        log_ratio += m.draw_noise(&job.noise, st.fork(1), index, &mut cand);
                     }
                 }
                 Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, None, st, index, &mut cand),
@@ -175,11 +181,25 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
     best
 }
 
+/// A frame's walk step of the block: guided when the job has a guide
+/// (`guide`), else the plain walk. Returns its log proposal ratio.
+#[inline(always)]
+fn walk<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, job: &Job<T>, scale: T, st: Stream, index: usize, b: &mut Block<T, S>) -> V<T> {
+    match &job.guide {
+        Some(g) => m.draw_guided(g, &job.chart, st, index, b),
+        None => {
+            m.draw_walk(&job.chart, scale, Some(&job.moved), st, index, b);
+            splat(T::zero())
+        }
+    }
+}
+
 /// Candidate 0 of a slot, in place in `b` (the slot's state): the state
 /// itself (`Initial`), the state moved by the frame's walk and, with
 /// camera-reading noise, given fresh noise (`Frame`; `walked`, if given,
 /// receives the state after the walk and before the noise, which the later
-/// tries share), or jittered (`Jitter`). Returns its log proposal ratio.
+/// tries share, and the walk's log ratio), or jittered (`Jitter`). Returns
+/// its log proposal ratio.
 #[inline(always)]
 fn first_candidate<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
@@ -187,19 +207,22 @@ fn first_candidate<T: Real, K: Kinematics<T>, const S: usize>(
     noise: bool,
     index: usize,
     b: &mut Block<T, S>,
-    walked: Option<&mut Block<T, S>>,
+    walked: Option<(&mut Block<T, S>, &mut V<T>)>,
 ) -> V<T> {
     let st = job.stream.fork(0);
     match job.proposal {
         Proposal::Initial => {}
         Proposal::Frame(scale) => {
-            m.draw_walk(&job.chart, scale, Some(&job.moved), st, index, b);
-            if let Some(w) = walked {
+            let ratio = walk(m, job, scale, st, index, b);
+            if let Some((w, r)) = walked {
                 *w = *b;
+                *r = ratio;
             }
-            if noise {
-                return m.draw_noise(&job.noise, st.fork(1), index, b);
+            // A guide draws the noise too.
+            if noise && job.guide.is_none() {
+                return ratio + m.draw_noise(&job.noise, st.fork(1), index, b);
             }
+            return ratio;
         }
         Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, None, st, index, b),
     }

@@ -1,0 +1,477 @@
+//! The guided walk: a proposal for a frame's random walk that already
+//! leans towards what the frame shows, with exact importance weights.
+//!
+//! The bootstrap filter proposes from the motion model
+//! (eq:pf_joint_motion_model, eq:lumped_error_prediction) and weighs by the
+//! likelihood. The image pins the tool down far more tightly than the walk
+//! spreads it, so most proposals land where the likelihood is small and a
+//! frame needs several update stages (progressive correction) to keep
+//! enough effective particles: 3 full evaluations of every particle per
+//! frame on the stationary samples, 4 with the camera on the ECM.
+//!
+//! Here a pilot linearises the frame once, at one reference particle (the
+//! best one; its camera-reading noise at the frame's fitted mean): the
+//! images of the paired model points and keypoints and their derivatives
+//! along each state direction (finite differences in the walk's own chart,
+//! `1 + dim` states in a few blocks), so that near the reference the
+//! log-likelihood is `ll(x) ~ ll0 + g^T x - x^T H x / 2` with
+//! `H = 2 sum_p w_p J_p^T J_p` (Gauss-Newton) and `g = -2 sum_p w_p J_p^T r_p`
+//! (`w_p` the pair's weight: `point_gamma` for a point, `1 / (2 sigma^2)`
+//! for a detector keypoint). The walk step `z` of a particle whose state
+//! sits at `delta` from the reference (in the chart) is then drawn from the
+//! product of its prior `N(0, Q)` and that quadratic:
+//!
+//! `z ~ N(mu, P)`, `P = (Q^-1 + H)^-1`, `mu = P (g - H delta)`,
+//!
+//! the optimal proposal of a linear-Gaussian model (Doucet, Godsill and
+//! Andrieu 2000), one Cholesky factor per frame shared by every particle.
+//! The particle's weight is multiplied by `N(z; 0, Q) / N(z; mu, P)`
+//! besides the likelihood, so the filter's target is unchanged: only where
+//! the particles are drawn moves. Edges (their cost is not quadratic) and
+//! anything the linearisation misses are still weighed exactly, and the
+//! update stages still follow when the weights need them.
+//!
+//! No guide (the plain walk) when the frame pairs fewer than
+//! [`MIN_PAIRS`] features at the reference, when the state has more than
+//! [`GUIDE_DIM`] dimensions, when a walk deviation is zero, or when the
+//! factorisation fails.
+
+use super::config::MAX_READINGS;
+use super::frame::{FrameData, Model};
+use super::kernel::{pixels_in, Features, PixelOf};
+use super::lanes::{quat_mul, quat_rotate, splat, Block, Rigid, L, V};
+use super::motion::{normal_pairs, NoiseProposal};
+use super::storage::Particle;
+use crate::fastmath::LaneMath;
+use crate::filter::KeypointCombination;
+use crate::kinematics::Kinematics;
+use crate::rng::Stream;
+use crate::Real;
+
+/// Most dimensions the guide handles: the Lumped Error's 6, the tracked
+/// errors and the camera-reading noises. Lumped Error + Observable Joints
+/// on the ECM needs 13 and All Unknowns with a stationary camera 13; All
+/// Unknowns with the camera on the ECM (21) keeps the plain walk, whose
+/// frames the guide's matrices would have made the firmware's stack
+/// grow by a third for.
+pub const GUIDE_DIM: usize = 16;
+/// Most tracked errors a walk steps (tool and camera arm).
+pub const MAX_TRACKED: usize = 2 * MAX_READINGS;
+/// Most feature pairs the pilot linearises.
+const MAX_GUIDE_PAIRS: usize = 16;
+/// Fewest pairs for a guide (each gives two residuals).
+pub const MIN_PAIRS: usize = 3;
+/// The share of particles drawn from the plain walk (defensive importance
+/// sampling, Hesterberg 1995): their proposal is the mixture of the prior
+/// and the guide, so no particle's weight exceeds `1 / DEFENSIVE` times the
+/// likelihood, and a frame the linearisation gets wrong (a reference in a
+/// wrong mode, while the filter converges) still has particles where the
+/// plain walk would put them.
+const DEFENSIVE: f64 = 0.25;
+/// A pilot's step along each direction, in walk deviations.
+const PILOT_STEP: f64 = 0.1;
+
+/// One frame's guided-walk proposal (see the module's notes), over
+/// `u = (z, n)`: the walk step of the state and the camera-reading noise.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Guide<T> {
+    /// State dimensions: 6 for the Lumped Error, then the tracked errors.
+    dim: usize,
+    /// `dim` plus the camera-reading noises.
+    joint: usize,
+    /// The reference particle (the chart's origin).
+    q: [V<T>; 4],
+    t: [V<T>; 3],
+    e: [T; GUIDE_DIM],
+    /// The proposal's mean for a particle at the reference.
+    mean: [T; GUIDE_DIM],
+    /// `A^-1 H` (its state columns), row-major: the mean's pull on a
+    /// particle's offset from the reference.
+    gain: [[T; GUIDE_DIM]; GUIDE_DIM],
+    /// `L^-T` (upper triangular), `L L^T = A`: a square root of `A^-1`.
+    root: [[T; GUIDE_DIM]; GUIDE_DIM],
+    /// `L` (lower triangular), for the proposal's density at a draw.
+    low: [[T; GUIDE_DIM]; GUIDE_DIM],
+    /// The prior's precisions, `1 / Q_jj` then `1 / sd_j^2`.
+    u_inv: [T; GUIDE_DIM],
+    /// `ln prior(u) - ln N(u; mu, A^-1)` less its quadratic terms:
+    /// `-sum ln var_j / 2 - sum ln L_jj`.
+    constant: T,
+}
+
+/// A feature the reference pairs with a detection.
+#[derive(Debug, Clone, Copy)]
+struct Pair<T> {
+    camera: usize,
+    which: PixelOf,
+    detection: [T; 2],
+    weight: T,
+}
+
+/// The walk's variances `Q` (Lumped Error at frame n_b, then the tracked
+/// errors), as [`Model::draw_walk`] draws them for a frame.
+fn walk_variances<T: Real, K: Kinematics<T>>(m: &Model<'_, T, K>, scale: T, moved: &[T; MAX_READINGS]) -> Option<heapless::Vec<T, GUIDE_DIM>> {
+    let mut q = heapless::Vec::new();
+    for sd in m.config.lumped_walk_std.iter() {
+        q.push(*sd * scale * *sd * scale).ok()?;
+    }
+    for sd in m.error_steps(scale, Some(moved)).iter() {
+        q.push(*sd * *sd).ok()?;
+    }
+    q.iter().all(|v| *v > T::zero() && v.is_finite()).then_some(q)
+}
+
+/// The lower Cholesky factor of the leading `n x n` block of `a`, or
+/// `None` if it is not positive definite.
+fn cholesky<T: Real>(a: &[[T; GUIDE_DIM]; GUIDE_DIM], n: usize) -> Option<[[T; GUIDE_DIM]; GUIDE_DIM]> {
+    let mut low = [[T::zero(); GUIDE_DIM]; GUIDE_DIM];
+    for j in 0..n {
+        let mut s = a[j][j];
+        for k in 0..j {
+            s -= low[j][k] * low[j][k];
+        }
+        if !(s > T::zero()) {
+            return None;
+        }
+        low[j][j] = s.sqrt();
+        for i in j + 1..n {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= low[i][k] * low[j][k];
+            }
+            low[i][j] = s / low[j][j];
+        }
+    }
+    Some(low)
+}
+
+/// `(L L^T)^-1 x` for the factor of [`cholesky`] (first `n` entries).
+fn solve<T: Real>(low: &[[T; GUIDE_DIM]; GUIDE_DIM], n: usize, x: &[T; GUIDE_DIM]) -> [T; GUIDE_DIM] {
+    let mut y = [T::zero(); GUIDE_DIM];
+    for i in 0..n {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= low[i][k] * y[k];
+        }
+        y[i] = s / low[i][i];
+    }
+    for i in (0..n).rev() {
+        let mut s = y[i];
+        for k in i + 1..n {
+            s -= low[k][i] * y[k];
+        }
+        y[i] = s / low[i][i];
+    }
+    y
+}
+
+impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
+    /// The frame's guide, linearised at `reference` (see the module's
+    /// notes); `None` where the plain walk is used.
+    pub(super) fn guide<const S: usize>(
+        &self,
+        d: &FrameData<T>,
+        reference: &Particle<T, S>,
+        noise: &NoiseProposal<T>,
+        chart: &Rigid<T>,
+        scale: T,
+        moved: &[T; MAX_READINGS],
+    ) -> Option<Guide<T>> {
+        let q = walk_variances(self, scale, moved)?;
+        let dim = q.len();
+        let tracked = dim - 6;
+        // Every lane the reference, its camera-reading noise at the fitted mean.
+        let one = Block::load(core::slice::from_ref(reference));
+        let mut base = one;
+        base.count = L;
+        base.q = one.q.map(|x| splat(x.at(0)));
+        base.t = one.t.map(|x| splat(x.at(0)));
+        base.e = one.e.map(|x| splat(x.at(0)));
+        for (e, mean) in self.layout.noise_mut(&mut base.e).iter_mut().zip(noise.mean()) {
+            *e = splat(*mean);
+        }
+        // The directions: the walk's (h_k a tenth of its deviation), then
+        // each camera reading's noise (a tenth of its prior deviation),
+        // which the frame's noise hides and the pilot integrates out below.
+        let mut h: heapless::Vec<T, GUIDE_DIM> = q.iter().map(|v| v.sqrt() * T::of(PILOT_STEP)).collect();
+        let noise_sd = &self.config.camera_joint_noise_std[..self.layout.noise_count.min(self.config.camera_joint_noise_std.len())];
+        if noise_sd.iter().any(|sd| !(*sd > T::zero())) {
+            return None;
+        }
+        for sd in noise_sd {
+            h.push(*sd * T::of(PILOT_STEP)).ok()?;
+        }
+        let joint = h.len();
+        // Pixels of every state: 0 the reference, 1 + k a step h_k along k.
+        let states = 1 + joint;
+        let mut scratch = Features::new();
+        let mut pairs: heapless::Vec<Pair<T>, MAX_GUIDE_PAIRS> = heapless::Vec::new();
+        let mut pixels = [[[T::zero(); 2]; GUIDE_DIM + 1]; MAX_GUIDE_PAIRS];
+        let mut seen = [true; MAX_GUIDE_PAIRS];
+        let mut first = 0;
+        while first < states {
+            let mut b = base;
+            let mut xi = [splat(T::zero()); 6];
+            for l in 0..L {
+                let k = (first + l).wrapping_sub(1);
+                if k < 6 {
+                    xi[k].0[l] = h[k];
+                } else if k < joint {
+                    // Tracked errors, then the noise (`Layout`'s order).
+                    b.e[k - 6].0[l] += h[k];
+                }
+            }
+            Self::step_lumped(chart, &xi, &mut b);
+            if first == 0 {
+                self.pair_up(d, &b, &mut scratch, &mut pairs);
+                if pairs.len() < MIN_PAIRS {
+                    return None;
+                }
+            }
+            pixels_in(self, d, &b, &mut scratch, |camera, which, u, v, ok| {
+                let Some(p) = pairs.iter().position(|p| p.camera == camera && p.which == which) else { return };
+                for l in 0..L.min(states - first) {
+                    pixels[p][first + l] = [u.at(l), v.at(l)];
+                    seen[p] &= ok.get(l);
+                }
+            });
+            first += L;
+        }
+        // Gauss-Newton over state and noise: H = 2 sum w J^T J, g = -2 sum w J^T r.
+        let mut hj = [[T::zero(); GUIDE_DIM]; GUIDE_DIM];
+        let mut gj = [T::zero(); GUIDE_DIM];
+        let mut used = 0;
+        for ((p, px), ok) in pairs.iter().zip(&pixels).zip(&seen) {
+            if !*ok {
+                continue;
+            }
+            used += 1;
+            for axis in 0..2 {
+                let r = px[0][axis] - p.detection[axis];
+                let mut jac = [T::zero(); GUIDE_DIM];
+                for k in 0..joint {
+                    jac[k] = (px[1 + k][axis] - px[0][axis]) / h[k];
+                }
+                let w2 = p.weight + p.weight;
+                for i in 0..joint {
+                    gj[i] -= w2 * jac[i] * r;
+                    for j in 0..joint {
+                        hj[i][j] += w2 * jac[i] * jac[j];
+                    }
+                }
+            }
+        }
+        if used < MIN_PAIRS {
+            return None;
+        }
+        // The prior of u = (z, n): the walk N(0, Q) and the noise
+        // N(0, diag(sd^2)). A = prior precision + H = L L^T (Cholesky).
+        let mut var = [T::zero(); GUIDE_DIM];
+        for (v, x) in var.iter_mut().zip(q.iter().copied().chain(noise_sd.iter().map(|sd| *sd * *sd))) {
+            *v = x;
+        }
+        let mut a = hj;
+        let mut u_inv = [T::zero(); GUIDE_DIM];
+        for i in 0..joint {
+            u_inv[i] = T::one() / var[i];
+            a[i][i] += u_inv[i];
+        }
+        let low = cholesky(&a, joint)?;
+        let mut constant = T::zero();
+        for j in 0..joint {
+            constant -= low[j][j].ln() + var[j].ln() * T::of(0.5);
+        }
+        // A particle's zero step sits at v = (delta, -n0) from the pilot's
+        // point: mu = A^-1 (g - H v) = A^-1 (g + H_n n0) - (A^-1 H)_x delta.
+        let mut rhs = gj;
+        for i in 0..joint {
+            for (k, n0) in noise.mean().iter().take(joint - dim).enumerate() {
+                rhs[i] += hj[i][dim + k] * *n0;
+            }
+        }
+        let mean = solve(&low, joint, &rhs);
+        let mut gain = [[T::zero(); GUIDE_DIM]; GUIDE_DIM];
+        for j in 0..dim {
+            let col = solve(&low, joint, &core::array::from_fn(|i| hj[i][j]));
+            for i in 0..joint {
+                gain[i][j] = col[i];
+            }
+        }
+        // root = L^-T: column j solves L^T x = e_j.
+        let mut root = [[T::zero(); GUIDE_DIM]; GUIDE_DIM];
+        for j in 0..joint {
+            for i in (0..=j).rev() {
+                let mut s = if i == j { T::one() } else { T::zero() };
+                for k in i + 1..=j {
+                    s -= low[k][i] * root[k][j];
+                }
+                root[i][j] = s / low[i][i];
+            }
+        }
+        let finite = |m: &[[T; GUIDE_DIM]; GUIDE_DIM]| m.iter().all(|r| r.iter().all(|x| x.is_finite()));
+        if !(finite(&gain) && finite(&root) && mean.iter().all(|x| x.is_finite()) && constant.is_finite()) {
+            return None;
+        }
+        let mut e = [T::zero(); GUIDE_DIM];
+        for (o, x) in e.iter_mut().zip(base.e.iter()).take(tracked) {
+            *o = x.at(0);
+        }
+        Some(Guide { dim, joint, q: base.q, t: base.t, e, mean, gain, root, low, u_inv, constant })
+    }
+
+    /// The reference's pairs (lane 0 of `b`): each model point with its
+    /// nearest detection under the gate, one to one, cheapest first (as
+    /// the filter's greedy association); each keypoint under the detector
+    /// model within three of its standard deviations.
+    fn pair_up<const S: usize>(&self, d: &FrameData<T>, b: &Block<T, S>, scratch: &mut Features<T>, pairs: &mut heapless::Vec<Pair<T>, MAX_GUIDE_PAIRS>) {
+        let c = self.config;
+        // (cost, camera, model point, detection)
+        let mut cands: heapless::Vec<(T, usize, usize, usize), 64> = heapless::Vec::new();
+        let detector = c.keypoint_combination == KeypointCombination::Detector;
+        pixels_in(self, d, b, scratch, |camera, which, u, v, ok| {
+            if !ok.get(0) {
+                return;
+            }
+            let (u, v) = (u.at(0), v.at(0));
+            match which {
+                PixelOf::Point(i) => {
+                    let mut best: Option<(T, usize)> = None;
+                    for (n, det) in d.points[camera].iter().enumerate() {
+                        let cost = ((det[0] - u) * (det[0] - u) + (det[1] - v) * (det[1] - v)) * c.point_gamma;
+                        if cost <= c.point_max_cost && best.is_none_or(|(b, _)| cost < b) {
+                            best = Some((cost, n));
+                        }
+                    }
+                    if let Some((cost, n)) = best {
+                        let _ = cands.push((cost, camera, i, n));
+                    }
+                }
+                PixelOf::Keypoint(n) if detector => {
+                    let Some(&(_, uv, conf)) = d.keypoints[camera].get(n) else { return };
+                    let sigma = c.keypoint_std / conf.max(T::of(1e-3));
+                    let r2 = (uv[0] - u) * (uv[0] - u) + (uv[1] - v) * (uv[1] - v);
+                    if r2 < T::of(9.0) * sigma * sigma {
+                        let weight = T::one() / (T::of(2.0) * sigma * sigma);
+                        let _ = pairs.push(Pair { camera, which, detection: uv, weight });
+                    }
+                }
+                PixelOf::Keypoint(_) => {}
+            }
+        });
+        // Greedy one-to-one over the points' candidates, cheapest first.
+        cands.sort_unstable_by(|a, b| a.0.partial_cmp(&b.0).unwrap_or(core::cmp::Ordering::Equal));
+        for (k, &(_, camera, i, n)) in cands.iter().enumerate() {
+            let taken = cands[..k].iter().any(|&(_, c2, i2, n2)| c2 == camera && (i2 == i || n2 == n));
+            if taken {
+                continue;
+            }
+            let Some(det) = d.points[camera].get(n) else { continue };
+            let _ = pairs.push(Pair { camera, which: PixelOf::Point(i), detection: *det, weight: c.point_gamma });
+        }
+    }
+
+    /// A guided walk step for particles `first..` (see the module's
+    /// notes): the block moves as [`Model::draw_walk`] moves it, by a step
+    /// drawn from the guide; returns `ln N(z; 0, Q) - ln N(z; mu, P)`, which
+    /// the caller adds to the candidates' log-likelihood.
+    #[inline(always)]
+    pub(super) fn draw_guided<const S: usize>(&self, g: &Guide<T>, chart: &Rigid<T>, st: Stream, first: usize, b: &mut Block<T, S>) -> V<T> {
+        let dim = g.dim;
+        let zero = splat(T::zero());
+        // The particle's offset from the reference in the walk's chart:
+        // M [exp(w) | v] M^-1 = T_ref^-1 T (to first order in w).
+        let conj = [g.q[0], -g.q[1], -g.q[2], -g.q[3]];
+        let rel = quat_mul(&conj, &b.q);
+        let sign = V::select(rel[0].lt(zero), splat(-T::one()), splat(T::one()));
+        let two = sign * T::of(2.0);
+        let w_rel = [rel[1] * two, rel[2] * two, rel[3] * two];
+        let dt = [b.t[0] - g.t[0], b.t[1] - g.t[1], b.t[2] - g.t[2]];
+        let t_rel = quat_rotate(&conj, &dt);
+        let tm = [splat(chart.t[0]), splat(chart.t[1]), splat(chart.t[2])];
+        let turned = quat_rotate(&rel, &tm);
+        let r = &chart.r;
+        let mut delta = [zero; GUIDE_DIM];
+        for i in 0..3 {
+            // R_M^T x: column i of R_M.
+            delta[i] = w_rel[0] * r[i] + w_rel[1] * r[3 + i] + w_rel[2] * r[6 + i];
+            let v = [turned[0] + t_rel[0] - tm[0], turned[1] + t_rel[1] - tm[1], turned[2] + t_rel[2] - tm[2]];
+            delta[3 + i] = v[0] * r[i] + v[1] * r[3 + i] + v[2] * r[6 + i];
+        }
+        for j in 6..dim {
+            delta[j] = b.e[j - 6] - g.e[j - 6];
+        }
+        // eps ~ N(0, I), numbered as the plain walk and the noise draw
+        // number their normals.
+        let joint = g.joint;
+        let mut eps = [zero; GUIDE_DIM];
+        for k in 0..3 {
+            (eps[2 * k], eps[2 * k + 1]) = normal_pairs::<T>(st, first, k as u64);
+        }
+        let mut j = 6;
+        while j < dim {
+            let (a, c) = normal_pairs::<T>(st, first, 3 + ((j - 6) / 2) as u64);
+            eps[j] = a;
+            if j + 1 < dim {
+                eps[j + 1] = c;
+            }
+            j += 2;
+        }
+        let mut j = dim;
+        while j < joint {
+            let (a, c) = normal_pairs::<T>(st.fork(1), first, ((j - dim) / 2) as u64);
+            eps[j] = a;
+            if j + 1 < joint {
+                eps[j + 1] = c;
+            }
+            j += 2;
+        }
+        // The defensive mixture: a lane draws from the prior (the plain
+        // walk and the noise's prior) with probability DEFENSIVE, else
+        // u = mu - gain delta + L^-T eps from the guide.
+        let mut plain = splat(T::zero());
+        for l in 0..L {
+            plain.0[l] = st.fork(3).unit(first + l, 0);
+        }
+        let plain = plain.lt(splat(T::of(DEFENSIVE)));
+        let mut z = [zero; GUIDE_DIM];
+        let mut mu = [zero; GUIDE_DIM];
+        let mut prior = zero;
+        for i in 0..joint {
+            let mut m = splat(g.mean[i]);
+            for k in 0..dim {
+                m -= delta[k] * g.gain[i][k];
+            }
+            let mut zi = m;
+            for k in i..joint {
+                zi += eps[k] * g.root[i][k];
+            }
+            mu[i] = m;
+            z[i] = V::select(plain, eps[i] * (T::one() / g.u_inv[i]).sqrt(), zi);
+            prior += z[i] * z[i] * g.u_inv[i];
+        }
+        // ln q(u) / p(u) of the guide, `d = -|L^T (u - mu)|^2 / 2 + u^T
+        // diag(1 / var) u / 2 - constant`; then the weight's ratio is
+        // p / (a p + (1 - a) q) = 1 / (a + (1 - a) e^d).
+        let mut fit = zero;
+        for i in 0..joint {
+            let mut w = zero;
+            for k in i..joint {
+                w += (z[k] - mu[k]) * g.low[k][i];
+            }
+            fit += w * w;
+        }
+        let d = (prior - fit) * T::of(0.5) - g.constant;
+        let (ln_a, ln_b) = (splat(T::of(DEFENSIVE).ln()), d + T::of(1.0 - DEFENSIVE).ln());
+        let (hi, lo) = (ln_a.max(ln_b), ln_a.min(ln_b));
+        let log_ratio = -(hi + ((lo - hi).exp() + T::one()).ln());
+        let xi = [z[0], z[1], z[2], z[3], z[4], z[5]];
+        Self::step_lumped(chart, &xi, b);
+        for (e, step) in b.e.iter_mut().zip(z[6..dim].iter()) {
+            *e += *step;
+        }
+        for (e, n) in self.layout.noise_mut(&mut b.e).iter_mut().zip(z[dim..joint].iter()) {
+            *e = *n;
+        }
+        log_ratio
+    }
+}
