@@ -213,9 +213,10 @@ typedef struct LumpedConfig {
   // reading's change since the last frame (0.05 by default; 0, the
   // paper's walk, to 1; see `lumped::Config::joint_motion_walk`).
   double joint_motion_walk;
-  // 1 (the default): draw a frame's walk from the guided proposal, which
-  // leans towards the frame's features with exact importance weights
-  // (see `lumped::Config::guided_walk`); 0: the paper's plain walk.
+  // 1: draw a frame's walk from the guided proposal, which leans towards
+  // the frame's features with exact importance weights (see
+  // `lumped::Config::guided_walk`; the hosted library only, the embedded
+  // one refuses it); 0 (the default): the paper's plain walk.
   uint32_t guided_walk;
 } LumpedConfig;
 

@@ -362,9 +362,10 @@ pub struct LumpedConfig {
     /// reading's change since the last frame (0.05 by default; 0, the
     /// paper's walk, to 1; see `lumped::Config::joint_motion_walk`).
     pub joint_motion_walk: f64,
-    /// 1 (the default): draw a frame's walk from the guided proposal, which
-    /// leans towards the frame's features with exact importance weights
-    /// (see `lumped::Config::guided_walk`); 0: the paper's plain walk.
+    /// 1: draw a frame's walk from the guided proposal, which leans towards
+    /// the frame's features with exact importance weights (see
+    /// `lumped::Config::guided_walk`; the hosted library only, the embedded
+    /// one refuses it); 0 (the default): the paper's plain walk.
     pub guided_walk: u32,
 }
 

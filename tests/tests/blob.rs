@@ -102,7 +102,7 @@ fn core_encoder_round_trips_every_setting() {
     c.reading_jump = [f32::INFINITY, 0.07];
     c.frame_period = 0.02;
     c.joint_motion_walk = 0.031;
-    c.guided_walk = false;
+    c.guided_walk = true;
     c.threads = 4;
     let default = lumped::Config::<f32>::paper_dvrk(Mode::AllUnknowns);
     assert_ne!(c.keypoint_combination, default.keypoint_combination);

@@ -197,8 +197,11 @@ pub struct Config<T> {
     pub noise_search: usize,
     /// Draw a frame's walk (and camera-reading noise) from a Gaussian
     /// proposal linearised at the frame's paired features, with exact
-    /// importance weights (see `filter::guide`; default true). False is
-    /// the paper's bootstrap proposal, the motion model itself.
+    /// importance weights (see `filter::guide`). Opt-in (default false,
+    /// the paper's bootstrap proposal, the motion model itself), and for
+    /// builds with `std` only for now: a `no_std` build refuses it
+    /// (`ConfigError::Invalid("guided_walk")`), its panic-free firmware
+    /// link and its stack are open (docs/roadmap.md).
     pub guided_walk: bool,
     /// Threads one step spreads its particles over, 1 to [`MAX_THREADS`]
     /// (default 1, so a real-time caller is never surprised). Needs the
@@ -391,7 +394,7 @@ impl<T: Real> Config<T> {
             init_tries: 8,
             step_tries: 1,
             noise_search: 64,
-            guided_walk: true,
+            guided_walk: false,
             threads: 1,
             // 15 rad/s and 1.5 m/s at 30 frames/s: beyond the da Vinci's
             // joint speeds (the sample sequences move at most 0.08 rad and
@@ -433,6 +436,7 @@ impl<T: Real> Config<T> {
         check((1..=MAX_TRIES).contains(&self.init_tries), "init_tries")?;
         check((1..=MAX_TRIES).contains(&self.step_tries), "step_tries")?;
         check(self.noise_search <= MAX_NOISE_SEARCH, "noise_search")?;
+        check(cfg!(feature = "std") || !self.guided_walk, "guided_walk")?;
         check((1..=MAX_THREADS).contains(&self.threads), "threads")?;
         // Infinite turns the check off; NaN and <= 0 are mistakes.
         check(self.reading_jump.iter().all(|x| *x > T::zero()), "reading_jump")?;

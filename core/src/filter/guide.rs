@@ -36,6 +36,9 @@
 //! [`GUIDE_DIM`] dimensions, when a walk deviation is zero, or when the
 //! factorisation fails.
 
+// Without `std` the guide is refused (`Config::guided_walk`) and not linked.
+#![cfg_attr(not(feature = "std"), allow(dead_code))]
+
 use super::config::MAX_READINGS;
 use super::frame::{FrameData, Model};
 use super::kernel::{pixels_in, Features, PixelOf};
@@ -124,6 +127,7 @@ fn walk_variances<T: Real, K: Kinematics<T>>(m: &Model<'_, T, K>, scale: T, move
 /// The lower Cholesky factor of the leading `n x n` block of `a`, or
 /// `None` if it is not positive definite.
 fn cholesky<T: Real>(a: &[[T; GUIDE_DIM]; GUIDE_DIM], n: usize) -> Option<[[T; GUIDE_DIM]; GUIDE_DIM]> {
+    let n = n.min(GUIDE_DIM);
     let mut low = [[T::zero(); GUIDE_DIM]; GUIDE_DIM];
     for j in 0..n {
         let mut s = a[j][j];
@@ -147,6 +151,7 @@ fn cholesky<T: Real>(a: &[[T; GUIDE_DIM]; GUIDE_DIM], n: usize) -> Option<[[T; G
 
 /// `(L L^T)^-1 x` for the factor of [`cholesky`] (first `n` entries).
 fn solve<T: Real>(low: &[[T; GUIDE_DIM]; GUIDE_DIM], n: usize, x: &[T; GUIDE_DIM]) -> [T; GUIDE_DIM] {
+    let n = n.min(GUIDE_DIM);
     let mut y = [T::zero(); GUIDE_DIM];
     for i in 0..n {
         let mut s = x[i];
@@ -179,7 +184,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     ) -> Option<Guide<T>> {
         let q = walk_variances(self, scale, moved)?;
         let dim = q.len();
-        let tracked = dim - 6;
+        let tracked = dim.saturating_sub(6);
         // Every lane the reference, its camera-reading noise at the fitted mean.
         let one = Block::load(core::slice::from_ref(reference));
         let mut base = one;
@@ -193,15 +198,19 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         // The directions: the walk's (h_k a tenth of its deviation), then
         // each camera reading's noise (a tenth of its prior deviation),
         // which the frame's noise hides and the pilot integrates out below.
-        let mut h: heapless::Vec<T, GUIDE_DIM> = q.iter().map(|v| v.sqrt() * T::of(PILOT_STEP)).collect();
-        let noise_sd = &self.config.camera_joint_noise_std[..self.layout.noise_count.min(self.config.camera_joint_noise_std.len())];
+        // (Every index below is kept under GUIDE_DIM where the compiler
+        // sees it: the firmware links only without panic paths.)
+        let mut hv: heapless::Vec<T, GUIDE_DIM> = q.iter().map(|v| v.sqrt() * T::of(PILOT_STEP)).collect();
+        let noise_sd = self.config.camera_joint_noise_std.get(..self.layout.noise_count).unwrap_or(&[]);
         if noise_sd.iter().any(|sd| !(*sd > T::zero())) {
             return None;
         }
         for sd in noise_sd {
-            h.push(*sd * T::of(PILOT_STEP)).ok()?;
+            hv.push(*sd * T::of(PILOT_STEP)).ok()?;
         }
-        let joint = h.len();
+        let joint = hv.len().min(GUIDE_DIM);
+        let dim = dim.min(joint);
+        let h: [T; GUIDE_DIM] = core::array::from_fn(|i| hv.get(i).copied().unwrap_or_else(T::one));
         // Pixels of every state: 0 the reference, 1 + k a step h_k along k.
         let states = 1 + joint;
         let mut scratch = Features::new();
@@ -218,7 +227,9 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
                     xi[k].0[l] = h[k];
                 } else if k < joint {
                     // Tracked errors, then the noise (`Layout`'s order).
-                    b.e[k - 6].0[l] += h[k];
+                    if let Some(e) = b.e.get_mut(k - 6) {
+                        e.0[l] += h[k];
+                    }
                 }
             }
             Self::step_lumped(chart, &xi, &mut b);
@@ -230,9 +241,12 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             }
             pixels_in(self, d, &b, &mut scratch, |camera, which, u, v, ok| {
                 let Some(p) = pairs.iter().position(|p| p.camera == camera && p.which == which) else { return };
+                let (Some(row), Some(seen)) = (pixels.get_mut(p), seen.get_mut(p)) else { return };
                 for l in 0..L.min(states - first) {
-                    pixels[p][first + l] = [u.at(l), v.at(l)];
-                    seen[p] &= ok.get(l);
+                    if let Some(px) = row.get_mut(first + l) {
+                        *px = [u.at(l), v.at(l)];
+                    }
+                    *seen &= ok.get(l);
                 }
             });
             first += L;
@@ -285,8 +299,8 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         // point: mu = A^-1 (g - H v) = A^-1 (g + H_n n0) - (A^-1 H)_x delta.
         let mut rhs = gj;
         for i in 0..joint {
-            for (k, n0) in noise.mean().iter().take(joint - dim).enumerate() {
-                rhs[i] += hj[i][dim + k] * *n0;
+            for (h_in, n0) in hj[i].iter().skip(dim).take(joint - dim).zip(noise.mean()) {
+                rhs[i] += *h_in * *n0;
             }
         }
         let mean = solve(&low, joint, &rhs);
@@ -336,7 +350,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             match which {
                 PixelOf::Point(i) => {
                     let mut best: Option<(T, usize)> = None;
-                    for (n, det) in d.points[camera].iter().enumerate() {
+                    for (n, det) in d.points.get(camera).map_or(&[][..], |l| l).iter().enumerate() {
                         let cost = ((det[0] - u) * (det[0] - u) + (det[1] - v) * (det[1] - v)) * c.point_gamma;
                         if cost <= c.point_max_cost && best.is_none_or(|(b, _)| cost < b) {
                             best = Some((cost, n));
@@ -347,7 +361,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
                     }
                 }
                 PixelOf::Keypoint(n) if detector => {
-                    let Some(&(_, uv, conf)) = d.keypoints[camera].get(n) else { return };
+                    let Some(&(_, uv, conf)) = d.keypoints.get(camera).and_then(|l| l.get(n)) else { return };
                     let sigma = c.keypoint_std / conf.max(T::of(1e-3));
                     let r2 = (uv[0] - u) * (uv[0] - u) + (uv[1] - v) * (uv[1] - v);
                     if r2 < T::of(9.0) * sigma * sigma {
@@ -361,11 +375,11 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         // Greedy one-to-one over the points' candidates, cheapest first.
         cands.sort_unstable_by(|a, b| a.0.partial_cmp(&b.0).unwrap_or(core::cmp::Ordering::Equal));
         for (k, &(_, camera, i, n)) in cands.iter().enumerate() {
-            let taken = cands[..k].iter().any(|&(_, c2, i2, n2)| c2 == camera && (i2 == i || n2 == n));
+            let taken = cands.iter().take(k).any(|&(_, c2, i2, n2)| c2 == camera && (i2 == i || n2 == n));
             if taken {
                 continue;
             }
-            let Some(det) = d.points[camera].get(n) else { continue };
+            let Some(det) = d.points.get(camera).and_then(|l| l.get(n)) else { continue };
             let _ = pairs.push(Pair { camera, which: PixelOf::Point(i), detection: *det, weight: c.point_gamma });
         }
     }
@@ -376,7 +390,8 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// the caller adds to the candidates' log-likelihood.
     #[inline(always)]
     pub(super) fn draw_guided<const S: usize>(&self, g: &Guide<T>, chart: &Rigid<T>, st: Stream, first: usize, b: &mut Block<T, S>) -> V<T> {
-        let dim = g.dim;
+        let joint = g.joint.min(GUIDE_DIM);
+        let dim = g.dim.min(joint);
         let zero = splat(T::zero());
         // The particle's offset from the reference in the walk's chart:
         // M [exp(w) | v] M^-1 = T_ref^-1 T (to first order in w).
@@ -397,12 +412,11 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             let v = [turned[0] + t_rel[0] - tm[0], turned[1] + t_rel[1] - tm[1], turned[2] + t_rel[2] - tm[2]];
             delta[3 + i] = v[0] * r[i] + v[1] * r[3 + i] + v[2] * r[6 + i];
         }
-        for j in 6..dim {
-            delta[j] = b.e[j - 6] - g.e[j - 6];
+        for ((o, e), r) in delta.iter_mut().take(dim).skip(6).zip(b.e.iter()).zip(g.e.iter()) {
+            *o = *e - *r;
         }
         // eps ~ N(0, I), numbered as the plain walk and the noise draw
         // number their normals.
-        let joint = g.joint;
         let mut eps = [zero; GUIDE_DIM];
         for k in 0..3 {
             (eps[2 * k], eps[2 * k + 1]) = normal_pairs::<T>(st, first, k as u64);
@@ -466,10 +480,10 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         let log_ratio = -(hi + ((lo - hi).exp() + T::one()).ln());
         let xi = [z[0], z[1], z[2], z[3], z[4], z[5]];
         Self::step_lumped(chart, &xi, b);
-        for (e, step) in b.e.iter_mut().zip(z[6..dim].iter()) {
+        for (e, step) in b.e.iter_mut().zip(z.iter().take(dim).skip(6)) {
             *e += *step;
         }
-        for (e, n) in self.layout.noise_mut(&mut b.e).iter_mut().zip(z[dim..joint].iter()) {
+        for (e, n) in self.layout.noise_mut(&mut b.e).iter_mut().zip(z.iter().take(joint).skip(dim)) {
             *e = *n;
         }
         log_ratio

@@ -491,7 +491,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         // camera shake), at the noise fitted to the frame
         // (`motion::noise_proposal`), which is the noise's proposal when
         // there is no guide.
-        let guided = tries == 1 && self.config.guided_walk;
+        let guided = tries == 1 && self.config.guided_walk && cfg!(feature = "std");
         let try_guide = |noise: &NoiseProposal<T>| match (reference, proposal) {
             (Some(r), Proposal::Frame(scale)) if guided => m.guide(data, r, noise, &chart, scale, &data.moved),
             _ => None,

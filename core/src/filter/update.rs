@@ -186,8 +186,9 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
 #[inline(always)]
 fn walk<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, job: &Job<T>, scale: T, st: Stream, index: usize, b: &mut Block<T, S>) -> V<T> {
     match &job.guide {
+        #[cfg(feature = "std")]
         Some(g) => m.draw_guided(g, &job.chart, st, index, b),
-        None => {
+        _ => {
             m.draw_walk(&job.chart, scale, Some(&job.moved), st, index, b);
             splat(T::zero())
         }
