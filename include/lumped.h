@@ -215,8 +215,9 @@ typedef struct LumpedConfig {
   double joint_motion_walk;
   // 1: draw a frame's walk from the guided proposal, which leans towards
   // the frame's features with exact importance weights (see
-  // `lumped::Config::guided_walk`; the hosted library only, the embedded
-  // one refuses it); 0 (the default): the paper's plain walk.
+  // `lumped::Config::guided_walk`; the default of the hosted library);
+  // 0: the paper's plain walk (the default of the embedded library,
+  // which refuses 1).
   uint32_t guided_walk;
 } LumpedConfig;
 

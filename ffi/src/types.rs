@@ -364,8 +364,9 @@ pub struct LumpedConfig {
     pub joint_motion_walk: f64,
     /// 1: draw a frame's walk from the guided proposal, which leans towards
     /// the frame's features with exact importance weights (see
-    /// `lumped::Config::guided_walk`; the hosted library only, the embedded
-    /// one refuses it); 0 (the default): the paper's plain walk.
+    /// `lumped::Config::guided_walk`; the default of the hosted library);
+    /// 0: the paper's plain walk (the default of the embedded library,
+    /// which refuses 1).
     pub guided_walk: u32,
 }
 

@@ -385,7 +385,7 @@ pub struct FilterDesc {
     /// Extension (optional): see `lumped::Config::noise_search`.
     pub noise_search: Option<usize>,
     /// Extension (optional): see `lumped::Config::guided_walk` (default
-    /// false, the paper's plain walk).
+    /// true; false is the paper's plain walk).
     #[serde(default)]
     pub guided_walk: Option<bool>,
     /// Extension (optional): `"detector"` (default), `"product"` or `"sum"`

@@ -25,6 +25,10 @@ fn blob_round_trips_and_runs_like_the_sequence() {
         let blob = Blob::parse(&bytes).unwrap();
         assert_eq!((blob.mode, blob.particles, blob.seed, blob.frame_count()), (mode, 64, 7, 20));
         assert_eq!(blob.scene::<f32>().unwrap(), seq.scene::<f32>().unwrap(), "{stem}");
+        // The firmware's settings: the header's, with the plain walk (a
+        // `no_std` build has no guided walk), which the replay below uses too.
+        assert!(seq.config::<f32>(mode).unwrap().guided_walk && !blob.config::<f32>().unwrap().guided_walk);
+        plain_walk(&mut seq);
         assert_eq!(blob.config::<f32>().unwrap(), seq.config::<f32>(mode).unwrap(), "{stem}");
         let cameras = seq.header.cameras.len();
         for (got, want) in blob.frames::<f32>().zip(&seq.frames) {
@@ -51,12 +55,18 @@ fn blob_round_trips_and_runs_like_the_sequence() {
     }
 }
 
+/// The header's settings with the paper's plain walk, as a blob carries them.
+fn plain_walk(seq: &mut lumped_tools::format::Sequence) {
+    seq.header.filter.get_or_insert_with(Default::default).guided_walk = Some(false);
+}
+
 /// An `f64` blob holds the sequence's own doubles: it decodes to the scene,
 /// settings and frames of the JSON in f64, bit for bit, and says it is wide.
 #[test]
 fn f64_blob_decodes_to_the_sequences_own_values() {
     for stem in ["psm_eye_in_hand_seed1", "baxter_keypoints_seed1"] {
-        let seq = sequence(stem);
+        let mut seq = sequence(stem);
+        plain_walk(&mut seq);
         let wide = lumped_tools::blob::encode_in::<f64>(&seq, Mode::LumpedJoints, 64, 3, 10).unwrap();
         let narrow = lumped_tools::blob::encode(&seq, Mode::LumpedJoints, 64, 3, 10).unwrap();
         let (b, n) = (Blob::parse(&wide).unwrap(), Blob::parse(&narrow).unwrap());
@@ -102,7 +112,7 @@ fn core_encoder_round_trips_every_setting() {
     c.reading_jump = [f32::INFINITY, 0.07];
     c.frame_period = 0.02;
     c.joint_motion_walk = 0.031;
-    c.guided_walk = true;
+    c.guided_walk = !c.guided_walk;
     c.threads = 4;
     let default = lumped::Config::<f32>::paper_dvrk(Mode::AllUnknowns);
     assert_ne!(c.keypoint_combination, default.keypoint_combination);

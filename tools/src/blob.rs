@@ -21,12 +21,21 @@ pub fn encode(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usi
     encode_in::<f32>(seq, mode, particles, seed, frames)
 }
 
+/// The sequence's settings as the firmware runs them: the header's, with
+/// the plain walk (a `no_std` build has no guided walk, see
+/// `lumped::Config::guided_walk`).
+fn firmware_config<T: Real>(seq: &Sequence, mode: Mode) -> Result<lumped::Config<T>, FormatError> {
+    let mut config = seq.config::<T>(mode)?;
+    config.guided_walk = false;
+    Ok(config)
+}
+
 /// As [`encode`], with the sequence's scene, settings and frames in `T`
 /// (an `f64` blob decodes to the sequence's own `f64` values), written by
 /// `lumped::blob::encode`.
 pub fn encode_in<T: Real>(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize) -> Result<Vec<u8>, FormatError> {
     let scene = seq.scene::<T>()?;
-    let config = seq.config::<T>(mode)?;
+    let config = firmware_config::<T>(seq, mode)?;
     let cameras = seq.header.cameras.len();
     let n = frames.min(seq.frames.len());
     let mut owned = Vec::with_capacity(n);
@@ -77,7 +86,7 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
     // The same run as the blob's: refuse what `encode` refuses (it is
     // cheap, so it is simply run).
     encode(seq, mode, particles, seed, frames)?;
-    let config = seq.config::<f64>(mode)?;
+    let config = firmware_config::<f64>(seq, mode)?;
     let robot = h.robot.chain::<f64>(1, "robot")?;
     let n = frames.min(seq.frames.len());
     let mut s = String::new();

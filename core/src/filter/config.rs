@@ -7,6 +7,13 @@ use heapless::Vec;
 
 /// The most readings one robot gives: its serial joints plus a jaw.
 pub const MAX_READINGS: usize = MAX_JOINTS + 1;
+/// Most dimensions the guide handles: the Lumped Error's 6, the tracked
+/// errors and the camera-reading noises. Lumped Error + Observable Joints
+/// on the ECM needs 13 and All Unknowns with a stationary camera 13; All
+/// Unknowns with the camera on the ECM (21) keeps the plain walk.
+pub const GUIDE_DIM: usize = 16;
+/// Most tracked errors a walk steps (tool and camera arm).
+pub const MAX_TRACKED: usize = 2 * MAX_READINGS;
 
 /// The paper's particle filter configurations (Experiments, "particle filter configurations").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -197,11 +204,12 @@ pub struct Config<T> {
     pub noise_search: usize,
     /// Draw a frame's walk (and camera-reading noise) from a Gaussian
     /// proposal linearised at the frame's paired features, with exact
-    /// importance weights (see `filter::guide`). Opt-in (default false,
-    /// the paper's bootstrap proposal, the motion model itself), and for
-    /// builds with `std` only for now: a `no_std` build refuses it
-    /// (`ConfigError::Invalid("guided_walk")`), its panic-free firmware
-    /// link and its stack are open (docs/roadmap.md).
+    /// importance weights (see `filter::guide`); false is the paper's
+    /// bootstrap proposal, the motion model itself. On by default where
+    /// the build has `std`; a `no_std` build (the firmware: its link
+    /// proves it panic-free and its stack is budgeted) does not compile
+    /// the guide, defaults to false and refuses true
+    /// (`ConfigError::Invalid("guided_walk")`).
     pub guided_walk: bool,
     /// Threads one step spreads its particles over, 1 to [`MAX_THREADS`]
     /// (default 1, so a real-time caller is never surprised). Needs the
@@ -320,7 +328,7 @@ pub fn worst_case_evaluations<T>(config: &Config<T>, particles: usize) -> u64 {
     let first = config.init_tries.max(config.step_tries) as u64;
     let stages = config.max_stages.saturating_sub(1) as u64;
     let noise = (noise_fit_rounds(config.mode) * config.noise_search) as u64;
-    let pilots = if config.guided_walk { 2 * (1 + super::guide::GUIDE_DIM) as u64 } else { 0 };
+    let pilots = if config.guided_walk { 2 * (1 + GUIDE_DIM) as u64 } else { 0 };
     (particles as u64).saturating_mul(first + stages).saturating_add(noise).saturating_add(pilots)
 }
 
@@ -394,7 +402,7 @@ impl<T: Real> Config<T> {
             init_tries: 8,
             step_tries: 1,
             noise_search: 64,
-            guided_walk: false,
+            guided_walk: cfg!(feature = "std"),
             threads: 1,
             // 15 rad/s and 1.5 m/s at 30 frames/s: beyond the da Vinci's
             // joint speeds (the sample sequences move at most 0.08 rad and

@@ -16,8 +16,11 @@
 //! `1 + dim` states in a few blocks), so that near the reference the
 //! log-likelihood is `ll(x) ~ ll0 + g^T x - x^T H x / 2` with
 //! `H = 2 sum_p w_p J_p^T J_p` (Gauss-Newton) and `g = -2 sum_p w_p J_p^T r_p`
-//! (`w_p` the pair's weight: `point_gamma` for a point, `1 / (2 sigma^2)`
-//! for a detector keypoint). The walk step `z` of a particle whose state
+//! (`w_p` the pair's weight: `point_gamma` for a point; for a detector
+//! keypoint `rho / (2 sigma^2)`, `rho` the probability at the reference
+//! that the detection is right under the detector model's mixture, the
+//! EM linearisation of a mixture, so that a detection the model takes for
+//! wrong does not pull the proposal). The walk step `z` of a particle whose state
 //! sits at `delta` from the reference (in the chart) is then drawn from the
 //! product of its prior `N(0, Q)` and that quadratic:
 //!
@@ -36,10 +39,7 @@
 //! [`GUIDE_DIM`] dimensions, when a walk deviation is zero, or when the
 //! factorisation fails.
 
-// Without `std` the guide is refused (`Config::guided_walk`) and not linked.
-#![cfg_attr(not(feature = "std"), allow(dead_code))]
-
-use super::config::MAX_READINGS;
+use super::config::{GUIDE_DIM, MAX_READINGS};
 use super::frame::{FrameData, Model};
 use super::kernel::{pixels_in, Features, PixelOf};
 use super::lanes::{quat_mul, quat_rotate, splat, Block, Rigid, L, V};
@@ -51,15 +51,6 @@ use crate::kinematics::Kinematics;
 use crate::rng::Stream;
 use crate::Real;
 
-/// Most dimensions the guide handles: the Lumped Error's 6, the tracked
-/// errors and the camera-reading noises. Lumped Error + Observable Joints
-/// on the ECM needs 13 and All Unknowns with a stationary camera 13; All
-/// Unknowns with the camera on the ECM (21) keeps the plain walk, whose
-/// frames the guide's matrices would have made the firmware's stack
-/// grow by a third for.
-pub const GUIDE_DIM: usize = 16;
-/// Most tracked errors a walk steps (tool and camera arm).
-pub const MAX_TRACKED: usize = 2 * MAX_READINGS;
 /// Most feature pairs the pilot linearises.
 const MAX_GUIDE_PAIRS: usize = 16;
 /// Fewest pairs for a guide (each gives two residuals).
@@ -71,6 +62,9 @@ pub const MIN_PAIRS: usize = 3;
 /// wrong mode, while the filter converges) still has particles where the
 /// plain walk would put them.
 const DEFENSIVE: f64 = 0.25;
+/// Least posterior probability of being right (the detector model) for a
+/// keypoint to enter the pilot.
+const MIN_RESPONSIBILITY: f64 = 0.05;
 /// A pilot's step along each direction, in walk deviations.
 const PILOT_STEP: f64 = 0.1;
 
@@ -336,7 +330,8 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// The reference's pairs (lane 0 of `b`): each model point with its
     /// nearest detection under the gate, one to one, cheapest first (as
     /// the filter's greedy association); each keypoint under the detector
-    /// model within three of its standard deviations.
+    /// model with its probability of being right at the reference (at
+    /// least [`MIN_RESPONSIBILITY`]).
     fn pair_up<const S: usize>(&self, d: &FrameData<T>, b: &Block<T, S>, scratch: &mut Features<T>, pairs: &mut heapless::Vec<Pair<T>, MAX_GUIDE_PAIRS>) {
         let c = self.config;
         // (cost, camera, model point, detection)
@@ -362,10 +357,20 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
                 }
                 PixelOf::Keypoint(n) if detector => {
                     let Some(&(_, uv, conf)) = d.keypoints.get(camera).and_then(|l| l.get(n)) else { return };
-                    let sigma = c.keypoint_std / conf.max(T::of(1e-3));
+                    let Some(k) = self.scene.rig.cameras().get(camera).map(|cam| &cam.intrinsics) else { return };
+                    // The detector model's mixture (`kernel::detector_keypoints`):
+                    // the pair's Gauss-Newton weight is its Gaussian's,
+                    // times the posterior probability at the reference that
+                    // the detection is right (an EM-style linearisation of
+                    // the mixture), so a likely wrong detection hardly pulls.
+                    let c = conf.max(T::of(1e-3)).min(T::of(1.0 - 1e-3));
+                    let sigma = self.config.keypoint_std / c;
                     let r2 = (uv[0] - u) * (uv[0] - u) + (uv[1] - v) * (uv[1] - v);
-                    if r2 < T::of(9.0) * sigma * sigma {
-                        let weight = T::one() / (T::of(2.0) * sigma * sigma);
+                    let right = (c / (T::of(2.0 * core::f64::consts::PI) * sigma * sigma)).ln() - r2 / (T::of(2.0) * sigma * sigma);
+                    let wrong = ((T::one() - c) / (k.width * k.height)).ln();
+                    let responsibility = T::one() / (T::one() + (wrong - right).exp());
+                    if responsibility > T::of(MIN_RESPONSIBILITY) {
+                        let weight = responsibility / (T::of(2.0) * sigma * sigma);
                         let _ = pairs.push(Pair { camera, which, detection: uv, weight });
                     }
                 }

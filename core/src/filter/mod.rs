@@ -38,6 +38,10 @@ mod correction;
 mod estimate;
 pub mod fit;
 mod frame;
+// The guided walk is a hosted feature: `no_std` builds (the firmware, whose
+// link proves there is no panic path and whose stack is budgeted) refuse
+// `Config::guided_walk` and do not compile it.
+#[cfg(feature = "std")]
 mod guide;
 mod kernel;
 pub mod lanes;
@@ -79,6 +83,7 @@ use lanes::{Block, Rigid};
 use layout::{part, Layout};
 use nalgebra::Vector3;
 use rand_core::Rng;
+#[cfg(feature = "std")]
 use motion::NoiseProposal;
 use update::{Job, Proposal};
 
@@ -485,24 +490,41 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             _ => None,
         };
         let chart = Rigid::of(&data.fk_nb);
+        let mut noise = m.noise_prior();
         // The guided walk (`guide`) for a frame's single candidate per slot;
         // it draws the camera-reading noise too, linearised at zero noise
         // or, where the reference pairs too few features there (a large
         // camera shake), at the noise fitted to the frame
         // (`motion::noise_proposal`), which is the noise's proposal when
         // there is no guide.
-        let guided = tries == 1 && self.config.guided_walk && cfg!(feature = "std");
-        let try_guide = |noise: &NoiseProposal<T>| match (reference, proposal) {
-            (Some(r), Proposal::Frame(scale)) if guided => m.guide(data, r, noise, &chart, scale, &data.moved),
-            _ => None,
+        #[cfg(feature = "std")]
+        let guide = {
+            let guided = tries == 1 && self.config.guided_walk;
+            let try_guide = |noise: &NoiseProposal<T>| match (reference, proposal) {
+                (Some(r), Proposal::Frame(scale)) if guided => m.guide(data, r, noise, &chart, scale, &data.moved),
+                _ => None,
+            };
+            let mut guide = try_guide(&noise);
+            if let Some(r) = reference.filter(|_| guide.is_none() && m.has_camera_noise()) {
+                noise = m.noise_proposal(r, data, Stream::new(rng));
+                guide = try_guide(&noise);
+            }
+            guide
         };
-        let mut noise = m.noise_prior();
-        let mut guide = try_guide(&noise);
-        if let Some(r) = reference.filter(|_| guide.is_none() && m.has_camera_noise()) {
+        #[cfg(not(feature = "std"))]
+        if let Some(r) = reference.filter(|_| m.has_camera_noise()) {
             noise = m.noise_proposal(r, data, Stream::new(rng));
-            guide = try_guide(&noise);
         }
-        let job = Job { proposal, tries, stream: Stream::new(rng), noise, chart, moved: data.moved, guide };
+        let job = Job {
+            proposal,
+            tries,
+            stream: Stream::new(rng),
+            noise,
+            chart,
+            moved: data.moved,
+            #[cfg(feature = "std")]
+            guide,
+        };
         let threads = self.config.threads;
         update::weigh(&m, data, &job, threads, &mut parts.states[..live], &parts.log_w[..live], &mut parts.log_l[..live])
             .unwrap_or(update::Best { index: 0, log_weight: T::zero(), points: 0, edges: 0, keypoints: 0 })

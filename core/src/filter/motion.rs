@@ -59,8 +59,7 @@
 //! next to the tool, rotation and translation steps act independently in
 //! the image. Under All Unknowns n_b = 0 and the charts coincide.
 
-use super::config::{noise_fit_rounds, MAX_READINGS};
-use super::guide::MAX_TRACKED;
+use super::config::{noise_fit_rounds, MAX_READINGS, MAX_TRACKED};
 use super::frame::{FrameData, Model};
 use super::kernel::{evaluate_in, Features};
 use super::lanes::{quat_mul, quat_rotate, splat, Block, Points, Rigid, L, V};
@@ -77,6 +76,7 @@ pub(super) struct NoiseProposal<T> {
     std: [T; MAX_READINGS],
 }
 
+#[cfg(feature = "std")]
 impl<T> NoiseProposal<T> {
     /// The proposal's mean per camera-arm reading.
     pub(super) fn mean(&self) -> &[T] {

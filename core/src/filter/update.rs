@@ -11,6 +11,7 @@ use super::frame::{FrameData, Model};
 use super::kernel::{evaluate_in, Features, Scores};
 use super::lanes::{fastest, splat, Block, Pass, Rigid, L, V};
 use crate::fastmath::LaneMath;
+#[cfg(feature = "std")]
 use super::guide::Guide;
 use super::motion::NoiseProposal;
 use super::storage::Particle;
@@ -47,8 +48,20 @@ pub(super) struct Job<T> {
     /// the motion walk, see `motion`).
     pub moved: [T; MAX_READINGS],
     /// The frame's guided walk (`guide`), for `Proposal::Frame`; `None`
-    /// for the plain walk.
+    /// for the plain walk (hosted builds only).
+    #[cfg(feature = "std")]
     pub guide: Option<Guide<T>>,
+}
+
+impl<T> Job<T> {
+    /// Whether the frame's walk is guided (`guide`), which then draws the
+    /// camera-reading noise too.
+    fn guided(&self) -> bool {
+        #[cfg(feature = "std")]
+        return self.guide.is_some();
+        #[cfg(not(feature = "std"))]
+        false
+    }
 }
 
 /// The particle with the highest weight after a pass, and what it matched.
@@ -185,14 +198,12 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
 /// (`guide`), else the plain walk. Returns its log proposal ratio.
 #[inline(always)]
 fn walk<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, job: &Job<T>, scale: T, st: Stream, index: usize, b: &mut Block<T, S>) -> V<T> {
-    match &job.guide {
-        #[cfg(feature = "std")]
-        Some(g) => m.draw_guided(g, &job.chart, st, index, b),
-        _ => {
-            m.draw_walk(&job.chart, scale, Some(&job.moved), st, index, b);
-            splat(T::zero())
-        }
+    #[cfg(feature = "std")]
+    if let Some(g) = &job.guide {
+        return m.draw_guided(g, &job.chart, st, index, b);
     }
+    m.draw_walk(&job.chart, scale, Some(&job.moved), st, index, b);
+    splat(T::zero())
 }
 
 /// Candidate 0 of a slot, in place in `b` (the slot's state): the state
@@ -220,7 +231,7 @@ fn first_candidate<T: Real, K: Kinematics<T>, const S: usize>(
                 *r = ratio;
             }
             // A guide draws the noise too.
-            if noise && job.guide.is_none() {
+            if noise && !job.guided() {
                 return ratio + m.draw_noise(&job.noise, st.fork(1), index, b);
             }
             return ratio;
