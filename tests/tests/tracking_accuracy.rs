@@ -39,9 +39,9 @@ fn no_seed_worse_than_calibration_only(mode: Mode) {
         let (t, r) = (worst(&ts) * 1e-3, worst(&rs).to_radians());
         assert!(t < cal_t / 2.0, "{stem} {mode:?}: worst seed {t} m vs calibration-only {cal_t} m");
         // Known gap (issue 12): Lumped Error + Observable Joints on the
-        // Baxter keypoint scene ends at 0.53-0.82 deg over seeds 0-9, where
+        // Baxter keypoint scene ends at 0.47-0.72 deg over seeds 0-9, where
         // calibration only is 0.71 deg off (the position error falls from
-        // 23 mm to 2.4 mm); held at 1.2 times calibration only.
+        // 23 mm to 2.2 mm); held at 1.2 times calibration only.
         let bound = if mode == Mode::LumpedJoints && stem.starts_with("baxter") { 1.2 * cal_r } else { cal_r };
         assert!(r < bound, "{stem} {mode:?}: worst seed {r} rad vs calibration-only {cal_r} rad");
     }
@@ -64,35 +64,35 @@ fn all_unknowns_is_never_worse_than_calibration_only() {
 /// the bound is the issue's; where it meets it narrowly the bound has a
 /// margin; where it does not (yet) the bound is today's level with a margin
 /// and the issue's figure is in the comment. Measured (worst / median),
-/// with the motion walk (`Config::joint_motion_walk`, default 0.05):
-/// stationary 0.12-0.26 mm / 0.38-0.64 deg, 0.10-0.23 mm / 0.25-0.39 deg;
-/// eye-in-hand 0.59-0.62 mm / 0.89-1.06 deg, 0.47-0.52 mm / 0.50-0.59 deg
-/// (four rounds of the camera-noise fit, `filter::noise_fit_rounds`);
-/// fast wrist 0.91 mm / 0.52 deg, 0.55 mm / 0.39 deg; UR5 0.76 mm / 0.26 deg,
-/// 0.65 mm / 0.19 deg; Baxter 3.26 mm / 0.66 deg, 2.36 mm / 0.56 deg.
+/// with the guided walk (`Config::guided_walk`, the host default):
+/// stationary 0.10-0.32 mm / 0.32-0.40 deg, 0.10-0.25 mm / 0.26-0.27 deg;
+/// eye-in-hand 0.48-0.51 mm / 0.72-0.80 deg, 0.44-0.46 mm / 0.38-0.56 deg;
+/// fast wrist 0.85 mm / 0.38 deg, 0.52 mm / 0.32 deg; UR5 0.71 mm / 0.24
+/// deg, 0.61 mm / 0.21 deg; Baxter 2.48 mm / 0.72 deg, 2.20 mm / 0.56 deg.
+/// (The plain walk's, for comparison: docs/results.md.)
 const TARGETS: [(&str, f64, f64, f64, f64); 8] = [
     // Issue: 0.5 mm / 0.6 deg worst, 0.2 mm / 0.35 deg median.
-    ("psm_stationary_seed1", 0.5, 0.7, 0.2, 0.4),
-    // Median orientation 0.39 deg over seeds 0-9 (0.33 over seeds 0-19;
-    // 0.31 / 0.31 with the paper's walk): the issue's 0.35 not met.
-    ("psm_stationary_seed2", 0.5, 0.75, 0.2, 0.45),
-    // Median position 0.23 mm: the issue's 0.2 not met.
-    ("psm_stationary_hard_seed3", 0.5, 0.7, 0.3, 0.4),
+    ("psm_stationary_seed1", 0.5, 0.6, 0.2, 0.35),
+    // Median orientation 0.27 deg (0.39 with the plain walk).
+    ("psm_stationary_seed2", 0.5, 0.6, 0.2, 0.35),
+    // Median position 0.25 mm: the issue's 0.2 not met (the plain walk
+    // 0.23; both 0.24 at 4000 particles: the model's, not the sampling's).
+    ("psm_stationary_hard_seed3", 0.5, 0.6, 0.3, 0.35),
     // Issue: 1.0 mm / 1.2 deg worst, 0.6 mm / 0.7 deg median (with two
     // rounds of the noise fit the medians were 0.62 and 0.56 mm, 0.65 and
     // 0.70 deg).
     ("psm_eye_in_hand_seed1", 1.0, 1.2, 0.6, 0.7),
     ("psm_eye_in_hand_hard_seed2", 1.0, 1.2, 0.6, 0.7),
     // Issue: 1.0 mm / 0.9 deg worst, 0.5 mm / 0.5 deg median: the median
-    // position (0.55 mm) not met. With the paper's walk 1.21 / 0.79 mm
+    // position (0.52 mm) not met. With the paper's walk 1.21 / 0.79 mm
     // (the wrist-pitch error lagged its cable stretch); the motion walk
-    // brought 0.91 / 0.55 (0.91 / 0.54 over seeds 0-19).
-    ("psm_fast_wrist_seed4", 1.2, 0.9, 0.7, 0.55),
+    // brought 0.91 / 0.55, the guided walk 0.85 / 0.52.
+    ("psm_fast_wrist_seed4", 1.0, 0.9, 0.65, 0.5),
     // Issue: 1.5 mm / 0.5 deg worst, 1.0 mm / 0.3 deg median.
     ("ur5_stationary_seed1", 1.5, 0.5, 1.0, 0.3),
     // Issue: 4 mm / 1.0 deg worst, 3 mm / 0.6 deg median; median
-    // orientation 0.63 deg: not met.
-    ("baxter_keypoints_seed1", 4.0, 1.0, 3.0, 0.75),
+    // orientation 0.56 deg, narrowly (at 5000 particles 0.59: the model's).
+    ("baxter_keypoints_seed1", 4.0, 1.0, 3.0, 0.65),
 ];
 
 fn meets_targets(stems: &[&str]) {

@@ -22,9 +22,10 @@
 //!   frames far sharper than the prediction (`max_stages`), and the white
 //!   noise of camera-arm readings (`camera_joint_noise_std`, see [`motion`]).
 //! - A frame's walk is drawn from the guided walk (`guided_walk`, see
-//!   `guide`): a Gaussian proposal linearised at the frame's paired
-//!   features, with exact importance weights, so the target is the same
-//!   posterior and fewer update stages are needed.
+//!   `guide`; builds with `std`, where it is the default): a Gaussian
+//!   proposal linearised at the frame's paired features, with exact
+//!   importance weights, so the target is the same posterior and fewer
+//!   update stages are needed.
 //!
 //! How a step runs, top to bottom ([`TrackerIn::step`]): `frame` checks the
 //! frame and computes what is the same for every particle; `update` weighs
