@@ -386,7 +386,6 @@ pub struct FilterDesc {
     pub noise_search: Option<usize>,
     /// Extension (optional): see `lumped::Config::guided_walk` (default
     /// true; false is the paper's plain walk).
-    #[serde(default)]
     pub guided_walk: Option<bool>,
     /// Extension (optional): `"detector"` (default), `"product"` or `"sum"`
     /// (the paper's); see `lumped::KeypointCombination`.

@@ -344,11 +344,7 @@ fn read_config<T: Real>(r: &mut Reader<'_>) -> Result<Config<T>, BlobError> {
     // Version 5 had no motion walk: its runs walked as the paper's (0).
     let joint_motion_walk = if r.version >= 6 { r.real()? } else { T::zero() };
     // Before version 7 every run drew from the plain walk.
-    let guided_walk = match (r.version >= 7).then(|| r.u8()).transpose()? {
-        None | Some(0) => false,
-        Some(1) => true,
-        Some(_) => return Err(BlobError::Invalid),
-    };
+    let guided_walk = if r.version >= 7 { r.flag()? } else { false };
     Ok(Config {
         mode,
         resample_threshold,

@@ -41,7 +41,7 @@
 
 use super::config::{GUIDE_DIM, MAX_READINGS};
 use super::frame::{FrameData, Model};
-use super::kernel::{pixels_in, Features, PixelOf};
+use super::kernel::{pixels_in, DetectorTerms, Features, PixelOf};
 use super::lanes::{quat_mul, quat_rotate, splat, Block, Rigid, L, V};
 use super::motion::{normal_pairs, NoiseProposal};
 use super::storage::Particle;
@@ -363,14 +363,12 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
                     // times the posterior probability at the reference that
                     // the detection is right (an EM-style linearisation of
                     // the mixture), so a likely wrong detection hardly pulls.
-                    let c = conf.max(T::of(1e-3)).min(T::of(1.0 - 1e-3));
-                    let sigma = self.config.keypoint_std / c;
+                    let t = DetectorTerms::of(k, self.config.keypoint_std, conf);
                     let r2 = (uv[0] - u) * (uv[0] - u) + (uv[1] - v) * (uv[1] - v);
-                    let right = (c / (T::of(2.0 * core::f64::consts::PI) * sigma * sigma)).ln() - r2 / (T::of(2.0) * sigma * sigma);
-                    let wrong = ((T::one() - c) / (k.width * k.height)).ln();
-                    let responsibility = T::one() / (T::one() + (wrong - right).exp());
+                    let right = t.right - r2 * (t.inv_var * T::of(0.5));
+                    let responsibility = T::one() / (T::one() + (t.wrong - right).exp());
                     if responsibility > T::of(MIN_RESPONSIBILITY) {
-                        let weight = responsibility / (T::of(2.0) * sigma * sigma);
+                        let weight = responsibility * (t.inv_var * T::of(0.5));
                         let _ = pairs.push(Pair { camera, which, detection: uv, weight });
                     }
                 }

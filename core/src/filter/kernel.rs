@@ -532,19 +532,40 @@ fn detector_keypoints<T: Real>(
     residuals: &[(V<T>, Mask<T>)],
     log_likelihood: &mut V<T>,
 ) {
-    let area = k.width * k.height;
-    let two_pi = T::of(2.0 * core::f64::consts::PI);
     for (&(_, _, conf), &(r2, ok)) in keypoints.iter().zip(residuals) {
-        // Confidences of exactly 0 or 1 would make one branch -inf.
-        let c = conf.max(T::of(1e-3)).min(T::of(1.0 - 1e-3));
-        let sigma = std / c;
-        let inv = T::one() / (sigma * sigma);
-        let right = splat((c * inv / two_pi).ln());
-        let wrong = splat(((T::one() - c) / area).ln());
-        let a = right - r2 * (inv * T::of(0.5));
+        let t = DetectorTerms::of(k, std, conf);
+        let wrong = splat(t.wrong);
+        let a = splat(t.right) - r2 * (t.inv_var * T::of(0.5));
         let a = V::select(ok, a, wrong);
         let (hi, lo) = (a.max(wrong), a.min(wrong));
         *log_likelihood += hi + ((lo - hi).exp() + splat(T::one())).ln();
+    }
+}
+
+/// One detection's terms of the detector model ([`detector_keypoints`]):
+/// `ln p = right - r^2 inv_var / 2` if it is right, `wrong` if not.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct DetectorTerms<T> {
+    /// `1 / sigma^2`, `sigma = std / c`.
+    pub inv_var: T,
+    /// `ln(c / (2 pi sigma^2))`.
+    pub right: T,
+    /// `ln((1 - c) / A)`, `A` the image's area.
+    pub wrong: T,
+}
+
+impl<T: Real> DetectorTerms<T> {
+    /// The terms for confidence `conf` at pixel deviation `std` in a camera
+    /// of intrinsics `k`.
+    #[inline(always)]
+    pub(super) fn of(k: &Intrinsics<T>, std: T, conf: T) -> Self {
+        // Confidences of exactly 0 or 1 would make one branch -inf.
+        let c = conf.max(T::of(1e-3)).min(T::of(1.0 - 1e-3));
+        let sigma = std / c;
+        let inv_var = T::one() / (sigma * sigma);
+        let right = (c * inv_var / T::of(2.0 * core::f64::consts::PI)).ln();
+        let wrong = ((T::one() - c) / (k.width * k.height)).ln();
+        Self { inv_var, right, wrong }
     }
 }
 

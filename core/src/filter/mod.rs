@@ -476,10 +476,12 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let live = self.live();
         let m = Model { scene: &self.scene, config: &self.config, layout: self.layout };
         let parts = self.particles.parts();
+        let guided = cfg!(feature = "std") && tries == 1 && self.config.guided_walk;
         // The particle with the highest weight (the first of equals): the
-        // reference of the frame's noise fit and guided walk.
+        // reference of the frame's noise fit and guided walk, where either
+        // is used.
         let reference = match proposal {
-            Proposal::Frame(_) => {
+            Proposal::Frame(_) if guided || m.has_camera_noise() => {
                 let mut best: Option<(usize, T)> = None;
                 for (i, w) in parts.log_w[..live].iter().enumerate() {
                     if best.is_none_or(|(_, b)| *w > b) {
@@ -500,7 +502,6 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         // there is no guide.
         #[cfg(feature = "std")]
         let guide = {
-            let guided = tries == 1 && self.config.guided_walk;
             let try_guide = |noise: &NoiseProposal<T>| match (reference, proposal) {
                 (Some(r), Proposal::Frame(scale)) if guided => m.guide(data, r, noise, &chart, scale, &data.moved),
                 _ => None,
