@@ -216,8 +216,8 @@ typedef struct LumpedConfig {
   // 1: draw a frame's walk from the guided proposal, which leans towards
   // the frame's features with exact importance weights (see
   // `lumped::Config::guided_walk`; the default of the hosted library);
-  // 0: the paper's plain walk (the default of the embedded library,
-  // which refuses 1).
+  // 0: the paper's plain walk (the default of a `no_std` library, which
+  // refuses 1 unless built with feature `guide`).
   uint32_t guided_walk;
 } LumpedConfig;
 

@@ -365,8 +365,8 @@ pub struct LumpedConfig {
     /// 1: draw a frame's walk from the guided proposal, which leans towards
     /// the frame's features with exact importance weights (see
     /// `lumped::Config::guided_walk`; the default of the hosted library);
-    /// 0: the paper's plain walk (the default of the embedded library,
-    /// which refuses 1).
+    /// 0: the paper's plain walk (the default of a `no_std` library, which
+    /// refuses 1 unless built with feature `guide`).
     pub guided_walk: u32,
 }
 

@@ -3,7 +3,9 @@
 //! the same libm (lumped's `libm-force`), and f32 arithmetic is IEEE on both.
 //! One build runs both scenes: the blob is written to the firmware's blob
 //! region at run time, as a flash tool would. It is built with `panic-never`, so it links only if no panic path is
-//! reachable in it.
+//! reachable in it. A second build with feature `guide` runs the same
+//! scenes with the guided walk (`lumped::filter::guide`) against a twin
+//! with it, so the guide is panic-free and bit-exact on the device too.
 
 use lumped::Mode;
 use lumped_tests::firmware::{self, run_on_qemu, succeeded};
@@ -21,8 +23,8 @@ fn cargo(args: &[&str]) -> std::process::Output {
 
 /// Builds the firmware once (it reads its blob from its own flash region,
 /// so one build runs every scene).
-fn build() -> PathBuf {
-    let build = cargo(&["build", "--release", "-p", "lumped-firmware", "--features", "panic-never", "--target", "thumbv7em-none-eabihf"]);
+fn build(features: &str) -> PathBuf {
+    let build = cargo(&["build", "--release", "-p", "lumped-firmware", "--features", features, "--target", "thumbv7em-none-eabihf"]);
     assert!(
         !String::from_utf8_lossy(&build.stderr).contains("lumped_panic_is_reachable"),
         "a panic path is reachable in the firmware (the same check for the C firmware: scripts/panic_sites.sh):\n{}",
@@ -33,19 +35,23 @@ fn build() -> PathBuf {
 }
 
 /// Runs the firmware on QEMU with the blob of `stem`'s first 12 frames in
-/// its blob region, and requires the host twin's output bit for bit.
-fn matches_the_host(elf: &Path, stem: &str) {
+/// its blob region (with the header's guided walk if `guided`), and
+/// requires the host twin's output bit for bit.
+fn matches_the_host(elf: &Path, stem: &str, guided: bool) {
     let seq = sequence(stem);
     let frames = 12;
-    let bytes = lumped_tools::blob::encode(&seq, Mode::LumpedJoints, 64, 11, frames).unwrap();
-    let dir = std::env::temp_dir().join(format!("lumped-firmware-{stem}-{}", std::process::id()));
+    let encode = if guided { lumped_tools::blob::encode_guided } else { lumped_tools::blob::encode };
+    let bytes = encode(&seq, Mode::LumpedJoints, 64, 11, frames).unwrap();
+    let dir = std::env::temp_dir().join(format!("lumped-firmware-{stem}-{guided}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let blob = dir.join("sequence.bin");
     std::fs::write(&blob, &bytes).unwrap();
 
     let device = run_on_qemu(elf, Some(&blob));
     // The host package builds for the host (the firmware workspace sets no default target).
-    let host = succeeded(&cargo(&["run", "--profile", "twin", "-q", "-p", "lumped-firmware-host", "--", blob.to_str().unwrap()]), "host replay");
+    let features = if guided { "guide" } else { "" };
+    let twin = ["run", "--profile", "twin", "-q", "-p", "lumped-firmware-host", "--features", features, "--", blob.to_str().unwrap()];
+    let host = succeeded(&cargo(&twin), "host replay");
     assert_eq!(host.lines().count(), frames);
     let estimates: Vec<&str> = device.lines().filter(|l| l.starts_with("frame ")).collect();
     assert_eq!(estimates.len(), frames, "{device}");
@@ -57,14 +63,26 @@ fn matches_the_host(elf: &Path, stem: &str) {
     assert_eq!(device.lines().filter(|l| l.starts_with("ticks ")).count(), frames);
 }
 
-/// One test: one build for both scenes.
+/// One test: one build per walk for both scenes (the builds share a
+/// target directory, so they run one after the other).
 #[test]
 fn firmware_on_qemu_matches_the_host_bit_for_bit() {
-    let elf = build();
+    let elf = build("panic-never");
     // Without a blob in its region the firmware says so and fails.
     let empty = firmware::qemu_output(&elf, None);
     assert!(!empty.status.success() && String::from_utf8_lossy(&empty.stdout).contains("bad sequence blob"), "{empty:?}");
     // A stationary camera, then the camera on the ECM with its reading noise.
-    matches_the_host(&elf, "psm_stationary_seed1");
-    matches_the_host(&elf, "psm_eye_in_hand_seed1");
+    matches_the_host(&elf, "psm_stationary_seed1", false);
+    matches_the_host(&elf, "psm_eye_in_hand_seed1", false);
+    // The default firmware refuses a blob that asks for the guided walk.
+    let seq = sequence("psm_stationary_seed1");
+    let guided = lumped_tools::blob::encode_guided(&seq, Mode::LumpedJoints, 64, 11, 3).unwrap();
+    let path = std::env::temp_dir().join(format!("lumped-firmware-refused-{}.bin", std::process::id()));
+    std::fs::write(&path, &guided).unwrap();
+    let refused = firmware::qemu_output(&elf, Some(&path));
+    assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stdout).contains("rejected"), "{refused:?}");
+    // Feature `guide`: the guided walk on the device, panic-free and bit-exact.
+    let elf = build("panic-never,guide");
+    matches_the_host(&elf, "psm_stationary_seed1", true);
+    matches_the_host(&elf, "psm_eye_in_hand_seed1", true);
 }

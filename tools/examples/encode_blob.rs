@@ -1,7 +1,9 @@
 //! Writes a sequence blob for the firmware (`lumped::blob`):
 //! `cargo run -p lumped-tools --example encode_blob -- SEQUENCE.jsonl OUT.bin [MODE] [PARTICLES] [SEED] [FRAMES]`
-//! with MODE lumped, lumped-joints or all-unknowns. An OUT ending in `.h` gets
-//! the same inputs as C initialisers for the C firmware (`firmware/c`).
+//! `[guided]` with MODE lumped, lumped-joints or all-unknowns. An OUT ending
+//! in `.h` gets the same inputs as C initialisers for the C firmware
+//! (`firmware/c`). `guided` keeps the header's guided walk (for a firmware
+//! built with feature `guide`); without it the blob carries the plain walk.
 
 use lumped::Mode;
 use lumped_tools::format::Sequence;
@@ -9,7 +11,7 @@ use lumped_tools::format::Sequence;
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     if a.len() < 3 {
-        eprintln!("usage: encode_blob SEQUENCE.jsonl OUT.bin [MODE] [PARTICLES] [SEED] [FRAMES]");
+        eprintln!("usage: encode_blob SEQUENCE.jsonl OUT.bin [MODE] [PARTICLES] [SEED] [FRAMES] [guided]");
         std::process::exit(2);
     }
     let seq = Sequence::load(std::path::Path::new(&a[1])).unwrap_or_else(|e| panic!("{}: {e}", a[1]));
@@ -21,6 +23,8 @@ fn main() {
     let (particles, seed, frames) = (num(4, 64) as u16, num(5, 1), num(6, 10) as usize);
     let bytes = if a[2].ends_with(".h") {
         lumped_tools::blob::c_source(&seq, mode, particles, seed, frames).unwrap().into_bytes()
+    } else if a.get(7).map(String::as_str) == Some("guided") {
+        lumped_tools::blob::encode_guided(&seq, mode, particles, seed, frames).unwrap()
     } else {
         lumped_tools::blob::encode(&seq, mode, particles, seed, frames).unwrap()
     };

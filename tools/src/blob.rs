@@ -21,12 +21,19 @@ pub fn encode(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usi
     encode_in::<f32>(seq, mode, particles, seed, frames)
 }
 
+/// As [`encode`], with the header's walk: guided where it asks for the
+/// guided walk (the host default), for a firmware built with feature
+/// `guide` (`firmware/device`; the default firmware refuses such a blob).
+pub fn encode_guided(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize) -> Result<Vec<u8>, FormatError> {
+    encode_walk::<f32>(seq, mode, particles, seed, frames, true)
+}
+
 /// The sequence's settings as the firmware runs them: the header's, with
-/// the plain walk (a `no_std` build has no guided walk, see
-/// `lumped::Config::guided_walk`).
-fn firmware_config<T: Real>(seq: &Sequence, mode: Mode) -> Result<lumped::Config<T>, FormatError> {
+/// the plain walk unless `guided` (a `no_std` build without feature
+/// `guide` has no guided walk, see `lumped::Config::guided_walk`).
+fn firmware_config<T: Real>(seq: &Sequence, mode: Mode, guided: bool) -> Result<lumped::Config<T>, FormatError> {
     let mut config = seq.config::<T>(mode)?;
-    config.guided_walk = false;
+    config.guided_walk &= guided;
     Ok(config)
 }
 
@@ -34,8 +41,13 @@ fn firmware_config<T: Real>(seq: &Sequence, mode: Mode) -> Result<lumped::Config
 /// (an `f64` blob decodes to the sequence's own `f64` values), written by
 /// `lumped::blob::encode`.
 pub fn encode_in<T: Real>(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize) -> Result<Vec<u8>, FormatError> {
+    encode_walk::<T>(seq, mode, particles, seed, frames, false)
+}
+
+/// [`encode_in`], with the header's guided walk kept if `guided`.
+fn encode_walk<T: Real>(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize, guided: bool) -> Result<Vec<u8>, FormatError> {
     let scene = seq.scene::<T>()?;
-    let config = firmware_config::<T>(seq, mode)?;
+    let config = firmware_config::<T>(seq, mode, guided)?;
     let cameras = seq.header.cameras.len();
     let n = frames.min(seq.frames.len());
     let mut owned = Vec::with_capacity(n);
@@ -86,7 +98,7 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
     // The same run as the blob's: refuse what `encode` refuses (it is
     // cheap, so it is simply run).
     encode(seq, mode, particles, seed, frames)?;
-    let config = firmware_config::<f64>(seq, mode)?;
+    let config = firmware_config::<f64>(seq, mode, false)?;
     let robot = h.robot.chain::<f64>(1, "robot")?;
     let n = frames.min(seq.frames.len());
     let mut s = String::new();

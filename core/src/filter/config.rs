@@ -206,10 +206,10 @@ pub struct Config<T> {
     /// proposal linearised at the frame's paired features, with exact
     /// importance weights (see `filter::guide`); false is the paper's
     /// bootstrap proposal, the motion model itself. On by default where
-    /// the build has `std`; a `no_std` build (the firmware: its link
-    /// proves it panic-free and its stack is budgeted) does not compile
-    /// the guide, defaults to false and refuses true
-    /// (`ConfigError::Invalid("guided_walk")`).
+    /// the build has feature `guide` (which `std` implies); a build
+    /// without it (the default firmware, whose stack is budgeted: the
+    /// pilot needs 13 KiB more) does not compile the guide, defaults to
+    /// false and refuses true (`ConfigError::Invalid("guided_walk")`).
     pub guided_walk: bool,
     /// Threads one step spreads its particles over, 1 to [`MAX_THREADS`]
     /// (default 1, so a real-time caller is never surprised). Needs the
@@ -402,7 +402,7 @@ impl<T: Real> Config<T> {
             init_tries: 8,
             step_tries: 1,
             noise_search: 64,
-            guided_walk: cfg!(feature = "std"),
+            guided_walk: cfg!(feature = "guide"),
             threads: 1,
             // 15 rad/s and 1.5 m/s at 30 frames/s: beyond the da Vinci's
             // joint speeds (the sample sequences move at most 0.08 rad and
@@ -444,7 +444,7 @@ impl<T: Real> Config<T> {
         check((1..=MAX_TRIES).contains(&self.init_tries), "init_tries")?;
         check((1..=MAX_TRIES).contains(&self.step_tries), "step_tries")?;
         check(self.noise_search <= MAX_NOISE_SEARCH, "noise_search")?;
-        check(cfg!(feature = "std") || !self.guided_walk, "guided_walk")?;
+        check(cfg!(feature = "guide") || !self.guided_walk, "guided_walk")?;
         check((1..=MAX_THREADS).contains(&self.threads), "threads")?;
         // Infinite turns the check off; NaN and <= 0 are mistakes.
         check(self.reading_jump.iter().all(|x| *x > T::zero()), "reading_jump")?;

@@ -194,7 +194,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         // which the frame's noise hides and the pilot integrates out below.
         // (Every index below is kept under GUIDE_DIM where the compiler
         // sees it: the firmware links only without panic paths.)
-        let mut hv: heapless::Vec<T, GUIDE_DIM> = q.iter().map(|v| v.sqrt() * T::of(PILOT_STEP)).collect();
+        let mut hv: heapless::Vec<T, GUIDE_DIM> = crate::bounded::collect(q.iter().map(|v| v.sqrt() * T::of(PILOT_STEP)));
         let noise_sd = self.config.camera_joint_noise_std.get(..self.layout.noise_count).unwrap_or(&[]);
         if noise_sd.iter().any(|sd| !(*sd > T::zero())) {
             return None;
@@ -307,10 +307,11 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         }
         // root = L^-T: column j solves L^T x = e_j.
         let mut root = [[T::zero(); GUIDE_DIM]; GUIDE_DIM];
-        for j in 0..joint {
-            for i in (0..=j).rev() {
+        // (Exclusive ranges: with `..=j` the compiler lost the bound.)
+        for j in 0..joint.min(GUIDE_DIM) {
+            for i in (0..j + 1).rev() {
                 let mut s = if i == j { T::one() } else { T::zero() };
-                for k in i + 1..=j {
+                for k in i + 1..j + 1 {
                     s -= low[k][i] * root[k][j];
                 }
                 root[i][j] = s / low[i][i];
@@ -376,7 +377,16 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             }
         });
         // Greedy one-to-one over the points' candidates, cheapest first.
-        cands.sort_unstable_by(|a, b| a.0.partial_cmp(&b.0).unwrap_or(core::cmp::Ordering::Equal));
+        // Insertion sort (stable; a handful of entries, and no panic path
+        // for the firmware's link, unlike the slice sorts).
+        let sorted = cands.as_mut_slice();
+        for j in 1..sorted.len() {
+            let mut i = j;
+            while i > 0 && sorted[i].0 < sorted[i - 1].0 {
+                sorted.swap(i, i - 1);
+                i -= 1;
+            }
+        }
         for (k, &(_, camera, i, n)) in cands.iter().enumerate() {
             let taken = cands.iter().take(k).any(|&(_, c2, i2, n2)| c2 == camera && (i2 == i || n2 == n));
             if taken {

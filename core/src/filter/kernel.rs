@@ -317,7 +317,7 @@ fn rig_from_lumped<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K
 }
 
 /// Which list a pixel of [`pixels_in`] belongs to.
-#[cfg(feature = "std")]
+#[cfg(feature = "guide")]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum PixelOf {
     /// Model point `i`.
@@ -330,7 +330,7 @@ pub(super) enum PixelOf {
 /// model points, per camera, handed to `out(camera, which, u, v, in_front)`:
 /// what [`evaluate_in`] compares with the detections, for a caller that
 /// needs the pixels themselves (the guided walk's pilot, `guide`).
-#[cfg(feature = "std")]
+#[cfg(feature = "guide")]
 pub(super) fn pixels_in<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
     d: &FrameData<T>,

@@ -22,7 +22,8 @@
 //!   frames far sharper than the prediction (`max_stages`), and the white
 //!   noise of camera-arm readings (`camera_joint_noise_std`, see [`motion`]).
 //! - A frame's walk is drawn from the guided walk (`guided_walk`, see
-//!   `guide`; builds with `std`, where it is the default): a Gaussian
+//!   `guide`; feature `guide`, which `std` implies, and the default
+//!   there): a Gaussian
 //!   proposal linearised at the frame's paired features, with exact
 //!   importance weights, so the target is the same posterior and fewer
 //!   update stages are needed.
@@ -39,10 +40,10 @@ mod correction;
 mod estimate;
 pub mod fit;
 mod frame;
-// The guided walk is a hosted feature: `no_std` builds (the firmware, whose
-// link proves there is no panic path and whose stack is budgeted) refuse
-// `Config::guided_walk` and do not compile it.
-#[cfg(feature = "std")]
+// The guided walk: feature `guide` (on with `std`). A `no_std` build
+// without it (the default firmware, whose stack is budgeted: the pilot
+// costs 13 KiB of it) refuses `Config::guided_walk` and does not compile it.
+#[cfg(feature = "guide")]
 mod guide;
 mod kernel;
 pub mod lanes;
@@ -84,7 +85,7 @@ use lanes::{Block, Rigid};
 use layout::{part, Layout};
 use nalgebra::Vector3;
 use rand_core::Rng;
-#[cfg(feature = "std")]
+#[cfg(feature = "guide")]
 use motion::NoiseProposal;
 use update::{Job, Proposal};
 
@@ -476,7 +477,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let live = self.live();
         let m = Model { scene: &self.scene, config: &self.config, layout: self.layout };
         let parts = self.particles.parts();
-        let guided = cfg!(feature = "std") && tries == 1 && self.config.guided_walk;
+        let guided = cfg!(feature = "guide") && tries == 1 && self.config.guided_walk;
         // The particle with the highest weight (the first of equals): the
         // reference of the frame's noise fit and guided walk, where either
         // is used.
@@ -500,7 +501,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         // camera shake), at the noise fitted to the frame
         // (`motion::noise_proposal`), which is the noise's proposal when
         // there is no guide.
-        #[cfg(feature = "std")]
+        #[cfg(feature = "guide")]
         let guide = {
             let try_guide = |noise: &NoiseProposal<T>| match (reference, proposal) {
                 (Some(r), Proposal::Frame(scale)) if guided => m.guide(data, r, noise, &chart, scale, &data.moved),
@@ -513,7 +514,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             }
             guide
         };
-        #[cfg(not(feature = "std"))]
+        #[cfg(not(feature = "guide"))]
         if let Some(r) = reference.filter(|_| m.has_camera_noise()) {
             noise = m.noise_proposal(r, data, Stream::new(rng));
         }
@@ -524,8 +525,10 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             noise,
             chart,
             moved: data.moved,
-            #[cfg(feature = "std")]
-            guide,
+            #[cfg(feature = "guide")]
+            guide: guide.as_ref(),
+            #[cfg(not(feature = "guide"))]
+            guide: core::marker::PhantomData,
         };
         let threads = self.config.threads;
         update::weigh(&m, data, &job, threads, &mut parts.states[..live], &parts.log_w[..live], &mut parts.log_l[..live])

@@ -76,7 +76,7 @@ pub(super) struct NoiseProposal<T> {
     std: [T; MAX_READINGS],
 }
 
-#[cfg(feature = "std")]
+#[cfg(feature = "guide")]
 impl<T> NoiseProposal<T> {
     /// The proposal's mean per camera-arm reading.
     pub(super) fn mean(&self) -> &[T] {

@@ -11,7 +11,7 @@ use super::frame::{FrameData, Model};
 use super::kernel::{evaluate_in, Features, Scores};
 use super::lanes::{fastest, splat, Block, Pass, Rigid, L, V};
 use crate::fastmath::LaneMath;
-#[cfg(feature = "std")]
+#[cfg(feature = "guide")]
 use super::guide::Guide;
 use super::motion::NoiseProposal;
 use super::storage::Particle;
@@ -36,7 +36,7 @@ pub(super) enum Proposal<T> {
 
 /// One weighing pass: what every block needs besides its particles.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Job<T> {
+pub(super) struct Job<'g, T> {
     pub proposal: Proposal<T>,
     /// Candidates per particle slot (>= 1).
     pub tries: usize,
@@ -49,17 +49,21 @@ pub(super) struct Job<T> {
     pub moved: [T; MAX_READINGS],
     /// The frame's guided walk (`guide`), for `Proposal::Frame`; `None`
     /// for the plain walk (hosted builds only).
-    #[cfg(feature = "std")]
-    pub guide: Option<Guide<T>>,
+    /// (A reference: the guide holds three 16 x 16 matrices, which a
+    /// `no_std` build's budgeted stack should hold once.)
+    #[cfg(feature = "guide")]
+    pub guide: Option<&'g Guide<T>>,
+    #[cfg(not(feature = "guide"))]
+    pub guide: core::marker::PhantomData<&'g ()>,
 }
 
-impl<T> Job<T> {
+impl<T> Job<'_, T> {
     /// Whether the frame's walk is guided (`guide`), which then draws the
     /// camera-reading noise too.
     fn guided(&self) -> bool {
-        #[cfg(feature = "std")]
+        #[cfg(feature = "guide")]
         return self.guide.is_some();
-        #[cfg(not(feature = "std"))]
+        #[cfg(not(feature = "guide"))]
         false
     }
 }
@@ -106,7 +110,7 @@ fn log_add_exp<T: Real>(a: V<T>, b: V<T>) -> V<T> {
 fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
     d: &FrameData<T>,
-    job: &Job<T>,
+    job: &Job<'_, T>,
     first: usize,
     states: &mut [Particle<T, S>],
     log_w: &[T],
@@ -197,9 +201,9 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
 /// A frame's walk step of the block: guided when the job has a guide
 /// (`guide`), else the plain walk. Returns its log proposal ratio.
 #[inline(always)]
-fn walk<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, job: &Job<T>, scale: T, st: Stream, index: usize, b: &mut Block<T, S>) -> V<T> {
-    #[cfg(feature = "std")]
-    if let Some(g) = &job.guide {
+fn walk<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, job: &Job<'_, T>, scale: T, st: Stream, index: usize, b: &mut Block<T, S>) -> V<T> {
+    #[cfg(feature = "guide")]
+    if let Some(g) = job.guide {
         return m.draw_guided(g, &job.chart, st, index, b);
     }
     m.draw_walk(&job.chart, scale, Some(&job.moved), st, index, b);
@@ -215,7 +219,7 @@ fn walk<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, job: &Jo
 #[inline(always)]
 fn first_candidate<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
-    job: &Job<T>,
+    job: &Job<'_, T>,
     noise: bool,
     index: usize,
     b: &mut Block<T, S>,
@@ -262,7 +266,7 @@ fn record<T: Real>(best: &mut Option<Best<T>>, first: usize, at: usize, len: usi
 struct WeighRange<'a, 'm, T: Real, K, const S: usize> {
     m: &'a Model<'m, T, K>,
     d: &'a FrameData<T>,
-    job: &'a Job<T>,
+    job: &'a Job<'a, T>,
     first: usize,
     states: &'a mut [Particle<T, S>],
     log_w: &'a [T],
@@ -283,7 +287,7 @@ impl<T: Real, K: Kinematics<T>, const S: usize> Pass for WeighRange<'_, '_, T, K
 fn weigh_range_fastest<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
     d: &FrameData<T>,
-    job: &Job<T>,
+    job: &Job<'_, T>,
     first: usize,
     states: &mut [Particle<T, S>],
     log_w: &[T],
@@ -302,7 +306,7 @@ const MIN_PER_THREAD: usize = 256;
 pub(super) fn weigh<T: Real, K: Kinematics<T> + Sync, const S: usize>(
     m: &Model<'_, T, K>,
     d: &FrameData<T>,
-    job: &Job<T>,
+    job: &Job<'_, T>,
     threads: usize,
     states: &mut [Particle<T, S>],
     log_w: &[T],
