@@ -44,6 +44,7 @@ use super::frame::{FrameData, Model};
 use super::kernel::{pixels_in, DetectorTerms, Features, PixelOf};
 use super::lanes::{quat_mul, quat_rotate, splat, Block, Rigid, L, V};
 use super::motion::{normal_pairs, NoiseProposal};
+use super::observation::insertion_sort;
 use super::storage::Particle;
 use crate::fastmath::LaneMath;
 use crate::filter::KeypointCombination;
@@ -377,16 +378,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             }
         });
         // Greedy one-to-one over the points' candidates, cheapest first.
-        // Insertion sort (stable; a handful of entries, and no panic path
-        // for the firmware's link, unlike the slice sorts).
-        let sorted = cands.as_mut_slice();
-        for j in 1..sorted.len() {
-            let mut i = j;
-            while i > 0 && sorted[i].0 < sorted[i - 1].0 {
-                sorted.swap(i, i - 1);
-                i -= 1;
-            }
-        }
+        insertion_sort(cands.as_mut_slice(), |a, b| a.0 < b.0);
         for (k, &(_, camera, i, n)) in cands.iter().enumerate() {
             let taken = cands.iter().take(k).any(|&(_, c2, i2, n2)| c2 == camera && (i2 == i || n2 == n));
             if taken {

@@ -65,15 +65,7 @@ pub(super) type Gated<T> = heapless::Vec<(T, u8, u8), GATED>;
 pub(super) fn greedy_gated<T: Real>(gated: &mut Gated<T>, mut on_pair: impl FnMut(T)) -> usize {
     let (mut det_taken, mut mod_taken) = (0u64, 0u64);
     let mut count = 0;
-    // Insertion sort: a handful of entries, no allocation, stable.
-    let g = gated.as_mut_slice();
-    for j in 1..g.len() {
-        let mut i = j;
-        while i > 0 && g[i].0 < g[i - 1].0 {
-            g.swap(i, i - 1);
-            i -= 1;
-        }
-    }
+    insertion_sort(gated.as_mut_slice(), |a, b| a.0 < b.0);
     for &(c, k, i) in gated.iter() {
         if det_taken & (1 << k) != 0 || mod_taken & (1 << i) != 0 {
             continue;
@@ -84,6 +76,18 @@ pub(super) fn greedy_gated<T: Real>(gated: &mut Gated<T>, mut on_pair: impl FnMu
         on_pair(c);
     }
     count
+}
+
+/// Sorts a handful of entries by `less`, stably, in place: no allocation
+/// and, unlike the slice sorts, no panic path (the firmware's link checks).
+pub(super) fn insertion_sort<E>(g: &mut [E], less: impl Fn(&E, &E) -> bool) {
+    for j in 1..g.len() {
+        let mut i = j;
+        while i > 0 && less(&g[i], &g[i - 1]) {
+            g.swap(i, i - 1);
+            i -= 1;
+        }
+    }
 }
 
 /// [`greedy`] when more than [`GATED`] pairs pass the gate: scans all
