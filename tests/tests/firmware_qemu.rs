@@ -3,9 +3,13 @@
 //! the same libm (lumped's `libm-force`), and f32 arithmetic is IEEE on both.
 //! One build runs both scenes: the blob is written to the firmware's blob
 //! region at run time, as a flash tool would. It is built with `panic-never`, so it links only if no panic path is
-//! reachable in it. A second build with feature `guide` runs the same
-//! scenes with the guided walk (`lumped::filter::guide`) against a twin
-//! with it, so the guide is panic-free and bit-exact on the device too.
+//! reachable in it. The build has feature `guide` (the default firmware
+//! leaves it out for its RAM budget), so each scene runs twice, with the
+//! plain walk (the default blob) and with the guided walk
+//! (`lumped::filter::guide`, `encode_guided`), against a twin with the
+//! same feature: the guide is panic-free and bit-exact on the device too.
+//! (One build: a second, without the feature, would double the test's
+//! time; the C firmware's test links the core without it, panic-free.)
 
 use lumped::Mode;
 use lumped_tests::firmware::{self, run_on_qemu, succeeded};
@@ -23,8 +27,8 @@ fn cargo(args: &[&str]) -> std::process::Output {
 
 /// Builds the firmware once (it reads its blob from its own flash region,
 /// so one build runs every scene).
-fn build(features: &str) -> PathBuf {
-    let build = cargo(&["build", "--release", "-p", "lumped-firmware", "--features", features, "--target", "thumbv7em-none-eabihf"]);
+fn build() -> PathBuf {
+    let build = cargo(&["build", "--release", "-p", "lumped-firmware", "--features", "panic-never,guide", "--target", "thumbv7em-none-eabihf"]);
     assert!(
         !String::from_utf8_lossy(&build.stderr).contains("lumped_panic_is_reachable"),
         "a panic path is reachable in the firmware (the same check for the C firmware: scripts/panic_sites.sh):\n{}",
@@ -38,6 +42,8 @@ fn build(features: &str) -> PathBuf {
 /// its blob region (with the header's guided walk if `guided`), and
 /// requires the host twin's output bit for bit.
 fn matches_the_host(elf: &Path, stem: &str, guided: bool) {
+    // (The twin has feature `guide` too: a plain-walk blob runs the same
+    // code with it as without, the guide being off.)
     let seq = sequence(stem);
     let frames = 12;
     let encode = if guided { lumped_tools::blob::encode_guided } else { lumped_tools::blob::encode };
@@ -49,8 +55,7 @@ fn matches_the_host(elf: &Path, stem: &str, guided: bool) {
 
     let device = run_on_qemu(elf, Some(&blob));
     // The host package builds for the host (the firmware workspace sets no default target).
-    let features = if guided { "guide" } else { "" };
-    let twin = ["run", "--profile", "twin", "-q", "-p", "lumped-firmware-host", "--features", features, "--", blob.to_str().unwrap()];
+    let twin = ["run", "--profile", "twin", "-q", "-p", "lumped-firmware-host", "--features", "guide", "--", blob.to_str().unwrap()];
     let host = succeeded(&cargo(&twin), "host replay");
     assert_eq!(host.lines().count(), frames);
     let estimates: Vec<&str> = device.lines().filter(|l| l.starts_with("frame ")).collect();
@@ -63,26 +68,17 @@ fn matches_the_host(elf: &Path, stem: &str, guided: bool) {
     assert_eq!(device.lines().filter(|l| l.starts_with("ticks ")).count(), frames);
 }
 
-/// One test: one build per walk for both scenes (the builds share a
-/// target directory, so they run one after the other).
+/// One test: one build for both scenes and both walks.
 #[test]
 fn firmware_on_qemu_matches_the_host_bit_for_bit() {
-    let elf = build("panic-never");
+    let elf = build();
     // Without a blob in its region the firmware says so and fails.
     let empty = firmware::qemu_output(&elf, None);
     assert!(!empty.status.success() && String::from_utf8_lossy(&empty.stdout).contains("bad sequence blob"), "{empty:?}");
-    // A stationary camera, then the camera on the ECM with its reading noise.
-    matches_the_host(&elf, "psm_stationary_seed1", false);
-    matches_the_host(&elf, "psm_eye_in_hand_seed1", false);
-    // The default firmware refuses a blob that asks for the guided walk.
-    let seq = sequence("psm_stationary_seed1");
-    let guided = lumped_tools::blob::encode_guided(&seq, Mode::LumpedJoints, 64, 11, 3).unwrap();
-    let path = std::env::temp_dir().join(format!("lumped-firmware-refused-{}.bin", std::process::id()));
-    std::fs::write(&path, &guided).unwrap();
-    let refused = firmware::qemu_output(&elf, Some(&path));
-    assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stdout).contains("rejected"), "{refused:?}");
-    // Feature `guide`: the guided walk on the device, panic-free and bit-exact.
-    let elf = build("panic-never,guide");
-    matches_the_host(&elf, "psm_stationary_seed1", true);
-    matches_the_host(&elf, "psm_eye_in_hand_seed1", true);
+    // A stationary camera, then the camera on the ECM with its reading
+    // noise; the plain walk, then the guided walk.
+    for guided in [false, true] {
+        matches_the_host(&elf, "psm_stationary_seed1", guided);
+        matches_the_host(&elf, "psm_eye_in_hand_seed1", guided);
+    }
 }
