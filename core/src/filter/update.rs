@@ -48,9 +48,10 @@ pub(super) struct Job<'g, T> {
     /// the motion walk, see `motion`).
     pub moved: [T; MAX_READINGS],
     /// The frame's guided walk (`guide`), for `Proposal::Frame`; `None`
-    /// for the plain walk (hosted builds only).
-    /// (A reference: the guide holds three 16 x 16 matrices, which a
-    /// `no_std` build's budgeted stack should hold once.)
+    /// for the plain walk. Builds with feature `guide` only; without it
+    /// the lifetime is unused. (A reference, so the pass does not copy the
+    /// guide's three 16 x 16 matrices; on the device this saved 0.1 KB of
+    /// the peak stack, see docs/firmware.md.)
     #[cfg(feature = "guide")]
     pub guide: Option<&'g Guide<T>>,
     #[cfg(not(feature = "guide"))]
