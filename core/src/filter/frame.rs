@@ -5,7 +5,7 @@
 //! frame when no joint error moves them).
 
 use super::config::{per_reading, Config, PerReading, MAX_READINGS};
-use super::lanes::{Poses, Rigid};
+use super::lanes::Rigid;
 use super::layout::Layout;
 use super::types::{Frame, Scene, StepError, MAX_DETECTIONS, MAX_LENGTH};
 use crate::camera::{HoughLine, MAX_CAMERAS};
@@ -52,11 +52,6 @@ pub(super) struct ErrorChain<T: Real> {
     pub readings: PerReading<T>,
     /// Whether the kinematics has the own-z form.
     pub own_z: bool,
-    /// With the own-z form, `base J_first`: every lane's first step of the
-    /// chain before its error, the same for all of them, so it is made
-    /// once here (by the lanes' own arithmetic, [`Poses::then`], so the
-    /// same bits as per lane) instead of in every block.
-    pub base_then_first: Option<Rigid<T>>,
 }
 
 impl<T: Real> ErrorChain<T> {
@@ -71,9 +66,7 @@ impl<T: Real> ErrorChain<T> {
         for b in 0..robot.branch_count().min(2) {
             let _ = branches.push((Rigid::of(&robot.branch_transform(b, branch_readings)), robot.branch_error_gain(b)));
         }
-        let own_z = robot.errors_about_own_z();
-        let base_then_first = joints.first().filter(|_| own_z).map(|(j, _)| Poses::splat(&base).then(j).lane(0));
-        Self { base, first, joints, branches, readings: per_reading(readings), own_z, base_then_first }
+        Self { base, first, joints, branches, readings: per_reading(readings), own_z: robot.errors_about_own_z() }
     }
 }
 

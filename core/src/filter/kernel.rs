@@ -65,10 +65,7 @@ pub(super) fn run_chain<T: Real, K: Kinematics<T>>(
     for (j, (joint, kind)) in chain.joints.iter().enumerate() {
         let e = errors.get(j).unwrap_or(&zero);
         if chain.own_z {
-            f = match (j, &chain.base_then_first) {
-                (0, Some(first)) => Poses::splat(first),
-                _ => f.then(joint),
-            };
+            f = f.then(joint);
             match kind {
                 JointKind::Revolute => {
                     let (s, c) = e.sin_cos();
