@@ -109,33 +109,6 @@ pub(super) struct SharedFeatures<T> {
     pub keypoints: [[T; 3]; MAX_KEYPOINTS],
 }
 
-/// Each model feature's slot among the frames of the tool's [`ErrorChain`]
-/// ([`frame_slot`]; `u8::MAX` for a feature on no frame of it), worked out
-/// once per frame instead of for every frame of every block's chain.
-#[derive(Debug, Clone)]
-pub(super) struct FeatureSlots {
-    pub points: [u8; MAX_POINTS],
-    pub cylinders: [u8; MAX_CYLINDERS],
-    pub keypoints: [u8; MAX_KEYPOINTS],
-}
-
-impl FeatureSlots {
-    fn of<T: Real>(model: &crate::features::ToolModel<T>, n_b: usize, n: usize) -> Self {
-        let slot = |link: Link| frame_slot(link, n_b, n).and_then(|s| u8::try_from(s).ok()).unwrap_or(u8::MAX);
-        let mut out = FeatureSlots { points: [u8::MAX; MAX_POINTS], cylinders: [u8::MAX; MAX_CYLINDERS], keypoints: [u8::MAX; MAX_KEYPOINTS] };
-        for (o, p) in out.points.iter_mut().zip(model.points.iter()) {
-            *o = slot(p.link);
-        }
-        for (o, c) in out.cylinders.iter_mut().zip(model.cylinders.iter()) {
-            *o = slot(c.link);
-        }
-        for (o, k) in out.keypoints.iter_mut().zip(model.keypoints.iter()) {
-            *o = slot(k.link);
-        }
-        out
-    }
-}
-
 /// A checked frame and its per-frame constants.
 pub(super) struct FrameData<T: Real> {
     /// The calibrated camera (rig) from tool base at this frame's readings.
@@ -144,9 +117,8 @@ pub(super) struct FrameData<T: Real> {
     pub fk_nb: Pose<T>,
     /// Each camera from the rig.
     pub cameras: [Rigid<T>; MAX_CAMERAS],
-    /// The tool chain beyond n_b, when joint errors are tracked, and where
-    /// its frames carry the model's features.
-    pub tool_chain: Option<(ErrorChain<T>, FeatureSlots)>,
+    /// The tool chain beyond n_b, when joint errors are tracked.
+    pub tool_chain: Option<ErrorChain<T>>,
     /// Features when no particle moves them.
     pub shared: Option<SharedFeatures<T>>,
     /// The camera arm, when each particle has its own camera pose.
@@ -239,8 +211,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         if l.tool_count == 0 {
             d.shared = Some(self.shared_features(frame.joints, &fk_nb));
         } else {
-            let chain = ErrorChain::new(robot, Rigid::of(&fk_nb), l.n_b, frame.joints);
-            d.tool_chain = Some((chain, FeatureSlots::of(&scene.model, l.n_b, robot.joint_count())));
+            d.tool_chain = Some(ErrorChain::new(robot, Rigid::of(&fk_nb), l.n_b, frame.joints));
         }
         let model = &scene.model;
         let lists = d.points.iter_mut().zip(d.edges.iter_mut()).zip(d.keypoints.iter_mut());

@@ -15,13 +15,13 @@
 //! (libm's `atan2` was 7% of a step).
 
 use super::config::{FeatureCombination, KeypointCombination, MAX_READINGS};
-use super::frame::{ArmFrame, ErrorChain, FeatureSlots, FrameData, Model, SharedFeatures};
+use super::frame::{frame_slot, ArmFrame, ErrorChain, FrameData, Model, SharedFeatures};
 use super::lanes::{and, or, splat, Block, Constant, Mask, Points, Poses, Rigid, L, V};
 use crate::fastmath::LaneMath;
 use super::observation::{clipped_gaussian_sum, greedy_gated, greedy_scan, Gated, GATED};
 use crate::camera::{HoughLine, Intrinsics, MIN_DEPTH};
 use crate::features::{ToolModel, MAX_CYLINDERS, MAX_KEYPOINTS, MAX_POINTS};
-use crate::kinematics::{JointKind, Kinematics};
+use crate::kinematics::{JointKind, Kinematics, Link};
 use crate::Real;
 
 /// One block's observation results, per lane.
@@ -38,7 +38,7 @@ pub(super) struct Scores<T> {
 /// the chain's three places would stay a function of its own, compiled
 /// without the pass's AVX2 (see [`fastest`](super::lanes::fastest)).
 pub(super) trait Visit<T> {
-    /// Frame `slot` (in the order of [`frame_slot`](super::frame::frame_slot)) of every lane.
+    /// Frame `slot` (in the order of [`frame_slot`]) of every lane.
     fn visit(&mut self, slot: usize, frame: &Poses<T>);
 }
 
@@ -50,7 +50,7 @@ impl<T> Visit<T> for () {
 
 /// Runs a chain with per-lane errors `errors[j]` on joint `first + j` (the
 /// branch reading's error after the serial joints) and hands every frame
-/// to `visit` in the order of [`frame_slot`](super::frame::frame_slot). Returns the last serial
+/// to `visit` in the order of [`frame_slot`]. Returns the last serial
 /// frame.
 #[inline(always)]
 pub(super) fn run_chain<T: Real, K: Kinematics<T>>(
@@ -174,27 +174,29 @@ impl<T: Real> Features<T> {
 /// passes that frame.
 struct Attach<'a, T: Real> {
     model: &'a ToolModel<T>,
-    slots: &'a FeatureSlots,
     out: &'a mut Moved<T>,
+    n_b: usize,
+    n: usize,
 }
 
 impl<T: Real> Visit<T> for Attach<'_, T> {
     #[inline(always)]
     fn visit(&mut self, slot: usize, f: &Poses<T>) {
         let v = |x: &nalgebra::Vector3<T>| [x.x, x.y, x.z];
-        let on = |s: &u8| usize::from(*s) == slot;
-        for ((o, p), s) in self.out.points.iter_mut().zip(self.model.points.iter()).zip(&self.slots.points) {
-            if on(s) {
+        let (n_b, n) = (self.n_b, self.n);
+        let on = |link: Link| frame_slot(link, n_b, n) == Some(slot);
+        for (o, p) in self.out.points.iter_mut().zip(self.model.points.iter()) {
+            if on(p.link) {
                 *o = f.apply(&v(&p.position));
             }
         }
-        for ((o, c), s) in self.out.cylinders.iter_mut().zip(self.model.cylinders.iter()).zip(&self.slots.cylinders) {
-            if on(s) {
+        for (o, c) in self.out.cylinders.iter_mut().zip(self.model.cylinders.iter()) {
+            if on(c.link) {
                 *o = (f.apply(&v(&c.point)), f.rotate(&v(&c.direction)));
             }
         }
-        for ((o, k), s) in self.out.keypoints.iter_mut().zip(self.model.keypoints.iter()).zip(&self.slots.keypoints) {
-            if on(s) {
+        for (o, k) in self.out.keypoints.iter_mut().zip(self.model.keypoints.iter()) {
+            if on(k.link) {
                 *o = f.apply(&v(&k.position));
             }
         }
@@ -203,9 +205,10 @@ impl<T: Real> Visit<T> for Attach<'_, T> {
 
 #[inline(always)]
 fn features<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>, out: &mut Moved<T>) {
-    let Some((chain, slots)) = &d.tool_chain else { return };
-    let mut attach = Attach { model: &m.scene.model, slots, out };
-    run_chain(chain, &m.scene.robot, m.layout.tool(&b.e), &mut attach);
+    let Some(chain) = &d.tool_chain else { return };
+    let robot = &m.scene.robot;
+    let mut attach = Attach { model: &m.scene.model, out, n_b: m.layout.n_b, n: robot.joint_count() };
+    run_chain(chain, robot, m.layout.tool(&b.e), &mut attach);
 }
 
 /// The model's features in the tool's base frame: the frame's, the same
