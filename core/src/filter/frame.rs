@@ -5,7 +5,7 @@
 //! frame when no joint error moves them).
 
 use super::config::{per_reading, Config, PerReading, MAX_READINGS};
-use super::lanes::Rigid;
+use super::lanes::{Poses, Rigid};
 use super::layout::Layout;
 use super::types::{Frame, Scene, StepError, MAX_DETECTIONS, MAX_LENGTH};
 use crate::camera::{HoughLine, MAX_CAMERAS};
@@ -44,7 +44,11 @@ pub(super) struct ErrorChain<T: Real> {
     pub base: Rigid<T>,
     /// The first joint with an error.
     pub first: usize,
-    /// `J_k` for joints `first..`.
+    /// `J_k` for joints `first..`; with the own-z form, entry 0 is `base
+    /// J_first` instead: every lane's first step before its error, the
+    /// same for all of them, so it is made once per frame here (by the
+    /// lanes' own arithmetic, `Poses::then`, so the same bits as per lane)
+    /// instead of in every block.
     pub joints: Vec<(Rigid<T>, JointKind), MAX_JOINTS>,
     /// `branch_transform(b, r~)` and the branch's error gain.
     pub branches: Vec<(Rigid<T>, Option<T>), 2>,
@@ -66,7 +70,11 @@ impl<T: Real> ErrorChain<T> {
         for b in 0..robot.branch_count().min(2) {
             let _ = branches.push((Rigid::of(&robot.branch_transform(b, branch_readings)), robot.branch_error_gain(b)));
         }
-        Self { base, first, joints, branches, readings: per_reading(readings), own_z: robot.errors_about_own_z() }
+        let own_z = robot.errors_about_own_z();
+        if let (true, Some((j, _))) = (own_z, joints.first_mut()) {
+            *j = Poses::splat(&base).then(j).lane(0);
+        }
+        Self { base, first, joints, branches, readings: per_reading(readings), own_z }
     }
 }
 

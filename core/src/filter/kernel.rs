@@ -65,7 +65,8 @@ pub(super) fn run_chain<T: Real, K: Kinematics<T>>(
     for (j, (joint, kind)) in chain.joints.iter().enumerate() {
         let e = errors.get(j).unwrap_or(&zero);
         if chain.own_z {
-            f = f.then(joint);
+            // Joint 0's entry already includes the base (`ErrorChain::joints`).
+            f = if j == 0 { Poses::splat(joint) } else { f.then(joint) };
             match kind {
                 JointKind::Revolute => {
                     let (s, c) = e.sin_cos();
@@ -316,6 +317,15 @@ fn rig_from_lumped<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K
     }
 }
 
+/// Whether the point association first bounds each model point's pixels
+/// over a block's lanes and skips the detections outside (by the gate's
+/// radius). Where the lanes are SIMD registers (x86, Arm64) the bounds and
+/// their scalar tests cost more than the vector costs they skip (4-6% of a
+/// host step's instructions); where each lane operation is its own scalar
+/// instruction (the Cortex-M build) they save more than they cost. The
+/// same pairs and bits either way.
+const PIXEL_BOXES: bool = !cfg!(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64"));
+
 /// Which list a pixel of [`pixels_in`] belongs to.
 #[cfg(feature = "guide")]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -427,8 +437,28 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
                 let (du, dv) = (splat(det[0]) - *u, splat(det[1]) - *v);
                 ((du * du + dv * dv) * gamma, *ok)
             };
+            // Without SIMD, each model point's pixels over the block's lanes,
+            // widened by the gate's radius: a detection outside cannot pair
+            // with it, and its cost is skipped (see [`PIXEL_BOXES`]).
+            let mut boxes: heapless::Vec<[T; 4], MAX_POINTS> = heapless::Vec::new();
+            if PIXEL_BOXES {
+                let radius = (c.point_max_cost / gamma).sqrt();
+                for (u, v, ok) in proj.iter() {
+                    let far = splat(T::of(1e30));
+                    let (lo_u, hi_u) = (V::select(*ok, *u, far), V::select(*ok, *u, -far));
+                    let (lo_v, hi_v) = (V::select(*ok, *v, far), V::select(*ok, *v, -far));
+                    let fold = |x: V<T>, f: fn(T, T) -> T| x.0.iter().skip(1).fold(x.0[0], |a, b| f(a, *b));
+                    let min = |a: T, b: T| if b < a { b } else { a };
+                    let max = |a: T, b: T| if b > a { b } else { a };
+                    // At most MAX_POINTS entries, as `proj`.
+                    let _ = boxes.push([fold(lo_u, min) - radius, fold(hi_u, max) + radius, fold(lo_v, min) - radius, fold(hi_v, max) + radius]);
+                }
+            }
+            let reach = |det: &[T; 2], i: usize| {
+                !PIXEL_BOXES || boxes.get(i).is_some_and(|b| det[0] >= b[0] && det[0] <= b[1] && det[1] >= b[2] && det[1] <= b[3])
+            };
             let rule = Rule { gate: c.point_max_cost, combination: c.feature_combination };
-            associate(points, &proj, rule, cost, &mut s.log_likelihood, &mut s.points);
+            associate(points, &proj, rule, cost, reach, &mut s.log_likelihood, &mut s.points);
         }
         if use_edges {
             let n = n_cylinders;
@@ -449,7 +479,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
                 (flipped.min(same), *ok)
             };
             let rule = Rule { gate: c.edge_max_cost, combination: c.feature_combination };
-            associate(edges, &proj[..2 * n], rule, cost, &mut s.log_likelihood, &mut s.edges);
+            associate(edges, &proj[..2 * n], rule, cost, |_, _| true, &mut s.log_likelihood, &mut s.edges);
         }
         if !keypoints.is_empty() {
             // Each keypoint's squared pixel residual per lane, and where its
@@ -573,13 +603,15 @@ const MAX_PAIRS: usize = if MAX_POINTS > 2 * MAX_CYLINDERS { MAX_POINTS } else {
 /// feature in more than one pair under the gate. Greedy association then
 /// takes every gated pair, and the association and the sum run on all lanes
 /// at once. A lane with a conflict is redone exactly, on its own, by the
-/// greedy rule.
+/// greedy rule. `reach(detection, i)` may rule out pairs that no lane can
+/// have under the gate, before their costs are computed.
 #[inline(always)]
 fn associate<T: Real, D, P>(
     detections: &[D],
     projected: &[P],
     rule: Rule<T>,
     cost: impl Fn(&D, &P) -> (V<T>, Mask<T>),
+    reach: impl Fn(&D, usize) -> bool,
     log_likelihood: &mut V<T>,
     counts: &mut [u16; L],
 ) {
@@ -604,6 +636,9 @@ fn associate<T: Real, D, P>(
     }
     for ((k, det), dn) in detections.iter().enumerate().zip(per_det.iter_mut()) {
         for ((i, p), mn) in projected.iter().enumerate().zip(per_model.iter_mut()) {
+            if !reach(det, i) {
+                continue;
+            }
             let (c, ok) = cost(det, p);
             let hit = and(ok, c.le(gate_v));
             if hit.any() {

@@ -646,6 +646,12 @@ impl<T: Real> Poses<T> {
         out
     }
 
+    /// Lane `l` (the last lane beyond the end).
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> Rigid<T> {
+        Rigid { r: self.r.map(|x| x.at(l)), t: self.t.map(|x| x.at(l)) }
+    }
+
     /// Sets lane `l` to `a`.
     #[inline(always)]
     pub fn set_lane(&mut self, l: usize, a: &Rigid<T>) {
