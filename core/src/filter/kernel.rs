@@ -323,7 +323,8 @@ fn rig_from_lumped<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K
 /// their scalar tests cost more than the vector costs they skip (4-6% of a
 /// host step's instructions); where each lane operation is its own scalar
 /// instruction (the Cortex-M build) they save more than they cost. The
-/// same pairs and bits either way.
+/// boxes are padded so that a skipped pair is one no lane has under the
+/// gate, rounding included: the same pairs and bits either way.
 const PIXEL_BOXES: bool = !cfg!(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64"));
 
 /// Which list a pixel of [`pixels_in`] belongs to.
@@ -442,7 +443,13 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
             // with it, and its cost is skipped (see [`PIXEL_BOXES`]).
             let mut boxes: heapless::Vec<[T; 4], MAX_POINTS> = heapless::Vec::new();
             if PIXEL_BOXES {
-                let radius = (c.point_max_cost / gamma).sqrt();
+                // Padded beyond the radius by far more than the rounding of
+                // a cost or a box edge (0.01 px, and a millionth of the
+                // coordinate: f32 rounds at 1.2e-7 of it), so no pair under
+                // the gate is ever skipped: the firmware pairs and weighs
+                // exactly as its host twin, which has no boxes.
+                let radius = (c.point_max_cost / gamma).sqrt() + T::of(0.01);
+                let pad = |x: T| radius + x.abs() * T::of(1e-6);
                 for (u, v, ok) in proj.iter() {
                     let far = splat(T::of(1e30));
                     let (lo_u, hi_u) = (V::select(*ok, *u, far), V::select(*ok, *u, -far));
@@ -451,7 +458,8 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
                     let min = |a: T, b: T| if b < a { b } else { a };
                     let max = |a: T, b: T| if b > a { b } else { a };
                     // At most MAX_POINTS entries, as `proj`.
-                    let _ = boxes.push([fold(lo_u, min) - radius, fold(hi_u, max) + radius, fold(lo_v, min) - radius, fold(hi_v, max) + radius]);
+                    let (lo_u, hi_u, lo_v, hi_v) = (fold(lo_u, min), fold(hi_u, max), fold(lo_v, min), fold(hi_v, max));
+                    let _ = boxes.push([lo_u - pad(lo_u), hi_u + pad(hi_u), lo_v - pad(lo_v), hi_v + pad(hi_v)]);
                 }
             }
             let reach = |det: &[T; 2], i: usize| {
