@@ -126,6 +126,7 @@ pub mod features;
 pub mod filter;
 pub mod kinematics;
 pub mod lumped;
+pub mod multi;
 pub mod rng;
 pub mod fastmath;
 pub mod flops;

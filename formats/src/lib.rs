@@ -11,5 +11,6 @@
 
 pub mod dvrk;
 pub mod format;
+pub mod multi;
 mod json_line;
 mod reader;

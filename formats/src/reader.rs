@@ -26,7 +26,7 @@ pub struct SequenceReader<R> {
 
 /// The next non-blank line of `reader` (`None` at the end) with its number,
 /// at most [`MAX_LINE_BYTES`] long, as UTF-8 text.
-fn next_line<R: BufRead>(reader: &mut R, buf: &mut Vec<u8>, line: &mut usize) -> Result<Option<String>, FormatError> {
+pub(crate) fn next_line<R: BufRead>(reader: &mut R, buf: &mut Vec<u8>, line: &mut usize) -> Result<Option<String>, FormatError> {
     loop {
         buf.clear();
         let n = reader

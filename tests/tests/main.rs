@@ -19,6 +19,7 @@ mod motion_walk;
 mod properties;
 mod reproduction;
 mod robustness;
+mod several_tools;
 mod simulator;
 mod threads_and_storage;
 mod time;

@@ -3,12 +3,13 @@
 //! blob, and the `lumped` command-line program. The file formats are
 //! `lumped-formats`, re-exported here as `format` and `dvrk`.
 
-pub use lumped_formats::{dvrk, format};
+pub use lumped_formats::{dvrk, format, multi};
 
 pub mod bench;
 pub mod blob;
 pub mod evaluate;
 pub mod plot;
+pub mod multi_replay;
 pub mod replay;
 pub mod reproduce;
 pub mod sim;

@@ -73,6 +73,22 @@ fn scenario(s: &str) -> Result<Scenario, String> {
     Scenario::parse(s).ok_or(format!("unknown scenario (one of {})", names.join(", ")))
 }
 
+/// What `lumped simulate` writes: one of the paper's scenarios, or the
+/// two-PSM scene (version 2).
+#[derive(Clone, Copy)]
+enum SimScene {
+    Single(Scenario),
+    TwoPsm { eye_in_hand: bool },
+}
+
+fn sim_scene(s: &str) -> Result<SimScene, String> {
+    match s {
+        "two-psm" => Ok(SimScene::TwoPsm { eye_in_hand: false }),
+        "two-psm-eye-in-hand" => Ok(SimScene::TwoPsm { eye_in_hand: true }),
+        s => scenario(s).map(SimScene::Single).map_err(|e| e.replace(")", ", two-psm, two-psm-eye-in-hand)")),
+    }
+}
+
 fn threads(s: &str) -> Result<usize, String> {
     let max = lumped::filter::MAX_THREADS;
     s.parse().ok().filter(|t| (1..=max).contains(t)).ok_or(format!("a whole number from 1 to {max}"))
@@ -130,6 +146,11 @@ struct ReplayArgs {
     /// With --dvrk-arm: the share folder (default: the configuration's folder's parent).
     #[arg(long, requires = "dvrk_arm")]
     dvrk_share: Option<PathBuf>,
+    /// Version 2 sequences (several tools): give every unlabelled detection
+    /// to every tool's filter instead of routing them by the tools'
+    /// estimates (each tool tracked as if alone).
+    #[arg(long)]
+    no_route: bool,
 }
 
 #[derive(Args)]
@@ -155,9 +176,10 @@ struct EvaluateArgs {
 
 #[derive(Args)]
 struct SimulateArgs {
-    /// The scene (stationary, eye-in-hand, baxter, baxter-paper-sum).
-    #[arg(long, default_value = "stationary", value_parser = scenario)]
-    scenario: Scenario,
+    /// The scene (stationary, eye-in-hand, baxter, baxter-paper-sum; two-psm and
+    /// two-psm-eye-in-hand write version 2 sequences with two tools).
+    #[arg(long, default_value = "stationary", value_parser = sim_scene)]
+    scenario: SimScene,
     /// Trial seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -256,6 +278,9 @@ fn progress_bar(quiet: bool, total: usize, unit: &str) -> ProgressBar {
 fn cmd_replay(a: ReplayArgs, quiet: bool) -> Result<(), String> {
     let path = a.sequence.display().to_string();
     let opts = Options { mode: a.mode.into(), particles: a.particles, seed: a.seed, single_precision: a.single_precision, threads: a.threads };
+    if lumped_tools::multi::version_of(&a.sequence).map_err(|e| format!("{path}: {e}"))? == 2 {
+        return cmd_replay_multi(&a, opts, quiet);
+    }
     let robot = match &a.dvrk_arm {
         None => None,
         Some(arm) => Some(load_dvrk(arm, a.dvrk_share.clone(), a.dvrk_tool.as_deref(), quiet)?.chain),
@@ -289,6 +314,36 @@ fn cmd_replay(a: ReplayArgs, quiet: bool) -> Result<(), String> {
     }).and_then(|()| w.flush())
     {
         // A reader that stops early (`| head`) is not an error.
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.to_string()),
+        _ => Ok(()),
+    }
+}
+
+/// `lumped replay` of a version 2 sequence: one line per frame with every
+/// tool's estimate.
+fn cmd_replay_multi(a: &ReplayArgs, opts: Options, quiet: bool) -> Result<(), String> {
+    use lumped_tools::multi_replay::{replay_multi, Routing};
+    let path = a.sequence.display().to_string();
+    if a.dvrk_arm.is_some() {
+        return Err(format!("{path}: --dvrk-arm takes a version 1 sequence (one tool)"));
+    }
+    let seq = lumped_tools::multi::MultiSequence::load(&a.sequence).map_err(|e| format!("{path}: {e}"))?;
+    let routing = if a.no_route { Routing::Everything } else { Routing::ByEstimates };
+    let out = replay_multi(&seq, opts, routing).map_err(|e| format!("{path}: {e}"))?;
+    let stdout = std::io::stdout();
+    let mut w = std::io::BufWriter::new(stdout.lock());
+    let mut write = || -> std::io::Result<()> {
+        for (i, (line, results)) in out.lines.iter().zip(&out.results).enumerate() {
+            for (k, r) in results.iter().enumerate() {
+                if let (Some(e), false) = (&r.refused, quiet) {
+                    eprintln!("{path}: line {}: tool {k}: frame refused: {e}; estimate carried over", i + 2);
+                }
+            }
+            writeln!(w, "{}", serde_json::to_string(line).map_err(std::io::Error::other)?)?;
+        }
+        w.flush()
+    };
+    match write() {
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.to_string()),
         _ => Ok(()),
     }
@@ -360,7 +415,18 @@ fn cmd_simulate(a: SimulateArgs) -> Result<(), String> {
         None => Box::new(std::io::stdout().lock()),
     };
     let mut sink = lumped_tools::sim::JsonLines(std::io::BufWriter::new(out));
-    match a.scenario.simulate_to(a.seed, a.steps, &mut sink).and_then(|()| sink.0.flush()) {
+    let written = match a.scenario {
+        SimScene::Single(s) => s.simulate_to(a.seed, a.steps, &mut sink),
+        SimScene::TwoPsm { eye_in_hand } => {
+            // Held in memory: at most MAX_STEPS frames.
+            if a.steps > lumped_tools::sim::MAX_STEPS {
+                return Err(format!("the two-PSM scene writes at most {} frames", lumped_tools::sim::MAX_STEPS));
+            }
+            let seq = lumped_tools::sim::two_psm::simulate(&lumped_tools::sim::dvrk::Params::paper(), eye_in_hand, a.seed, a.steps);
+            sink.0.write_all(seq.to_jsonl().as_bytes())
+        }
+    };
+    match written.and_then(|()| sink.0.flush()) {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         r => r.map_err(place),
     }

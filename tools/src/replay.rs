@@ -181,26 +181,55 @@ fn run<T: Real + Default>(
     n: usize,
     sink: &mut dyn FnMut(FrameResult) -> std::io::Result<()>,
 ) -> Result<(), ReplayError> {
-    let mut scene = seq.scene::<T>()?;
-    let mut scene64 = seq.scene::<f64>()?;
-    if let Some(r) = robot {
-        scene.robot = r.cast();
-        scene64.robot = r.clone();
-    }
-    let mut config = seq.config::<T>(opts.mode)?;
-    config.threads = opts.threads;
-    let cameras = seq.header.cameras.len();
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(opts.seed);
-    let mut tracker =
-        HeapTracker::<T, DhChain<T>, HOST_STATE>::on_heap(scene, config, n, &mut rng).map_err(ReplayError::Setup)?;
-    // Equal weights before the first frame.
-    let mut ess = n as f64;
+    let mut tool = ToolRun::<T>::new(seq, robot, opts, n, opts.seed)?;
     for (i, f) in frames.enumerate() {
-        let f = &f?;
+        sink(tool.step(i, &f?)).map_err(ReplayError::Output)?;
+    }
+    Ok(())
+}
+
+/// One tracker of a replay, with what its estimate lines need: the
+/// single-tool replay runs one, a version 2 replay (`multi_replay`) one per
+/// tool.
+pub(crate) struct ToolRun<T: Real> {
+    /// The tracker.
+    pub tracker: HeapTracker<T, DhChain<T>, HOST_STATE>,
+    /// Its random source (seeded for this tool).
+    rng: Xoshiro256PlusPlus,
+    /// The scene in f64, for calibration-only poses.
+    scene64: lumped::Scene<f64, DhChain<f64>>,
+    /// Cameras of the rig.
+    cameras: usize,
+    /// The last effective sample size (equal weights before the first frame).
+    ess: f64,
+}
+
+impl<T: Real + Default> ToolRun<T> {
+    /// The tracker of `seq`'s header (with `robot`'s kinematics if given),
+    /// `n` particles, initialised from `seed`.
+    pub fn new(seq: &Sequence, robot: Option<&DhChain<f64>>, opts: Options, n: usize, seed: u64) -> Result<Self, ReplayError> {
+        let mut scene = seq.scene::<T>()?;
+        let mut scene64 = seq.scene::<f64>()?;
+        if let Some(r) = robot {
+            scene.robot = r.cast();
+            scene64.robot = r.clone();
+        }
+        let mut config = seq.config::<T>(opts.mode)?;
+        config.threads = opts.threads;
+        let cameras = seq.header.cameras.len();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let tracker = HeapTracker::<T, DhChain<T>, HOST_STATE>::on_heap(scene, config, n, &mut rng).map_err(ReplayError::Setup)?;
+        Ok(Self { tracker, rng, scene64, cameras, ess: n as f64 })
+    }
+
+    /// Steps frame `f` (index `i`) and makes its estimate line.
+    pub fn step(&mut self, i: usize, f: &FrameDesc) -> FrameResult {
+        let tracker = &mut self.tracker;
         // A list past the tracker's capacity is refused as a step refuses it.
-        let input = f.owned::<T>(cameras);
+        let input = f.owned::<T>(self.cameras);
         let start = Instant::now();
-        let result = input.and_then(|input| input.with(|frame| tracker.step(frame, &mut rng)));
+        let rng = &mut self.rng;
+        let result = input.and_then(|input| input.with(|frame| tracker.step(frame, rng)));
         let step_us = start.elapsed().as_secs_f64() * 1e6;
         let diag = match result {
             Ok(d) => Some(Diagnostics {
@@ -226,21 +255,20 @@ fn run<T: Real + Default>(
         // they are not finite either), reported lost.
         let pose = tracker.camera_from_end_effector().map(|p| rows_from_pose(&p).map(|r| r.map(to64)));
         let started = pose.is_some();
-        let rows = pose.unwrap_or_else(|| calibration_rows(&scene64, f));
+        let rows = pose.unwrap_or_else(|| calibration_rows(&self.scene64, f));
         if let Some(d) = &diag {
-            ess = d.effective_particles;
+            self.ess = d.effective_particles;
         }
         let estimate = EstimateLine {
             t: f.t,
             camera_from_end_effector: rows,
             lumped: est.lumped.map(to64),
             joint_errors: est.joint_errors().iter().map(|&x| to64(x)).collect(),
-            effective_particles: ess,
+            effective_particles: self.ess,
             step_us,
             updated: diag.is_some_and(|d| d.updated),
             lost: !started || tracker.is_lost(),
         };
-        sink(FrameResult { index: i, estimate, diagnostics: diag, refused: result.err() }).map_err(ReplayError::Output)?;
+        FrameResult { index: i, estimate, diagnostics: diag, refused: result.err() }
     }
-    Ok(())
 }

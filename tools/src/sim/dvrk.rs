@@ -147,12 +147,12 @@ fn position_cycle(t: f64) -> Vector3<f64> {
 }
 
 /// The jaw's opening at frame `t` (rad): 0.05 to 0.4.
-fn jaw_cycle(t: f64) -> f64 {
+pub(super) fn jaw_cycle(t: f64) -> f64 {
     0.225 + 0.175 * (TAU * t / 40.0).sin()
 }
 
 /// The ECM's joints at frame `t`.
-fn ecm_cycle(t: f64) -> [f64; 4] {
+pub(super) fn ecm_cycle(t: f64) -> [f64; 4] {
     let c = |amp: f64, period: f64, phase: f64| amp * (TAU * t / period + phase).sin();
     [
         ECM_HOME[0] + c(0.03, 90.0, 0.0),
@@ -165,7 +165,7 @@ fn ecm_cycle(t: f64) -> [f64; 4] {
 /// Whether a marker sits on a cylinder's surface (the shaft): those on its
 /// far side are hidden (sample data README); other markers are always seen
 /// when in the image.
-fn on_shaft(robot: &RobotDescription, m: &crate::format::PointDesc) -> bool {
+pub(super) fn on_shaft(robot: &RobotDescription, m: &crate::format::PointDesc) -> bool {
     robot.cylinders.iter().any(|c| {
         let (p, d, x) = (Vector3::from(c.point), Vector3::from(c.direction).normalize(), Vector3::from(m.position));
         let radial = (x - p) - d * (x - p).dot(&d);
@@ -175,7 +175,7 @@ fn on_shaft(robot: &RobotDescription, m: &crate::format::PointDesc) -> bool {
 
 /// Whether a shaft marker faces the camera: its outward normal is its
 /// offset from the link's z axis (the shaft's axis).
-fn faces(camera_from_link: &Pose<f64>, position: &Vector3<f64>) -> bool {
+pub(super) fn faces(camera_from_link: &Pose<f64>, position: &Vector3<f64>) -> bool {
     let radial = Vector3::new(position.x, position.y, 0.0);
     let p = camera_from_link * Point3::from(*position);
     let n = camera_from_link.rotation * radial.normalize();
@@ -184,8 +184,59 @@ fn faces(camera_from_link: &Pose<f64>, position: &Vector3<f64>) -> bool {
 }
 
 /// A built-in feature's link (the built-in descriptions name known links).
-fn link_of(l: &crate::format::LinkRef) -> Link {
+pub(super) fn link_of(l: &crate::format::LinkRef) -> Link {
     crate::format::link(l, 0, "robot").expect("the built-in PSM names known links")
+}
+
+/// A PSM's markers in `robot`'s order: link, position, whether on the shaft.
+pub(super) type Markers = Vec<(Link, Vector3<f64>, bool)>;
+
+/// The built-in PSM's markers and its cylinders' links.
+pub(super) fn markers_and_shafts(robot: &RobotDescription) -> (Markers, Vec<Link>) {
+    let markers = robot.points.iter().map(|m| (link_of(&m.link), Vector3::from(m.position), on_shaft(robot, m))).collect();
+    (markers, robot.cylinders.iter().map(|c| link_of(&c.link)).collect())
+}
+
+/// What camera `cam` (at `cam_from_base` from the PSM's base) sees of the
+/// PSM at joints `q`, before the detector's noise: the pixels of the
+/// markers that face it, and the shaft's two occluding contours when a
+/// stretch of the shaft is in the image.
+pub(super) fn tool_images(
+    robot: &RobotDescription,
+    chain: &DhChain<f64>,
+    markers: &[(Link, Vector3<f64>, bool)],
+    shaft_links: &[Link],
+    cam: &CameraDesc,
+    cam_from_base: &Pose<f64>,
+    q: &[f64],
+) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    let mut pixels = Vec::new();
+    for &(link, pos, shaft) in markers {
+        let Some(base_from_link) = chain.link_pose(0, link, q) else { continue };
+        let cam_from_link = cam_from_base * base_from_link;
+        if shaft && !faces(&cam_from_link, &pos) {
+            continue;
+        }
+        pixels.extend(project(cam, &(cam_from_link * Point3::from(pos)).coords));
+    }
+    let mut lines = Vec::new();
+    for (c, &link) in robot.cylinders.iter().zip(shaft_links) {
+        let Some(base_from_link) = chain.link_pose(0, link, q) else { continue };
+        let cam_from_link = cam_from_base * base_from_link;
+        let p0 = cam_from_link * Point3::from(Vector3::from(c.point));
+        let d = cam_from_link.rotation * Vector3::from(c.direction);
+        // A line detector sees the shaft only if a stretch of it is in
+        // the image: test the axis point next to the link's origin,
+        // where the shaft ends at the wrist.
+        let origin = cam_from_link.translation.vector;
+        let end = p0.coords + d * (origin - p0.coords).dot(&d);
+        if project(cam, &end).is_some() {
+            if let Some(pair) = cylinder_contours(cam, &p0.coords, &d, c.radius) {
+                lines.extend(pair);
+            }
+        }
+    }
+    (pixels, lines)
 }
 
 /// One trial of the scene: `eye_in_hand` puts the endoscope on the ECM.
@@ -243,9 +294,7 @@ pub fn simulate_to(p: &Params, eye_in_hand: bool, seed: u64, steps: usize, sink:
     // position and whether it sits on the shaft, the cylinders' links.
     let cams_from_rig: Vec<Pose<f64>> =
         cameras.iter().map(|c| crate::format::pose::<f64>(&c.camera_from_rig, 0, "").expect("rigid built-in rig")).collect();
-    let markers: Vec<(Link, Vector3<f64>, bool)> =
-        robot.points.iter().map(|m| (link_of(&m.link), Vector3::from(m.position), on_shaft(&robot, m))).collect();
-    let shaft_links: Vec<Link> = robot.cylinders.iter().map(|c| link_of(&c.link)).collect();
+    let (markers, shaft_links) = markers_and_shafts(&robot);
 
     let home = chain.end_effector_pose(0, &PSM_HOME);
     let base_from_camera = camera_from_base_home.inverse();
@@ -279,34 +328,8 @@ pub fn simulate_to(p: &Params, eye_in_hand: bool, seed: u64, steps: usize, sink:
 
         let mut frame = FrameDesc { t: tf * super::DT, joints: readings.clone(), camera_joints: qc_read.clone(), ..FrameDesc::default() };
         for (cam, cam_from_rig) in cameras.iter().zip(&cams_from_rig) {
-            let cam_from_base = cam_from_rig * camera_from_base_true;
-            let mut pixels = Vec::new();
-            for &(link, pos, shaft) in &markers {
-                let Some(base_from_link) = chain.link_pose(0, link, &q) else { continue };
-                let cam_from_link = cam_from_base * base_from_link;
-                if shaft && !faces(&cam_from_link, &pos) {
-                    continue;
-                }
-                pixels.extend(project(cam, &(cam_from_link * Point3::from(pos)).coords));
-            }
+            let (pixels, lines) = tool_images(&robot, &chain, &markers, &shaft_links, cam, &(cam_from_rig * camera_from_base_true), &q);
             frame.points.push(p.detector.points(&mut rng, cam, &pixels));
-            let mut lines = Vec::new();
-            for (c, &link) in robot.cylinders.iter().zip(&shaft_links) {
-                let Some(base_from_link) = chain.link_pose(0, link, &q) else { continue };
-                let cam_from_link = cam_from_base * base_from_link;
-                let p0 = cam_from_link * Point3::from(Vector3::from(c.point));
-                let d = cam_from_link.rotation * Vector3::from(c.direction);
-                // A line detector sees the shaft only if a stretch of it is in
-                // the image: test the axis point next to the link's origin,
-                // where the shaft ends at the wrist.
-                let origin = cam_from_link.translation.vector;
-                let end = p0.coords + d * (origin - p0.coords).dot(&d);
-                if project(cam, &end).is_some() {
-                    if let Some(pair) = cylinder_contours(cam, &p0.coords, &d, c.radius) {
-                        lines.extend(pair);
-                    }
-                }
-            }
             frame.edges.push(p.detector.edges(&mut rng, cam, &lines));
         }
 

@@ -16,6 +16,7 @@
 pub mod baxter;
 pub mod detect;
 pub mod dvrk;
+pub mod two_psm;
 mod ik;
 
 use crate::format::{FrameDesc, Header, Rows, Sequence};

@@ -1,0 +1,233 @@
+//! Several tools under one camera rig: which unlabelled detection each
+//! tool's filter weighs.
+//!
+//! Each tool keeps its own filter (its robot, features, n_b, Lumped Error
+//! and joint errors: the paper's model, once per tool). Detections the
+//! detector labels with their tool (coloured markers, a tool's keypoint ids)
+//! go to that tool's filter. Unlabelled ones (shaft edges, anonymous
+//! markers) are routed before the step by the tools' estimates:
+//!
+//! > a detection is withheld from a tool when another tool that is
+//! > tracking explains it and this one does not.
+//!
+//! "Explains" is the filter's own association gate at the estimate: a
+//! model point whose expected pixel is within `point_max_cost` of the
+//! detection (`point_gamma |m - m^|^2`), a cylinder edge within
+//! `edge_max_cost` (the paper's edge cost), with the estimate applied to
+//! the frame's readings ([`Corrector`]: the same prediction a control loop
+//! makes between frames). A detection no tracking tool explains goes to
+//! every tool (a tool still converging, or lost, may need it; to the
+//! others it is one more false detection, which the clipped likelihood
+//! bounds), and one that several explain (two tools crossing) goes to each
+//! of them. A tool that is not tracking (before its first frame, or
+//! reported lost by the fit check, `filter::fit`) explains nothing, so a
+//! filter that has not converged never takes detections from one that has.
+//!
+//! Why not one filter over every tool's state: the tools' errors are
+//! independent (each arm's own calibration and readings, Claim 1 per
+//! tool), so a joint state would multiply the particles a given accuracy
+//! needs, where routing keeps each filter at its single-tool cost. The
+//! router is O(tools x detections x features) per frame, about what one
+//! particle's evaluation costs.
+
+use crate::camera::{Camera, HoughLine};
+use crate::features::{ToolModel, MAX_CYLINDERS, MAX_POINTS};
+use crate::filter::observation::{edge_cost, point_cost};
+use crate::filter::{Config, Correction, Corrector};
+use crate::kinematics::Kinematics;
+use crate::Real;
+use heapless::Vec;
+use nalgebra::{Point3, Vector3};
+
+/// The most tools [`route`] tells apart (one bit each of a [`ToolMask`]).
+pub const MAX_ROUTED_TOOLS: usize = 32;
+
+/// Tools by bit: bit k is tool k.
+pub type ToolMask = u32;
+
+/// Every tool of `tools` (at most [`MAX_ROUTED_TOOLS`]).
+pub fn all_tools(tools: usize) -> ToolMask {
+    if tools >= MAX_ROUTED_TOOLS {
+        ToolMask::MAX
+    } else {
+        (1 << tools) - 1
+    }
+}
+
+/// A tool filter's association gates (its [`Config`]'s), what
+/// "explains" means for it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gate<T> {
+    /// `point_gamma` (1/px^2).
+    pub point_gamma: T,
+    /// `point_max_cost`.
+    pub point_max_cost: T,
+    /// `edge_gamma_rho` (1/px).
+    pub edge_gamma_rho: T,
+    /// `edge_gamma_phi` (1/rad).
+    pub edge_gamma_phi: T,
+    /// `edge_max_cost`.
+    pub edge_max_cost: T,
+}
+
+impl<T: Real> Gate<T> {
+    /// The gates of a filter's settings.
+    pub fn of(c: &Config<T>) -> Self {
+        Gate {
+            point_gamma: c.point_gamma,
+            point_max_cost: c.point_max_cost,
+            edge_gamma_rho: c.edge_gamma_rho,
+            edge_gamma_phi: c.edge_gamma_phi,
+            edge_max_cost: c.edge_max_cost,
+        }
+    }
+}
+
+/// One tool's features where its estimate puts them in one camera: the
+/// pixels of its model points and the lines of its cylinders' edges.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Expected<T> {
+    /// Model points with a pixel inside the image.
+    pub points: Vec<[T; 2], MAX_POINTS>,
+    /// Cylinder edges whose axis point is in front of the camera.
+    pub edges: Vec<HoughLine<T>, { 2 * MAX_CYLINDERS }>,
+    /// The tool's gates.
+    pub gate: Gate<T>,
+}
+
+impl<T: Real> Expected<T> {
+    /// Nothing expected: a tool that explains no detection (not tracking).
+    pub fn nothing(gate: Gate<T>) -> Self {
+        Expected { points: Vec::new(), edges: Vec::new(), gate }
+    }
+
+    /// Where `correction` (a tool filter's estimate) puts the tool's
+    /// features in `camera` for readings `joints` / `camera_joints`. A
+    /// feature whose pose cannot be made (a link before n_b, readings that
+    /// do not fit) or that has no image is left out.
+    pub fn at<K: Kinematics<T>, const S: usize>(
+        corrector: &Corrector<T, K>,
+        correction: &Correction<T, S>,
+        model: &ToolModel<T>,
+        camera: &Camera<T>,
+        joints: &[T],
+        camera_joints: &[T],
+        gate: Gate<T>,
+    ) -> Self {
+        let mut out = Self::nothing(gate);
+        let k = &camera.intrinsics;
+        let pose = |link| corrector.camera_from_link(correction, joints, camera_joints, link).ok().map(|p| camera.camera_from_rig * p);
+        for p in model.points.iter() {
+            let Some(x) = pose(p.link) else { continue };
+            if let Ok(uv) = k.project(&(x * Point3::from(p.position))) {
+                if k.contains(uv) {
+                    let _ = out.points.push(uv);
+                }
+            }
+        }
+        for c in model.cylinders.iter() {
+            let Some(x) = pose(c.link) else { continue };
+            let d: Vector3<T> = x.rotation * c.direction;
+            if let Ok(pair) = k.cylinder_edges(&(x * Point3::from(c.point)), &d, c.radius) {
+                for e in pair {
+                    let _ = out.edges.push(e);
+                }
+            }
+        }
+        out
+    }
+
+    /// Whether a model point's expected pixel is under the gate of `det`.
+    pub fn explains_point(&self, det: &[T; 2]) -> bool {
+        let g = &self.gate;
+        self.points.iter().any(|p| point_cost(g.point_gamma, det, p) <= g.point_max_cost)
+    }
+
+    /// Whether an expected edge is under the gate of `det` (rho, phi).
+    pub fn explains_edge(&self, det: &[T; 2]) -> bool {
+        let g = &self.gate;
+        let line = HoughLine { rho: det[0], phi: det[1] };
+        self.edges.iter().any(|e| edge_cost(g.edge_gamma_rho, g.edge_gamma_phi, &line, e) <= g.edge_max_cost)
+    }
+}
+
+/// The tools that weigh each detection (`out[i]` for `detections[i]`):
+/// those among `tools` that explain it (`explains(tool, detection)`), or
+/// every tool when none does. Entries of `out` past the detections are
+/// left alone; tools past [`MAX_ROUTED_TOOLS`] are not routed (they get
+/// every detection).
+pub fn route<D>(detections: &[D], tools: usize, explains: impl Fn(usize, &D) -> bool, out: &mut [ToolMask]) {
+    let all = all_tools(tools);
+    for (d, o) in detections.iter().zip(out.iter_mut()) {
+        let mut by = 0;
+        for t in 0..tools.min(MAX_ROUTED_TOOLS) {
+            if explains(t, d) {
+                by |= 1 << t;
+            }
+        }
+        *o = if by == 0 { all } else { by };
+    }
+}
+
+/// [`route`] for the point and edge lists of one camera, with each tool's
+/// [`Expected`] features in it.
+pub fn route_camera<T: Real>(
+    expected: &[Expected<T>],
+    points: &[[T; 2]],
+    edges: &[[T; 2]],
+    point_routes: &mut [ToolMask],
+    edge_routes: &mut [ToolMask],
+) {
+    route(points, expected.len(), |t, d| expected.get(t).is_some_and(|e| e.explains_point(d)), point_routes);
+    route(edges, expected.len(), |t, d| expected.get(t).is_some_and(|e| e.explains_edge(d)), edge_routes);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gate() -> Gate<f64> {
+        Gate::of(&Config::<f64>::paper_dvrk(crate::Mode::Lumped))
+    }
+
+    fn expecting(points: &[[f64; 2]]) -> Expected<f64> {
+        let mut e = Expected::nothing(gate());
+        for p in points {
+            e.points.push(*p).unwrap();
+        }
+        e
+    }
+
+    #[test]
+    fn a_detection_goes_to_the_tool_that_explains_it() {
+        // Gate radius: sqrt(point_max_cost / point_gamma) = 5 px.
+        let tools = [expecting(&[[100.0, 100.0]]), expecting(&[[300.0, 100.0]])];
+        let dets = [[103.0, 100.0], [300.0, 96.0], [200.0, 200.0]];
+        let mut out = [0; 3];
+        route_camera(&tools, &dets, &[], &mut out, &mut []);
+        assert_eq!(out, [0b01, 0b10, 0b11], "explained by tool 0, by tool 1, by neither");
+    }
+
+    #[test]
+    fn crossing_tools_share_and_a_tool_expecting_nothing_takes_the_rest() {
+        let tools = [expecting(&[[100.0, 100.0]]), expecting(&[[102.0, 101.0]]), Expected::nothing(gate())];
+        let mut out = [0; 2];
+        route_camera(&tools, &[[101.0, 100.0], [400.0, 10.0]], &[], &mut out, &mut []);
+        // Both crossing tools explain the first; the lost third gets neither
+        // the explained detection nor is it starved of the unexplained one.
+        assert_eq!(out, [0b011, 0b111]);
+    }
+
+    #[test]
+    fn edges_use_the_papers_cost_with_both_names_of_a_line() {
+        let mut e = Expected::nothing(gate());
+        e.edges.push(HoughLine { rho: 50.0, phi: 0.02 }).unwrap();
+        let other = expecting(&[]);
+        let tools = [e, other];
+        // (-50, pi - 0.01) names nearly the same line as (50, 0.02): cost
+        // 0.1 * 0 + 40 * 0.01 = 0.4 under the gate 6.5; (50, 1.0) is 39 rad-costs away.
+        let mut out = [0; 2];
+        route_camera(&tools, &[], &[[-50.0, core::f64::consts::PI - 0.01], [50.0, 1.0]], &mut [], &mut out);
+        assert_eq!(out, [0b01, 0b11]);
+    }
+}

@@ -1,0 +1,204 @@
+//! Several tools under one camera (issue 16, part 1): the version 2
+//! sequence format, the two-PSM scene, the router and the replay of
+//! several trackers.
+
+use lumped::lumped::camera_from_end_effector;
+use lumped::multi::{route_camera, Expected, Gate};
+use lumped::se3::pose_from_vector;
+use lumped::Mode;
+use lumped_tests::{calibration_only, pose_error, rows, sequence};
+use lumped_tools::format::Sequence;
+use lumped_tools::multi::{MultiFrame, MultiHeader, MultiSequence, ToolFrame, ToolHeader};
+use lumped_tools::multi_replay::{replay_multi, tool_errors, tool_sequence, Routing};
+use lumped_tools::replay::{replay, Options};
+use lumped_tools::sim::dvrk::Params;
+use lumped_tools::sim::two_psm;
+
+/// A version 1 sequence as a version 2 one with a single tool: every
+/// detection unlabelled, or (`labelled`) every detection the tool's.
+fn as_version_2(seq: &Sequence, labelled: bool) -> MultiSequence {
+    let h = &seq.header;
+    let header = MultiHeader {
+        format: h.format.clone(),
+        version: 2,
+        cameras: h.cameras.clone(),
+        camera_arm: h.camera_arm.clone(),
+        tools: vec![ToolHeader {
+            name: "only".into(),
+            robot: h.robot.clone(),
+            n_b: h.n_b,
+            camera_from_base: h.camera_from_base,
+            camera_base_from_base: h.camera_base_from_base,
+            filter: h.filter.clone(),
+        }],
+    };
+    let frames = seq
+        .frames
+        .iter()
+        .map(|f| {
+            let mut tool = ToolFrame { joints: f.joints.clone(), keypoints: f.keypoints.clone(), truth: f.truth.clone(), ..ToolFrame::default() };
+            let mut frame = MultiFrame { t: f.t, camera_joints: f.camera_joints.clone(), ..MultiFrame::default() };
+            if labelled {
+                (tool.points, tool.edges) = (f.points.clone(), f.edges.clone());
+            } else {
+                (frame.points, frame.edges) = (f.points.clone(), f.edges.clone());
+            }
+            frame.tools.push(tool);
+            frame
+        })
+        .collect();
+    MultiSequence { header, frames }
+}
+
+#[test]
+fn one_tool_in_version_2_replays_as_version_1() {
+    // The version 2 reader, the per-tool view and the tool seeds against
+    // the version 1 replay of the same sample: the same estimates, bit for
+    // bit, whether the detections are labelled or not (one tool explains
+    // or gets every detection).
+    for stem in ["psm_stationary_seed1", "psm_eye_in_hand_seed1", "baxter_keypoints_seed1"] {
+        let seq = sequence(stem);
+        let opts = Options { mode: Mode::LumpedJoints, particles: Some(300), seed: 5, ..Options::default() };
+        let one = replay(&seq, opts).unwrap();
+        for labelled in [false, true] {
+            let v2 = MultiSequence::parse(&as_version_2(&seq, labelled).to_jsonl()).unwrap();
+            let multi = replay_multi(&v2, opts, Routing::ByEstimates).unwrap();
+            assert_eq!(multi.lines.len(), one.estimates.len());
+            for (i, (m, e)) in multi.lines.iter().zip(&one.estimates).enumerate() {
+                let m = &m.tools[0];
+                assert_eq!((m.lumped, &m.joint_errors, m.camera_from_end_effector), (e.lumped, &e.joint_errors, e.camera_from_end_effector), "{stem} frame {i}");
+            }
+        }
+    }
+}
+
+#[test]
+fn version_2_errors_name_the_tool_and_field() {
+    let seq = two_psm::simulate(&Params::paper(), false, 1, 3);
+    let text = seq.to_jsonl();
+    let lines: Vec<&str> = text.lines().collect();
+    let with = |header: &str, frame: &str| format!("{header}\n{frame}\n");
+    // A frame whose second tool has a reading too few.
+    let mut f: serde_json::Value = serde_json::from_str(lines[1]).unwrap();
+    f["tools"][1]["joints"].as_array_mut().unwrap().pop();
+    let e = MultiSequence::parse(&with(lines[0], &f.to_string())).unwrap_err();
+    assert_eq!((e.line, e.field.as_str()), (2, "tools[1].joints"), "{e}");
+    // A frame with one tool for a header with two.
+    let mut f: serde_json::Value = serde_json::from_str(lines[1]).unwrap();
+    f["tools"].as_array_mut().unwrap().pop();
+    let e = MultiSequence::parse(&with(lines[0], &f.to_string())).unwrap_err();
+    assert_eq!((e.line, e.field.as_str()), (2, "tools"), "{e}");
+    // A tool without its calibration.
+    let mut h: serde_json::Value = serde_json::from_str(lines[0]).unwrap();
+    h["tools"][0].as_object_mut().unwrap().remove("camera_from_base");
+    let e = MultiSequence::parse(&with(&h.to_string(), lines[1])).unwrap_err();
+    assert_eq!((e.line, e.field.as_str()), (1, "tools[0].camera_from_base"), "{e}");
+    // No tools.
+    let mut h: serde_json::Value = serde_json::from_str(lines[0]).unwrap();
+    h["tools"] = serde_json::json!([]);
+    assert_eq!(MultiSequence::parse(&with(&h.to_string(), lines[1])).unwrap_err().field, "tools");
+    // A version 2 file is not a version 1 one: the version 1 reader says so.
+    assert!(Sequence::parse(&text).is_err());
+}
+
+#[test]
+fn the_two_psm_scene_crosses_leaves_the_image_and_keeps_its_truth() {
+    for eye_in_hand in [false, true] {
+        let seq = two_psm::simulate(&Params::paper(), eye_in_hand, 3, 140);
+        let back = MultiSequence::parse(&seq.to_jsonl()).unwrap();
+        assert_eq!(back, seq, "a version 2 sequence reads back as written");
+        let cam = &seq.header.cameras[0];
+        let pixel = |f: &MultiFrame, k: usize| {
+            let m = f.tools[k].truth.as_ref().unwrap().camera_from_end_effector.unwrap();
+            [cam.fx * m[0][3] / m[2][3] + cam.cx, cam.fy * m[1][3] / m[2][3] + cam.cy]
+        };
+        let closest = seq.frames.iter().map(|f| {
+            let (a, b) = (pixel(f, 0), pixel(f, 1));
+            (a[0] - b[0]).hypot(a[1] - b[1])
+        });
+        assert!(closest.fold(f64::INFINITY, f64::min) < 40.0, "the end effectors' images come within 40 px");
+        assert!(seq.frames.iter().any(|f| pixel(f, 1)[0] > cam.width), "the second tool's end effector leaves the image");
+        // Each tool's recorded Lumped Error puts its end effector where its
+        // truth says (eq:final_estimation_equation, the readings beyond n_b
+        // corrected to the truth), as for one tool.
+        for k in 0..2 {
+            let view = tool_sequence(&seq, k).unwrap();
+            let scene = view.scene::<f64>().unwrap();
+            for (i, f) in view.frames.iter().enumerate() {
+                let t = f.truth.as_ref().unwrap();
+                let q = t.joints.as_ref().unwrap();
+                let mut corrected = f.joints.clone();
+                corrected[scene.n_b..].copy_from_slice(&q[scene.n_b..]);
+                let calibrated = scene.mount.camera_from_base(&f.camera_joints);
+                let ee = camera_from_end_effector(&calibrated, &pose_from_vector(&t.lumped.unwrap()), &scene.robot, scene.n_b, &corrected);
+                let (dt, dr) = pose_error(&rows(t.camera_from_end_effector.as_ref().unwrap()), &ee);
+                assert!(dt < 1e-9 && dr < 1e-9, "tool {k} frame {i}: {dt} m, {dr} rad");
+            }
+        }
+    }
+}
+
+#[test]
+fn each_of_two_tools_is_tracked_as_well_as_alone() {
+    // Two PSMs, every detection unlabelled: each tool's filter, fed what
+    // the router gives it, against calibration only and against the same
+    // tool tracked alone (every detection, the other tool's as false
+    // ones), over frames 100-139 of three scenes per camera case.
+    for eye_in_hand in [false, true] {
+        for scene in 1..=3 {
+            let seq = two_psm::simulate(&Params::paper(), eye_in_hand, scene, 140);
+            let opts = Options { mode: Mode::LumpedJoints, seed: 1, ..Options::default() };
+            let routed = tool_errors(&seq, &replay_multi(&seq, opts, Routing::ByEstimates).unwrap(), 100..140);
+            let alone = tool_errors(&seq, &replay_multi(&seq, opts, Routing::Everything).unwrap(), 100..140);
+            for k in 0..2 {
+                let view = tool_sequence(&seq, k).unwrap();
+                let (cal, _) = lumped_tests::converged_error(&view, &calibration_only(&view), 100..140);
+                let ((p, o), (pa, oa)) = (routed[k].unwrap(), alone[k].unwrap());
+                let case = format!("eye_in_hand {eye_in_hand} scene {scene} tool {k}: routed {:.2} mm {:.2} deg, alone {:.2} mm {:.2} deg, calibration {:.1} mm", p * 1e3, o.to_degrees(), pa * 1e3, oa.to_degrees(), cal * 1e3);
+                let (p_max, o_max) = if eye_in_hand { (1.0e-3, 1.5f64.to_radians()) } else { (0.5e-3, 1.2f64.to_radians()) };
+                assert!(p < p_max && o < o_max && p < 0.1 * cal, "{case}");
+                assert!(p < 1.5 * pa + 0.1e-3 && o < 1.5 * oa + 0.2f64.to_radians(), "{case}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_tool_that_is_not_tracking_never_takes_a_detection_from_one_that_is() {
+    // The router on the two-PSM scene's first frame, with tool 0 at its
+    // true pose (the truth as its estimate) and tool 1 not tracking: every
+    // detection within tool 0's gate of its true features goes to tool 0
+    // alone, every other one to both.
+    let seq = two_psm::simulate(&Params::paper(), false, 2, 1);
+    let view = tool_sequence(&seq, 0).unwrap();
+    let scene = view.scene::<f64>().unwrap();
+    let f = &seq.frames[0];
+    let t = f.tools[0].truth.as_ref().unwrap();
+    let cfg = view.config::<f64>(Mode::Lumped).unwrap();
+    let gate = Gate::of(&cfg);
+    // The truth as a correction: the Lumped Error and, in Lumped Error mode,
+    // no joint errors beyond it (the truth joints replace the readings).
+    let mut rng = <rand_xoshiro::Xoshiro256PlusPlus as rand_core::SeedableRng>::seed_from_u64(0);
+    let tracker = lumped::HeapTracker::<f64, lumped::DhChain<f64>, 16>::on_heap(scene.clone(), cfg, 10, &mut rng).unwrap();
+    let mut correction = tracker.correction();
+    correction.lumped = t.lumped.unwrap();
+    correction.started = true;
+    // The readings to n_b (the Lumped Error is relative to them), the true
+    // joints after it: the true pose (eq:final_estimation_equation).
+    let mut q = f.tools[0].joints.clone();
+    q[scene.n_b..].copy_from_slice(&t.joints.as_ref().unwrap()[scene.n_b..]);
+    for (c, cam) in scene.rig.cameras().iter().enumerate() {
+        let expected = [Expected::at(&tracker.corrector(), &correction, &scene.model, cam, &q, &[], gate), Expected::nothing(gate)];
+        assert!(expected[0].points.len() >= 4, "tool 0 shows its markers");
+        let points: Vec<[f64; 2]> = f.points[c].clone();
+        let mut routes = vec![0; points.len()];
+        route_camera(&expected, &points, &[], &mut routes, &mut []);
+        let mut mine = 0;
+        for (d, r) in points.iter().zip(&routes) {
+            let near = expected[0].points.iter().any(|p| gate.point_gamma * ((d[0] - p[0]).powi(2) + (d[1] - p[1]).powi(2)) <= gate.point_max_cost);
+            assert_eq!(*r, if near { 0b01 } else { 0b11 }, "camera {c} detection {d:?}");
+            mine += usize::from(near);
+        }
+        assert!(mine >= 3, "camera {c}: tool 0's detections are recognised as its own ({mine})");
+    }
+}

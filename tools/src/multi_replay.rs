@@ -1,0 +1,141 @@
+//! Replaying a version 2 sequence (several tools under one rig): one
+//! tracker per tool, the unlabelled detections routed between them by
+//! their estimates before each step (`lumped::multi`).
+
+use crate::format::{FormatError, Sequence};
+use crate::multi::{MultiEstimateLine, MultiSequence};
+use crate::replay::{FrameResult, Options, ReplayError, ToolRun, MAX_PARTICLES};
+use lumped::multi::{route_camera, Expected, Gate, ToolMask};
+use lumped::Real;
+use std::time::Instant;
+
+/// What a version 2 replay produced: per frame, the estimate line and
+/// each tool's frame result.
+#[derive(Debug, Clone)]
+pub struct MultiReplay {
+    /// One line per frame.
+    pub lines: Vec<MultiEstimateLine>,
+    /// Per frame, per tool.
+    pub results: Vec<Vec<FrameResult>>,
+}
+
+/// How the unlabelled detections reach the tools' filters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Routing {
+    /// By the tools' estimates (`lumped::multi`).
+    ByEstimates,
+    /// Every unlabelled detection to every tool: each tool tracked alone by
+    /// its own filter, the other tools' detections false ones to it (what
+    /// a user without multi-tool support would run; the baseline).
+    Everything,
+}
+
+/// The seed of tool `k`'s tracker: tool 0 takes the replay's seed, so a
+/// version 2 file with one tool replays as its version 1 view does.
+pub fn tool_seed(seed: u64, k: usize) -> u64 {
+    seed.wrapping_add((k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
+/// Runs a version 2 sequence, each tool at the particle count `opts`
+/// gives or its header suggests.
+pub fn replay_multi(seq: &MultiSequence, opts: Options, routing: Routing) -> Result<MultiReplay, ReplayError> {
+    if opts.single_precision {
+        run::<f32>(seq, opts, routing)
+    } else {
+        run::<f64>(seq, opts, routing)
+    }
+}
+
+fn run<T: Real + Default>(seq: &MultiSequence, opts: Options, routing: Routing) -> Result<MultiReplay, ReplayError> {
+    let h = &seq.header;
+    let views: Vec<Sequence> = (0..h.tools.len()).filter_map(|k| h.tool_header(k)).map(Sequence::of_header).collect();
+    let mut tools = Vec::new();
+    for (k, view) in views.iter().enumerate() {
+        let n = match opts.particles.unwrap_or_else(|| view.suggested_particles()) {
+            0 => return Err(ReplayError::Setup(lumped::filter::SetupError::ParticleCount)),
+            n if n > MAX_PARTICLES => return Err(ReplayError::TooManyParticles(n)),
+            n => n,
+        };
+        tools.push(ToolRun::<T>::new(view, None, opts, n, tool_seed(opts.seed, k)).map_err(|e| in_tool(e, k))?);
+    }
+    let correctors: Vec<_> = tools.iter().map(|t| t.tracker.corrector()).collect();
+    let cameras: Vec<_> = tools.first().map(|t| t.tracker.scene().rig.cameras().to_vec()).unwrap_or_default();
+    let of = |x: &[f64]| x.iter().map(|v| T::of(*v)).collect::<Vec<T>>();
+    let pairs = |l: &[[f64; 2]]| l.iter().map(|p| [T::of(p[0]), T::of(p[1])]).collect::<Vec<_>>();
+    let mut out = MultiReplay { lines: Vec::new(), results: Vec::new() };
+    for (i, f) in seq.frames.iter().enumerate() {
+        let start = Instant::now();
+        // routes[camera] = (points, edges): the tools each detection goes to.
+        let mut routes: Vec<(Vec<ToolMask>, Vec<ToolMask>)> = Vec::new();
+        if routing == Routing::ByEstimates {
+            let camera_joints = of(&f.camera_joints);
+            for (c, cam) in cameras.iter().enumerate() {
+                let expected: Vec<Expected<T>> = tools
+                    .iter()
+                    .zip(&correctors)
+                    .zip(&f.tools)
+                    .map(|((t, corrector), tf)| {
+                        let tr = &t.tracker;
+                        let gate = Gate::of(tr.config());
+                        let correction = tr.correction();
+                        // A tool that is not tracking explains nothing.
+                        if !correction.started || tr.is_lost() {
+                            return Expected::nothing(gate);
+                        }
+                        Expected::at(corrector, &correction, &tr.scene().model, cam, &of(&tf.joints), &camera_joints, gate)
+                    })
+                    .collect();
+                let points = pairs(f.points.get(c).map_or(&[][..], |l| l));
+                let edges = pairs(f.edges.get(c).map_or(&[][..], |l| l));
+                let (mut pr, mut er) = (vec![0; points.len()], vec![0; edges.len()]);
+                route_camera(&expected, &points, &edges, &mut pr, &mut er);
+                routes.push((pr, er));
+            }
+        }
+        let route_us = start.elapsed().as_secs_f64() * 1e6;
+        let mut results = Vec::new();
+        for (k, t) in tools.iter_mut().enumerate() {
+            let keep = |c: usize, kind: usize, d: usize| {
+                let Some((pr, er)) = routes.get(c) else { return true };
+                let list = if kind == 0 { pr } else { er };
+                list.get(d).is_none_or(|m| k >= lumped::multi::MAX_ROUTED_TOOLS || m & (1 << k) != 0)
+            };
+            let Some(frame) = f.tool_frame(k, keep) else { continue };
+            results.push(t.step(i, &frame));
+        }
+        let step_us = route_us + results.iter().map(|r| r.estimate.step_us).sum::<f64>();
+        out.lines.push(MultiEstimateLine { t: f.t, tools: results.iter().map(|r| r.estimate.clone()).collect(), step_us });
+        out.results.push(results);
+    }
+    Ok(out)
+}
+
+/// A tool's setup error, its fields named inside the tool.
+fn in_tool(e: ReplayError, k: usize) -> ReplayError {
+    match e {
+        ReplayError::Format(f) => ReplayError::Format(FormatError { field: format!("tools[{k}].{}", f.field), ..f }),
+        other => other,
+    }
+}
+
+/// Tool `k`'s version 1 view of a whole sequence (every unlabelled
+/// detection kept): its truth, calibration only, or a replay of it alone.
+pub fn tool_sequence(seq: &MultiSequence, k: usize) -> Option<Sequence> {
+    let header = seq.header.tool_header(k)?;
+    let frames = seq.frames.iter().map(|f| f.tool_frame(k, |_, _, _| true)).collect::<Option<Vec<_>>>()?;
+    Some(Sequence { header, frames })
+}
+
+/// Each tool's median end-effector errors over `frames` (m, rad) against
+/// the file's truth; `None` for a tool without truth.
+pub fn tool_errors(seq: &MultiSequence, r: &MultiReplay, frames: std::ops::Range<usize>) -> Vec<Option<(f64, f64)>> {
+    use crate::evaluate::{converged_error, pose_of_rows, truth_poses};
+    (0..seq.header.tools.len())
+        .map(|k| {
+            let truth = truth_poses(&tool_sequence(seq, k)?)?;
+            let nan = || lumped::Pose::translation(f64::NAN, f64::NAN, f64::NAN);
+            let est: Vec<_> = r.lines.iter().map(|l| l.tools.get(k).and_then(|e| pose_of_rows(&e.camera_from_end_effector)).unwrap_or_else(nan)).collect();
+            Some(converged_error(&truth, &est, frames.clone()))
+        })
+        .collect()
+}
