@@ -7,6 +7,9 @@
 #include <stddef.h>
 #include <stdint.h>
 
+// The most tools one `lumped_tools_step` call takes.
+#define LUMPED_MAX_TOOLS MAX_ROUTED_TOOLS
+
 #if !defined(LUMPED_EMBEDDED)
 // Particle capacity of a tracker (the `particles` of a `LumpedConfig` may be less).
 #define LUMPED_MAX_PARTICLES 2048
@@ -610,6 +613,32 @@ enum LumpedStatus lumped_corrector_camera_from_link(const struct LumpedCorrector
                                                     size_t camera_count,
                                                     int32_t link_code,
                                                     double *out_pose);
+
+// Steps the trackers of several tools seen by one camera rig on one
+// frame. `trackers[0..tool_count]` (distinct trackers, every one set up
+// with the same cameras) and `frames[0..tool_count]`: each tool's
+// readings, time and the detections known to be its own (labelled:
+// coloured markers, its keypoints). `unlabelled[0..camera_count]`: the
+// points and edges the detector could not attribute (no keypoints: those
+// are labelled by their ids). Before the steps, each unlabelled detection
+// is routed: withheld from a tool when another tool that is tracking
+// explains it (under its association gate at its estimate) and this one
+// does not; every other detection goes to every tool. Then each tool's
+// tracker steps on its own detections and those routed to it.
+//
+// Returns `LUMPED_STATUS_OK` when every step succeeded, else the first
+// failing tool's status; `out_statuses[0..tool_count]` (may be NULL) gets
+// every tool's, `out_diagnostics[0..tool_count]` (may be NULL) the
+// diagnostics of the tools whose step succeeded. A call whose arguments
+// are wrong (counts, pointers, the same tracker twice, rigs that differ)
+// steps no tracker.
+enum LumpedStatus lumped_tools_step(struct LumpedTracker *const *trackers,
+                                    size_t tool_count,
+                                    const struct LumpedFrame *frames,
+                                    const struct LumpedCameraFrame *unlabelled,
+                                    size_t camera_count,
+                                    struct LumpedDiagnostics *out_diagnostics,
+                                    int32_t *out_statuses);
 
 // Writes this thread's message about the last `lumped_*` call that
 // failed on it (what its status cannot say: the line and field of a file

@@ -30,10 +30,10 @@
 //! router is O(tools x detections x features) per frame, about what one
 //! particle's evaluation costs.
 
-use crate::camera::{Camera, HoughLine};
+use crate::camera::{Camera, HoughLine, MAX_CAMERAS};
 use crate::features::{ToolModel, MAX_CYLINDERS, MAX_POINTS};
 use crate::filter::observation::{edge_cost, point_cost};
-use crate::filter::{Config, Correction, Corrector};
+use crate::filter::{CameraObservations, Config, Correction, Corrector, Frame, OwnedFrame, StepError, MAX_DETECTIONS};
 use crate::kinematics::Kinematics;
 use crate::Real;
 use heapless::Vec;
@@ -180,6 +180,97 @@ pub fn route_camera<T: Real>(
 ) {
     route(points, expected.len(), |t, d| expected.get(t).is_some_and(|e| e.explains_point(d)), point_routes);
     route(edges, expected.len(), |t, d| expected.get(t).is_some_and(|e| e.explains_edge(d)), edge_routes);
+}
+
+/// What a tool filter expects in `camera` for readings `joints` /
+/// `camera_joints`: its features at its estimate (`correction`, applied by
+/// `corrector`) when it is tracking, `None` when it is not (no frame yet,
+/// or `lost`): then it explains no detection.
+#[allow(clippy::too_many_arguments)]
+pub fn expected_of<T: Real, K: Kinematics<T>, const S: usize>(
+    corrector: &Corrector<T, K>,
+    correction: &Correction<T, S>,
+    lost: bool,
+    model: &ToolModel<T>,
+    config: &Config<T>,
+    camera: &Camera<T>,
+    joints: &[T],
+    camera_joints: &[T],
+) -> Option<Expected<T>> {
+    (correction.started && !lost).then(|| Expected::at(corrector, correction, model, camera, joints, camera_joints, Gate::of(config)))
+}
+
+/// Where a frame's unlabelled detections go: per camera, per detection of
+/// each kind, the tools that weigh it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Routes {
+    /// `cameras[c] = (points, edges)`.
+    cameras: Vec<(Vec<ToolMask, MAX_DETECTIONS>, Vec<ToolMask, MAX_DETECTIONS>), MAX_CAMERAS>,
+}
+
+impl Routes {
+    /// Every detection to every one of `tools` (each tool as if alone).
+    pub fn everything<T>(shared: &[CameraObservations<'_, T>], tools: usize) -> Self {
+        let all = all_tools(tools);
+        let mut r = Routes { cameras: Vec::new() };
+        for cam in shared.iter().take(MAX_CAMERAS) {
+            let fill = |n: usize| crate::bounded::collect((0..n.min(MAX_DETECTIONS)).map(|_| all));
+            let _ = r.cameras.push((fill(cam.points.len()), fill(cam.edges.len())));
+        }
+        r
+    }
+
+    /// By the tools' estimates ([`route`]): `expected(camera, tool)` is what
+    /// tool `tool` expects in camera `camera` ([`expected_of`]; `None`:
+    /// nothing, it explains no detection).
+    pub fn by_estimates<T: Real>(shared: &[CameraObservations<'_, T>], tools: usize, expected: impl Fn(usize, usize) -> Option<Expected<T>>) -> Self {
+        let mut r = Self::everything(shared, tools);
+        for (c, (cam, (points, edges))) in shared.iter().zip(r.cameras.iter_mut()).enumerate() {
+            let mut per_tool: Vec<Option<Expected<T>>, MAX_ROUTED_TOOLS> = Vec::new();
+            for t in 0..tools.min(MAX_ROUTED_TOOLS) {
+                let _ = per_tool.push(expected(c, t));
+            }
+            let n = (cam.points.len().min(MAX_DETECTIONS), cam.edges.len().min(MAX_DETECTIONS));
+            let explains = |t: usize, f: &dyn Fn(&Expected<T>) -> bool| per_tool.get(t).and_then(Option::as_ref).is_some_and(f);
+            route(&cam.points[..n.0], per_tool.len(), |t, d| explains(t, &|e| e.explains_point(d)), points);
+            route(&cam.edges[..n.1], per_tool.len(), |t, d| explains(t, &|e| e.explains_edge(d)), edges);
+        }
+        r
+    }
+
+    /// Whether tool `tool` takes unlabelled detection `index` of `kind` (0
+    /// points, 1 edges) in `camera`. Tools past [`MAX_ROUTED_TOOLS`] take
+    /// every detection.
+    pub fn takes(&self, camera: usize, kind: usize, index: usize, tool: usize) -> bool {
+        let Some((points, edges)) = self.cameras.get(camera) else { return true };
+        let list = if kind == 0 { points } else { edges };
+        tool >= MAX_ROUTED_TOOLS || list.get(index).is_none_or(|m| m & (1 << tool) != 0)
+    }
+}
+
+/// Tool `k`'s frame: its own (`own`: its readings, time and labelled
+/// detections) with the unlabelled detections (`shared`, points and edges;
+/// keypoints are labelled by nature and not read there) that `routes`
+/// gives it appended per camera. Fails as a step would refuse the merged
+/// frame (too many detections).
+pub fn tool_frame<T: Copy>(own: &Frame<'_, T>, shared: &[CameraObservations<'_, T>], routes: &Routes, k: usize) -> Result<OwnedFrame<T>, StepError> {
+    let mut f = OwnedFrame::new(own.joints.iter().copied(), own.camera_joints.iter().copied(), own.time)?;
+    let none = CameraObservations::default();
+    for c in 0..own.cameras.len().max(shared.len()) {
+        let (mine, theirs) = (own.cameras.get(c).unwrap_or(&none), shared.get(c).unwrap_or(&none));
+        f.add_camera(
+            mine.points.iter().copied().chain(routed(theirs.points, routes, c, 0, k)),
+            mine.edges.iter().copied().chain(routed(theirs.edges, routes, c, 1, k)),
+            mine.keypoints.iter().copied(),
+        )?;
+    }
+    Ok(f)
+}
+
+/// The entries of `list` (camera `c`'s unlabelled detections of `kind`)
+/// that `routes` gives tool `k`.
+fn routed<'a, T: Copy>(list: &'a [[T; 2]], routes: &'a Routes, c: usize, kind: usize, k: usize) -> impl Iterator<Item = [T; 2]> + 'a {
+    list.iter().enumerate().filter(move |(i, _)| routes.takes(c, kind, *i, k)).map(|(_, x)| *x)
 }
 
 #[cfg(test)]

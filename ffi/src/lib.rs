@@ -19,6 +19,7 @@
 mod convert;
 mod corrector;
 mod last_error;
+mod tools;
 // Its functions are C entry points that check every pointer (NULL, the
 // handle registry) before they read it; re-exported for Rust callers (the
 // fuzz targets), which then see a safe `pub fn` taking raw pointers, as C
@@ -31,6 +32,7 @@ mod registry;
 mod types;
 
 pub use corrector::*;
+pub use tools::*;
 pub use types::*;
 // The hosted functions for Rust callers too (the fuzz targets call them
 // as C does).
@@ -93,6 +95,7 @@ pub(crate) trait Engine {
     fn scene(&self) -> &lumped::Scene<Scalar, DhChain<Scalar>>;
     fn correction(&self) -> lumped::Correction<Scalar, LUMPED_MAX_STATE>;
     fn corrector(&self) -> lumped::Corrector<Scalar, DhChain<Scalar>>;
+    fn config(&self) -> &lumped::Config<Scalar>;
 }
 
 /// [`Engine`] for a handle struct with fields `tracker` and `rng`.
@@ -128,6 +131,9 @@ macro_rules! engine {
             }
             fn corrector(&self) -> lumped::Corrector<Scalar, lumped::DhChain<Scalar>> {
                 self.tracker.corrector()
+            }
+            fn config(&self) -> &lumped::Config<Scalar> {
+                self.tracker.config()
             }
         }
     };

@@ -202,3 +202,71 @@ fn a_tool_that_is_not_tracking_never_takes_a_detection_from_one_that_is() {
         assert!(mine >= 3, "camera {c}: tool 0's detections are recognised as its own ({mine})");
     }
 }
+
+#[test]
+fn the_c_abi_steps_several_tools_as_the_replay_does() {
+    // lumped_tools_step (called as C calls it) against the Rust replay of
+    // the same version 2 sequence: trackers from each tool's header JSON
+    // with the replay's tool seeds, the unlabelled detections passed as
+    // such; the same Lumped Errors bit for bit on every frame.
+    use lumped_ffi::*;
+    use lumped_tools::multi_replay::tool_seed;
+    let seq = two_psm::simulate(&Params::paper(), true, 2, 40);
+    let opts = Options { mode: Mode::LumpedJoints, particles: Some(200), seed: 3, ..Options::default() };
+    let rust = replay_multi(&seq, opts, Routing::ByEstimates).unwrap();
+    let mut trackers = Vec::new();
+    for k in 0..2 {
+        let json = serde_json::to_string(&seq.header.tool_header(k).unwrap()).unwrap();
+        let mut t = std::ptr::null_mut();
+        let s = lumped_tracker_new_from_json(json.as_ptr().cast(), json.len(), LumpedMode::LumpedJoints as i32, 200, tool_seed(3, k), &mut t);
+        assert_eq!(s, LumpedStatus::Ok);
+        trackers.push(t);
+    }
+    let flat = |l: &[[f64; 2]]| l.iter().flatten().copied().collect::<Vec<f64>>();
+    for (i, f) in seq.frames.iter().enumerate() {
+        let lists: Vec<(Vec<f64>, Vec<f64>)> = (0..f.points.len()).map(|c| (flat(&f.points[c]), flat(&f.edges[c]))).collect();
+        let cams: Vec<LumpedCameraFrame> = lists
+            .iter()
+            .map(|(p, e)| LumpedCameraFrame {
+                points: p.as_ptr(),
+                point_count: p.len() / 2,
+                edges: e.as_ptr(),
+                edge_count: e.len() / 2,
+                keypoints: std::ptr::null(),
+                keypoint_count: 0,
+            })
+            .collect();
+        let frames: Vec<LumpedFrame> = f
+            .tools
+            .iter()
+            .map(|t| LumpedFrame {
+                joints: t.joints.as_ptr(),
+                joint_count: t.joints.len(),
+                camera_joints: f.camera_joints.as_ptr(),
+                camera_joint_count: f.camera_joints.len(),
+                cameras: std::ptr::null(),
+                camera_count: 0,
+                has_time: 1,
+                time: f.t,
+            })
+            .collect();
+        let mut statuses = [-1i32; 2];
+        let s = lumped_tools_step(trackers.as_ptr(), 2, frames.as_ptr(), cams.as_ptr(), cams.len(), std::ptr::null_mut(), statuses.as_mut_ptr());
+        assert_eq!((s, statuses), (LumpedStatus::Ok, [0, 0]), "frame {i}");
+        for (k, t) in trackers.iter().enumerate() {
+            let mut lumped = [0.0; 6];
+            assert_eq!(lumped_tracker_lumped_error(*t, lumped.as_mut_ptr()), LumpedStatus::Ok);
+            assert_eq!(lumped, rust.lines[i].tools[k].lumped, "frame {i} tool {k}");
+        }
+    }
+    // The same tracker twice, or no tools: refused, nothing stepped.
+    let twice = [trackers[0], trackers[0]];
+    let f0 = LumpedFrame { joints: std::ptr::null(), joint_count: 0, camera_joints: std::ptr::null(), camera_joint_count: 0, cameras: std::ptr::null(), camera_count: 0, has_time: 0, time: 0.0 };
+    let frames = [f0, f0];
+    let s = lumped_tools_step(twice.as_ptr(), 2, frames.as_ptr(), std::ptr::null(), 0, std::ptr::null_mut(), std::ptr::null_mut());
+    assert_eq!(s, LumpedStatus::InvalidArgument);
+    assert_eq!(lumped_tools_step(trackers.as_ptr(), 0, frames.as_ptr(), std::ptr::null(), 0, std::ptr::null_mut(), std::ptr::null_mut()), LumpedStatus::InvalidLength);
+    for t in trackers {
+        assert_eq!(lumped_tracker_free(t), LumpedStatus::Ok);
+    }
+}

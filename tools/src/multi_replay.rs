@@ -5,7 +5,8 @@
 use crate::format::{FormatError, Sequence};
 use crate::multi::{MultiEstimateLine, MultiSequence};
 use crate::replay::{FrameResult, Options, ReplayError, ToolRun, MAX_PARTICLES};
-use lumped::multi::{route_camera, Expected, Gate, ToolMask};
+use lumped::multi::{expected_of, Routes};
+use lumped::CameraObservations;
 use lumped::Real;
 use std::time::Instant;
 
@@ -61,46 +62,27 @@ fn run<T: Real + Default>(seq: &MultiSequence, opts: Options, routing: Routing) 
     let correctors: Vec<_> = tools.iter().map(|t| t.tracker.corrector()).collect();
     let cameras: Vec<_> = tools.first().map(|t| t.tracker.scene().rig.cameras().to_vec()).unwrap_or_default();
     let of = |x: &[f64]| x.iter().map(|v| T::of(*v)).collect::<Vec<T>>();
-    let pairs = |l: &[[f64; 2]]| l.iter().map(|p| [T::of(p[0]), T::of(p[1])]).collect::<Vec<_>>();
+    let pairs = |l: Option<&Vec<[f64; 2]>>| l.map_or(&[][..], |l| l).iter().map(|p| [T::of(p[0]), T::of(p[1])]).collect::<Vec<_>>();
     let mut out = MultiReplay { lines: Vec::new(), results: Vec::new() };
     for (i, f) in seq.frames.iter().enumerate() {
         let start = Instant::now();
-        // routes[camera] = (points, edges): the tools each detection goes to.
-        let mut routes: Vec<(Vec<ToolMask>, Vec<ToolMask>)> = Vec::new();
-        if routing == Routing::ByEstimates {
-            let camera_joints = of(&f.camera_joints);
-            for (c, cam) in cameras.iter().enumerate() {
-                let expected: Vec<Expected<T>> = tools
-                    .iter()
-                    .zip(&correctors)
-                    .zip(&f.tools)
-                    .map(|((t, corrector), tf)| {
-                        let tr = &t.tracker;
-                        let gate = Gate::of(tr.config());
-                        let correction = tr.correction();
-                        // A tool that is not tracking explains nothing.
-                        if !correction.started || tr.is_lost() {
-                            return Expected::nothing(gate);
-                        }
-                        Expected::at(corrector, &correction, &tr.scene().model, cam, &of(&tf.joints), &camera_joints, gate)
-                    })
-                    .collect();
-                let points = pairs(f.points.get(c).map_or(&[][..], |l| l));
-                let edges = pairs(f.edges.get(c).map_or(&[][..], |l| l));
-                let (mut pr, mut er) = (vec![0; points.len()], vec![0; edges.len()]);
-                route_camera(&expected, &points, &edges, &mut pr, &mut er);
-                routes.push((pr, er));
+        let lists: Vec<_> = (0..f.points.len().max(f.edges.len())).map(|c| (pairs(f.points.get(c)), pairs(f.edges.get(c)))).collect();
+        let shared: Vec<_> = lists.iter().map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
+        let routes = match routing {
+            Routing::Everything => Routes::everything(&shared, tools.len()),
+            Routing::ByEstimates => {
+                let (camera_joints, joints): (Vec<T>, Vec<Vec<T>>) = (of(&f.camera_joints), f.tools.iter().map(|t| of(&t.joints)).collect());
+                let corrections: Vec<_> = tools.iter().map(|t| t.tracker.correction()).collect();
+                Routes::by_estimates(&shared, tools.len(), |c, k| {
+                    let tr = &tools.get(k)?.tracker;
+                    expected_of(correctors.get(k)?, corrections.get(k)?, tr.is_lost(), &tr.scene().model, tr.config(), cameras.get(c)?, joints.get(k)?, &camera_joints)
+                })
             }
-        }
+        };
         let route_us = start.elapsed().as_secs_f64() * 1e6;
         let mut results = Vec::new();
         for (k, t) in tools.iter_mut().enumerate() {
-            let keep = |c: usize, kind: usize, d: usize| {
-                let Some((pr, er)) = routes.get(c) else { return true };
-                let list = if kind == 0 { pr } else { er };
-                list.get(d).is_none_or(|m| k >= lumped::multi::MAX_ROUTED_TOOLS || m & (1 << k) != 0)
-            };
-            let Some(frame) = f.tool_frame(k, keep) else { continue };
+            let Some(frame) = f.tool_frame(k, |c, kind, d| routes.takes(c, kind, d, k)) else { continue };
             results.push(t.step(i, &frame));
         }
         let step_us = route_us + results.iter().map(|r| r.estimate.step_us).sum::<f64>();
