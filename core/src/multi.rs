@@ -157,15 +157,28 @@ impl<T: Real> Expected<T> {
 /// left alone; tools past [`MAX_ROUTED_TOOLS`] are not routed (they get
 /// every detection).
 pub fn route<D>(detections: &[D], tools: usize, explains: impl Fn(usize, &D) -> bool, out: &mut [ToolMask]) {
-    let all = all_tools(tools);
+    let n = detections.len();
+    out.iter_mut().take(n).for_each(|o| *o = 0);
+    for t in 0..tools.min(MAX_ROUTED_TOOLS) {
+        mark(t, detections, |d| explains(t, d), out);
+    }
+    unexplained_to_all(tools, out.iter_mut().take(n));
+}
+
+/// Sets tool `t`'s bit in `out[i]` for each detection it explains.
+fn mark<D>(t: usize, detections: &[D], explains: impl Fn(&D) -> bool, out: &mut [ToolMask]) {
     for (d, o) in detections.iter().zip(out.iter_mut()) {
-        let mut by = 0;
-        for t in 0..tools.min(MAX_ROUTED_TOOLS) {
-            if explains(t, d) {
-                by |= 1 << t;
-            }
+        if explains(d) {
+            *o |= 1 << t;
         }
-        *o = if by == 0 { all } else { by };
+    }
+}
+
+/// A detection no tool explains goes to every tool.
+fn unexplained_to_all<'a>(tools: usize, out: impl IntoIterator<Item = &'a mut ToolMask>) {
+    let all = all_tools(tools);
+    for o in out.into_iter().filter(|o| **o == 0) {
+        *o = all;
     }
 }
 
@@ -226,14 +239,18 @@ impl Routes {
     pub fn by_estimates<T: Real>(shared: &[CameraObservations<'_, T>], tools: usize, expected: impl Fn(usize, usize) -> Option<Expected<T>>) -> Self {
         let mut r = Self::everything(shared, tools);
         for (c, (cam, (points, edges))) in shared.iter().zip(r.cameras.iter_mut()).enumerate() {
-            let mut per_tool: Vec<Option<Expected<T>>, MAX_ROUTED_TOOLS> = Vec::new();
+            points.fill(0);
+            edges.fill(0);
+            // One tool's expectation at a time (a few hundred bytes), not
+            // every tool's at once: the C ABI's stack stays small.
             for t in 0..tools.min(MAX_ROUTED_TOOLS) {
-                let _ = per_tool.push(expected(c, t));
+                if let Some(e) = expected(c, t) {
+                    mark(t, cam.points, |d| e.explains_point(d), points);
+                    mark(t, cam.edges, |d| e.explains_edge(d), edges);
+                }
             }
-            let n = (cam.points.len().min(MAX_DETECTIONS), cam.edges.len().min(MAX_DETECTIONS));
-            let explains = |t: usize, f: &dyn Fn(&Expected<T>) -> bool| per_tool.get(t).and_then(Option::as_ref).is_some_and(f);
-            route(&cam.points[..n.0], per_tool.len(), |t, d| explains(t, &|e| e.explains_point(d)), points);
-            route(&cam.edges[..n.1], per_tool.len(), |t, d| explains(t, &|e| e.explains_edge(d)), edges);
+            unexplained_to_all(tools, points.iter_mut());
+            unexplained_to_all(tools, edges.iter_mut());
         }
         r
     }

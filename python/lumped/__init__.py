@@ -36,7 +36,9 @@ from ._lumped import (
     __version__,
     read_sequence,
     replay,
+    replay_tools,
     simulate,
+    step_tools,
 )
 
 __all__ = [
@@ -60,7 +62,9 @@ __all__ = [
     "pose_error",
     "read_sequence",
     "replay",
+    "replay_tools",
     "simulate",
+    "step_tools",
 ]
 
 

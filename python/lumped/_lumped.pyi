@@ -213,4 +213,20 @@ def replay(
     single_precision: bool = False,
 ) -> Replay: ...
 def simulate(scenario: str = "stationary", *, seed: int = 1, steps: int = 140) -> Sequence: ...
+def step_tools(
+    trackers: Seq[Tracker],
+    frames: Seq[Mapping[str, Any]],
+    *,
+    points: PerCamera = None,
+    edges: PerCamera = None,
+) -> list[Diagnostics]: ...
+def replay_tools(
+    path: Union[str, os.PathLike[str]],
+    *,
+    mode: str = "lumped",
+    particles: Optional[int] = None,
+    seed: int = 0,
+    single_precision: bool = False,
+    route: bool = True,
+) -> list[Replay]: ...
 def jsonable(o: Any) -> Any: ...

@@ -15,6 +15,7 @@ mod convert;
 mod correction;
 mod errors;
 mod sequence;
+mod tools;
 mod tracker;
 
 pub use errors::{FormatError, FrameRefused, InputError, LumpedError, SetupError};
@@ -55,5 +56,7 @@ fn _lumped(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sequence::replay, m)?)?;
     m.add_function(wrap_pyfunction!(sequence::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(convert::jsonable, m)?)?;
+    m.add_function(wrap_pyfunction!(tools::step_tools, m)?)?;
+    m.add_function(wrap_pyfunction!(tools::replay_tools, m)?)?;
     Ok(())
 }

@@ -240,7 +240,11 @@ pub fn replay(
     convert::threads(threads)?;
     let opts = Options { mode: crate::mode(mode)?, particles, seed, single_precision, threads };
     let r = py.detach(|| lumped_tools::replay::replay(seq, opts)).map_err(errors::replay)?;
-    let e = &r.estimates;
+    replay_object(py, &r.estimates, r.refused.iter().map(|(i, e)| (*i, format!("frame refused: {e}"))).collect())
+}
+
+/// The Python value of a replay's estimate lines.
+pub(crate) fn replay_object(py: Python<'_>, e: &[lumped_formats::format::EstimateLine], refused: Vec<(usize, String)>) -> PyResult<Replay> {
     let n = e.len();
     let k = e.first().map_or(0, |x| x.joint_errors.len());
     let bools = |f: &dyn Fn(&lumped_formats::format::EstimateLine) -> bool| -> PyResult<Py<PyAny>> {
@@ -256,7 +260,7 @@ pub fn replay(
         step_us: convert::vec1(py, e.iter().map(|x| x.step_us).collect()).unbind(),
         updated: bools(&|x| x.updated)?,
         lost: bools(&|x| x.lost)?,
-        refused: r.refused.iter().map(|(i, e)| (*i, format!("frame refused: {e}"))).collect(),
+        refused,
     })
 }
 

@@ -286,6 +286,54 @@ fn header_from_parts(
 }
 
 impl Tracker {
+    /// A step's keyword arguments as the core's frame for this tracker's
+    /// cameras (`Tracker.step`, `step_tools`).
+    #[allow(clippy::too_many_arguments)] // the Python signature's keywords
+    pub(crate) fn frame_of(
+        &self,
+        py: Python<'_>,
+        joints: &Bound<'_, PyAny>,
+        points: Option<&Bound<'_, PyAny>>,
+        edges: Option<&Bound<'_, PyAny>>,
+        keypoints: Option<&Bound<'_, PyAny>>,
+        camera_joints: Option<&Bound<'_, PyAny>>,
+        t: Option<f64>,
+    ) -> PyResult<OwnedFrame<f64>> {
+        let joints = convert::vector(joints, "joints")?;
+        let camera_joints = match camera_joints {
+            Some(c) if !c.is_none() => convert::vector(c, "camera_joints")?,
+            _ => Vec::new(),
+        };
+        let cams = self.cameras;
+        let points = convert::per_camera(points, cams, "points", is_ndarray, convert::pairs)?;
+        let edges = convert::per_camera(edges, cams, "edges", is_ndarray, convert::pairs)?;
+        let one_kp = |o: &Bound<'_, PyAny>| o.is_instance_of::<PyTuple>();
+        let keypoints: Vec<Vec<KeypointDetection<f64>>> = convert::per_camera(keypoints, cams, "keypoints", one_kp, convert::keypoints)?;
+        // A list past the tracker's capacity is refused as a step refuses it.
+        let mut frame = OwnedFrame::new(joints, camera_joints, t).map_err(|e| errors::refused(py, e))?;
+        for ((p, e), k) in points.into_iter().zip(edges).zip(keypoints).take(cams) {
+            frame.add_camera(p, e, k).map_err(|e| errors::refused(py, e))?;
+        }
+        Ok(frame)
+    }
+
+    /// The core tracker and its random stream, for a step.
+    pub(crate) fn parts_mut(&mut self) -> (&mut Core, &mut Xoshiro256PlusPlus) {
+        (&mut self.core, &mut self.rng)
+    }
+
+    /// The core tracker.
+    pub(crate) fn core(&self) -> &Core {
+        &self.core
+    }
+
+    /// Keeps a step's diagnostics as `last_diagnostics`.
+    pub(crate) fn record(&mut self, d: lumped::filter::Diagnostics<f64>) -> Diagnostics {
+        let d = Diagnostics::from(d);
+        self.last = Some(d);
+        d
+    }
+
     fn pose_or_none<'py>(py: Python<'py>, p: Option<lumped::Pose<f64>>) -> PyResult<Option<Bound<'py, PyAny>>> {
         p.map(|p| convert::mat4(py, &rows_from_pose(&p))).transpose()
     }
@@ -434,26 +482,10 @@ impl Tracker {
         camera_joints: Option<&Bound<'_, PyAny>>,
         t: Option<f64>,
     ) -> PyResult<Diagnostics> {
-        let joints = convert::vector(joints, "joints")?;
-        let camera_joints = match camera_joints {
-            Some(c) if !c.is_none() => convert::vector(c, "camera_joints")?,
-            _ => Vec::new(),
-        };
-        let cams = self.cameras;
-        let points = convert::per_camera(points, cams, "points", is_ndarray, convert::pairs)?;
-        let edges = convert::per_camera(edges, cams, "edges", is_ndarray, convert::pairs)?;
-        let one_kp = |o: &Bound<'_, PyAny>| o.is_instance_of::<PyTuple>();
-        let keypoints: Vec<Vec<KeypointDetection<f64>>> = convert::per_camera(keypoints, cams, "keypoints", one_kp, convert::keypoints)?;
-        // A list past the tracker's capacity is refused as a step refuses it.
-        let mut frame = OwnedFrame::new(joints, camera_joints, t).map_err(|e| errors::refused(py, e))?;
-        for ((p, e), k) in points.into_iter().zip(edges).zip(keypoints).take(cams) {
-            frame.add_camera(p, e, k).map_err(|e| errors::refused(py, e))?;
-        }
+        let frame = self.frame_of(py, joints, points, edges, keypoints, camera_joints, t)?;
         let (core, rng) = (&mut self.core, &mut self.rng);
         let d = py.detach(|| frame.with(|f| core.step(f, rng))).map_err(|e| errors::refused(py, e))?;
-        let d = Diagnostics::from(d);
-        self.last = Some(d);
-        Ok(d)
+        Ok(self.record(d))
     }
 
     /// reinitialize(seed=None): fresh particles from the initial

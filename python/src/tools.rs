@@ -1,0 +1,120 @@
+//! Several tools under one camera rig (`lumped::multi`): `step_tools`
+//! routes a frame's unlabelled detections between the tools' trackers and
+//! steps each; `replay_tools` runs a version 2 sequence.
+
+use crate::convert::{self, is_ndarray};
+use crate::errors::{self, InputError};
+use crate::sequence::{replay_object, Replay};
+use crate::tracker::{Diagnostics, Tracker};
+use lumped::multi::{expected_of, tool_frame, Routes, MAX_ROUTED_TOOLS};
+use lumped::CameraObservations;
+use lumped_tools::multi_replay::{replay_multi, Routing};
+use lumped_tools::replay::Options;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// step_tools(trackers, frames, *, points=None, edges=None) -> list[Diagnostics]
+///
+/// Steps the trackers of several tools seen by one camera rig on one
+/// frame. `frames[k]` holds tool k's `Tracker.step` keywords (its
+/// readings, `t`, and the detections known to be its own: coloured
+/// markers, its keypoints); `points` and `edges` (per camera, as in
+/// `Tracker.step`) are the detections the detector could not attribute.
+/// Each unlabelled detection is withheld from a tool when another tool
+/// that is tracking explains it (under its association gate at its
+/// estimate) and this one does not; every other one goes to every tool.
+/// Every tool is stepped; if any refused its frame, FrameRefused names the
+/// first (the others stepped, that one unchanged). The trackers must be
+/// distinct and have the same cameras. The GIL is released during the steps.
+#[pyfunction]
+#[pyo3(signature = (trackers, frames, *, points = None, edges = None))]
+pub fn step_tools(
+    py: Python<'_>,
+    trackers: Vec<Bound<'_, Tracker>>,
+    frames: Vec<Bound<'_, PyDict>>,
+    points: Option<&Bound<'_, PyAny>>,
+    edges: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Vec<Diagnostics>> {
+    if trackers.is_empty() || trackers.len() > MAX_ROUTED_TOOLS || frames.len() != trackers.len() {
+        return Err(InputError::new_err(format!(
+            "{} trackers and {} frames: give one frame per tracker, 1 to {MAX_ROUTED_TOOLS} tools",
+            trackers.len(),
+            frames.len()
+        )));
+    }
+    let mut tools = Vec::new();
+    for (k, t) in trackers.iter().enumerate() {
+        tools.push(t.try_borrow_mut().map_err(|_| InputError::new_err(format!("trackers[{k}]: the same tracker as an earlier entry, or in use")))?);
+    }
+    let cams = tools[0].core().scene().rig.cameras().len();
+    let mut own = Vec::new();
+    for (k, (t, f)) in tools.iter().zip(&frames).enumerate() {
+        let n = t.core().scene().rig.cameras().len();
+        if n != cams {
+            return Err(InputError::new_err(format!("trackers[{k}]: {n} cameras, trackers[0] has {cams}")));
+        }
+        let get = |key: &str| f.get_item(key).ok().flatten().filter(|v| !v.is_none());
+        let joints = get("joints").ok_or_else(|| InputError::new_err(format!("frames[{k}]: no joints")))?;
+        let t_value = get("t").map(|v| v.extract::<f64>()).transpose()?;
+        own.push(t.frame_of(py, &joints, get("points").as_ref(), get("edges").as_ref(), get("keypoints").as_ref(), get("camera_joints").as_ref(), t_value)?);
+    }
+    let points = convert::per_camera(points, cams, "points", is_ndarray, convert::pairs)?;
+    let edges = convert::per_camera(edges, cams, "edges", is_ndarray, convert::pairs)?;
+    let shared: Vec<CameraObservations<'_, f64>> =
+        points.iter().zip(&edges).map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
+    let routes = Routes::by_estimates(&shared, tools.len(), |c, k| {
+        let (core, f) = (tools.get(k)?.core(), own.get(k)?);
+        let scene = core.scene();
+        expected_of(&core.corrector(), &core.correction(), core.is_lost(), &scene.model, core.config(), scene.rig.cameras().get(c)?, &f.joints, &f.camera_joints)
+    });
+    let mut out = Vec::new();
+    let mut refused = None;
+    for (k, (t, f)) in tools.iter_mut().zip(&own).enumerate() {
+        let merged = f.with(|f| tool_frame(f, &shared, &routes, k));
+        let (core, rng) = t.parts_mut();
+        match py.detach(|| merged.and_then(|m| m.with(|m| core.step(m, rng)))) {
+            Ok(d) => out.push(t.record(d)),
+            Err(e) => {
+                refused.get_or_insert((k, e));
+            }
+        }
+    }
+    match refused {
+        Some((k, e)) => Err(errors::FrameRefused::new_err(format!("tool {k}: frame refused: {e}"))),
+        None => Ok(out),
+    }
+}
+
+/// replay_tools(path, *, mode="lumped", particles=None, seed=0, single_precision=False, route=True) -> list[Replay]
+///
+/// Runs a version 2 sequence (several tools) as `lumped replay` does: one
+/// Replay per tool, in the header's order. `route=False` gives every
+/// unlabelled detection to every tool (each tracked as if alone). Tool k's
+/// tracker is seeded `seed + k * 0x9E3779B97F4A7C15` (wrapping), so tool 0
+/// replays as its version 1 view with `seed` would.
+#[pyfunction]
+#[pyo3(signature = (path, *, mode = "lumped", particles = None, seed = 0, single_precision = false, route = true))]
+pub fn replay_tools(
+    py: Python<'_>,
+    path: std::path::PathBuf,
+    mode: &str,
+    particles: Option<usize>,
+    seed: u64,
+    single_precision: bool,
+    route: bool,
+) -> PyResult<Vec<Replay>> {
+    let seq = lumped_formats::multi::MultiSequence::load(&path).map_err(|e| errors::FormatError::new_err(format!("{}: {e}", path.display())))?;
+    if particles == Some(0) {
+        return Err(InputError::new_err("particles: 0; a tracker takes at least 1"));
+    }
+    let opts = Options { mode: crate::mode(mode)?, particles, seed, single_precision, threads: 1 };
+    let routing = if route { Routing::ByEstimates } else { Routing::Everything };
+    let r = py.detach(|| replay_multi(&seq, opts, routing)).map_err(errors::replay)?;
+    (0..seq.header.tools.len())
+        .map(|k| {
+            let lines: Vec<_> = r.lines.iter().filter_map(|l| l.tools.get(k).cloned()).collect();
+            let refused = r.results.iter().filter_map(|fr| fr.get(k)).filter_map(|x| x.refused.map(|e| (x.index, format!("frame refused: {e}")))).collect();
+            replay_object(py, &lines, refused)
+        })
+        .collect()
+}
