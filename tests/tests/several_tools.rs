@@ -259,6 +259,37 @@ fn the_c_abi_steps_several_tools_as_the_replay_does() {
             assert_eq!(lumped, rust.lines[i].tools[k].lumped, "frame {i} tool {k}");
         }
     }
+    // A frame one tool refuses (a reading short): the other steps, the
+    // refusing one is left as it was, the call returns its status.
+    let f = &seq.frames[0];
+    let before: Vec<[f64; 6]> = trackers.iter().map(|t| {
+        let mut l = [0.0; 6];
+        lumped_tracker_lumped_error(*t, l.as_mut_ptr());
+        l
+    }).collect();
+    let short = &f.tools[1].joints[..6];
+    let frames: Vec<LumpedFrame> = [&f.tools[0].joints[..], short]
+        .iter()
+        .map(|q| LumpedFrame {
+            joints: q.as_ptr(),
+            joint_count: q.len(),
+            camera_joints: f.camera_joints.as_ptr(),
+            camera_joint_count: f.camera_joints.len(),
+            cameras: std::ptr::null(),
+            camera_count: 0,
+            has_time: 1,
+            time: 100.0,
+        })
+        .collect();
+    let mut statuses = [-1i32; 2];
+    let s = lumped_tools_step(trackers.as_ptr(), 2, frames.as_ptr(), std::ptr::null(), 0, std::ptr::null_mut(), statuses.as_mut_ptr());
+    assert!(s != LumpedStatus::Ok && statuses[0] == 0 && statuses[1] == s as i32, "{s:?} {statuses:?}");
+    let after: Vec<[f64; 6]> = trackers.iter().map(|t| {
+        let mut l = [0.0; 6];
+        lumped_tracker_lumped_error(*t, l.as_mut_ptr());
+        l
+    }).collect();
+    assert!(after[0] != before[0] && after[1] == before[1], "tool 0 stepped, tool 1 unchanged");
     // The same tracker twice, or no tools: refused, nothing stepped.
     let twice = [trackers[0], trackers[0]];
     let f0 = LumpedFrame { joints: std::ptr::null(), joint_count: 0, camera_joints: std::ptr::null(), camera_joint_count: 0, cameras: std::ptr::null(), camera_count: 0, has_time: 0, time: 0.0 };

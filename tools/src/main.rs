@@ -368,6 +368,12 @@ fn cmd_evaluate(a: EvaluateArgs, quiet: bool) -> Result<(), String> {
     for path in paths {
         let name = path.file_stem().map_or(String::new(), |s| s.to_string_lossy().into_owned());
         bar.set_message(name.clone());
+        if lumped_tools::multi::version_of(&path).map_err(|e| format!("{}: {e}", path.display()))? == 2 {
+            // Two replays (routed, alone) per seed and configuration.
+            bar.inc_length((modes.len() * a.seeds) as u64);
+            evaluate_tools(&path, (a.seeds, a.particles, a.json, a.sensitivity), &modes, &|| bar.inc(1), &print)?;
+            continue;
+        }
         let seq = Sequence::load(&path).map_err(|e| format!("{}: {e}", path.display()))?;
         for &(label, gammas, walk) in &settings {
             let scaled = if a.sensitivity { with_scaled_settings(&seq, gammas, walk).map_err(|e| format!("{}: {e}", path.display()))? } else { seq.clone() };
@@ -399,6 +405,43 @@ fn cmd_evaluate(a: EvaluateArgs, quiet: bool) -> Result<(), String> {
         }
     }
     bar.finish_and_clear();
+    Ok(())
+}
+
+/// `lumped evaluate` of a version 2 sequence: per tool, calibration only and
+/// each configuration with routing and alone.
+/// `(seeds, particles, json, sensitivity)` are `lumped evaluate`'s options.
+fn evaluate_tools(
+    path: &std::path::Path,
+    (seeds, particles, json, sensitivity): (usize, Option<usize>, bool, bool),
+    modes: &[Mode],
+    tick: &dyn Fn(),
+    print: &dyn Fn(String),
+) -> Result<(), String> {
+    let seq = lumped_tools::multi::MultiSequence::load(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    if sensitivity {
+        return Err(format!("{}: --sensitivity takes version 1 sequences", path.display()));
+    }
+    let tools = lumped_tools::multi_replay::compare_tools(&seq, 0..seeds as u64, particles, modes, tick).map_err(|e| format!("{}: {e}", path.display()))?;
+    let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" ");
+    for tool in tools {
+        if json {
+            let rows: Vec<_> = tool
+                .rows
+                .iter()
+                .map(|r| serde_json::json!({"configuration": r.name, "position_mm": r.position_mm, "orientation_deg": r.orientation_deg, "step_us": if r.step_us > 0.0 { Some(r.step_us) } else { None }}))
+                .collect();
+            print(serde_json::json!({"sequence": path, "tool": tool.name, "rows": rows}).to_string());
+            continue;
+        }
+        let mut t = format!("\n{} tool {} (median over frames 100-139; one value per seed; routed: the unlabelled detections routed by the tools' estimates, alone: every detection to every tool)\n\n", path.display(), tool.name);
+        t += "| configuration | position median / worst (mm) | orientation median / worst (deg) | position per seed (mm) | orientation per seed (deg) | time per frame (ms) |\n|---|---|---|---|---|---|";
+        for r in &tool.rows {
+            let ms = if r.step_us > 0.0 { format!("{:.1}", r.step_us / 1e3) } else { "-".into() };
+            t += &format!("\n| {} | {} | {} | {} | {} |", r.name, r.summary(), fmt(&r.position_mm), fmt(&r.orientation_deg), ms);
+        }
+        print(t);
+    }
     Ok(())
 }
 

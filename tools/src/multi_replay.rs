@@ -121,3 +121,64 @@ pub fn tool_errors(seq: &MultiSequence, r: &MultiReplay, frames: std::ops::Range
         })
         .collect()
 }
+
+/// One tool's rows of a version 2 evaluation (`lumped evaluate`): its
+/// calibration only, then per configuration the tool tracked with routing
+/// and alone (every unlabelled detection to every tool), over seeds.
+#[derive(Debug, Clone)]
+pub struct ToolRows {
+    /// The tool's name.
+    pub name: String,
+    /// Calibration only, then `"<configuration>, routed"` and `"<configuration>, alone"`.
+    pub rows: Vec<crate::evaluate::Row>,
+}
+
+/// [`ToolRows`] for every tool of `seq` (which needs truth) over `seeds`
+/// and the configurations `modes`, over frames
+/// [`CONVERGED`](crate::evaluate::CONVERGED); `tick` after each replay.
+pub fn compare_tools(
+    seq: &MultiSequence,
+    seeds: std::ops::Range<u64>,
+    particles: Option<usize>,
+    modes: &[lumped::Mode],
+    tick: &dyn Fn(),
+) -> Result<Vec<ToolRows>, ReplayError> {
+    use crate::evaluate::{calibration_only, converged_error, truth_poses, Row, CONFIGURATIONS, CONVERGED};
+    let mut out = Vec::new();
+    for k in 0..seq.header.tools.len() {
+        let view = tool_sequence(seq, k).ok_or_else(|| ReplayError::Format(FormatError { line: 0, field: format!("tools[{k}]"), message: "missing".into() }))?;
+        let truth = truth_poses(&view).ok_or_else(|| {
+            ReplayError::Format(FormatError { line: 0, field: format!("tools[{k}].truth"), message: "evaluation needs ground truth in every frame".into() })
+        })?;
+        let (t, r) = converged_error(&truth, &calibration_only(&view)?, CONVERGED);
+        let row = |name: String| Row { name, position_mm: vec![], orientation_deg: vec![], step_us: 0.0 };
+        let mut rows = vec![Row { position_mm: vec![t * 1e3], orientation_deg: vec![r.to_degrees()], ..row("calibration only".into()) }];
+        for (name, _) in CONFIGURATIONS.into_iter().filter(|(_, m)| modes.contains(m)) {
+            rows.push(row(format!("{name}, routed")));
+            rows.push(row(format!("{name}, alone")));
+        }
+        out.push(ToolRows { name: seq.header.tool_name(k), rows });
+    }
+    let mut column = 1;
+    for (_, mode) in CONFIGURATIONS.into_iter().filter(|(_, m)| modes.contains(m)) {
+        for (j, routing) in [Routing::ByEstimates, Routing::Everything].into_iter().enumerate() {
+            let mut us: Vec<Vec<f64>> = vec![Vec::new(); out.len()];
+            for seed in seeds.clone() {
+                let r = replay_multi(seq, Options { mode, particles, seed, single_precision: false, threads: 1 }, routing)?;
+                for (k, (e, tool)) in tool_errors(seq, &r, CONVERGED).into_iter().zip(out.iter_mut()).enumerate() {
+                    let (t, o) = e.unwrap_or((f64::NAN, f64::NAN));
+                    let row = &mut tool.rows[column + j];
+                    row.position_mm.push(t * 1e3);
+                    row.orientation_deg.push(o.to_degrees());
+                    us[k].extend(r.lines.iter().filter_map(|l| l.tools.get(k)).map(|e| e.step_us));
+                }
+                tick();
+            }
+            for (tool, u) in out.iter_mut().zip(us) {
+                tool.rows[column + j].step_us = u.iter().sum::<f64>() / u.len().max(1) as f64;
+            }
+        }
+        column += 2;
+    }
+    Ok(out)
+}

@@ -94,8 +94,8 @@ pub fn simulate(p: &Params, eye_in_hand: bool, seed: u64, steps: usize) -> Multi
         cameras.iter().map(|c| crate::format::pose::<f64>(&c.camera_from_rig, 0, "").expect("rigid built-in rig")).collect();
     let (markers, shaft_links) = markers_and_shafts(&robot);
     let home = chain.end_effector_pose(0, &PSM_HOME);
-    let mut q: Vec<Vec<f64>> = vec![PSM_HOME.to_vec(); 2];
-    let mut orientation = vec![home.rotation; 2];
+    let mut q = [PSM_HOME.to_vec(), PSM_HOME.to_vec()];
+    let mut orientation = [home.rotation; 2];
 
     let mut frames = Vec::new();
     for t in 0..steps {
