@@ -221,3 +221,34 @@ fn reproduce_prints_tables_and_names_the_files_it_wrote() {
     let csv = std::fs::read_to_string(dir.join("trials.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 4, "one row per scenario, trial and configuration");
 }
+
+#[test]
+fn two_tools_simulate_replay_and_evaluate() {
+    // A version 2 sequence (two PSMs) from `simulate`, replayed (one line
+    // per frame with both tools) and evaluated per tool.
+    let dir = std::env::temp_dir().join(format!("lumped-cli-tools-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("two.jsonl");
+    let p = path.to_str().unwrap();
+    let out = lumped(&["simulate", "--scenario", "two-psm", "--seed", "4", "--steps", "110", "--out", p]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = lumped(&["replay", p, "--particles", "100", "--seed", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 110);
+    assert!(lines.iter().all(|l| l["tools"].as_array().unwrap().len() == 2 && l["step_us"].as_f64().unwrap() > 0.0));
+    let out = lumped(&["evaluate", "-q", "--json", "--seeds", "1", "--particles", "300", "--mode", "lumped", p]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let tools: Vec<serde_json::Value> = String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(tools.iter().map(|t| t["tool"].as_str().unwrap()).collect::<Vec<_>>(), ["psm1", "psm2"]);
+    for t in &tools {
+        let rows = t["rows"].as_array().unwrap();
+        let names: Vec<&str> = rows.iter().map(|r| r["configuration"].as_str().unwrap()).collect();
+        assert_eq!(names, ["calibration only", "Lumped Error, routed", "Lumped Error, alone"]);
+        // Frames 100-109 (the window's part the file has): tracked far
+        // better than calibration only, either way.
+        let pos = |i: usize| rows[i]["position_mm"][0].as_f64().unwrap();
+        assert!(pos(1) < 0.2 * pos(0) && pos(2) < 0.2 * pos(0), "{t}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
