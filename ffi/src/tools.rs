@@ -50,7 +50,7 @@ pub extern "C" fn lumped_tools_step(
         // Two entries for one tracker would step it twice, through two
         // mutable references.
         for (i, a) in handles.iter().enumerate() {
-            if handles[..i].contains(a) {
+            if handles.iter().take(i).any(|b| b == a) {
                 crate::last_error::within(&format_args!("trackers[{i}]: the same tracker as an earlier entry"), LumpedStatus::InvalidArgument);
                 return Err(LumpedStatus::InvalidArgument);
             }
