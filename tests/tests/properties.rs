@@ -1,12 +1,13 @@
 //! Property tests (proptest): laws that must hold for *every* input of a
-//! class, checked on random ones; about 10,500 cases per run in all (the
+//! class, checked on random ones; about 11,000 cases per run in all (the
 //! `cases` of each block below).
 //!
 //! Each law comes from outside the code under test: group identities of
 //! SE(3), the paper's eq:result_of_lump_proof (Claim 1) on random chains and
 //! splits, what systematic resampling guarantees, that a weighted mean lies
 //! in its points' hull, that an encoding decodes to what was written, and
-//! the step's contract (a refused frame leaves the tracker as it was).
+//! the step's contract (a refused frame leaves the tracker as it was), the
+//! several-tools routing rule as `lumped::multi` states it.
 
 use lumped::blob::Blob;
 use lumped::filter::observation::points;
@@ -308,6 +309,63 @@ proptest! {
         for (j, v) in est.lumped[3..].iter().chain(est.errors[..k].iter()).enumerate() {
             let slack = 1e-12 * (1.0 + hi[j].abs().max(lo[j].abs()));
             prop_assert!(*v >= lo[j] - slack && *v <= hi[j] + slack, "coordinate {j}: {v} outside [{}, {}]", lo[j], hi[j]);
+        }
+    }
+}
+
+/// Per tool its expected pixels; the detections; per tool whether it is tracking.
+type RoutingCase = (Vec<Vec<[f64; 2]>>, Vec<[f64; 2]>, Vec<bool>);
+
+/// Up to 4 tools' expected pixels and up to 12 detections, on a 60 x 60 px
+/// patch so that gates (5 px) overlap often.
+fn routing_case() -> impl Strategy<Value = RoutingCase> {
+    let pixel = || prop::array::uniform2(0.0..60.0f64);
+    (
+        prop::collection::vec(prop::collection::vec(pixel(), 0..5), 1..5),
+        prop::collection::vec(pixel(), 0..12),
+        prop::collection::vec(any::<bool>(), 4),
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 500, ..ProptestConfig::default() })]
+
+    /// The routing rule as stated (lumped::multi), checked pair by pair
+    /// against the gate computed here: a detection goes to exactly the
+    /// tracking tools with an expected point within the gate radius of it,
+    /// or to every tool when there is none; and a tool's frame is its own
+    /// detections followed by the routed ones in their order.
+    #[test]
+    fn routing_gives_each_detection_to_the_tools_that_explain_it(case in routing_case()) {
+        use lumped::multi::{tool_frame, Expected, Gate, Routes};
+        use lumped::CameraObservations;
+        let (tools, dets, tracking) = case;
+        let gate = Gate::of(&lumped::Config::<f64>::paper_dvrk(Mode::Lumped));
+        let shared = [CameraObservations { points: &dets, edges: &[], keypoints: &[] }];
+        let routes = Routes::by_estimates(&shared, tools.len(), |_, t| {
+            tracking[t].then(|| {
+                let mut e = Expected::nothing(gate);
+                for p in &tools[t] {
+                    e.points.push(*p).unwrap();
+                }
+                e
+            })
+        });
+        for (i, d) in dets.iter().enumerate() {
+            let near = |t: usize| tracking[t] && tools[t].iter().any(|p| gate.point_gamma * ((d[0] - p[0]).powi(2) + (d[1] - p[1]).powi(2)) <= gate.point_max_cost);
+            let any = (0..tools.len()).any(near);
+            for t in 0..tools.len() {
+                prop_assert_eq!(routes.takes(0, 0, i, t), near(t) || !any, "detection {} tool {}", i, t);
+            }
+        }
+        let own_points = [[1.0, 2.0]];
+        let own_cams = [CameraObservations { points: &own_points, edges: &[], keypoints: &[] }];
+        let own = Frame { joints: &[0.1], camera_joints: &[], cameras: &own_cams, time: None };
+        for t in 0..tools.len() {
+            let f = tool_frame(&own, &shared, &routes, t).unwrap();
+            let want: Vec<[f64; 2]> = own_points.iter().copied().chain(dets.iter().enumerate().filter(|(i, _)| routes.takes(0, 0, *i, t)).map(|(_, d)| *d)).collect();
+            prop_assert_eq!(f.cameras[0].points.to_vec(), want);
+            prop_assert_eq!(&f.joints[..], &[0.1][..]);
         }
     }
 }
