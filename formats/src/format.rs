@@ -527,13 +527,7 @@ impl Sequence {
     /// The sequence as JSON Lines text (header line, then one line per frame),
     /// which [`Sequence::parse`] reads back.
     pub fn to_jsonl(&self) -> String {
-        let mut out = serde_json::to_string(&self.header).expect("a header serialises");
-        out.push('\n');
-        for f in &self.frames {
-            out.push_str(&serde_json::to_string(f).expect("a frame serialises"));
-            out.push('\n');
-        }
-        out
+        crate::reader::jsonl(&self.header, &self.frames)
     }
 
     /// The header alone (no frames): what the scene and settings need.

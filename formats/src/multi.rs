@@ -11,7 +11,7 @@
 //! each tool's view, so the two versions cannot drift apart.
 
 use crate::format::{check_frame, check_header, err, parse_json, CameraArmDesc, CameraDesc, EstimateLine, FilterDesc, FormatError, FrameDesc, Header, KeypointDet, RobotDescription, Rows, Truth};
-use crate::reader::next_line;
+use crate::reader::{header_line, jsonl, next_line, open_file};
 use serde::{Deserialize, Serialize};
 use std::io::BufRead;
 
@@ -209,8 +209,7 @@ impl MultiSequence {
     /// Reads a version 2 sequence (the same line rules as version 1:
     /// bounded lines, blank lines skipped, errors naming line and field).
     pub fn read<R: BufRead>(mut reader: R) -> Result<Self, FormatError> {
-        let (mut line, mut buf) = (0, Vec::new());
-        let first = next_line(&mut reader, &mut buf, &mut line)?.ok_or_else(|| err(1, "", "empty file: no header line"))?;
+        let (first, mut line, mut buf) = header_line(&mut reader)?;
         let header: MultiHeader = parse_json(&first, line)?;
         check_multi_header(&header, line)?;
         let mut frames = Vec::new();
@@ -229,28 +228,19 @@ impl MultiSequence {
 
     /// Reads a file.
     pub fn load(path: &std::path::Path) -> Result<Self, FormatError> {
-        let file = std::fs::File::open(path).map_err(|e| err(0, "", format!("cannot read {}: {e}", path.display())))?;
-        Self::read(std::io::BufReader::new(file))
+        Self::read(open_file(path)?)
     }
 
     /// The sequence as JSON Lines text.
     pub fn to_jsonl(&self) -> String {
-        let mut out = serde_json::to_string(&self.header).expect("a header serialises");
-        out.push('\n');
-        for f in &self.frames {
-            out.push_str(&serde_json::to_string(f).expect("a frame serialises"));
-            out.push('\n');
-        }
-        out
+        jsonl(&self.header, &self.frames)
     }
 }
 
 /// The format version a sequence file's header line declares (1 or 2; the
 /// readers check the rest).
 pub fn version_of(path: &std::path::Path) -> Result<u32, FormatError> {
-    let file = std::fs::File::open(path).map_err(|e| err(0, "", format!("cannot read {}: {e}", path.display())))?;
-    let (mut reader, mut line, mut buf) = (std::io::BufReader::new(file), 0, Vec::new());
-    let first = next_line(&mut reader, &mut buf, &mut line)?.ok_or_else(|| err(1, "", "empty file: no header line"))?;
+    let (first, line, _) = header_line(&mut open_file(path)?)?;
     Ok(parse_json::<VersionOnly>(&first, line)?.version)
 }
 

@@ -55,11 +55,35 @@ pub(crate) fn next_line<R: BufRead>(reader: &mut R, buf: &mut Vec<u8>, line: &mu
     }
 }
 
+/// The header line (the first non-blank one) with its number, and the
+/// buffer the later lines reuse: what every sequence reader starts with.
+pub(crate) fn header_line<R: BufRead>(reader: &mut R) -> Result<(String, usize, Vec<u8>), FormatError> {
+    let (mut line, mut buf) = (0, Vec::new());
+    let first = next_line(reader, &mut buf, &mut line)?.ok_or_else(|| err(1, "", "empty file: no header line"))?;
+    Ok((first, line, buf))
+}
+
+/// A sequence file opened for reading, or the error naming it.
+pub(crate) fn open_file(path: &std::path::Path) -> Result<std::io::BufReader<std::fs::File>, FormatError> {
+    let file = std::fs::File::open(path).map_err(|e| err(0, "", format!("cannot read {}: {e}", path.display())))?;
+    Ok(std::io::BufReader::new(file))
+}
+
+/// A sequence as JSON Lines text: the header line, then one line per frame.
+pub(crate) fn jsonl<H: serde::Serialize, F: serde::Serialize>(header: &H, frames: &[F]) -> String {
+    let mut out = serde_json::to_string(header).expect("a header serialises");
+    out.push('\n');
+    for f in frames {
+        out.push_str(&serde_json::to_string(f).expect("a frame serialises"));
+        out.push('\n');
+    }
+    out
+}
+
 impl<R: BufRead> SequenceReader<R> {
     /// Reads and checks the header (the first non-blank line).
     pub fn new(mut reader: R) -> Result<Self, FormatError> {
-        let (mut line, mut buf) = (0, Vec::new());
-        let first = next_line(&mut reader, &mut buf, &mut line)?.ok_or_else(|| err(1, "", "empty file: no header line"))?;
+        let (first, line, buf) = header_line(&mut reader)?;
         let header: Header = parse_json(&first, line)?;
         check_header(&header, line)?;
         Ok(Self { reader, header, line, buf, done: false })
@@ -81,8 +105,7 @@ impl<R: BufRead> SequenceReader<R> {
 impl SequenceReader<std::io::BufReader<std::fs::File>> {
     /// Opens a file and reads its header.
     pub fn open(path: &std::path::Path) -> Result<Self, FormatError> {
-        let file = std::fs::File::open(path).map_err(|e| err(0, "", format!("cannot read {}: {e}", path.display())))?;
-        Self::new(std::io::BufReader::new(file))
+        Self::new(open_file(path)?)
     }
 }
 
