@@ -360,7 +360,6 @@ fn cmd_evaluate(a: EvaluateArgs, quiet: bool) -> Result<(), String> {
     let settings: Vec<(&str, f64, f64)> = if a.sensitivity { SENSITIVITY.to_vec() } else { vec![("header", 1.0, 1.0)] };
     let runs = paths.len() * settings.len() * modes.len() * a.seeds;
     let bar = progress_bar(quiet, runs, "replays");
-    let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" ");
     let print = |s: String| bar.suspend(|| println!("{s}"));
     if a.sensitivity && !a.json {
         print("| sequence | settings | configuration | position median / worst (mm) | orientation median / worst (deg) |\n|---|---|---|---|---|".into());
@@ -380,27 +379,14 @@ fn cmd_evaluate(a: EvaluateArgs, quiet: bool) -> Result<(), String> {
             let rows = compare_with_progress(&scaled, 0..a.seeds as u64, a.particles, &modes, &|| bar.inc(1))
                 .map_err(|e| format!("{}: {e}", path.display()))?;
             if a.json {
-                let rows: Vec<_> = rows
-                    .iter()
-                    .map(|r| serde_json::json!({
-                        "configuration": r.name, "position_mm": r.position_mm, "orientation_deg": r.orientation_deg,
-                        "step_us": if r.step_us > 0.0 { Some(r.step_us) } else { None },
-                    }))
-                    .collect();
-                let line = serde_json::json!({"sequence": path, "settings": label, "n_b": seq.header.n_b, "rows": rows});
+                let line = serde_json::json!({"sequence": path, "settings": label, "n_b": seq.header.n_b, "rows": rows_json(&rows)});
                 print(line.to_string());
             } else if a.sensitivity {
                 for r in rows.iter().skip(1) {
                     print(format!("| {name} | {label} | {} | {} |", r.name, r.summary()));
                 }
             } else {
-                let mut t = format!("\n{} (n_b = {}, median over frames 100-139; one value per seed)\n\n", path.display(), seq.header.n_b);
-                t += "| configuration | position median / worst (mm) | orientation median / worst (deg) | position per seed (mm) | orientation per seed (deg) | time per frame (ms) |\n|---|---|---|---|---|---|";
-                for r in rows {
-                    let ms = if r.step_us > 0.0 { format!("{:.1}", r.step_us / 1e3) } else { "-".into() };
-                    t += &format!("\n| {} | {} | {} | {} | {} |", r.name, r.summary(), fmt(&r.position_mm), fmt(&r.orientation_deg), ms);
-                }
-                print(t);
+                print(rows_table(&format!("{} (n_b = {}, median over frames 100-139; one value per seed)", path.display(), seq.header.n_b), &rows));
             }
         }
     }
@@ -423,26 +409,37 @@ fn evaluate_tools(
         return Err(format!("{}: --sensitivity takes version 1 sequences", path.display()));
     }
     let tools = lumped_tools::multi_replay::compare_tools(&seq, 0..seeds as u64, particles, modes, tick).map_err(|e| format!("{}: {e}", path.display()))?;
-    let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" ");
     for tool in tools {
         if json {
-            let rows: Vec<_> = tool
-                .rows
-                .iter()
-                .map(|r| serde_json::json!({"configuration": r.name, "position_mm": r.position_mm, "orientation_deg": r.orientation_deg, "step_us": if r.step_us > 0.0 { Some(r.step_us) } else { None }}))
-                .collect();
-            print(serde_json::json!({"sequence": path, "tool": tool.name, "rows": rows}).to_string());
-            continue;
+            print(serde_json::json!({"sequence": path, "tool": tool.name, "rows": rows_json(&tool.rows)}).to_string());
+        } else {
+            let title = format!("{} tool {} (median over frames 100-139; one value per seed; routed: the unlabelled detections routed by the tools' estimates, alone: every detection to every tool)", path.display(), tool.name);
+            print(rows_table(&title, &tool.rows));
         }
-        let mut t = format!("\n{} tool {} (median over frames 100-139; one value per seed; routed: the unlabelled detections routed by the tools' estimates, alone: every detection to every tool)\n\n", path.display(), tool.name);
-        t += "| configuration | position median / worst (mm) | orientation median / worst (deg) | position per seed (mm) | orientation per seed (deg) | time per frame (ms) |\n|---|---|---|---|---|---|";
-        for r in &tool.rows {
-            let ms = if r.step_us > 0.0 { format!("{:.1}", r.step_us / 1e3) } else { "-".into() };
-            t += &format!("\n| {} | {} | {} | {} | {} |", r.name, r.summary(), fmt(&r.position_mm), fmt(&r.orientation_deg), ms);
-        }
-        print(t);
     }
     Ok(())
+}
+
+/// Evaluation rows as `lumped evaluate --json` writes them.
+fn rows_json(rows: &[lumped_tools::evaluate::Row]) -> Vec<serde_json::Value> {
+    rows.iter()
+        .map(|r| serde_json::json!({
+            "configuration": r.name, "position_mm": r.position_mm, "orientation_deg": r.orientation_deg,
+            "step_us": if r.step_us > 0.0 { Some(r.step_us) } else { None },
+        }))
+        .collect()
+}
+
+/// Evaluation rows as a Markdown table under `title`.
+fn rows_table(title: &str, rows: &[lumped_tools::evaluate::Row]) -> String {
+    let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" ");
+    let mut t = format!("\n{title}\n\n");
+    t += "| configuration | position median / worst (mm) | orientation median / worst (deg) | position per seed (mm) | orientation per seed (deg) | time per frame (ms) |\n|---|---|---|---|---|---|";
+    for r in rows {
+        let ms = if r.step_us > 0.0 { format!("{:.1}", r.step_us / 1e3) } else { "-".into() };
+        t += &format!("\n| {} | {} | {} | {} | {} |", r.name, r.summary(), fmt(&r.position_mm), fmt(&r.orientation_deg), ms);
+    }
+    t
 }
 
 /// Streams the frames as they are made (memory does not grow with

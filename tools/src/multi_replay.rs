@@ -4,7 +4,7 @@
 
 use crate::format::{FormatError, Sequence};
 use crate::multi::{MultiEstimateLine, MultiSequence};
-use crate::replay::{FrameResult, Options, ReplayError, ToolRun, MAX_PARTICLES};
+use crate::replay::{particle_count, FrameResult, Options, ReplayError, ToolRun};
 use lumped::multi::{expected_of, Routes};
 use lumped::CameraObservations;
 use lumped::Real;
@@ -52,11 +52,7 @@ fn run<T: Real + Default>(seq: &MultiSequence, opts: Options, routing: Routing) 
     let views: Vec<Sequence> = (0..h.tools.len()).filter_map(|k| h.tool_header(k)).map(Sequence::of_header).collect();
     let mut tools = Vec::new();
     for (k, view) in views.iter().enumerate() {
-        let n = match opts.particles.unwrap_or_else(|| view.suggested_particles()) {
-            0 => return Err(ReplayError::Setup(lumped::filter::SetupError::ParticleCount)),
-            n if n > MAX_PARTICLES => return Err(ReplayError::TooManyParticles(n)),
-            n => n,
-        };
+        let n = particle_count(view, opts)?;
         tools.push(ToolRun::<T>::new(view, None, opts, n, tool_seed(opts.seed, k)).map_err(|e| in_tool(e, k))?);
     }
     let correctors: Vec<_> = tools.iter().map(|t| t.tracker.corrector()).collect();
@@ -108,16 +104,27 @@ pub fn tool_sequence(seq: &MultiSequence, k: usize) -> Option<Sequence> {
     Some(Sequence { header, frames })
 }
 
+/// Each tool's true end-effector poses (`None` for a tool without truth).
+pub fn tool_truths(seq: &MultiSequence) -> Vec<Option<Vec<lumped::Pose<f64>>>> {
+    (0..seq.header.tools.len()).map(|k| crate::evaluate::truth_poses(&tool_sequence(seq, k)?)).collect()
+}
+
 /// Each tool's median end-effector errors over `frames` (m, rad) against
 /// the file's truth; `None` for a tool without truth.
 pub fn tool_errors(seq: &MultiSequence, r: &MultiReplay, frames: std::ops::Range<usize>) -> Vec<Option<(f64, f64)>> {
-    use crate::evaluate::{converged_error, pose_of_rows, truth_poses};
-    (0..seq.header.tools.len())
-        .map(|k| {
-            let truth = truth_poses(&tool_sequence(seq, k)?)?;
-            let nan = || lumped::Pose::translation(f64::NAN, f64::NAN, f64::NAN);
+    errors_against(&tool_truths(seq), r, frames)
+}
+
+/// [`tool_errors`] against truths made once ([`tool_truths`]).
+fn errors_against(truths: &[Option<Vec<lumped::Pose<f64>>>], r: &MultiReplay, frames: std::ops::Range<usize>) -> Vec<Option<(f64, f64)>> {
+    use crate::evaluate::{converged_error, pose_of_rows};
+    let nan = || lumped::Pose::translation(f64::NAN, f64::NAN, f64::NAN);
+    truths
+        .iter()
+        .enumerate()
+        .map(|(k, truth)| {
             let est: Vec<_> = r.lines.iter().map(|l| l.tools.get(k).and_then(|e| pose_of_rows(&e.camera_from_end_effector)).unwrap_or_else(nan)).collect();
-            Some(converged_error(&truth, &est, frames.clone()))
+            Some(converged_error(truth.as_ref()?, &est, frames.clone()))
         })
         .collect()
 }
@@ -145,12 +152,14 @@ pub fn compare_tools(
 ) -> Result<Vec<ToolRows>, ReplayError> {
     use crate::evaluate::{calibration_only, converged_error, truth_poses, Row, CONFIGURATIONS, CONVERGED};
     let mut out = Vec::new();
+    let mut truths = Vec::new();
     for k in 0..seq.header.tools.len() {
         let view = tool_sequence(seq, k).ok_or_else(|| ReplayError::Format(FormatError { line: 0, field: format!("tools[{k}]"), message: "missing".into() }))?;
         let truth = truth_poses(&view).ok_or_else(|| {
             ReplayError::Format(FormatError { line: 0, field: format!("tools[{k}].truth"), message: "evaluation needs ground truth in every frame".into() })
         })?;
         let (t, r) = converged_error(&truth, &calibration_only(&view)?, CONVERGED);
+        truths.push(Some(truth));
         let row = |name: String| Row { name, position_mm: vec![], orientation_deg: vec![], step_us: 0.0 };
         let mut rows = vec![Row { position_mm: vec![t * 1e3], orientation_deg: vec![r.to_degrees()], ..row("calibration only".into()) }];
         for (name, _) in CONFIGURATIONS.into_iter().filter(|(_, m)| modes.contains(m)) {
@@ -165,7 +174,7 @@ pub fn compare_tools(
             let mut us: Vec<Vec<f64>> = vec![Vec::new(); out.len()];
             for seed in seeds.clone() {
                 let r = replay_multi(seq, Options { mode, particles, seed, single_precision: false, threads: 1 }, routing)?;
-                for (k, (e, tool)) in tool_errors(seq, &r, CONVERGED).into_iter().zip(out.iter_mut()).enumerate() {
+                for (k, (e, tool)) in errors_against(&truths, &r, CONVERGED).into_iter().zip(out.iter_mut()).enumerate() {
                     let (t, o) = e.unwrap_or((f64::NAN, f64::NAN));
                     let row = &mut tool.rows[column + j];
                     row.position_mm.push(t * 1e3);

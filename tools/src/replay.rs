@@ -146,11 +146,19 @@ pub fn replay_stream_with_robot(
             return Err(ReplayError::Format(FormatError { line: 1, field: "robot".into(), message }));
         }
     }
+    match particle_count(&seq, opts)? {
+        n if opts.single_precision => run::<f32>(&seq, robot, frames, opts, n, sink),
+        n => run::<f64>(&seq, robot, frames, opts, n, sink),
+    }
+}
+
+/// The particle count `opts` gives or `seq`'s header suggests, refused
+/// when 0 or past [`MAX_PARTICLES`].
+pub(crate) fn particle_count(seq: &Sequence, opts: Options) -> Result<usize, ReplayError> {
     match opts.particles.unwrap_or_else(|| seq.suggested_particles()) {
         0 => Err(ReplayError::Setup(lumped::filter::SetupError::ParticleCount)),
         n if n > MAX_PARTICLES => Err(ReplayError::TooManyParticles(n)),
-        n if opts.single_precision => run::<f32>(&seq, robot, frames, opts, n, sink),
-        n => run::<f64>(&seq, robot, frames, opts, n, sink),
+        n => Ok(n),
     }
 }
 
