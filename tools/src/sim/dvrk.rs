@@ -188,6 +188,50 @@ pub(super) fn link_of(l: &crate::format::LinkRef) -> Link {
     crate::format::link(l, 0, "robot").expect("the built-in PSM names known links")
 }
 
+/// The hidden joints of the PSM scenes (the paper's n_b: the arm's four).
+pub(super) const N_B: usize = 4;
+
+/// What every da Vinci scene starts from: the built-in PSM and ECM, the
+/// endoscope, and the poses the scene is placed by.
+pub(super) struct Setup {
+    pub robot: RobotDescription,
+    pub chain: DhChain<f64>,
+    pub cameras: Vec<CameraDesc>,
+    /// Each camera from the rig, as poses.
+    pub cams_from_rig: Vec<Pose<f64>>,
+    /// The markers ([`markers_and_shafts`]) and the cylinders' links.
+    pub markers: Markers,
+    pub shaft_links: Vec<Link>,
+    pub ecm_robot: RobotDescription,
+    pub ecm_chain: DhChain<f64>,
+    /// T^c_{c_n}: the camera at the ECM's last frame.
+    pub camera_from_last: Pose<f64>,
+    /// The ECM's base from the camera at [`ECM_HOME`].
+    pub camera_base_from_camera: Pose<f64>,
+    /// [`nominal_camera_from_base`].
+    pub nominal: Pose<f64>,
+    /// The PSM's end effector at [`PSM_HOME`].
+    pub home: Pose<f64>,
+}
+
+impl Setup {
+    pub(super) fn new() -> Self {
+        let robot = psm();
+        let chain = robot.chain::<f64>(0, "robot").expect("built-in PSM chain");
+        let cameras = endoscope();
+        let cams_from_rig =
+            cameras.iter().map(|c| crate::format::pose::<f64>(&c.camera_from_rig, 0, "").expect("rigid built-in rig")).collect();
+        let (markers, shaft_links) = markers_and_shafts(&robot);
+        let ecm_robot = ecm();
+        let ecm_chain = ecm_robot.chain::<f64>(0, "camera_arm").expect("built-in ECM chain");
+        let camera_from_last = Pose::identity();
+        let camera_base_from_camera = ecm_chain.chain(0, 4, &ECM_HOME) * camera_from_last.inverse();
+        let nominal = nominal_camera_from_base(&robot, &chain);
+        let home = chain.end_effector_pose(0, &PSM_HOME);
+        Setup { robot, chain, cameras, cams_from_rig, markers, shaft_links, ecm_robot, ecm_chain, camera_from_last, camera_base_from_camera, nominal, home }
+    }
+}
+
 /// A PSM's markers in `robot`'s order: link, position, whether on the shaft.
 pub(super) type Markers = Vec<(Link, Vector3<f64>, bool)>;
 
@@ -249,18 +293,14 @@ pub fn simulate(p: &Params, eye_in_hand: bool, seed: u64, steps: usize) -> Seque
 /// [`simulate`] into `sink`, frame by frame.
 pub fn simulate_to(p: &Params, eye_in_hand: bool, seed: u64, steps: usize, sink: &mut dyn super::Sink) -> std::io::Result<()> {
     let mut rng = trial_rng(if eye_in_hand { 2 } else { 1 }, seed);
-    let robot = psm();
-    let chain = robot.chain::<f64>(0, "robot").expect("built-in PSM chain");
-    let cameras = endoscope();
-    let n_b = 4;
+    let Setup { robot, chain, cameras, cams_from_rig, markers, shaft_links, ecm_robot, ecm_chain, camera_from_last, camera_base_from_camera, nominal, home } =
+        Setup::new();
+    let n_b = N_B;
 
     // The world: the true camera (at the ECM's home pose when on the arm).
-    let camera_from_base_home = nominal_camera_from_base(&robot, &chain);
-    let ecm_robot = ecm();
-    let ecm_chain = ecm_robot.chain::<f64>(0, "camera_arm").expect("built-in ECM chain");
-    let camera_from_last = Pose::identity();
+    let camera_from_base_home = nominal;
     // T^{c_b}_b with the camera where the stationary one is at ECM_HOME.
-    let camera_base_from_base = ecm_chain.chain(0, 4, &ECM_HOME) * camera_from_last.inverse() * camera_from_base_home;
+    let camera_base_from_base = camera_base_from_camera * camera_from_base_home;
 
     // Per-trial errors.
     let base_error = calibration_error(&mut rng, &p.calibration_variance); // T^{b-}_b
@@ -290,13 +330,6 @@ pub fn simulate_to(p: &Params, eye_in_hand: bool, seed: u64, steps: usize, sink:
     sink.header(&header)?;
     let scene = Sequence::of_header(header).scene::<f64>().expect("the simulated header describes a scene");
 
-    // What every frame reuses: the cameras in the rig, each marker's link,
-    // position and whether it sits on the shaft, the cylinders' links.
-    let cams_from_rig: Vec<Pose<f64>> =
-        cameras.iter().map(|c| crate::format::pose::<f64>(&c.camera_from_rig, 0, "").expect("rigid built-in rig")).collect();
-    let (markers, shaft_links) = markers_and_shafts(&robot);
-
-    let home = chain.end_effector_pose(0, &PSM_HOME);
     let base_from_camera = camera_from_base_home.inverse();
     let mut q = PSM_HOME.to_vec();
     let mut orientation = home.rotation;

@@ -14,7 +14,7 @@
 //! [`super::dvrk`]; with the endoscope on the ECM the ECM's reading errors
 //! are common to both.
 
-use super::dvrk::{ecm, endoscope, jaw_cycle, ecm_cycle, markers_and_shafts, nominal_camera_from_base, psm, tool_images, Params, ECM_HOME, PSM_HOME};
+use super::dvrk::{ecm_cycle, jaw_cycle, tool_images, Params, Setup, N_B, PSM_HOME};
 use super::{calibration_error, ik, rotation_step, rows, trial_rng, uniform, DT};
 use crate::format::{CameraArmDesc, FilterDesc, Sequence, Truth};
 use crate::multi::{MultiFrame, MultiHeader, MultiSequence, ToolFrame, ToolHeader};
@@ -41,15 +41,9 @@ const TOOLS: [([f64; 3], f64, f64); 2] = [([-0.010, 0.0, 0.0], 0.016, 0.0), ([0.
 /// the ECM.
 pub fn simulate(p: &Params, eye_in_hand: bool, seed: u64, steps: usize) -> MultiSequence {
     let mut rng = trial_rng(if eye_in_hand { 12 } else { 11 }, seed);
-    let robot = psm();
-    let chain = robot.chain::<f64>(0, "robot").expect("built-in PSM chain");
-    let cameras = endoscope();
-    let n_b = 4;
-    let nominal = nominal_camera_from_base(&robot, &chain);
-    let ecm_robot = ecm();
-    let ecm_chain = ecm_robot.chain::<f64>(0, "camera_arm").expect("built-in ECM chain");
-    let camera_from_last = Pose::identity();
-    let camera_base_from_camera = ecm_chain.chain(0, 4, &ECM_HOME) * camera_from_last.inverse();
+    let Setup { robot, chain, cameras, cams_from_rig, markers, shaft_links, ecm_robot, ecm_chain, camera_from_last, camera_base_from_camera, nominal, home } =
+        Setup::new();
+    let n_b = N_B;
 
     // Each tool's true camera-from-base at the ECM's home (the stationary
     // camera's): the nominal view shifted in the camera frame, the second
@@ -90,10 +84,6 @@ pub fn simulate(p: &Params, eye_in_hand: bool, seed: u64, steps: usize) -> Multi
     let scenes: Vec<_> = (0..2)
         .map(|k| Sequence::of_header(header.tool_header(k).expect("two tools")).scene::<f64>().expect("the simulated header describes a scene"))
         .collect();
-    let cams_from_rig: Vec<Pose<f64>> =
-        cameras.iter().map(|c| crate::format::pose::<f64>(&c.camera_from_rig, 0, "").expect("rigid built-in rig")).collect();
-    let (markers, shaft_links) = markers_and_shafts(&robot);
-    let home = chain.end_effector_pose(0, &PSM_HOME);
     let mut q = [PSM_HOME.to_vec(), PSM_HOME.to_vec()];
     let mut orientation = [home.rotation; 2];
 
