@@ -39,7 +39,7 @@ use crate::Real;
 use heapless::Vec;
 use nalgebra::{Point3, Vector3};
 
-/// The most tools [`route`] tells apart (one bit each of a [`ToolMask`]).
+/// The most tools [`Routes`] tells apart (one bit each of a [`ToolMask`]).
 pub const MAX_ROUTED_TOOLS: usize = 32;
 
 /// Tools by bit: bit k is tool k.
@@ -151,20 +151,6 @@ impl<T: Real> Expected<T> {
     }
 }
 
-/// The tools that weigh each detection (`out[i]` for `detections[i]`):
-/// those among `tools` that explain it (`explains(tool, detection)`), or
-/// every tool when none does. Entries of `out` past the detections are
-/// left alone; tools past [`MAX_ROUTED_TOOLS`] are not routed (they get
-/// every detection).
-pub fn route<D>(detections: &[D], tools: usize, explains: impl Fn(usize, &D) -> bool, out: &mut [ToolMask]) {
-    let n = detections.len();
-    out.iter_mut().take(n).for_each(|o| *o = 0);
-    for t in 0..tools.min(MAX_ROUTED_TOOLS) {
-        mark(t, detections, |d| explains(t, d), out);
-    }
-    unexplained_to_all(tools, out.iter_mut().take(n));
-}
-
 /// Sets tool `t`'s bit in `out[i]` for each detection it explains.
 fn mark<D>(t: usize, detections: &[D], explains: impl Fn(&D) -> bool, out: &mut [ToolMask]) {
     for (d, o) in detections.iter().zip(out.iter_mut()) {
@@ -175,24 +161,11 @@ fn mark<D>(t: usize, detections: &[D], explains: impl Fn(&D) -> bool, out: &mut 
 }
 
 /// A detection no tool explains goes to every tool.
-fn unexplained_to_all<'a>(tools: usize, out: impl IntoIterator<Item = &'a mut ToolMask>) {
+fn unexplained_to_all<'a>(tools: usize, out: impl Iterator<Item = &'a mut ToolMask>) {
     let all = all_tools(tools);
-    for o in out.into_iter().filter(|o| **o == 0) {
+    for o in out.filter(|o| **o == 0) {
         *o = all;
     }
-}
-
-/// [`route`] for the point and edge lists of one camera, with each tool's
-/// [`Expected`] features in it.
-pub fn route_camera<T: Real>(
-    expected: &[Expected<T>],
-    points: &[[T; 2]],
-    edges: &[[T; 2]],
-    point_routes: &mut [ToolMask],
-    edge_routes: &mut [ToolMask],
-) {
-    route(points, expected.len(), |t, d| expected.get(t).is_some_and(|e| e.explains_point(d)), point_routes);
-    route(edges, expected.len(), |t, d| expected.get(t).is_some_and(|e| e.explains_edge(d)), edge_routes);
 }
 
 /// What a tool filter expects in `camera` for readings `joints` /
@@ -224,23 +197,27 @@ pub struct Routes {
 impl Routes {
     /// Every detection to every one of `tools` (each tool as if alone).
     pub fn everything<T>(shared: &[CameraObservations<'_, T>], tools: usize) -> Self {
-        let all = all_tools(tools);
+        Self::filled(shared, all_tools(tools))
+    }
+
+    /// Every detection of `shared` marked `mask`.
+    fn filled<T>(shared: &[CameraObservations<'_, T>], mask: ToolMask) -> Self {
         let mut r = Routes { cameras: Vec::new() };
         for cam in shared.iter().take(MAX_CAMERAS) {
-            let fill = |n: usize| crate::bounded::collect((0..n.min(MAX_DETECTIONS)).map(|_| all));
+            let fill = |n: usize| crate::bounded::collect((0..n.min(MAX_DETECTIONS)).map(|_| mask));
             let _ = r.cameras.push((fill(cam.points.len()), fill(cam.edges.len())));
         }
         r
     }
 
-    /// By the tools' estimates ([`route`]): `expected(camera, tool)` is what
-    /// tool `tool` expects in camera `camera` ([`expected_of`]; `None`:
-    /// nothing, it explains no detection).
+    /// By the tools' estimates (the rule of the module's text):
+    /// `expected(camera, tool)` is what tool `tool` expects in camera
+    /// `camera` ([`expected_of`]; `None`: nothing, it explains no
+    /// detection). Tools past [`MAX_ROUTED_TOOLS`] are not routed (they get
+    /// every detection).
     pub fn by_estimates<T: Real>(shared: &[CameraObservations<'_, T>], tools: usize, expected: impl Fn(usize, usize) -> Option<Expected<T>>) -> Self {
-        let mut r = Self::everything(shared, tools);
+        let mut r = Self::filled(shared, 0);
         for (c, (cam, (points, edges))) in shared.iter().zip(r.cameras.iter_mut()).enumerate() {
-            points.fill(0);
-            edges.fill(0);
             // One tool's expectation at a time (a few hundred bytes), not
             // every tool's at once: the C ABI's stack stays small.
             for t in 0..tools.min(MAX_ROUTED_TOOLS) {
@@ -298,6 +275,15 @@ mod tests {
         Gate::of(&Config::<f64>::paper_dvrk(crate::Mode::Lumped))
     }
 
+    /// Each detection's tools as a mask (bit t: tool t takes it), points
+    /// then edges, from `Routes::takes`.
+    fn masks(tools: &[Expected<f64>], points: &[[f64; 2]], edges: &[[f64; 2]]) -> (std::vec::Vec<ToolMask>, std::vec::Vec<ToolMask>) {
+        let shared = [CameraObservations { points, edges, keypoints: &[] }];
+        let r = Routes::by_estimates(&shared, tools.len(), |_, t| tools.get(t).cloned());
+        let of = |kind, n| (0..n).map(|i| (0..tools.len()).filter(|&t| r.takes(0, kind, i, t)).fold(0, |m, t| m | 1 << t)).collect();
+        (of(0, points.len()), of(1, edges.len()))
+    }
+
     fn expecting(points: &[[f64; 2]]) -> Expected<f64> {
         let mut e = Expected::nothing(gate());
         for p in points {
@@ -311,19 +297,15 @@ mod tests {
         // Gate radius: sqrt(point_max_cost / point_gamma) = 5 px.
         let tools = [expecting(&[[100.0, 100.0]]), expecting(&[[300.0, 100.0]])];
         let dets = [[103.0, 100.0], [300.0, 96.0], [200.0, 200.0]];
-        let mut out = [0; 3];
-        route_camera(&tools, &dets, &[], &mut out, &mut []);
-        assert_eq!(out, [0b01, 0b10, 0b11], "explained by tool 0, by tool 1, by neither");
+        assert_eq!(masks(&tools, &dets, &[]).0, [0b01, 0b10, 0b11], "explained by tool 0, by tool 1, by neither");
     }
 
     #[test]
     fn crossing_tools_share_and_a_tool_expecting_nothing_takes_the_rest() {
         let tools = [expecting(&[[100.0, 100.0]]), expecting(&[[102.0, 101.0]]), Expected::nothing(gate())];
-        let mut out = [0; 2];
-        route_camera(&tools, &[[101.0, 100.0], [400.0, 10.0]], &[], &mut out, &mut []);
         // Both crossing tools explain the first; the lost third gets neither
         // the explained detection nor is it starved of the unexplained one.
-        assert_eq!(out, [0b011, 0b111]);
+        assert_eq!(masks(&tools, &[[101.0, 100.0], [400.0, 10.0]], &[]).0, [0b011, 0b111]);
     }
 
     #[test]
@@ -334,8 +316,6 @@ mod tests {
         let tools = [e, other];
         // (-50, pi - 0.01) names nearly the same line as (50, 0.02): cost
         // 0.1 * 0 + 40 * 0.01 = 0.4 under the gate 6.5; (50, 1.0) is 39 rad-costs away.
-        let mut out = [0; 2];
-        route_camera(&tools, &[], &[[-50.0, core::f64::consts::PI - 0.01], [50.0, 1.0]], &mut [], &mut out);
-        assert_eq!(out, [0b01, 0b11]);
+        assert_eq!(masks(&tools, &[], &[[-50.0, core::f64::consts::PI - 0.01], [50.0, 1.0]]).1, [0b01, 0b11]);
     }
 }

@@ -3,7 +3,8 @@
 //! several trackers.
 
 use lumped::lumped::camera_from_end_effector;
-use lumped::multi::{route_camera, Expected, Gate};
+use lumped::multi::{Expected, Gate, Routes};
+use lumped::CameraObservations;
 use lumped::se3::pose_from_vector;
 use lumped::Mode;
 use lumped_tests::{calibration_only, pose_error, rows, sequence};
@@ -188,15 +189,16 @@ fn a_tool_that_is_not_tracking_never_takes_a_detection_from_one_that_is() {
     let mut q = f.tools[0].joints.clone();
     q[scene.n_b..].copy_from_slice(&t.joints.as_ref().unwrap()[scene.n_b..]);
     for (c, cam) in scene.rig.cameras().iter().enumerate() {
-        let expected = [Expected::at(&tracker.corrector(), &correction, &scene.model, cam, &q, &[], gate), Expected::nothing(gate)];
-        assert!(expected[0].points.len() >= 4, "tool 0 shows its markers");
+        let expected = Expected::at(&tracker.corrector(), &correction, &scene.model, cam, &q, &[], gate);
+        assert!(expected.points.len() >= 4, "tool 0 shows its markers");
         let points: Vec<[f64; 2]> = f.points[c].clone();
-        let mut routes = vec![0; points.len()];
-        route_camera(&expected, &points, &[], &mut routes, &mut []);
+        let shared = [CameraObservations { points: &points, edges: &[], keypoints: &[] }];
+        // Tool 0 at its truth, tool 1 not tracking.
+        let routes = Routes::by_estimates(&shared, 2, |_, k| (k == 0).then(|| expected.clone()));
         let mut mine = 0;
-        for (d, r) in points.iter().zip(&routes) {
-            let near = expected[0].points.iter().any(|p| gate.point_gamma * ((d[0] - p[0]).powi(2) + (d[1] - p[1]).powi(2)) <= gate.point_max_cost);
-            assert_eq!(*r, if near { 0b01 } else { 0b11 }, "camera {c} detection {d:?}");
+        for (i, d) in points.iter().enumerate() {
+            let near = expected.points.iter().any(|p| gate.point_gamma * ((d[0] - p[0]).powi(2) + (d[1] - p[1]).powi(2)) <= gate.point_max_cost);
+            assert_eq!((routes.takes(0, 0, i, 0), routes.takes(0, 0, i, 1)), (true, !near), "camera {c} detection {d:?}");
             mine += usize::from(near);
         }
         assert!(mine >= 3, "camera {c}: tool 0's detections are recognised as its own ({mine})");
