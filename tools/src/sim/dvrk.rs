@@ -152,7 +152,7 @@ pub(super) fn jaw_cycle(t: f64) -> f64 {
 }
 
 /// The ECM's joints at frame `t`.
-pub(super) fn ecm_cycle(t: f64) -> [f64; 4] {
+fn ecm_cycle(t: f64) -> [f64; 4] {
     let c = |amp: f64, period: f64, phase: f64| amp * (TAU * t / period + phase).sin();
     [
         ECM_HOME[0] + c(0.03, 90.0, 0.0),
@@ -230,6 +230,18 @@ impl Setup {
         let home = chain.end_effector_pose(0, &PSM_HOME);
         Setup { robot, chain, cameras, cams_from_rig, markers, shaft_links, ecm_robot, ecm_chain, camera_from_last, camera_base_from_camera, nominal, home }
     }
+}
+
+/// The ECM's true joints at frame `t` and their readings (bias plus the
+/// frame's white noise, eq:simulated_joint_noise_2); both empty with a
+/// stationary camera, which draws nothing.
+pub(super) fn ecm_readings(p: &Params, bias: &[f64], eye_in_hand: bool, t: f64, rng: &mut super::SimRng) -> (Vec<f64>, Vec<f64>) {
+    if !eye_in_hand {
+        return (Vec::new(), Vec::new());
+    }
+    let qc = ecm_cycle(t);
+    let read = (0..4).map(|i| qc[i] + bias[i] + normal(rng, 0.0, p.ecm_noise[i])).collect();
+    (qc.to_vec(), read)
 }
 
 /// A PSM's markers in `robot`'s order: link, position, whether on the shaft.
@@ -346,13 +358,7 @@ pub fn simulate_to(p: &Params, eye_in_hand: bool, seed: u64, steps: usize, sink:
         q[6] = jaw_cycle(tf);
         let readings: Vec<f64> = (0..7).map(|i| q[i] + psm_bias[i] + p.psm_stretch[i] * q[i]).collect();
 
-        let (qc, qc_read) = if eye_in_hand {
-            let qc = ecm_cycle(tf);
-            let read: Vec<f64> = (0..4).map(|i| qc[i] + ecm_bias[i] + normal(&mut rng, 0.0, p.ecm_noise[i])).collect();
-            (qc.to_vec(), read)
-        } else {
-            (Vec::new(), Vec::new())
-        };
+        let (qc, qc_read) = ecm_readings(p, &ecm_bias, eye_in_hand, tf, &mut rng);
         let camera_from_base_true = if eye_in_hand {
             camera_from_last * ecm_chain.chain(0, 4, &qc).inverse() * camera_base_from_base
         } else {

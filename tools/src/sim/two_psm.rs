@@ -14,7 +14,7 @@
 //! [`super::dvrk`]; with the endoscope on the ECM the ECM's reading errors
 //! are common to both.
 
-use super::dvrk::{ecm_cycle, jaw_cycle, tool_images, Params, Setup, N_B, PSM_HOME};
+use super::dvrk::{ecm_readings, jaw_cycle, tool_images, Params, Setup, N_B, PSM_HOME};
 use super::{calibration_error, ik, rotation_step, rows, trial_rng, uniform, DT};
 use crate::format::{CameraArmDesc, FilterDesc, Sequence, Truth};
 use crate::multi::{MultiFrame, MultiHeader, MultiSequence, ToolFrame, ToolHeader};
@@ -90,13 +90,7 @@ pub fn simulate(p: &Params, eye_in_hand: bool, seed: u64, steps: usize) -> Multi
     let mut frames = Vec::new();
     for t in 0..steps {
         let tf = t as f64;
-        let (qc, qc_read) = if eye_in_hand {
-            let qc = ecm_cycle(tf);
-            let read: Vec<f64> = (0..4).map(|i| qc[i] + ecm_bias[i] + normal(&mut rng, 0.0, p.ecm_noise[i])).collect();
-            (qc.to_vec(), read)
-        } else {
-            (Vec::new(), Vec::new())
-        };
+        let (qc, qc_read) = ecm_readings(p, &ecm_bias, eye_in_hand, tf, &mut rng);
         // The camera's motion on the ECM, common to both tools.
         let camera_motion = if eye_in_hand { camera_from_last * ecm_chain.chain(0, 4, &qc).inverse() * camera_base_from_camera } else { Pose::identity() };
         let mut frame = MultiFrame { t: tf * DT, camera_joints: qc_read.clone(), ..MultiFrame::default() };
