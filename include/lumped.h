@@ -624,7 +624,8 @@ enum LumpedStatus lumped_corrector_camera_from_link(const struct LumpedCorrector
 // is routed: withheld from a tool when another tool that is tracking
 // explains it (under its association gate at its estimate) and this one
 // does not; every other detection goes to every tool. Then each tool's
-// tracker steps on its own detections and those routed to it.
+// tracker steps on its own detections and those routed to it. (With the
+// camera on an arm, `lumped_tools_share_shake` may follow.)
 //
 // Returns `LUMPED_STATUS_OK` when every step succeeded, else the first
 // failing tool's status; `out_statuses[0..tool_count]` (may be NULL) gets
@@ -639,6 +640,22 @@ enum LumpedStatus lumped_tools_step(struct LumpedTracker *const *trackers,
                                     size_t camera_count,
                                     struct LumpedDiagnostics *out_diagnostics,
                                     int32_t *out_statuses);
+
+// With the camera on an arm, after `lumped_tools_step` on a frame: weighs
+// each tool's tracker by what the other tools' images said of the
+// camera's shake (the arm's reading noise, the same for every tool), so
+// that the shake is tracked from every tool's image (`lumped::multi`,
+// docs/c.md: the shake is then tracked better, the tools' poses not, so
+// it is a choice). Every tool's likelihood is read before any tracker is
+// weighed; a tracker whose last step did not weigh its frame, that is
+// lost, or runs All Unknowns gives none, and one whose last step did not
+// weigh its frame is not weighed. `out_weighed[0..tool_count]` (may be
+// NULL) gets 1 for each tracker weighed, else 0. Stationary cameras:
+// nothing to do, `LUMPED_STATUS_OK`. Wrong arguments (counts, pointers,
+// the same tracker twice) weigh no tracker.
+enum LumpedStatus lumped_tools_share_shake(struct LumpedTracker *const *trackers,
+                                           size_t tool_count,
+                                           int32_t *out_weighed);
 
 // Writes this thread's message about the last `lumped_*` call that
 // failed on it (what its status cannot say: the line and field of a file

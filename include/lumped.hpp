@@ -131,6 +131,43 @@ public:
         return d;
     }
 
+    /// What `step_tools` did: per tool its status (`LUMPED_STATUS_OK` or
+    /// why its frame was refused, that tracker unchanged) and, where it
+    /// stepped, its diagnostics.
+    struct ToolsStep {
+        std::vector<int32_t> statuses;
+        std::vector<LumpedDiagnostics> diagnostics;
+    };
+
+    /// Several tools under one camera on one frame (`lumped_tools_step`):
+    /// `frames[k]` tool k's readings, time and own detections, `unlabelled[c]`
+    /// camera c's points and edges no detector attributed. Throws on wrong
+    /// arguments (no tracker stepped); a tool that refuses its frame does
+    /// not throw, its status says why.
+    static ToolsStep step_tools(const std::vector<Tracker*>& tools, const std::vector<LumpedFrame>& frames,
+                                const std::vector<LumpedCameraFrame>& unlabelled) {
+        if (frames.size() != tools.size()) throw Error(LUMPED_STATUS_INVALID_LENGTH, "step_tools: one frame per tool");
+        std::vector<LumpedTracker*> handles;
+        for (Tracker* t : tools) handles.push_back(t ? t->get() : nullptr);
+        ToolsStep out{std::vector<int32_t>(tools.size(), -1), std::vector<LumpedDiagnostics>(tools.size())};
+        LumpedStatus s = lumped_tools_step(handles.data(), handles.size(), frames.data(), unlabelled.data(), unlabelled.size(),
+                                           out.diagnostics.data(), out.statuses.data());
+        // Statuses untouched: the arguments were refused before any step.
+        if (s != LUMPED_STATUS_OK && (out.statuses.empty() || out.statuses[0] == -1)) check(s, "lumped_tools_step");
+        return out;
+    }
+
+    /// Camera on an arm, after `step_tools` on a frame
+    /// (`lumped_tools_share_shake`): weighs each tool by what the others saw
+    /// of the camera's shake; true for each tracker weighed.
+    static std::vector<bool> share_shake(const std::vector<Tracker*>& tools) {
+        std::vector<LumpedTracker*> handles;
+        for (Tracker* t : tools) handles.push_back(t ? t->get() : nullptr);
+        std::vector<int32_t> weighed(tools.size(), 0);
+        check(lumped_tools_share_shake(handles.data(), handles.size(), weighed.data()), "lumped_tools_share_shake");
+        return std::vector<bool>(weighed.begin(), weighed.end());
+    }
+
     Pose camera_from_end_effector() const {
         Pose p{};
         check(lumped_tracker_camera_from_end_effector(get(), p.data()), "lumped_tracker_camera_from_end_effector");

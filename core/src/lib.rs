@@ -137,7 +137,7 @@ mod trig;
 pub use camera::{Camera, HoughLine, Intrinsics, Rig};
 pub use features::{Cylinder, Keypoint, PointFeature, ToolModel};
 pub use filter::{
-    CameraDetections, CameraObservations, Config, Correction, Corrector, Diagnostics, Estimate, FeatureCombination, Frame, KeypointCombination,
+    CameraDetections, CameraNoise, CameraObservations, Config, Correction, Corrector, Diagnostics, Estimate, FeatureCombination, Frame, KeypointCombination,
     KeypointDetection, Mode, OwnedFrame, PoseError, Scene, SetupError, StepError, Tracker, TrackerIn,
 };
 #[cfg(feature = "alloc")]

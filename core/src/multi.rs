@@ -23,6 +23,47 @@
 //! reported lost by the fit check, `filter::fit`) explains nothing, so a
 //! filter that has not converged never takes detections from one that has.
 //!
+//! ## A camera on an arm: its shake, shared
+//!
+//! With the camera on an arm (the ECM) the camera readings carry white
+//! noise `n_t`, fresh each frame (eq:simulated_joint_noise_2): one
+//! physical shake of the one camera, the same for every tool it sees.
+//! What each filter keeps as its own and what is shared:
+//!
+//! - per tool, slow: its Lumped Error (which absorbs the camera arm's
+//!   static errors, its bias and calibration, together with the tool's:
+//!   eq:explicit_endoscope_lumped_error) and its observable joints' errors.
+//!   These stay apart: Claim 1 holds per tool, each Lumped Error is only
+//!   identifiable as the product of the base-to-camera path and that
+//!   tool's hidden joints, and the two products differ.
+//! - shared, fast: this frame's `n_t`. It moves the camera, and so every
+//!   tool's image, through the same `C(q~ + n_t)`, while the Lumped Errors
+//!   move slowly (a random walk): a frame-to-frame jump common to all
+//!   tools' images is `n_t`, a slow drift of one tool's image is its
+//!   Lumped Error. That is what keeps `n_t` apart from the slow states (by
+//!   its time behaviour, as with one tool), and two tools see it twice.
+//!
+//! So each tool's frame weighs the shake once for every tool: after every
+//! tool has stepped on its own frame, tool j's particles carry the
+//! posterior of this frame's `n` given its image, marginal over its slow
+//! state (their weighted noise values); over the prior that is the
+//! likelihood of its image as a function of `n`, `L_j(n)`
+//! ([`Tracker::shake_likelihood`](crate::Tracker::shake_likelihood)). Each
+//! tool k then weighs its particles by `prod_{j != k} L_j(n_i)`
+//! ([`shake_of_others`], [`Tracker::weigh_by_noise`](crate::Tracker::weigh_by_noise)):
+//! its posterior becomes `p(x_k, n | every tool's image)`, and a particle
+//! whose slow state needed a shake the other tools did not see loses
+//! weight. Approximations: `L_j` is a Gaussian per reading (a reading the
+//! image barely constrains, its posterior less than twice the prior's
+//! precision, counts as unseen: see [`MIN_SHAKE_GAIN`](crate::filter::MIN_SHAKE_GAIN)); and what tool k's
+//! slow state gained from tool j at one frame comes back into `L_k` at the
+//! next (the tools' slow states are independent a priori, and only the
+//! shake links them, so this echo is of one frame's shake).
+//! Under All Unknowns nothing is shared: there each tool tracks the camera
+//! arm's joint errors itself and its noise is its own model's residual.
+//! Measured on the two-PSM scene with the camera on the ECM (results.md):
+//! the shake tracked better and the tools' errors lower than alone.
+//!
 //! Why not one filter over every tool's state: the tools' errors are
 //! independent (each arm's own calibration and readings, Claim 1 per
 //! tool), so a joint state would multiply the particles a given accuracy
@@ -33,7 +74,7 @@
 use crate::camera::{Camera, HoughLine, MAX_CAMERAS};
 use crate::features::{ToolModel, MAX_CYLINDERS, MAX_POINTS};
 use crate::filter::observation::{edge_cost, point_cost};
-use crate::filter::{CameraObservations, Config, Correction, Corrector, Frame, OwnedFrame, StepError, MAX_DETECTIONS};
+use crate::filter::{CameraNoise, CameraObservations, Config, Correction, Corrector, Frame, OwnedFrame, StepError, MAX_DETECTIONS};
 use crate::kinematics::Kinematics;
 use crate::Real;
 use heapless::Vec;
@@ -267,6 +308,37 @@ fn routed<'a, T: Copy>(list: &'a [[T; 2]], routes: &'a Routes, c: usize, kind: u
     list.iter().enumerate().filter(move |(i, _)| routes.takes(c, kind, *i, k)).map(|(_, x)| *x)
 }
 
+/// What the frames of every tool but `k` say of the camera's shake: the
+/// product of their likelihoods (`likelihoods[j]`, each tool's
+/// [`Tracker::shake_likelihood`](crate::Tracker::shake_likelihood), read
+/// from every tool after its step and before any tool is weighed by
+/// another's), Gaussians independent per reading, in information form:
+/// `P = sum_j 1 / s_j^2`, `P mu = sum_j mu_j / s_j^2` (an infinite
+/// deviation adds nothing). `None` when no other tool says anything (no
+/// weighing then).
+pub fn shake_of_others<T: Real>(likelihoods: &[Option<CameraNoise<T>>], k: usize) -> Option<CameraNoise<T>> {
+    let mut others = likelihoods.iter().enumerate().filter(|(j, _)| *j != k).filter_map(|(_, l)| l.as_ref());
+    let first = others.next()?;
+    let count = first.count;
+    let mut precision = [T::zero(); crate::filter::MAX_READINGS];
+    let mut info = [T::zero(); crate::filter::MAX_READINGS];
+    for l in core::iter::once(first).chain(others).filter(|l| l.count == count) {
+        for ((p, i), (m, s)) in precision.iter_mut().zip(info.iter_mut()).zip(l.means().iter().zip(l.deviations())) {
+            let q = T::one() / (*s * *s);
+            if q > T::zero() && q.is_finite() {
+                *p += q;
+                *i += q * *m;
+            }
+        }
+    }
+    let mut out = CameraNoise::centred(&[]);
+    out.count = count;
+    for ((m, s), (p, i)) in out.mean.iter_mut().zip(out.std.iter_mut()).zip(precision.iter().zip(&info)).take(count) {
+        (*m, *s) = if *p > T::zero() { (*i / *p, T::one() / p.sqrt()) } else { (T::zero(), T::of(f64::INFINITY)) };
+    }
+    Some(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -317,5 +389,27 @@ mod tests {
         // (-50, pi - 0.01) names nearly the same line as (50, 0.02): cost
         // 0.1 * 0 + 40 * 0.01 = 0.4 under the gate 6.5; (50, 1.0) is 39 rad-costs away.
         assert_eq!(masks(&tools, &[], &[[-50.0, core::f64::consts::PI - 0.01], [50.0, 1.0]]).1, [0b01, 0b11]);
+    }
+
+    #[test]
+    fn the_shake_of_the_others_is_the_product_of_their_gaussians() {
+        // Tool 0 says N(1, 2^2) of reading 0 and nothing of reading 1, tool
+        // 1 N(3, 1^2) and N(-1, 0.5^2), tool 2 nothing yet. For tool 2 the
+        // product (the textbook Gaussian product): reading 0 precision 1/4 +
+        // 1 = 1.25, mean (1/4 + 3) / 1.25 = 2.6; reading 1 tool 1's alone.
+        // Tool 1 hears only tool 0; tool 0 only tool 1; nobody, nothing.
+        let inf = f64::INFINITY;
+        let mut a = CameraNoise::centred(&[2.0, inf]);
+        a.mean[0] = 1.0;
+        let mut b = CameraNoise::centred(&[1.0, 0.5]);
+        (b.mean[0], b.mean[1]) = (3.0, -1.0);
+        let seen = [Some(a), Some(b), None];
+        let c = shake_of_others(&seen, 2).unwrap();
+        assert!((c.mean[0] - 2.6).abs() < 1e-12 && (c.std[0] - 1.25f64.powf(-0.5)).abs() < 1e-12, "{c:?}");
+        assert!((c.mean[1] + 1.0).abs() < 1e-12 && (c.std[1] - 0.5).abs() < 1e-12, "{c:?}");
+        let to_1 = shake_of_others(&seen, 1).unwrap();
+        assert_eq!((to_1.mean[0], to_1.std[0], to_1.std[1]), (1.0, 2.0, inf));
+        assert_eq!(shake_of_others(&seen, 0).unwrap().means(), b.means());
+        assert!(shake_of_others(&[Some(a)], 0).is_none() && shake_of_others::<f64>(&[None, None], 0).is_none());
     }
 }

@@ -257,6 +257,8 @@ pub(crate) fn step_status(e: StepError) -> LumpedStatus {
         StepError::InvalidConfidence => LumpedStatus::InvalidConfidence,
         StepError::OutsideLimits => LumpedStatus::OutsideLimits,
         StepError::TimeNotIncreasing => LumpedStatus::TimeNotIncreasing,
+        // Made inside the library (`lumped_tools_step`), never from C input.
+        StepError::InvalidNoiseLikelihood => LumpedStatus::InvalidArgument,
     }
 }
 

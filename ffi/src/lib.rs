@@ -96,6 +96,8 @@ pub(crate) trait Engine {
     fn correction(&self) -> lumped::Correction<Scalar, LUMPED_MAX_STATE>;
     fn corrector(&self) -> lumped::Corrector<Scalar, DhChain<Scalar>>;
     fn config(&self) -> &lumped::Config<Scalar>;
+    fn shake_likelihood(&self) -> Option<lumped::CameraNoise<Scalar>>;
+    fn weigh_by_noise(&mut self, likelihood: &lumped::CameraNoise<Scalar>) -> Result<Scalar, lumped::StepError>;
 }
 
 /// [`Engine`] for a handle struct with fields `tracker` and `rng`.
@@ -107,6 +109,12 @@ macro_rules! engine {
             }
             fn reinitialize(&mut self) {
                 self.tracker.reinitialize(&mut self.rng);
+            }
+            fn shake_likelihood(&self) -> Option<lumped::CameraNoise<Scalar>> {
+                self.tracker.shake_likelihood()
+            }
+            fn weigh_by_noise(&mut self, likelihood: &lumped::CameraNoise<Scalar>) -> Result<Scalar, lumped::StepError> {
+                self.tracker.weigh_by_noise(likelihood, &mut self.rng)
             }
             fn estimate(&self) -> &lumped::Estimate<Scalar, LUMPED_MAX_STATE> {
                 self.tracker.estimate()

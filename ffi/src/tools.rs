@@ -4,7 +4,7 @@
 
 use crate::convert::{frame_from_c, step_status};
 use crate::{guard, Engine, handle, handle_ref, out_slice, slice, LumpedCameraFrame, LumpedDiagnostics, LumpedFrame, LumpedStatus, LumpedTracker, Scalar};
-use lumped::multi::{expected_of, Routes, MAX_ROUTED_TOOLS};
+use lumped::multi::{expected_of, shake_of_others, Routes, MAX_ROUTED_TOOLS};
 use lumped::Real;
 
 /// The most tools one `lumped_tools_step` call takes.
@@ -20,7 +20,8 @@ pub const LUMPED_MAX_TOOLS: usize = MAX_ROUTED_TOOLS;
 /// is routed: withheld from a tool when another tool that is tracking
 /// explains it (under its association gate at its estimate) and this one
 /// does not; every other detection goes to every tool. Then each tool's
-/// tracker steps on its own detections and those routed to it.
+/// tracker steps on its own detections and those routed to it. (With the
+/// camera on an arm, `lumped_tools_share_shake` may follow.)
 ///
 /// Returns `LUMPED_STATUS_OK` when every step succeeded, else the first
 /// failing tool's status; `out_statuses[0..tool_count]` (may be NULL) gets
@@ -47,14 +48,7 @@ pub extern "C" fn lumped_tools_step(
         let frames = slice(frames, tool_count)?;
         let mut diag_out = if out_diagnostics.is_null() { None } else { Some(out_slice(out_diagnostics, tool_count)?) };
         let mut status_out = if out_statuses.is_null() { None } else { Some(out_slice(out_statuses, tool_count)?) };
-        // Two entries for one tracker would step it twice, through two
-        // mutable references.
-        for (i, a) in handles.iter().enumerate() {
-            if handles.iter().take(i).any(|b| b == a) {
-                crate::last_error::within(&format_args!("trackers[{i}]: the same tracker as an earlier entry"), LumpedStatus::InvalidArgument);
-                return Err(LumpedStatus::InvalidArgument);
-            }
-        }
+        distinct(handles)?;
         // The unlabelled lists, checked and copied as a frame's cameras.
         let shared_frame = LumpedFrame {
             joints: core::ptr::null(),
@@ -118,4 +112,53 @@ pub extern "C" fn lumped_tools_step(
         }
         first_failure.map_or(Ok(()), Err)
     })
+}
+
+/// With the camera on an arm, after `lumped_tools_step` on a frame: weighs
+/// each tool's tracker by what the other tools' images said of the
+/// camera's shake (the arm's reading noise, the same for every tool), so
+/// that the shake is tracked from every tool's image (`lumped::multi`,
+/// docs/c.md: the shake is then tracked better, the tools' poses not, so
+/// it is a choice). Every tool's likelihood is read before any tracker is
+/// weighed; a tracker whose last step did not weigh its frame, that is
+/// lost, or runs All Unknowns gives none, and one whose last step did not
+/// weigh its frame is not weighed. `out_weighed[0..tool_count]` (may be
+/// NULL) gets 1 for each tracker weighed, else 0. Stationary cameras:
+/// nothing to do, `LUMPED_STATUS_OK`. Wrong arguments (counts, pointers,
+/// the same tracker twice) weigh no tracker.
+#[no_mangle]
+pub extern "C" fn lumped_tools_share_shake(trackers: *const *mut LumpedTracker, tool_count: usize, out_weighed: *mut i32) -> LumpedStatus {
+    guard(|| {
+        if tool_count == 0 || tool_count > LUMPED_MAX_TOOLS {
+            crate::last_error::within(&format_args!("tool_count: {tool_count} (1 to {LUMPED_MAX_TOOLS})"), LumpedStatus::InvalidLength);
+            return Err(LumpedStatus::InvalidLength);
+        }
+        let handles = slice(trackers, tool_count)?;
+        let mut weighed_out = if out_weighed.is_null() { None } else { Some(out_slice(out_weighed, tool_count)?) };
+        distinct(handles)?;
+        let mut seen: heapless::Vec<Option<lumped::CameraNoise<Scalar>>, LUMPED_MAX_TOOLS> = heapless::Vec::new();
+        for t in handles {
+            let _ = seen.push(handle_ref(*t)?.shake_likelihood());
+        }
+        for (k, t) in handles.iter().enumerate() {
+            // A tracker that did not weigh its last frame refuses: unchanged.
+            let weighed = shake_of_others(&seen, k).is_some_and(|l| handle(*t).is_ok_and(|h| h.weigh_by_noise(&l).is_ok()));
+            if let Some(o) = weighed_out.as_deref_mut().and_then(|o| o.get_mut(k)) {
+                *o = i32::from(weighed);
+            }
+        }
+        Ok(())
+    })
+}
+
+/// Refuses a list that names one tracker twice (it would be stepped or
+/// weighed twice, through two mutable references).
+fn distinct(handles: &[*mut LumpedTracker]) -> Result<(), LumpedStatus> {
+    for (i, a) in handles.iter().enumerate() {
+        if handles.iter().take(i).any(|b| b == a) {
+            crate::last_error::within(&format_args!("trackers[{i}]: the same tracker as an earlier entry"), LumpedStatus::InvalidArgument);
+            return Err(LumpedStatus::InvalidArgument);
+        }
+    }
+    Ok(())
 }

@@ -37,6 +37,7 @@ from ._lumped import (
     read_sequence,
     replay,
     replay_tools,
+    share_shake,
     simulate,
     step_tools,
 )
@@ -63,6 +64,7 @@ __all__ = [
     "read_sequence",
     "replay",
     "replay_tools",
+    "share_shake",
     "simulate",
     "step_tools",
 ]

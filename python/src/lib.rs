@@ -58,5 +58,6 @@ fn _lumped(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(convert::jsonable, m)?)?;
     m.add_function(wrap_pyfunction!(tools::step_tools, m)?)?;
     m.add_function(wrap_pyfunction!(tools::replay_tools, m)?)?;
+    m.add_function(wrap_pyfunction!(tools::share_shake, m)?)?;
     Ok(())
 }

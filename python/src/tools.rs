@@ -6,9 +6,9 @@ use crate::convert::{self, is_ndarray};
 use crate::errors::{self, InputError};
 use crate::sequence::{replay_object, Replay};
 use crate::tracker::{Diagnostics, Tracker};
-use lumped::multi::{expected_of, tool_frame, Routes, MAX_ROUTED_TOOLS};
+use lumped::multi::{shake_of_others, expected_of, tool_frame, Routes, MAX_ROUTED_TOOLS};
 use lumped::CameraObservations;
-use lumped_tools::multi_replay::{replay_multi, Routing};
+use lumped_tools::multi_replay::{replay_multi, Together};
 use lumped_tools::replay::Options;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -23,6 +23,7 @@ use pyo3::types::PyDict;
 /// Each unlabelled detection is withheld from a tool when another tool
 /// that is tracking explains it (under its association gate at its
 /// estimate) and this one does not; every other one goes to every tool.
+/// With the camera on an arm, share_shake may follow.
 /// Every tool is stepped; if any refused its frame, FrameRefused names the
 /// first (the others stepped, that one unchanged). The trackers must be
 /// distinct and have the same cameras. The GIL is released during the steps.
@@ -85,15 +86,43 @@ pub fn step_tools(
     }
 }
 
-/// replay_tools(path, *, mode="lumped", particles=None, seed=0, single_precision=False, route=True) -> list[Replay]
+/// share_shake(trackers) -> list[bool]
+///
+/// With the camera on an arm, after step_tools on a frame: weighs each
+/// tool's tracker by what the other tools' images said of the camera's
+/// shake (the arm's reading noise, the same for every tool), so that the
+/// shake is tracked from every tool's image (as lumped_tools_share_shake
+/// in C). True for each tracker weighed; a tracker whose last step did not
+/// weigh its frame, that is lost or runs All Unknowns gives nothing, and
+/// one whose last step did not weigh its frame is not weighed.
+#[pyfunction]
+pub fn share_shake(trackers: Vec<Bound<'_, Tracker>>) -> PyResult<Vec<bool>> {
+    let mut tools = Vec::new();
+    for (k, t) in trackers.iter().enumerate() {
+        tools.push(t.try_borrow_mut().map_err(|_| InputError::new_err(format!("trackers[{k}]: the same tracker as an earlier entry, or in use")))?);
+    }
+    let seen: Vec<_> = tools.iter().map(|t| t.core().shake_likelihood()).collect();
+    Ok(tools
+        .iter_mut()
+        .enumerate()
+        .map(|(k, t)| {
+            let (core, rng) = t.parts_mut();
+            shake_of_others(&seen, k).is_some_and(|l| core.weigh_by_noise(&l, rng).is_ok())
+        })
+        .collect())
+}
+
+/// replay_tools(path, *, mode="lumped", particles=None, seed=0, single_precision=False, route=True, share_shake=False) -> list[Replay]
 ///
 /// Runs a version 2 sequence (several tools) as `lumped replay` does: one
 /// Replay per tool, in the header's order. `route=False` gives every
-/// unlabelled detection to every tool (each tracked as if alone). Tool k's
+/// unlabelled detection to every tool (each tracked as if alone);
+/// `share_shake=True` (camera on an arm, with routing) weighs each tool by
+/// what the others saw of the camera's shake after each frame. Tool k's
 /// tracker is seeded `seed + k * 0x9E3779B97F4A7C15` (wrapping), so tool 0
 /// replays as its version 1 view with `seed` would.
 #[pyfunction]
-#[pyo3(signature = (path, *, mode = "lumped", particles = None, seed = 0, single_precision = false, route = true))]
+#[pyo3(signature = (path, *, mode = "lumped", particles = None, seed = 0, single_precision = false, route = true, share_shake = false))]
 pub fn replay_tools(
     py: Python<'_>,
     path: std::path::PathBuf,
@@ -102,14 +131,15 @@ pub fn replay_tools(
     seed: u64,
     single_precision: bool,
     route: bool,
+    share_shake: bool,
 ) -> PyResult<Vec<Replay>> {
     let seq = lumped_formats::multi::MultiSequence::load(&path).map_err(|e| errors::FormatError::new_err(format!("{}: {e}", path.display())))?;
     if particles == Some(0) {
         return Err(InputError::new_err("particles: 0; a tracker takes at least 1"));
     }
     let opts = Options { mode: crate::mode(mode)?, particles, seed, single_precision, threads: 1 };
-    let routing = if route { Routing::ByEstimates } else { Routing::Everything };
-    let r = py.detach(|| replay_multi(&seq, opts, routing)).map_err(errors::replay)?;
+    let together = Together { route, share_noise: route && share_shake };
+    let r = py.detach(|| replay_multi(&seq, opts, together)).map_err(errors::replay)?;
     (0..seq.header.tools.len())
         .map(|k| {
             let lines: Vec<_> = r.lines.iter().filter_map(|l| l.tools.get(k).cloned()).collect();

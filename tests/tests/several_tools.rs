@@ -10,7 +10,7 @@ use lumped::Mode;
 use lumped_tests::{calibration_only, pose_error, rows, sequence};
 use lumped_tools::format::Sequence;
 use lumped_tools::multi::{MultiFrame, MultiHeader, MultiSequence, ToolFrame, ToolHeader};
-use lumped_tools::multi_replay::{replay_multi, tool_errors, tool_sequence, Routing};
+use lumped_tools::multi_replay::{replay_multi, tool_errors, tool_sequence, Together};
 use lumped_tools::replay::{replay, Options};
 use lumped_tools::sim::dvrk::Params;
 use lumped_tools::sim::two_psm;
@@ -63,7 +63,7 @@ fn one_tool_in_version_2_replays_as_version_1() {
         let one = replay(&seq, opts).unwrap();
         for labelled in [false, true] {
             let v2 = MultiSequence::parse(&as_version_2(&seq, labelled).to_jsonl()).unwrap();
-            let multi = replay_multi(&v2, opts, Routing::ByEstimates).unwrap();
+            let multi = replay_multi(&v2, opts, Together::ROUTED).unwrap();
             assert_eq!(multi.lines.len(), one.estimates.len());
             for (i, (m, e)) in multi.lines.iter().zip(&one.estimates).enumerate() {
                 let m = &m.tools[0];
@@ -149,8 +149,8 @@ fn each_of_two_tools_is_tracked_as_well_as_alone() {
         for scene in 1..=3 {
             let seq = two_psm::simulate(&Params::paper(), eye_in_hand, scene, 140);
             let opts = Options { mode: Mode::LumpedJoints, seed: 1, ..Options::default() };
-            let routed = tool_errors(&seq, &replay_multi(&seq, opts, Routing::ByEstimates).unwrap(), 100..140);
-            let alone = tool_errors(&seq, &replay_multi(&seq, opts, Routing::Everything).unwrap(), 100..140);
+            let routed = tool_errors(&seq, &replay_multi(&seq, opts, Together::ROUTED).unwrap(), 100..140);
+            let alone = tool_errors(&seq, &replay_multi(&seq, opts, Together::ALONE).unwrap(), 100..140);
             for k in 0..2 {
                 let view = tool_sequence(&seq, k).unwrap();
                 let (cal, _) = lumped_tests::converged_error(&view, &calibration_only(&view), 100..140);
@@ -162,6 +162,98 @@ fn each_of_two_tools_is_tracked_as_well_as_alone() {
             }
         }
     }
+}
+
+#[test]
+fn two_tools_track_the_camera_shake_better_than_one() {
+    // Camera on the ECM: its readings' white noise (the shake) is common to
+    // both tools. Against the simulator's truth (true ECM joints less the
+    // readings, less the run's constant bias), the shake each tool's
+    // particles carry after the frame, routed alone and routed with the
+    // shake shared, over three scenes and both tools: sharing must lower
+    // the mean error, and the shake must be tracked at all (1 is what a
+    // zero estimate scores). Measured (results.md): 0.47-0.54 shared
+    // against 0.54-0.65 not, on every scene and tool.
+    use lumped_tools::multi_replay::shake_errors;
+    let (mut shared, mut alone) = (Vec::new(), Vec::new());
+    for scene in 0..3 {
+        let seq = two_psm::simulate(&Params::paper(), true, scene, 140);
+        let opts = Options { mode: Mode::Lumped, seed: 2, ..Options::default() };
+        shared.extend(shake_errors(&seq, &replay_multi(&seq, opts, Together::SHARED).unwrap(), 100..140).into_iter().map(Option::unwrap));
+        alone.extend(shake_errors(&seq, &replay_multi(&seq, opts, Together::ROUTED).unwrap(), 100..140).into_iter().map(Option::unwrap));
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let case = format!("shake error, prior deviations: shared {shared:.2?}, alone {alone:.2?}");
+    assert!(mean(&alone) < 0.8 && mean(&shared) < mean(&alone), "{case}");
+    // A stationary camera has no shake to share: the same bits either way.
+    let seq = two_psm::simulate(&Params::paper(), false, 1, 60);
+    let opts = Options { mode: Mode::Lumped, particles: Some(300), seed: 2, ..Options::default() };
+    let (a, b) = (replay_multi(&seq, opts, Together::SHARED).unwrap(), replay_multi(&seq, opts, Together::ROUTED).unwrap());
+    assert!(a.lines.iter().zip(&b.lines).all(|(x, y)| x.tools.iter().zip(&y.tools).all(|(p, q)| p.lumped == q.lumped)));
+}
+
+#[test]
+fn weighing_by_the_shake_moves_the_noise_and_counts_once() {
+    // One tracker on the ECM sample: its shake likelihood is its noise
+    // posterior over the prior (so prior x likelihood gives the posterior
+    // back, where the image saw the reading), a weighing by a tight
+    // likelihood pulls the particles' noise towards it, and a second
+    // weighing of the same frame, a stationary camera or a wrong count is
+    // refused with the tracker unchanged.
+    use lumped::{CameraNoise, HeapTracker, StepError};
+    use rand_core::SeedableRng;
+    let seq = sequence("psm_eye_in_hand_seed1");
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(4);
+    let (scene, config) = (seq.scene::<f64>().unwrap(), seq.config::<f64>(Mode::Lumped).unwrap());
+    let mut t = HeapTracker::<f64, _, 16>::on_heap(scene, config, 500, &mut rng).unwrap();
+    let prior = t.noise_prior().unwrap();
+    assert_eq!(prior.deviations(), &seq.config::<f64>(Mode::Lumped).unwrap().camera_joint_noise_std[..]);
+    let unit = CameraNoise::centred(&[1.0; 4]);
+    assert_eq!(t.weigh_by_noise(&unit, &mut rng), Err(StepError::InvalidNoiseLikelihood), "no step yet");
+    for f in &seq.frames[..30] {
+        f.owned::<f64>(seq.header.cameras.len()).unwrap().with(|frame| t.step(frame, &mut rng)).unwrap();
+    }
+    let (post, l) = (t.camera_noise().unwrap(), t.shake_likelihood().unwrap());
+    let mut seen = 0;
+    for j in 0..4 {
+        let (pp, pl, p0) = (post.std[j].powi(-2), l.std[j].powi(-2), prior.std[j].powi(-2));
+        if l.std[j].is_finite() {
+            seen += 1;
+            assert!((pp - (pl + p0)).abs() < 1e-9 * pp && (post.mean[j] * pp - l.mean[j] * pl).abs() < 1e-9 * pp * prior.std[j], "reading {j}: {post:?} {l:?}");
+        }
+    }
+    assert!(seen >= 2, "the image sees at least the ECM's pan and tilt: {l:?}");
+    // A likelihood one posterior deviation off the posterior's mean, as
+    // tight: the weighed mean moves most of the way there.
+    let mut pull = post;
+    for j in 0..4 {
+        pull.mean[j] += post.std[j];
+    }
+    let before = t.clone();
+    t.weigh_by_noise(&pull, &mut rng).unwrap();
+    let after = t.camera_noise().unwrap();
+    for j in 0..4 {
+        let moved = (after.mean[j] - post.mean[j]) / post.std[j];
+        assert!(moved > 0.3 && moved < 0.8, "reading {j}: moved {moved:.2} posterior deviations (0.5 for two equal Gaussians)");
+    }
+    assert!(t.shake_likelihood().is_none(), "weighed: no longer this tool's frame alone");
+    let again = t.clone();
+    assert_eq!(t.weigh_by_noise(&pull, &mut rng), Err(StepError::InvalidNoiseLikelihood));
+    assert_eq!(t, again, "a refused weighing changes nothing");
+    let mut wrong = pull;
+    wrong.count = 3;
+    let mut fresh = before.clone();
+    assert_eq!(fresh.weigh_by_noise(&wrong, &mut rng), Err(StepError::InvalidNoiseLikelihood));
+    assert_eq!(fresh, before);
+    let mut nan = pull;
+    nan.mean[1] = f64::NAN;
+    assert_eq!(fresh.weigh_by_noise(&nan, &mut rng), Err(StepError::InvalidNoiseLikelihood));
+    // A stationary camera: no shake.
+    let still = sequence("psm_stationary_seed1");
+    let mut s = HeapTracker::<f64, _, 16>::on_heap(still.scene::<f64>().unwrap(), still.config::<f64>(Mode::Lumped).unwrap(), 100, &mut rng).unwrap();
+    still.frames[0].owned::<f64>(still.header.cameras.len()).unwrap().with(|frame| s.step(frame, &mut rng)).unwrap();
+    assert!(s.noise_prior().is_none() && s.camera_noise().is_none() && s.shake_likelihood().is_none());
+    assert_eq!(s.weigh_by_noise(&unit, &mut rng), Err(StepError::InvalidNoiseLikelihood));
 }
 
 #[test]
@@ -210,17 +302,32 @@ fn the_c_abi_steps_several_tools_as_the_replay_does() {
     // lumped_tools_step (called as C calls it) against the Rust replay of
     // the same version 2 sequence: trackers from each tool's header JSON
     // with the replay's tool seeds, the unlabelled detections passed as
-    // such; the same Lumped Errors bit for bit on every frame.
+    // such; the same Lumped Errors bit for bit on every frame. Then the
+    // same with lumped_tools_share_shake after each step against the
+    // replay that shares the camera's shake.
     use lumped_ffi::*;
-    use lumped_tools::multi_replay::tool_seed;
     let seq = two_psm::simulate(&Params::paper(), true, 2, 40);
     let opts = Options { mode: Mode::LumpedJoints, particles: Some(200), seed: 3, ..Options::default() };
-    let rust = replay_multi(&seq, opts, Routing::ByEstimates).unwrap();
+    let trackers = c_replay_matches(&seq, opts, Together::ROUTED);
+    for t in trackers {
+        assert_eq!(lumped_tracker_free(t), LumpedStatus::Ok);
+    }
+    let trackers = c_replay_matches(&seq, opts, Together::SHARED);
+    refusals(&seq, trackers);
+}
+
+/// Replays `seq` through the C ABI (`lumped_tools_step`, and
+/// `lumped_tools_share_shake` when `together` shares the shake), asserting
+/// the Rust replay's Lumped Errors bit for bit; returns the trackers.
+fn c_replay_matches(seq: &MultiSequence, opts: Options, together: Together) -> Vec<*mut lumped_ffi::LumpedTracker> {
+    use lumped_ffi::*;
+    use lumped_tools::multi_replay::tool_seed;
+    let rust = replay_multi(seq, opts, together).unwrap();
     let mut trackers = Vec::new();
     for k in 0..2 {
         let json = serde_json::to_string(&seq.header.tool_header(k).unwrap()).unwrap();
         let mut t = std::ptr::null_mut();
-        let s = lumped_tracker_new_from_json(json.as_ptr().cast(), json.len(), LumpedMode::LumpedJoints as i32, 200, tool_seed(3, k), &mut t);
+        let s = lumped_tracker_new_from_json(json.as_ptr().cast(), json.len(), LumpedMode::LumpedJoints as i32, 200, tool_seed(opts.seed, k), &mut t);
         assert_eq!(s, LumpedStatus::Ok);
         trackers.push(t);
     }
@@ -255,12 +362,27 @@ fn the_c_abi_steps_several_tools_as_the_replay_does() {
         let mut statuses = [-1i32; 2];
         let s = lumped_tools_step(trackers.as_ptr(), 2, frames.as_ptr(), cams.as_ptr(), cams.len(), std::ptr::null_mut(), statuses.as_mut_ptr());
         assert_eq!((s, statuses), (LumpedStatus::Ok, [0, 0]), "frame {i}");
+        if together.share_noise {
+            let mut weighed = [-1i32; 2];
+            assert_eq!(lumped_tools_share_shake(trackers.as_ptr(), 2, weighed.as_mut_ptr()), LumpedStatus::Ok);
+            // Each tool sees the other from its first frame on; once a frame.
+            assert_eq!(weighed, [1, 1], "frame {i}");
+            assert_eq!(lumped_tools_share_shake(trackers.as_ptr(), 2, weighed.as_mut_ptr()), LumpedStatus::Ok);
+            assert_eq!(weighed, [0, 0], "frame {i}, again");
+        }
         for (k, t) in trackers.iter().enumerate() {
             let mut lumped = [0.0; 6];
             assert_eq!(lumped_tracker_lumped_error(*t, lumped.as_mut_ptr()), LumpedStatus::Ok);
-            assert_eq!(lumped, rust.lines[i].tools[k].lumped, "frame {i} tool {k}");
+            assert_eq!(lumped, rust.lines[i].tools[k].lumped, "frame {i} tool {k} ({together:?})");
         }
     }
+    trackers
+}
+
+/// A refused frame, a tracker named twice and no tools, on `trackers`
+/// (then freed).
+fn refusals(seq: &MultiSequence, trackers: Vec<*mut lumped_ffi::LumpedTracker>) {
+    use lumped_ffi::*;
     // A frame one tool refuses (a reading short): the other steps, the
     // refusing one is left as it was, the call returns its status.
     let f = &seq.frames[0];
@@ -299,6 +421,15 @@ fn the_c_abi_steps_several_tools_as_the_replay_does() {
     let s = lumped_tools_step(twice.as_ptr(), 2, frames.as_ptr(), std::ptr::null(), 0, std::ptr::null_mut(), std::ptr::null_mut());
     assert_eq!(s, LumpedStatus::InvalidArgument);
     assert_eq!(lumped_tools_step(trackers.as_ptr(), 0, frames.as_ptr(), std::ptr::null(), 0, std::ptr::null_mut(), std::ptr::null_mut()), LumpedStatus::InvalidLength);
+    assert_eq!(lumped_tools_share_shake(twice.as_ptr(), 2, std::ptr::null_mut()), LumpedStatus::InvalidArgument);
+    assert_eq!(lumped_tools_share_shake(trackers.as_ptr(), 0, std::ptr::null_mut()), LumpedStatus::InvalidLength);
+    assert_eq!(lumped_tools_share_shake(std::ptr::null(), 2, std::ptr::null_mut()), LumpedStatus::NullPointer);
+    // Tool 0's last step saw nothing (no detections) and tool 1 refused its
+    // frame after being weighed by tool 0's last one: neither gives a
+    // likelihood nor is weighed.
+    let mut weighed = [-1i32; 2];
+    assert_eq!(lumped_tools_share_shake(trackers.as_ptr(), 2, weighed.as_mut_ptr()), LumpedStatus::Ok);
+    assert_eq!(weighed, [0, 0]);
     for t in trackers {
         assert_eq!(lumped_tracker_free(t), LumpedStatus::Ok);
     }

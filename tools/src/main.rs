@@ -151,6 +151,12 @@ struct ReplayArgs {
     /// estimates (each tool tracked as if alone).
     #[arg(long)]
     no_route: bool,
+    /// Version 2 sequences, camera on an arm: after each frame, weigh each
+    /// tool's filter by what the other tools saw of the camera's shake (the
+    /// arm's reading noise). The shake is tracked better; the tools' poses,
+    /// measured, are not (docs/results.md).
+    #[arg(long)]
+    share_shake: bool,
 }
 
 #[derive(Args)]
@@ -322,14 +328,17 @@ fn cmd_replay(a: ReplayArgs, quiet: bool) -> Result<(), String> {
 /// `lumped replay` of a version 2 sequence: one line per frame with every
 /// tool's estimate.
 fn cmd_replay_multi(a: &ReplayArgs, opts: Options, quiet: bool) -> Result<(), String> {
-    use lumped_tools::multi_replay::{replay_multi, Routing};
+    use lumped_tools::multi_replay::{replay_multi, Together};
     let path = a.sequence.display().to_string();
     if a.dvrk_arm.is_some() {
         return Err(format!("{path}: --dvrk-arm takes a version 1 sequence (one tool)"));
     }
     let seq = lumped_tools::multi::MultiSequence::load(&a.sequence).map_err(|e| format!("{path}: {e}"))?;
-    let routing = if a.no_route { Routing::Everything } else { Routing::ByEstimates };
-    let out = replay_multi(&seq, opts, routing).map_err(|e| format!("{path}: {e}"))?;
+    if a.no_route && a.share_shake {
+        return Err(format!("{path}: --share-shake goes with routing (not with --no-route)"));
+    }
+    let together = Together { route: !a.no_route, share_noise: a.share_shake };
+    let out = replay_multi(&seq, opts, together).map_err(|e| format!("{path}: {e}"))?;
     let stdout = std::io::stdout();
     let mut w = std::io::BufWriter::new(stdout.lock());
     let mut write = || -> std::io::Result<()> {
@@ -410,11 +419,25 @@ fn evaluate_tools(
     }
     let tools = lumped_tools::multi_replay::compare_tools(&seq, 0..seeds as u64, particles, modes, tick).map_err(|e| format!("{}: {e}", path.display()))?;
     for tool in tools {
+        let shaken: Vec<_> = tool.rows.iter().zip(&tool.shake).filter(|(_, s)| !s.is_empty()).collect();
         if json {
-            print(serde_json::json!({"sequence": path, "tool": tool.name, "rows": rows_json(&tool.rows)}).to_string());
+            let mut rows = rows_json(&tool.rows);
+            for (row, shake) in rows.iter_mut().zip(&tool.shake).filter(|(_, s)| !s.is_empty()) {
+                row["shake_error"] = serde_json::json!(shake);
+            }
+            print(serde_json::json!({"sequence": path, "tool": tool.name, "rows": rows}).to_string());
         } else {
-            let title = format!("{} tool {} (median over frames 100-139; one value per seed; routed: the unlabelled detections routed by the tools' estimates, alone: every detection to every tool)", path.display(), tool.name);
+            let title = format!("{} tool {} (median over frames 100-139; one value per seed; routed: the unlabelled detections routed by the tools' estimates, alone: every detection to every tool; shake shared: each tool weighed by what the others saw of the camera's shake)", path.display(), tool.name);
             print(rows_table(&title, &tool.rows));
+            if !shaken.is_empty() {
+                let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" ");
+                let mut t = "\nThe camera's shake as tracked: rms error of the camera readings' noise, in prior deviations (1: a zero estimate)\n\n| configuration | median / worst | per seed |\n|---|---|---|".to_string();
+                for (row, shake) in shaken {
+                    let (median, worst) = (lumped_tools::evaluate::median(shake.clone()), shake.iter().copied().fold(f64::NAN, f64::max));
+                    t += &format!("\n| {} | {median:.2} / {worst:.2} | {} |", row.name, fmt(shake));
+                }
+                print(t);
+            }
         }
     }
     Ok(())

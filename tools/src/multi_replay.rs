@@ -5,7 +5,7 @@
 use crate::format::{FormatError, Sequence};
 use crate::multi::{MultiEstimateLine, MultiSequence};
 use crate::replay::{particle_count, FrameResult, Options, ReplayError, ToolRun};
-use lumped::multi::{expected_of, Routes};
+use lumped::multi::{expected_of, shake_of_others, Routes};
 use lumped::CameraObservations;
 use lumped::Real;
 use std::time::Instant;
@@ -20,15 +20,27 @@ pub struct MultiReplay {
     pub results: Vec<Vec<FrameResult>>,
 }
 
-/// How the unlabelled detections reach the tools' filters.
+/// What the tools' filters share (`lumped::multi`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Routing {
-    /// By the tools' estimates (`lumped::multi`).
-    ByEstimates,
-    /// Every unlabelled detection to every tool: each tool tracked alone by
-    /// its own filter, the other tools' detections false ones to it (what
-    /// a user without multi-tool support would run; the baseline).
-    Everything,
+pub struct Together {
+    /// The unlabelled detections routed by the tools' estimates; else
+    /// every one goes to every tool, the other tools' detections false
+    /// ones to it.
+    pub route: bool,
+    /// With the camera on an arm, each tool weighed after its step by what
+    /// the other tools saw of the camera's shake (`multi::shake_of_others`);
+    /// else each tool tracks the shake from its own image alone.
+    pub share_noise: bool,
+}
+
+impl Together {
+    /// Routed (the default of `lumped replay`).
+    pub const ROUTED: Self = Together { route: true, share_noise: false };
+    /// Routed, and the camera's shake shared (`--share-shake`).
+    pub const SHARED: Self = Together { route: true, share_noise: true };
+    /// Each tool tracked alone by its own filter (what a user without
+    /// multi-tool support would run; the baseline).
+    pub const ALONE: Self = Together { route: false, share_noise: false };
 }
 
 /// The seed of tool `k`'s tracker: tool 0 takes the replay's seed, so a
@@ -39,15 +51,15 @@ pub fn tool_seed(seed: u64, k: usize) -> u64 {
 
 /// Runs a version 2 sequence, each tool at the particle count `opts`
 /// gives or its header suggests.
-pub fn replay_multi(seq: &MultiSequence, opts: Options, routing: Routing) -> Result<MultiReplay, ReplayError> {
+pub fn replay_multi(seq: &MultiSequence, opts: Options, together: Together) -> Result<MultiReplay, ReplayError> {
     if opts.single_precision {
-        run::<f32>(seq, opts, routing)
+        run::<f32>(seq, opts, together)
     } else {
-        run::<f64>(seq, opts, routing)
+        run::<f64>(seq, opts, together)
     }
 }
 
-fn run<T: Real + Default>(seq: &MultiSequence, opts: Options, routing: Routing) -> Result<MultiReplay, ReplayError> {
+fn run<T: Real + Default>(seq: &MultiSequence, opts: Options, together: Together) -> Result<MultiReplay, ReplayError> {
     let h = &seq.header;
     let views: Vec<Sequence> = (0..h.tools.len()).filter_map(|k| h.tool_header(k)).map(Sequence::of_header).collect();
     let mut tools = Vec::new();
@@ -64,9 +76,9 @@ fn run<T: Real + Default>(seq: &MultiSequence, opts: Options, routing: Routing) 
         let start = Instant::now();
         let lists: Vec<_> = (0..f.points.len().max(f.edges.len())).map(|c| (pairs(f.points.get(c)), pairs(f.edges.get(c)))).collect();
         let shared: Vec<_> = lists.iter().map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
-        let routes = match routing {
-            Routing::Everything => Routes::everything(&shared, tools.len()),
-            Routing::ByEstimates => {
+        let routes = match together.route {
+            false => Routes::everything(&shared, tools.len()),
+            true => {
                 let (camera_joints, joints): (Vec<T>, Vec<Vec<T>>) = (of(&f.camera_joints), f.tools.iter().map(|t| of(&t.joints)).collect());
                 let corrections: Vec<_> = tools.iter().map(|t| t.tracker.correction()).collect();
                 Routes::by_estimates(&shared, tools.len(), |c, k| {
@@ -80,6 +92,16 @@ fn run<T: Real + Default>(seq: &MultiSequence, opts: Options, routing: Routing) 
         for (k, t) in tools.iter_mut().enumerate() {
             let Some(frame) = f.tool_frame(k, |c, kind, d| routes.takes(c, kind, d, k)) else { continue };
             results.push(t.step(i, &frame));
+        }
+        if together.share_noise {
+            // What each tool saw of the camera's shake, read from all of
+            // them before any is weighed by the others' (`lumped::multi`).
+            let seen: Vec<_> = tools.iter().map(|t| t.tracker.shake_likelihood()).collect();
+            for (k, (t, r)) in tools.iter_mut().zip(results.iter_mut()).enumerate() {
+                if let Some(l) = shake_of_others(&seen, k) {
+                    t.weigh_by_shake(&l, r);
+                }
+            }
         }
         let step_us = route_us + results.iter().map(|r| r.estimate.step_us).sum::<f64>();
         out.lines.push(MultiEstimateLine { t: f.t, tools: results.iter().map(|r| r.estimate.clone()).collect(), step_us });
@@ -115,6 +137,44 @@ pub fn tool_errors(seq: &MultiSequence, r: &MultiReplay, frames: std::ops::Range
     errors_against(&tool_truths(seq), r, frames)
 }
 
+/// How well each tool tracked the camera's shake over `frames`: the rms of
+/// its tracked camera-reading noise (`FrameResult::camera_noise`) less the
+/// truth's, each reading in units of its prior deviation
+/// (`camera_joint_noise_std`): 1 is what knowing nothing (a zero estimate)
+/// scores, 0 the shake exactly. The truth's noise, in the filter's sense
+/// (the true camera pose is the calibrated one at `readings + noise`), is
+/// `true joints - readings` less its mean over the whole sequence (the
+/// arm's constant bias, which the Lumped Error holds). `None` for a tool without the camera
+/// arm's truth or tracked noise.
+pub fn shake_errors(seq: &MultiSequence, r: &MultiReplay, frames: std::ops::Range<usize>) -> Vec<Option<f64>> {
+    (0..seq.header.tools.len())
+        .map(|k| {
+            let view = tool_sequence(seq, k)?;
+            let prior = view.config::<f64>(lumped::Mode::Lumped).ok()?.camera_joint_noise_std;
+            let offsets: Vec<Vec<f64>> = view
+                .frames
+                .iter()
+                .map(|f| Some(f.camera_joints.iter().zip(f.truth.as_ref()?.camera_joints.as_ref()?).map(|(read, truth)| truth - read).collect()))
+                .collect::<Option<_>>()?;
+            let n = prior.len();
+            if n == 0 || offsets.iter().any(|o: &Vec<f64>| o.len() != n) {
+                return None;
+            }
+            let bias: Vec<f64> = (0..n).map(|j| offsets.iter().map(|o| o[j]).sum::<f64>() / offsets.len() as f64).collect();
+            let (mut sum, mut count) = (0.0, 0);
+            for i in frames.clone() {
+                let tracked = r.results.get(i)?.get(k)?.camera_noise.as_ref()?;
+                for j in 0..n {
+                    let e = (tracked.get(j)? - (offsets.get(i)?[j] - bias[j])) / prior[j];
+                    sum += e * e;
+                    count += 1;
+                }
+            }
+            (count > 0).then(|| (sum / count as f64).sqrt())
+        })
+        .collect()
+}
+
 /// [`tool_errors`] against truths made once ([`tool_truths`]).
 fn errors_against(truths: &[Option<Vec<lumped::Pose<f64>>>], r: &MultiReplay, frames: std::ops::Range<usize>) -> Vec<Option<(f64, f64)>> {
     use crate::evaluate::{converged_error, pose_of_rows};
@@ -130,15 +190,24 @@ fn errors_against(truths: &[Option<Vec<lumped::Pose<f64>>>], r: &MultiReplay, fr
 }
 
 /// One tool's rows of a version 2 evaluation (`lumped evaluate`): its
-/// calibration only, then per configuration the tool tracked with routing
-/// and alone (every unlabelled detection to every tool), over seeds.
+/// calibration only, then per configuration the tool tracked with the
+/// unlabelled detections routed, alone (every unlabelled detection to
+/// every tool) and, with the camera on an arm, routed with the camera's
+/// shake shared, over seeds.
 #[derive(Debug, Clone)]
 pub struct ToolRows {
     /// The tool's name.
     pub name: String,
-    /// Calibration only, then `"<configuration>, routed"` and `"<configuration>, alone"`.
+    /// Calibration only, then `"<configuration>, <way>"` for each way of [`WAYS`].
     pub rows: Vec<crate::evaluate::Row>,
+    /// Per row, per seed: the tracked shake's error ([`shake_errors`]);
+    /// empty where there is none (calibration only, a stationary camera).
+    pub shake: Vec<Vec<f64>>,
 }
+
+/// The ways a version 2 evaluation runs each configuration: routed,
+/// alone, and (camera on an arm only) routed with the shake shared.
+pub const WAYS: [(&str, Together); 3] = [("routed", Together::ROUTED), ("alone", Together::ALONE), ("routed, shake shared", Together::SHARED)];
 
 /// [`ToolRows`] for every tool of `seq` (which needs truth) over `seeds`
 /// and the configurations `modes`, over frames
@@ -151,6 +220,8 @@ pub fn compare_tools(
     tick: &dyn Fn(),
 ) -> Result<Vec<ToolRows>, ReplayError> {
     use crate::evaluate::{calibration_only, converged_error, truth_poses, Row, CONFIGURATIONS, CONVERGED};
+    // The third way differs from the first only with a camera on an arm.
+    let ways = if seq.header.camera_arm.is_some() { &WAYS[..] } else { &WAYS[..2] };
     let mut out = Vec::new();
     let mut truths = Vec::new();
     for k in 0..seq.header.tools.len() {
@@ -163,23 +234,25 @@ pub fn compare_tools(
         let row = |name: String| Row { name, position_mm: vec![], orientation_deg: vec![], step_us: 0.0 };
         let mut rows = vec![Row { position_mm: vec![t * 1e3], orientation_deg: vec![r.to_degrees()], ..row("calibration only".into()) }];
         for (name, _) in CONFIGURATIONS.into_iter().filter(|(_, m)| modes.contains(m)) {
-            rows.push(row(format!("{name}, routed")));
-            rows.push(row(format!("{name}, alone")));
+            rows.extend(ways.iter().map(|(way, _)| row(format!("{name}, {way}"))));
         }
-        out.push(ToolRows { name: seq.header.tool_name(k), rows });
+        let shake = vec![Vec::new(); rows.len()];
+        out.push(ToolRows { name: seq.header.tool_name(k), rows, shake });
     }
     let mut column = 1;
     for (_, mode) in CONFIGURATIONS.into_iter().filter(|(_, m)| modes.contains(m)) {
-        for (j, routing) in [Routing::ByEstimates, Routing::Everything].into_iter().enumerate() {
+        for (j, (_, together)) in ways.iter().enumerate() {
             let mut us: Vec<Vec<f64>> = vec![Vec::new(); out.len()];
             for seed in seeds.clone() {
-                let r = replay_multi(seq, Options { mode, particles, seed, single_precision: false, threads: 1 }, routing)?;
-                for (k, (e, tool)) in errors_against(&truths, &r, CONVERGED).into_iter().zip(out.iter_mut()).enumerate() {
+                let r = replay_multi(seq, Options { mode, particles, seed, single_precision: false, threads: 1 }, *together)?;
+                let shakes = shake_errors(seq, &r, CONVERGED);
+                for (k, ((e, tool), shake)) in errors_against(&truths, &r, CONVERGED).into_iter().zip(out.iter_mut()).zip(shakes).enumerate() {
                     let (t, o) = e.unwrap_or((f64::NAN, f64::NAN));
                     let row = &mut tool.rows[column + j];
                     row.position_mm.push(t * 1e3);
                     row.orientation_deg.push(o.to_degrees());
                     us[k].extend(r.lines.iter().filter_map(|l| l.tools.get(k)).map(|e| e.step_us));
+                    tool.shake[column + j].extend(shake);
                 }
                 tick();
             }
@@ -187,7 +260,7 @@ pub fn compare_tools(
                 tool.rows[column + j].step_us = u.iter().sum::<f64>() / u.len().max(1) as f64;
             }
         }
-        column += 2;
+        column += ways.len();
     }
     Ok(out)
 }

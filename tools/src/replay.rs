@@ -3,7 +3,7 @@
 use crate::format::{EstimateLine, FormatError, FrameDesc, Header, Rows, Sequence, IDENTITY};
 use lumped::filter::{Diagnostics, StepError};
 use lumped::se3::rows_from_pose;
-use lumped::{DhChain, HeapTracker, Kinematics, Mode, Mount, Real};
+use lumped::{CameraNoise, DhChain, HeapTracker, Kinematics, Mode, Mount, Real};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use std::time::Instant;
@@ -109,6 +109,10 @@ pub struct FrameResult {
     pub diagnostics: Option<Diagnostics<f64>>,
     /// Why the tracker refused it.
     pub refused: Option<StepError>,
+    /// With the camera on an arm: the camera-reading noise the particles
+    /// carry after the step, its weighted mean per reading
+    /// (`Tracker::camera_noise`; not written to the estimate line).
+    pub camera_noise: Option<Vec<f64>>,
 }
 
 /// Runs frames one at a time as they come (from a
@@ -230,6 +234,32 @@ impl<T: Real + Default> ToolRun<T> {
         Ok(Self { tracker, rng, scene64, cameras, ess: n as f64 })
     }
 
+    /// Weighs the tracker after its step on frame `r` by what other tools
+    /// saw of the camera's shake (`Tracker::weigh_by_noise`), and makes
+    /// `r`'s estimate again; the time is added to its `step_us`.
+    pub fn weigh_by_shake(&mut self, l: &CameraNoise<T>, r: &mut FrameResult) {
+        let start = Instant::now();
+        if self.tracker.weigh_by_noise(l, &mut self.rng).is_err() {
+            return;
+        }
+        self.estimate_into(r);
+        r.estimate.step_us += start.elapsed().as_secs_f64() * 1e6;
+    }
+
+    /// `r`'s estimate from the tracker as it is now: the pose (where the
+    /// tracker has one: else it stays the calibration's), the Lumped Error,
+    /// the joint errors and the camera-reading noise.
+    fn estimate_into(&self, r: &mut FrameResult) {
+        let tracker = &self.tracker;
+        if let Some(p) = tracker.camera_from_end_effector() {
+            r.estimate.camera_from_end_effector = rows_from_pose(&p).map(|r| r.map(to64));
+        }
+        let est = tracker.estimate();
+        r.estimate.lumped = est.lumped.map(to64);
+        r.estimate.joint_errors = est.joint_errors().iter().map(|&x| to64(x)).collect();
+        r.camera_noise = tracker.camera_noise().map(|n| n.means().iter().map(|&x| to64(x)).collect());
+    }
+
     /// Steps frame `f` (index `i`) and makes its estimate line.
     pub fn step(&mut self, i: usize, f: &FrameDesc) -> FrameResult {
         let tracker = &mut self.tracker;
@@ -257,26 +287,26 @@ impl<T: Real + Default> ToolRun<T> {
             }),
             Err(_) => None,
         };
-        let est = tracker.estimate();
         // No output is NaN (JSON null): before the first accepted frame the
         // pose is the calibration's at this frame's readings (identity if
         // they are not finite either), reported lost.
-        let pose = tracker.camera_from_end_effector().map(|p| rows_from_pose(&p).map(|r| r.map(to64)));
-        let started = pose.is_some();
-        let rows = pose.unwrap_or_else(|| calibration_rows(&self.scene64, f));
+        let started = tracker.camera_from_end_effector().is_some();
         if let Some(d) = &diag {
             self.ess = d.effective_particles;
         }
         let estimate = EstimateLine {
             t: f.t,
-            camera_from_end_effector: rows,
-            lumped: est.lumped.map(to64),
-            joint_errors: est.joint_errors().iter().map(|&x| to64(x)).collect(),
+            // (Overwritten by `estimate_into` once the tracker has a pose.)
+            camera_from_end_effector: if started { IDENTITY } else { calibration_rows(&self.scene64, f) },
+            lumped: [0.0; 6],
+            joint_errors: Vec::new(),
             effective_particles: self.ess,
             step_us,
             updated: diag.is_some_and(|d| d.updated),
             lost: !started || tracker.is_lost(),
         };
-        FrameResult { index: i, estimate, diagnostics: diag, refused: result.err() }
+        let mut r = FrameResult { index: i, estimate, diagnostics: diag, refused: result.err(), camera_noise: None };
+        self.estimate_into(&mut r);
+        r
     }
 }

@@ -1,7 +1,7 @@
 //! The filter's inputs and outputs: the scene, one frame of input, errors,
 //! diagnostics and the estimate.
 
-use super::config::ConfigError;
+use super::config::{ConfigError, MAX_READINGS};
 use crate::camera::Rig;
 use crate::features::{FeatureError, ToolModel};
 use crate::lumped::Mount;
@@ -139,6 +139,12 @@ pub enum StepError {
     /// The frame's time is not after the last accepted frame's (or is NaN
     /// or infinite).
     TimeNotIncreasing,
+    /// A likelihood of the camera's shake ([`CameraNoise`],
+    /// [`Tracker::weigh_by_noise`](super::Tracker::weigh_by_noise)) for a
+    /// tracker that draws no camera-reading noise or has not stepped on a
+    /// frame yet, or that does not fit it: its count, a mean that is not
+    /// finite, a deviation that is not positive.
+    InvalidNoiseLikelihood,
 }
 
 impl core::fmt::Display for SetupError {
@@ -170,8 +176,50 @@ impl core::fmt::Display for StepError {
             Self::InvalidConfidence => "a keypoint confidence is outside [0, 1]",
             Self::OutsideLimits => "a reading is outside its joint's limits",
             Self::TimeNotIncreasing => "the frame's time is not after the last accepted frame's",
+            Self::InvalidNoiseLikelihood => "the camera-shake likelihood does not fit the tracker (no camera-reading noise or no frame yet; its count; a mean not finite or a deviation not positive)",
         };
         write!(f, "{why} ({self:?})")
+    }
+}
+
+/// A Gaussian over one frame's camera-arm reading noise (the camera's
+/// shake, `filter::motion`), independent per reading (rad, or m for a
+/// prismatic reading): the settings' prior
+/// ([`Tracker::noise_prior`](super::Tracker::noise_prior)), what the
+/// particles carry after a step
+/// ([`Tracker::camera_noise`](super::Tracker::camera_noise)), or a
+/// likelihood from other tools' frames
+/// ([`Tracker::weigh_by_noise`](super::Tracker::weigh_by_noise),
+/// `multi::shared_noise_likelihood`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraNoise<T> {
+    /// Mean per camera-arm reading; the first `count` count.
+    pub mean: [T; MAX_READINGS],
+    /// Standard deviation per camera-arm reading; the first `count` count.
+    pub std: [T; MAX_READINGS],
+    /// The camera arm's reading count.
+    pub count: usize,
+}
+
+impl<T: Real> CameraNoise<T> {
+    /// `N(0, diag(std^2))` over `std.len()` readings (at most
+    /// [`MAX_READINGS`]; the rest are left out).
+    pub fn centred(std: &[T]) -> Self {
+        let mut out = CameraNoise { mean: [T::zero(); MAX_READINGS], std: [T::zero(); MAX_READINGS], count: std.len().min(MAX_READINGS) };
+        for (o, s) in out.std.iter_mut().zip(std) {
+            *o = *s;
+        }
+        out
+    }
+
+    /// The means that count.
+    pub fn means(&self) -> &[T] {
+        self.mean.get(..self.count).unwrap_or(&self.mean)
+    }
+
+    /// The deviations that count.
+    pub fn deviations(&self) -> &[T] {
+        self.std.get(..self.count).unwrap_or(&self.std)
     }
 }
 
