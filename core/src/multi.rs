@@ -61,8 +61,11 @@
 //! shake links them, so this echo is of one frame's shake).
 //! Under All Unknowns nothing is shared: there each tool tracks the camera
 //! arm's joint errors itself and its noise is its own model's residual.
-//! Measured on the two-PSM scene with the camera on the ECM (results.md):
-//! the shake tracked better and the tools' errors lower than alone.
+//! Measured on the two-PSM scene with the camera on the ECM (results.md,
+//! "The camera's shake, shared"): the shake is tracked better than by each
+//! tool alone, the tools' poses are not (their worst seeds' orientation is
+//! worse), so the replay, the C ABI and Python leave it to the caller
+//! (`lumped replay --share-shake`, `lumped_tools_share_shake`, `share_shake`).
 //!
 //! Why not one filter over every tool's state: the tools' errors are
 //! independent (each arm's own calibration and readings, Claim 1 per

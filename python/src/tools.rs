@@ -123,6 +123,7 @@ pub fn share_shake(trackers: Vec<Bound<'_, Tracker>>) -> PyResult<Vec<bool>> {
 /// replays as its version 1 view with `seed` would.
 #[pyfunction]
 #[pyo3(signature = (path, *, mode = "lumped", particles = None, seed = 0, single_precision = false, route = true, share_shake = false))]
+#[allow(clippy::too_many_arguments)] // the Python signature's keywords
 pub fn replay_tools(
     py: Python<'_>,
     path: std::path::PathBuf,

@@ -65,4 +65,6 @@ def test_step_tools_equals_replay_tools(two_psm, share):
     with pytest.raises(lumped.InputError):
         lumped.step_tools([trackers[0], trackers[0]], [own[0], own[0]])
     with pytest.raises(lumped.InputError):
+        lumped.share_shake([trackers[0], trackers[0]])
+    with pytest.raises(lumped.InputError):
         lumped.step_tools(trackers, own[:1])

@@ -172,8 +172,8 @@ fn two_tools_track_the_camera_shake_better_than_one() {
     // particles carry after the frame, routed alone and routed with the
     // shake shared, over three scenes and both tools: sharing must lower
     // the mean error, and the shake must be tracked at all (1 is what a
-    // zero estimate scores). Measured (results.md): 0.47-0.54 shared
-    // against 0.54-0.65 not, on every scene and tool.
+    // zero estimate scores). Measured (results.md, seeds 0-9 medians):
+    // 0.45-0.54 shared against 0.49-0.60 not.
     use lumped_tools::multi_replay::shake_errors;
     let (mut shared, mut alone) = (Vec::new(), Vec::new());
     for scene in 0..3 {

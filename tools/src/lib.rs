@@ -12,6 +12,7 @@ pub mod plot;
 pub mod multi_replay;
 pub mod replay;
 pub mod reproduce;
+pub mod reproduce_tools;
 pub mod sim;
 
 /// The sample data (robot descriptions and sequences with ground truth):

@@ -214,9 +214,9 @@ struct ReproduceArgs {
     /// Frames per trial.
     #[arg(long, default_value_t = lumped_tools::sim::STEPS, value_parser = steps)]
     steps: usize,
-    /// Only these scenarios (stationary, eye-in-hand, baxter, baxter-paper-sum; repeatable).
-    #[arg(long, value_parser = scenario)]
-    scenario: Vec<Scenario>,
+    /// Only these scenarios (stationary, eye-in-hand, baxter, baxter-paper-sum, two-psm, two-psm-eye-in-hand; repeatable).
+    #[arg(long, value_parser = sim_scene)]
+    scenario: Vec<SimScene>,
 }
 
 #[derive(Args)]
@@ -497,15 +497,21 @@ fn cmd_simulate(a: SimulateArgs) -> Result<(), String> {
 
 fn cmd_reproduce(a: ReproduceArgs, quiet: bool) -> Result<(), String> {
     use lumped_tools::reproduce::{run_with_progress, tables, write_outputs, Settings, CONFIGS};
+    use lumped_tools::reproduce_tools as two;
     let mut s = Settings { trials: a.trials, steps: a.steps, particles: a.particles, ..Settings::default() };
     if let Some(t) = a.threads {
         s.threads = t;
     }
+    // Every scene by default; else those named (the two-PSM scenes, each
+    // eye_in_hand flag, apart).
+    let mut two_psm = vec![false, true];
     if !a.scenario.is_empty() {
-        s.scenarios = a.scenario;
+        s.scenarios = a.scenario.iter().filter_map(|x| if let SimScene::Single(s) = x { Some(*s) } else { None }).collect();
+        two_psm = a.scenario.iter().filter_map(|x| if let SimScene::TwoPsm { eye_in_hand } = x { Some(*eye_in_hand) } else { None }).collect();
     }
     if !quiet {
-        eprintln!("lumped reproduce: {} trials x {} configurations x {} scenarios on {} threads", s.trials, CONFIGS.len(), s.scenarios.len(), s.threads);
+        let scenes = s.scenarios.len() + two_psm.len();
+        eprintln!("lumped reproduce: {} trials x {} configurations x {scenes} scenarios on {} threads", s.trials, CONFIGS.len(), s.threads);
     }
     let start = std::time::Instant::now();
     let bar = progress_bar(quiet, 0, "runs");
@@ -514,9 +520,20 @@ fn cmd_reproduce(a: ReproduceArgs, quiet: bool) -> Result<(), String> {
         bar.set_position(done as u64);
     })
     .map_err(|e| e.to_string())?;
+    let tools = two::run(&s, &two_psm, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })
+    .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
-    println!("{}", tables(&results));
-    let files = write_outputs(&results, &a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    let text = format!("{}{}", tables(&results), if tools.is_empty() { String::new() } else { format!("\n## Two PSMs under one endoscope\n{}", two::tables(&tools)) });
+    println!("{text}");
+    let place = |e: std::io::Error| format!("{}: {e}", a.out.display());
+    let mut files = write_outputs(&results, &a.out).map_err(place)?;
+    if !tools.is_empty() {
+        files.extend(two::write_outputs(&tools, &a.out).map_err(place)?);
+        std::fs::write(a.out.join("results.md"), &text).map_err(place)?;
+    }
     println!("wrote:");
     for f in files {
         println!("  {}", f.display());

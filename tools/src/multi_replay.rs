@@ -144,8 +144,8 @@ pub fn tool_errors(seq: &MultiSequence, r: &MultiReplay, frames: std::ops::Range
 /// scores, 0 the shake exactly. The truth's noise, in the filter's sense
 /// (the true camera pose is the calibrated one at `readings + noise`), is
 /// `true joints - readings` less its mean over the whole sequence (the
-/// arm's constant bias, which the Lumped Error holds). `None` for a tool without the camera
-/// arm's truth or tracked noise.
+/// arm's constant bias, which the Lumped Error holds). `None` for a tool
+/// without the camera arm's truth or tracked noise.
 pub fn shake_errors(seq: &MultiSequence, r: &MultiReplay, frames: std::ops::Range<usize>) -> Vec<Option<f64>> {
     (0..seq.header.tools.len())
         .map(|k| {

@@ -329,7 +329,7 @@ pub fn run_with_progress(settings: &Settings, progress: &(dyn Fn(usize, usize) +
 }
 
 /// Median and quartiles of a list, as `median [q1, q3]`.
-fn summary(v: &[f64]) -> String {
+pub fn summary(v: &[f64]) -> String {
     let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     s.sort_by(|a, b| a.total_cmp(b));
     let q = |p| crate::plot::quantile(&s, p);

@@ -201,7 +201,7 @@ fn reproduce_prints_tables_and_names_the_files_it_wrote() {
     let dir = std::env::temp_dir().join(format!("lumped-repro-{}", std::process::id()));
     let out = lumped(&[
         "reproduce", "--out", dir.to_str().unwrap(), "--trials", "1", "--steps", "30", "--particles", "100",
-        "--scenario", "stationary", "--scenario", "baxter", "--quiet",
+        "--scenario", "stationary", "--scenario", "baxter", "--scenario", "two-psm-eye-in-hand", "--quiet",
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8(out.stdout).unwrap();
@@ -220,6 +220,13 @@ fn reproduce_prints_tables_and_names_the_files_it_wrote() {
     assert!(files.iter().any(|f| f.ends_with("baxter_converged.svg")));
     let csv = std::fs::read_to_string(dir.join("trials.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 4, "one row per scenario, trial and configuration");
+    // The two-PSM scene (several tools): its own table, plot and rows, one
+    // per configuration and tool, and the same tables in results.md.
+    assert!(text.contains("### Two PSMs, endoscope on the ECM") && text.contains("| Lumped Error | psm2 |"), "{text}");
+    assert!(files.iter().any(|f| f.ends_with("two-psm-eye-in-hand_converged.svg")));
+    let csv = std::fs::read_to_string(dir.join("two_psm_trials.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4 * 2, "one row per configuration and tool");
+    assert!(std::fs::read_to_string(dir.join("results.md")).unwrap().contains("## Two PSMs under one endoscope"));
 }
 
 #[test]

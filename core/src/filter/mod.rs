@@ -527,23 +527,24 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
 
     /// Weighs the particles, after [`Self::step`], by `likelihood`: what
     /// the frames of other tools under the same camera arm say of this
-    /// frame's shake (`multi::shared_noise_likelihood`), a Gaussian per
-    /// camera-arm reading (an infinite deviation for a reading it says
-    /// nothing of). Each particle's weight is multiplied by
-    /// `prod_j N(n_ij; mean_j, std_j^2)`, `n_i` its camera-reading noise, so
-    /// its slow state (Lumped Error, joint errors) gains what the other
-    /// tools saw through the noise it was drawn with; then, as at the end
-    /// of a step, the particles are re-sampled when the effective sample
-    /// size falls below `resample_threshold N` (and moved apart by the
-    /// regularisation kernel, `regularize`), and the estimate is made again. Returns the effective sample size after the weighing.
+    /// frame's shake (`multi::shake_of_others`), a Gaussian per camera-arm
+    /// reading (an infinite deviation for a reading it says nothing of).
+    /// Each particle's weight is multiplied by `prod_j N(n_ij; mean_j,
+    /// std_j^2)`, `n_i` its camera-reading noise, so its slow state (Lumped
+    /// Error, joint errors) gains what the other tools saw through the
+    /// noise it was drawn with; then, as at the end of a step, the
+    /// particles are re-sampled when the effective sample size falls below
+    /// `resample_threshold N` (and moved apart by the regularisation
+    /// kernel, `regularize`), and the estimate is made again. Returns the
+    /// effective sample size after the weighing.
     ///
     /// Once per frame: `StepError::InvalidNoiseLikelihood`, the tracker
     /// unchanged, when it draws no camera-reading noise, its last step did
     /// not weigh the particles by a frame (nothing seen, outlier readings,
     /// no step yet: its noise is then the prior's and no slow state would
     /// gain), they were weighed by this call since (the other tools'
-    /// frames would count twice), or `likelihood` does not fit (its count; a mean
-    /// that is not finite; a deviation that is not positive).
+    /// frames would count twice), or `likelihood` does not fit (its count;
+    /// a mean that is not finite; a deviation that is not positive).
     pub fn weigh_by_noise<R: Rng + ?Sized>(&mut self, likelihood: &CameraNoise<T>, rng: &mut R) -> Result<T, StepError> {
         let count = self.layout.noise_count;
         let fits = likelihood.count == count

@@ -141,9 +141,10 @@ pub enum StepError {
     TimeNotIncreasing,
     /// A likelihood of the camera's shake ([`CameraNoise`],
     /// [`Tracker::weigh_by_noise`](super::Tracker::weigh_by_noise)) for a
-    /// tracker that draws no camera-reading noise or has not stepped on a
-    /// frame yet, or that does not fit it: its count, a mean that is not
-    /// finite, a deviation that is not positive.
+    /// tracker that draws no camera-reading noise, whose last step did not
+    /// weigh its frame or that was weighed for it already, or that does
+    /// not fit it: its count, a mean that is not finite, a deviation that
+    /// is not positive.
     InvalidNoiseLikelihood,
 }
 
@@ -176,7 +177,7 @@ impl core::fmt::Display for StepError {
             Self::InvalidConfidence => "a keypoint confidence is outside [0, 1]",
             Self::OutsideLimits => "a reading is outside its joint's limits",
             Self::TimeNotIncreasing => "the frame's time is not after the last accepted frame's",
-            Self::InvalidNoiseLikelihood => "the camera-shake likelihood does not fit the tracker (no camera-reading noise or no frame yet; its count; a mean not finite or a deviation not positive)",
+            Self::InvalidNoiseLikelihood => "the camera-shake likelihood does not fit the tracker (no camera-reading noise; no frame weighed, or weighed by the shake already; its count; a mean not finite or a deviation not positive)",
         };
         write!(f, "{why} ({self:?})")
     }
@@ -190,7 +191,7 @@ impl core::fmt::Display for StepError {
 /// ([`Tracker::camera_noise`](super::Tracker::camera_noise)), or a
 /// likelihood from other tools' frames
 /// ([`Tracker::weigh_by_noise`](super::Tracker::weigh_by_noise),
-/// `multi::shared_noise_likelihood`).
+/// `multi::shake_of_others`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CameraNoise<T> {
     /// Mean per camera-arm reading; the first `count` count.
