@@ -162,7 +162,8 @@ pub fn shake_errors(seq: &MultiSequence, r: &MultiReplay, frames: std::ops::Rang
             }
             let bias: Vec<f64> = (0..n).map(|j| offsets.iter().map(|o| o[j]).sum::<f64>() / offsets.len() as f64).collect();
             let (mut sum, mut count) = (0.0, 0);
-            for i in frames.clone() {
+            // (The frames of the window the sequence has.)
+            for i in frames.clone().take_while(|i| *i < r.results.len()) {
                 let tracked = r.results.get(i)?.get(k)?.camera_noise.as_ref()?;
                 for j in 0..n {
                     let e = (tracked.get(j)? - (offsets.get(i)?[j] - bias[j])) / prior[j];

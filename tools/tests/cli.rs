@@ -257,5 +257,25 @@ fn two_tools_simulate_replay_and_evaluate() {
         let pos = |i: usize| rows[i]["position_mm"][0].as_f64().unwrap();
         assert!(pos(1) < 0.2 * pos(0) && pos(2) < 0.2 * pos(0), "{t}");
     }
+    // On the ECM: --share-shake replays (and changes what is tracked), it
+    // needs routing, and the evaluation gains the shared way with the
+    // shake's error.
+    let ecm = dir.join("ecm.jsonl");
+    let e = ecm.to_str().unwrap();
+    assert!(lumped(&["simulate", "--scenario", "two-psm-eye-in-hand", "--seed", "4", "--steps", "110", "--out", e]).status.success());
+    let run = |extra: &[&str]| {
+        let out = lumped(&[&["replay", e, "--particles", "100", "--seed", "1"], extra].concat());
+        (out.status.success(), String::from_utf8(out.stdout).unwrap(), String::from_utf8(out.stderr).unwrap())
+    };
+    let ((ok_a, a, _), (ok_b, b, _)) = (run(&[]), run(&["--share-shake"]));
+    assert!(ok_a && ok_b && a.lines().count() == 110 && b.lines().count() == 110 && a != b);
+    let (ok, _, err) = run(&["--no-route", "--share-shake"]);
+    assert!(!ok && err.contains("--share-shake goes with routing"), "{err}");
+    let out = lumped(&["evaluate", "-q", "--json", "--seeds", "1", "--particles", "100", "--mode", "lumped", e]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let first: serde_json::Value = serde_json::from_str(String::from_utf8(out.stdout).unwrap().lines().next().unwrap()).unwrap();
+    let rows = first["rows"].as_array().unwrap();
+    assert_eq!(rows.iter().map(|r| r["configuration"].as_str().unwrap()).collect::<Vec<_>>(), ["calibration only", "Lumped Error, routed", "Lumped Error, alone", "Lumped Error, routed, shake shared"]);
+    assert!(rows[1..].iter().all(|r| r["shake_error"][0].as_f64().is_some_and(|x| x > 0.0 && x < 1.5)), "{first}");
     let _ = std::fs::remove_dir_all(&dir);
 }
