@@ -1,6 +1,10 @@
 // The C++ wrapper (include/lumped.hpp) on a recorded sequence: tracks it and
 // prints the final error against ground truth, "converged <mm> <deg>" as
-// the median over frames 100-139.
+// the median over frames 100-139. Then the several-tools calls on its first
+// frames: two trackers of its tool, every detection given as unlabelled
+// (`step_tools`), and the camera's shake shared (`share_shake`, which
+// weighs trackers only with the camera on an arm); prints "tools <frames
+// stepped> <trackers weighed>".
 //
 //   track_sequence_cpp SEQUENCE.jsonl [PARTICLES]
 #include "lumped.hpp"
@@ -50,6 +54,29 @@ int main(int argc, char** argv) {
         // Misuse surfaces as an exception carrying the status.
         try {
             tracker.camera_from_link(-9);
+            return 1;
+        } catch (const lumped::Error& err) {
+            if (err.status() != LUMPED_STATUS_INVALID_ARGUMENT) return 1;
+        }
+        lumped::Tracker a = seq.tracker(lumped::Mode::Lumped, 200, 5), b = seq.tracker(lumped::Mode::Lumped, 200, 6);
+        std::vector<lumped::Tracker*> tools{&a, &b};
+        size_t stepped = 0, weighed = 0;
+        for (size_t i = 0; i < std::min<size_t>(seq.size(), 20); ++i) {
+            const auto item = seq.at(i);
+            LumpedFrame own = item.frame;
+            own.cameras = nullptr;
+            own.camera_count = 0;
+            const std::vector<LumpedCameraFrame> unlabelled(item.frame.cameras, item.frame.cameras + item.frame.camera_count);
+            const auto r = lumped::Tracker::step_tools(tools, {own, own}, unlabelled);
+            if (r.statuses != std::vector<int32_t>{LUMPED_STATUS_OK, LUMPED_STATUS_OK}) return 1;
+            ++stepped;
+            for (bool w : lumped::Tracker::share_shake(tools)) weighed += w;
+            // Once a frame: a second call weighs nothing.
+            for (bool w : lumped::Tracker::share_shake(tools)) if (w) return 1;
+        }
+        std::printf("tools %zu %zu\n", stepped, weighed);
+        try {
+            lumped::Tracker::step_tools({&a, &a}, {LumpedFrame{}, LumpedFrame{}}, {});
             return 1;
         } catch (const lumped::Error& err) {
             if (err.status() != LUMPED_STATUS_INVALID_ARGUMENT) return 1;

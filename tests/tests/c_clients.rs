@@ -90,6 +90,13 @@ fn cpp_wrapper_tracks_below_calibration_only_under_sanitizers() {
     let (mm, deg) = converged(&out);
     let (cal_mm, cal_deg) = calibration_only_mm_deg("psm_stationary_seed2");
     assert!(mm < cal_mm / 3.0 && deg < cal_deg / 2.0, "{mm} mm {deg} deg vs calibration only {cal_mm} mm {cal_deg} deg");
+    // The several-tools calls (two trackers of the one tool, 20 frames):
+    // a stationary camera has no shake to share; on the ECM both trackers
+    // are weighed on every frame but the first few, which may see nothing.
+    assert!(out.contains("tools 20 0"), "{out}");
+    let out = run(Command::new(&exe).arg(data("psm_eye_in_hand_seed1")).arg("200"));
+    let weighed: usize = out.lines().find_map(|l| l.strip_prefix("tools 20 ")).and_then(|n| n.trim().parse().ok()).unwrap_or_else(|| panic!("{out}"));
+    assert!(weighed >= 30, "{out}");
 }
 
 #[test]
