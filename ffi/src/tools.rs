@@ -40,15 +40,10 @@ pub extern "C" fn lumped_tools_step(
     out_statuses: *mut i32,
 ) -> LumpedStatus {
     guard(|| {
-        if tool_count == 0 || tool_count > LUMPED_MAX_TOOLS {
-            crate::last_error::within(&format_args!("tool_count: {tool_count} (1 to {LUMPED_MAX_TOOLS})"), LumpedStatus::InvalidLength);
-            return Err(LumpedStatus::InvalidLength);
-        }
-        let handles = slice(trackers, tool_count)?;
+        let handles = tool_list(trackers, tool_count)?;
         let frames = slice(frames, tool_count)?;
         let mut diag_out = if out_diagnostics.is_null() { None } else { Some(out_slice(out_diagnostics, tool_count)?) };
         let mut status_out = if out_statuses.is_null() { None } else { Some(out_slice(out_statuses, tool_count)?) };
-        distinct(handles)?;
         // The unlabelled lists, checked and copied as a frame's cameras.
         let shared_frame = LumpedFrame {
             joints: core::ptr::null(),
@@ -129,13 +124,8 @@ pub extern "C" fn lumped_tools_step(
 #[no_mangle]
 pub extern "C" fn lumped_tools_share_shake(trackers: *const *mut LumpedTracker, tool_count: usize, out_weighed: *mut i32) -> LumpedStatus {
     guard(|| {
-        if tool_count == 0 || tool_count > LUMPED_MAX_TOOLS {
-            crate::last_error::within(&format_args!("tool_count: {tool_count} (1 to {LUMPED_MAX_TOOLS})"), LumpedStatus::InvalidLength);
-            return Err(LumpedStatus::InvalidLength);
-        }
-        let handles = slice(trackers, tool_count)?;
+        let handles = tool_list(trackers, tool_count)?;
         let mut weighed_out = if out_weighed.is_null() { None } else { Some(out_slice(out_weighed, tool_count)?) };
-        distinct(handles)?;
         let mut seen: heapless::Vec<Option<lumped::CameraNoise<Scalar>>, LUMPED_MAX_TOOLS> = heapless::Vec::new();
         for t in handles {
             let _ = seen.push(handle_ref(*t)?.shake_likelihood());
@@ -151,14 +141,20 @@ pub extern "C" fn lumped_tools_share_shake(trackers: *const *mut LumpedTracker, 
     })
 }
 
-/// Refuses a list that names one tracker twice (it would be stepped or
-/// weighed twice, through two mutable references).
-fn distinct(handles: &[*mut LumpedTracker]) -> Result<(), LumpedStatus> {
+/// The tool list of a several-tools call: 1 to `LUMPED_MAX_TOOLS`
+/// trackers, none named twice (it would be stepped or weighed twice,
+/// through two mutable references).
+fn tool_list<'a>(trackers: *const *mut LumpedTracker, tool_count: usize) -> Result<&'a [*mut LumpedTracker], LumpedStatus> {
+    if tool_count == 0 || tool_count > LUMPED_MAX_TOOLS {
+        crate::last_error::within(&format_args!("tool_count: {tool_count} (1 to {LUMPED_MAX_TOOLS})"), LumpedStatus::InvalidLength);
+        return Err(LumpedStatus::InvalidLength);
+    }
+    let handles = slice(trackers, tool_count)?;
     for (i, a) in handles.iter().enumerate() {
         if handles.iter().take(i).any(|b| b == a) {
             crate::last_error::within(&format_args!("trackers[{i}]: the same tracker as an earlier entry"), LumpedStatus::InvalidArgument);
             return Err(LumpedStatus::InvalidArgument);
         }
     }
-    Ok(())
+    Ok(handles)
 }

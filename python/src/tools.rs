@@ -43,10 +43,7 @@ pub fn step_tools(
             frames.len()
         )));
     }
-    let mut tools = Vec::new();
-    for (k, t) in trackers.iter().enumerate() {
-        tools.push(t.try_borrow_mut().map_err(|_| InputError::new_err(format!("trackers[{k}]: the same tracker as an earlier entry, or in use")))?);
-    }
+    let mut tools = borrow_all(&trackers)?;
     let cams = tools[0].core().scene().rig.cameras().len();
     let mut own = Vec::new();
     for (k, (t, f)) in tools.iter().zip(&frames).enumerate() {
@@ -86,6 +83,16 @@ pub fn step_tools(
     }
 }
 
+/// Every tracker borrowed for a several-tools call; one named twice (or
+/// in use elsewhere) is refused.
+fn borrow_all<'py>(trackers: &[Bound<'py, Tracker>]) -> PyResult<Vec<PyRefMut<'py, Tracker>>> {
+    trackers
+        .iter()
+        .enumerate()
+        .map(|(k, t)| t.try_borrow_mut().map_err(|_| InputError::new_err(format!("trackers[{k}]: the same tracker as an earlier entry, or in use"))))
+        .collect()
+}
+
 /// share_shake(trackers) -> list[bool]
 ///
 /// With the camera on an arm, after step_tools on a frame: weighs each
@@ -97,10 +104,7 @@ pub fn step_tools(
 /// one whose last step did not weigh its frame is not weighed.
 #[pyfunction]
 pub fn share_shake(trackers: Vec<Bound<'_, Tracker>>) -> PyResult<Vec<bool>> {
-    let mut tools = Vec::new();
-    for (k, t) in trackers.iter().enumerate() {
-        tools.push(t.try_borrow_mut().map_err(|_| InputError::new_err(format!("trackers[{k}]: the same tracker as an earlier entry, or in use")))?);
-    }
+    let mut tools = borrow_all(&trackers)?;
     let seen: Vec<_> = tools.iter().map(|t| t.core().shake_likelihood()).collect();
     Ok(tools
         .iter_mut()

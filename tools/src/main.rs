@@ -430,11 +430,10 @@ fn evaluate_tools(
             let title = format!("{} tool {} (median over frames 100-139; one value per seed; routed: the unlabelled detections routed by the tools' estimates, alone: every detection to every tool; shake shared: each tool weighed by what the others saw of the camera's shake)", path.display(), tool.name);
             print(rows_table(&title, &tool.rows));
             if !shaken.is_empty() {
-                let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" ");
                 let mut t = "\nThe camera's shake as tracked: rms error of the camera readings' noise, in prior deviations (1: a zero estimate)\n\n| configuration | median / worst | per seed |\n|---|---|---|".to_string();
                 for (row, shake) in shaken {
                     let (median, worst) = (lumped_tools::evaluate::median(shake.clone()), shake.iter().copied().fold(f64::NAN, f64::max));
-                    t += &format!("\n| {} | {median:.2} / {worst:.2} | {} |", row.name, fmt(shake));
+                    t += &format!("\n| {} | {median:.2} / {worst:.2} | {} |", row.name, per_seed(shake));
                 }
                 print(t);
             }
@@ -453,14 +452,18 @@ fn rows_json(rows: &[lumped_tools::evaluate::Row]) -> Vec<serde_json::Value> {
         .collect()
 }
 
+/// One value per seed, as the evaluation tables print them.
+fn per_seed(v: &[f64]) -> String {
+    v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" ")
+}
+
 /// Evaluation rows as a Markdown table under `title`.
 fn rows_table(title: &str, rows: &[lumped_tools::evaluate::Row]) -> String {
-    let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" ");
     let mut t = format!("\n{title}\n\n");
     t += "| configuration | position median / worst (mm) | orientation median / worst (deg) | position per seed (mm) | orientation per seed (deg) | time per frame (ms) |\n|---|---|---|---|---|---|";
     for r in rows {
         let ms = if r.step_us > 0.0 { format!("{:.1}", r.step_us / 1e3) } else { "-".into() };
-        t += &format!("\n| {} | {} | {} | {} | {} |", r.name, r.summary(), fmt(&r.position_mm), fmt(&r.orientation_deg), ms);
+        t += &format!("\n| {} | {} | {} | {} | {} |", r.name, r.summary(), per_seed(&r.position_mm), per_seed(&r.orientation_deg), ms);
     }
     t
 }

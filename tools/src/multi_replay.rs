@@ -103,6 +103,9 @@ fn run<T: Real + Default>(seq: &MultiSequence, opts: Options, together: Together
                 }
             }
         }
+        for (t, r) in tools.iter().zip(results.iter_mut()) {
+            r.camera_noise = t.tracker.camera_noise().map(|n| n.means().iter().map(|x| x.to_f64()).collect());
+        }
         let step_us = route_us + results.iter().map(|r| r.estimate.step_us).sum::<f64>();
         out.lines.push(MultiEstimateLine { t: f.t, tools: results.iter().map(|r| r.estimate.clone()).collect(), step_us });
         out.results.push(results);
@@ -139,34 +142,66 @@ pub fn tool_errors(seq: &MultiSequence, r: &MultiReplay, frames: std::ops::Range
 
 /// How well each tool tracked the camera's shake over `frames`: the rms of
 /// its tracked camera-reading noise (`FrameResult::camera_noise`) less the
-/// truth's, each reading in units of its prior deviation
+/// truth's ([`ShakeTruth`]), each reading in units of its prior deviation
 /// (`camera_joint_noise_std`): 1 is what knowing nothing (a zero estimate)
-/// scores, 0 the shake exactly. The truth's noise, in the filter's sense
-/// (the true camera pose is the calibrated one at `readings + noise`), is
-/// `true joints - readings` less its mean over the whole sequence (the
-/// arm's constant bias, which the Lumped Error holds). `None` for a tool
-/// without the camera arm's truth or tracked noise.
+/// scores, 0 the shake exactly. `None` for a tool without the camera arm's
+/// truth or tracked noise.
 pub fn shake_errors(seq: &MultiSequence, r: &MultiReplay, frames: std::ops::Range<usize>) -> Vec<Option<f64>> {
+    shake_errors_against(&shake_truths(seq), r, frames)
+}
+
+/// One tool's camera shake as the file's truth has it.
+#[derive(Debug, Clone)]
+pub struct ShakeTruth {
+    /// Per frame, per camera-arm reading, the noise in the filter's sense
+    /// (the true camera pose is the calibrated one at `readings + noise`):
+    /// `true joints - readings`, less its mean over the whole sequence (the
+    /// arm's constant bias, which the Lumped Error holds).
+    pub noise: Vec<Vec<f64>>,
+    /// The tool's `camera_joint_noise_std`.
+    pub prior: Vec<f64>,
+}
+
+/// Each tool's [`ShakeTruth`] (`None` without the camera arm's truth or a
+/// noise setting).
+pub fn shake_truths(seq: &MultiSequence) -> Vec<Option<ShakeTruth>> {
     (0..seq.header.tools.len())
         .map(|k| {
             let view = tool_sequence(seq, k)?;
             let prior = view.config::<f64>(lumped::Mode::Lumped).ok()?.camera_joint_noise_std;
-            let offsets: Vec<Vec<f64>> = view
+            let mut noise: Vec<Vec<f64>> = view
                 .frames
                 .iter()
                 .map(|f| Some(f.camera_joints.iter().zip(f.truth.as_ref()?.camera_joints.as_ref()?).map(|(read, truth)| truth - read).collect()))
                 .collect::<Option<_>>()?;
             let n = prior.len();
-            if n == 0 || offsets.iter().any(|o: &Vec<f64>| o.len() != n) {
+            if n == 0 || noise.iter().any(|o: &Vec<f64>| o.len() != n) {
                 return None;
             }
-            let bias: Vec<f64> = (0..n).map(|j| offsets.iter().map(|o| o[j]).sum::<f64>() / offsets.len() as f64).collect();
+            let bias: Vec<f64> = (0..n).map(|j| noise.iter().map(|o| o[j]).sum::<f64>() / noise.len() as f64).collect();
+            for o in noise.iter_mut() {
+                for (x, b) in o.iter_mut().zip(&bias) {
+                    *x -= b;
+                }
+            }
+            Some(ShakeTruth { noise, prior: prior.to_vec() })
+        })
+        .collect()
+}
+
+/// [`shake_errors`] against truths made once ([`shake_truths`]).
+fn shake_errors_against(truths: &[Option<ShakeTruth>], r: &MultiReplay, frames: std::ops::Range<usize>) -> Vec<Option<f64>> {
+    truths
+        .iter()
+        .enumerate()
+        .map(|(k, truth)| {
+            let truth = truth.as_ref()?;
             let (mut sum, mut count) = (0.0, 0);
             // (The frames of the window the sequence has.)
             for i in frames.clone().take_while(|i| *i < r.results.len()) {
-                let tracked = r.results.get(i)?.get(k)?.camera_noise.as_ref()?;
-                for j in 0..n {
-                    let e = (tracked.get(j)? - (offsets.get(i)?[j] - bias[j])) / prior[j];
+                let tracked = r.results.get(i)?.get(k)?.camera_noise.as_ref().filter(|t| t.len() == truth.prior.len())?;
+                for ((x, n), sd) in tracked.iter().zip(truth.noise.get(i)?).zip(&truth.prior) {
+                    let e = (x - n) / sd;
                     sum += e * e;
                     count += 1;
                 }
@@ -223,6 +258,7 @@ pub fn compare_tools(
     use crate::evaluate::{calibration_only, converged_error, truth_poses, Row, CONFIGURATIONS, CONVERGED};
     // The third way differs from the first only with a camera on an arm.
     let ways = if seq.header.camera_arm.is_some() { &WAYS[..] } else { &WAYS[..2] };
+    let shake_truth = shake_truths(seq);
     let mut out = Vec::new();
     let mut truths = Vec::new();
     for k in 0..seq.header.tools.len() {
@@ -246,7 +282,7 @@ pub fn compare_tools(
             let mut us: Vec<Vec<f64>> = vec![Vec::new(); out.len()];
             for seed in seeds.clone() {
                 let r = replay_multi(seq, Options { mode, particles, seed, single_precision: false, threads: 1 }, *together)?;
-                let shakes = shake_errors(seq, &r, CONVERGED);
+                let shakes = shake_errors_against(&shake_truth, &r, CONVERGED);
                 for (k, ((e, tool), shake)) in errors_against(&truths, &r, CONVERGED).into_iter().zip(out.iter_mut()).zip(shakes).enumerate() {
                     let (t, o) = e.unwrap_or((f64::NAN, f64::NAN));
                     let row = &mut tool.rows[column + j];

@@ -110,8 +110,9 @@ pub struct FrameResult {
     /// Why the tracker refused it.
     pub refused: Option<StepError>,
     /// With the camera on an arm: the camera-reading noise the particles
-    /// carry after the step, its weighted mean per reading
-    /// (`Tracker::camera_noise`; not written to the estimate line).
+    /// carry after the frame, its weighted mean per reading
+    /// (`Tracker::camera_noise`; filled by the version 2 replay, for its
+    /// evaluation; not written to the estimate line).
     pub camera_noise: Option<Vec<f64>>,
 }
 
@@ -247,8 +248,8 @@ impl<T: Real + Default> ToolRun<T> {
     }
 
     /// `r`'s estimate from the tracker as it is now: the pose (where the
-    /// tracker has one: else it stays the calibration's), the Lumped Error,
-    /// the joint errors and the camera-reading noise.
+    /// tracker has one: else it stays the calibration's), the Lumped Error
+    /// and the joint errors.
     fn estimate_into(&self, r: &mut FrameResult) {
         let tracker = &self.tracker;
         if let Some(p) = tracker.camera_from_end_effector() {
@@ -257,7 +258,6 @@ impl<T: Real + Default> ToolRun<T> {
         let est = tracker.estimate();
         r.estimate.lumped = est.lumped.map(to64);
         r.estimate.joint_errors = est.joint_errors().iter().map(|&x| to64(x)).collect();
-        r.camera_noise = tracker.camera_noise().map(|n| n.means().iter().map(|&x| to64(x)).collect());
     }
 
     /// Steps frame `f` (index `i`) and makes its estimate line.

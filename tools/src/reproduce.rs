@@ -175,9 +175,6 @@ struct Tracked {
     lumped: Vec<[f64; 6]>,
 }
 
-/// One job (a scenario's trial): its runs of every configuration, or why they failed.
-type Outcome = (usize, Result<Vec<Trial>, ReplayError>);
-
 /// Runs one configuration on one simulated sequence.
 pub fn run_trial(seq: &Sequence, config: usize, seed: u64, particles: Option<usize>) -> Result<Trial, ReplayError> {
     let truth = crate::evaluate::truth_poses(seq).ok_or_else(|| {
@@ -279,38 +276,26 @@ pub fn run_with_progress(settings: &Settings, progress: &(dyn Fn(usize, usize) +
     let jobs: Vec<(usize, usize)> =
         (0..settings.scenarios.len()).flat_map(|s| (0..settings.trials).map(move |t| (s, t))).collect();
     let total = jobs.len() * CONFIGS.len();
-    let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    // (job index, its trials): sorted by job afterwards, so the order of
-    // trials does not depend on thread timing.
-    let results: Mutex<Vec<Outcome>> = Mutex::new(Vec::new());
     let report = |d: usize| progress(d, total);
     report(0);
-    std::thread::scope(|s| {
-        for _ in 0..settings.threads.max(1) {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(&(si, trial)) = jobs.get(i) else { break };
-                let seq = settings.scenarios[si].simulate(trial as u64 + 1, settings.steps);
-                let mut out = Vec::new();
-                let mut err = None;
-                for c in 0..CONFIGS.len() {
-                    match run_trial(&seq, c, trial as u64, settings.particles) {
-                        Ok(t) => out.push(t),
-                        Err(e) => err = Some(e),
-                    }
-                    report(done.fetch_add(1, Ordering::Relaxed) + 1);
-                }
-                let r = match err {
-                    Some(e) => Err(e),
-                    None => Ok(out),
-                };
-                results.lock().expect("no worker panics while holding the lock").push((i, r));
-            });
+    let results = in_parallel(jobs.len(), settings.threads, &|i| {
+        let (si, trial) = jobs[i];
+        let seq = settings.scenarios[si].simulate(trial as u64 + 1, settings.steps);
+        let mut out = Vec::new();
+        let mut err = None;
+        for c in 0..CONFIGS.len() {
+            match run_trial(&seq, c, trial as u64, settings.particles) {
+                Ok(t) => out.push(t),
+                Err(e) => err = Some(e),
+            }
+            report(done.fetch_add(1, Ordering::Relaxed) + 1);
+        }
+        match err {
+            Some(e) => Err(e),
+            None => Ok(out),
         }
     });
-    let mut results = results.into_inner().expect("workers finished");
-    results.sort_by_key(|(job, _)| *job);
     let mut out: Vec<ScenarioResult> = settings
         .scenarios
         .iter()
@@ -320,12 +305,34 @@ pub fn run_with_progress(settings: &Settings, progress: &(dyn Fn(usize, usize) +
             ScenarioResult { scenario: *s, n_b: seq.header.n_b, observable, hidden, trials: vec![Vec::new(); CONFIGS.len()] }
         })
         .collect();
-    for (job, r) in results {
+    for (job, r) in results.into_iter().enumerate() {
         for t in r? {
             out[jobs[job].0].trials[t.config].push(t);
         }
     }
     Ok(out)
+}
+
+/// `work(0..jobs)` on `threads` workers (each takes the next job as it
+/// finishes one); the results in job order, whatever the threads' timing.
+pub fn in_parallel<R: Send>(jobs: usize, threads: usize, work: &(dyn Fn(usize) -> R + Sync)) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<(usize, R)>> = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..threads.max(1) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= jobs {
+                    break;
+                }
+                let r = work(i);
+                results.lock().expect("no worker panics while holding the lock").push((i, r));
+            });
+        }
+    });
+    let mut results = results.into_inner().expect("workers finished");
+    results.sort_by_key(|(job, _)| *job);
+    results.into_iter().map(|(_, r)| r).collect()
 }
 
 /// Median and quartiles of a list, as `median [q1, q3]`.

@@ -10,10 +10,9 @@ use crate::evaluate::{calibration_only, pose_error, pose_of_rows};
 use crate::multi::MultiSequence;
 use crate::multi_replay::{replay_multi, tool_sequence, tool_truths, Together};
 use crate::replay::{Options, ReplayError};
-use crate::reproduce::{converged_frames, Settings, CONFIGS};
+use crate::reproduce::{converged_frames, in_parallel, mean, Settings, CONFIGS};
 use lumped::Pose;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 /// One two-PSM scene's trials.
 #[derive(Debug, Clone, PartialEq)]
@@ -58,9 +57,9 @@ fn converged(truths: &[Option<Vec<Pose<f64>>>], poses: &[Vec<Pose<f64>>], steps:
         .iter()
         .zip(poses)
         .map(|(truth, est)| {
-            let errors: Vec<(f64, f64)> = window.clone().filter_map(|f| Some(pose_error(truth.as_ref()?.get(f)?, est.get(f)?))).collect();
-            let n = errors.len().max(1) as f64;
-            (errors.iter().map(|e| e.0).sum::<f64>() / n * 1e3, errors.iter().map(|e| e.1.to_degrees()).sum::<f64>() / n)
+            let (mm, deg): (Vec<f64>, Vec<f64>) =
+                window.clone().filter_map(|f| Some(pose_error(truth.as_ref()?.get(f)?, est.get(f)?))).map(|(t, r)| (t * 1e3, r.to_degrees())).unzip();
+            (mean(&mm), mean(&deg))
         })
         .collect()
 }
@@ -93,24 +92,15 @@ fn trial(seq: &MultiSequence, seed: u64, particles: Option<usize>) -> Result<Tri
 /// single-tool scenes do.
 pub fn run(settings: &Settings, scenes: &[bool], progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<ToolsResult>, ReplayError> {
     let jobs: Vec<(usize, usize)> = (0..scenes.len()).flat_map(|s| (0..settings.trials).map(move |t| (s, t))).collect();
-    let (next, done) = (AtomicUsize::new(0), AtomicUsize::new(0));
-    let results: Mutex<Vec<(usize, Result<TrialErrors, ReplayError>)>> = Mutex::new(Vec::new());
+    let done = AtomicUsize::new(0);
     progress(0, jobs.len());
-    std::thread::scope(|s| {
-        for _ in 0..settings.threads.max(1) {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(&(si, t)) = jobs.get(i) else { break };
-                let seq = crate::sim::two_psm::simulate(&crate::sim::dvrk::Params::paper(), scenes[si], t as u64 + 1, settings.steps);
-                let r = trial(&seq, t as u64, settings.particles);
-                results.lock().expect("no worker panics while holding the lock").push((i, r));
-                progress(done.fetch_add(1, Ordering::Relaxed) + 1, jobs.len());
-            });
-        }
+    let results = in_parallel(jobs.len(), settings.threads, &|i| {
+        let (si, t) = jobs[i];
+        let seq = crate::sim::two_psm::simulate(&crate::sim::dvrk::Params::paper(), scenes[si], t as u64 + 1, settings.steps);
+        let r = trial(&seq, t as u64, settings.particles);
+        progress(done.fetch_add(1, Ordering::Relaxed) + 1, jobs.len());
+        r
     });
-    let mut results = results.into_inner().expect("workers finished");
-    // By job, so the order of trials does not depend on thread timing.
-    results.sort_by_key(|(job, _)| *job);
     let mut out: Vec<ToolsResult> = scenes
         .iter()
         .map(|&eye_in_hand| {
@@ -120,7 +110,7 @@ pub fn run(settings: &Settings, scenes: &[bool], progress: &(dyn Fn(usize, usize
             ToolsResult { eye_in_hand, tools, converged }
         })
         .collect();
-    for (job, r) in results {
+    for (job, r) in results.into_iter().enumerate() {
         for (c, per_tool) in r?.into_iter().enumerate() {
             for (k, e) in per_tool.into_iter().enumerate() {
                 out[jobs[job].0].converged[c][k].push(e);

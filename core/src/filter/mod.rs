@@ -122,8 +122,6 @@ pub struct TrackerIn<T: Real, K, P, const S: usize> {
     /// The last step weighed the particles by its frame and nothing has
     /// weighed them since (`shake_likelihood`, `weigh_by_noise`).
     own_frame_only: bool,
-    /// That frame's `FK_{n_b}(q~)`, the chart of its regularisation.
-    chart: Pose<T>,
     last_joints: PerReading<T>,
     last_camera_joints: PerReading<T>,
     /// The last accepted frame's time, if it had one.
@@ -218,7 +216,6 @@ impl<T: Real, K: Kinematics<T> + Sync, const N: usize, const S: usize> Tracker<T
             addr_of_mut!((*p).fit_average).write(T::one());
             addr_of_mut!((*p).outlier_frames).write(0);
             addr_of_mut!((*p).own_frame_only).write(false);
-            addr_of_mut!((*p).chart).write(Pose::identity());
             addr_of_mut!((*p).last_joints).write(Vec::new());
             addr_of_mut!((*p).last_camera_joints).write(Vec::new());
             addr_of_mut!((*p).last_time).write(None);
@@ -239,7 +236,6 @@ impl<T: Real, K: Kinematics<T> + Sync, const N: usize, const S: usize> Tracker<T
             fit_average: _,
             outlier_frames: _,
             own_frame_only: _,
-            chart: _,
             last_joints: _,
             last_camera_joints: _,
             last_time: _,
@@ -279,7 +275,6 @@ impl<T: Real + Default, K: Kinematics<T> + Sync, const S: usize> HeapTracker<T, 
             fit_average: T::one(),
             outlier_frames: 0,
             own_frame_only: false,
-            chart: Pose::identity(),
             last_joints: Vec::new(),
             last_camera_joints: Vec::new(),
             last_time: None,
@@ -400,7 +395,6 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let walk = T::of(periods).sqrt();
         self.own_frame_only = data.any;
         if data.any {
-            self.chart = data.fk_nb;
             self.update(&data, walk, &mut diag, rng);
         } else if !self.fresh {
             // Nothing to weigh by: predict only. (A fresh tracker keeps its
@@ -418,19 +412,9 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         if frame.time.is_some() {
             self.last_time = frame.time;
         }
-        let live = self.live();
-        let nf = T::of(live as f64);
-        let parts = self.particles.parts();
-        let (sum, ess) = resample::normalize(&mut parts.log_w[..live]).unwrap_or((nf, nf));
+        let (ess, resampled) = self.settle(data.any.then_some(&data.fk_nb), rng);
         diag.effective_particles = ess;
-        if ess < self.config.resample_threshold * nf {
-            self.resample(sum, rng);
-            diag.resampled = true;
-            if data.any {
-                self.regularize(&data, rng);
-            }
-        }
-        self.compute_estimate();
+        diag.resampled |= resampled;
         if data.any {
             let seen = diag.points_associated + diag.edges_associated + diag.keypoints_used;
             // Nothing associated, or a converged wrong mode: the estimate's
@@ -566,18 +550,36 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
                 *w -= z * z * half;
             }
         }
-        let nf = T::of(live as f64);
-        let (sum, ess) = resample::normalize(&mut parts.log_w[..live]).unwrap_or((nf, nf));
-        if ess < self.config.resample_threshold * nf {
-            self.resample(sum, rng);
-            // The copies move apart as after a step's re-sampling (without
-            // it the orientation's spread collapsed: measured, results.md).
-            let errors = self.layout.tool_count + self.layout.camera_count;
-            regularize::regularize(&mut self.particles.parts().states[..live], errors, &self.chart, self.config.stage_jitter, Stream::new(rng));
-        }
+        // The copies move apart as after a step's re-sampling, in the
+        // weighed frame's chart (without it the orientation's spread
+        // collapsed: measured, results.md). That frame's readings are the
+        // last accepted ones.
+        let chart = self.scene.robot.chain(0, self.layout.n_b, &self.last_joints);
+        let (ess, _) = self.settle(Some(&chart), rng);
         self.own_frame_only = false;
-        self.compute_estimate();
         Ok(ess)
+    }
+
+    /// The end of a weighing: normalises the weights, re-samples when the
+    /// effective sample size is below `resample_threshold N` (moving the
+    /// copies apart by the regularisation kernel in `chart`, a frame's
+    /// `FK_{n_b}(q~)`, if given) and makes the estimate. Returns the
+    /// effective sample size before any re-sampling, and whether it
+    /// re-sampled.
+    fn settle<R: Rng + ?Sized>(&mut self, chart: Option<&Pose<T>>, rng: &mut R) -> (T, bool) {
+        let live = self.live();
+        let nf = T::of(live as f64);
+        let parts = self.particles.parts();
+        let (sum, ess) = resample::normalize(&mut parts.log_w[..live]).unwrap_or((nf, nf));
+        let resampled = ess < self.config.resample_threshold * nf;
+        if resampled {
+            self.resample(sum, rng);
+            if let Some(chart) = chart {
+                self.regularize(chart, rng);
+            }
+        }
+        self.compute_estimate();
+        (ess, resampled)
     }
 
     /// Frame periods since the last accepted frame (`Config::frame_period`;
@@ -739,7 +741,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             diag.resampled = true;
             // The copies move apart by the cloud's own kernel; where it
             // cannot (a state too large, no spread), by the walk.
-            let moved = self.regularize(data, rng);
+            let moved = self.regularize(&data.fk_nb, rng);
             let walk = if moved { T::zero() } else { self.config.stage_jitter };
             best = self.weigh(data, Proposal::Jitter(walk), 1, rng);
             stage += 1;
@@ -819,11 +821,11 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
 
     /// Moves the just re-sampled particles apart by the regularisation
     /// kernel (`regularize`); false if it could not.
-    fn regularize<R: Rng + ?Sized>(&mut self, data: &FrameData<T>, rng: &mut R) -> bool {
+    fn regularize<R: Rng + ?Sized>(&mut self, chart: &Pose<T>, rng: &mut R) -> bool {
         let live = self.live();
         let errors = self.layout.tool_count + self.layout.camera_count;
         let st = Stream::new(rng);
-        regularize::regularize(&mut self.particles.parts().states[..live], errors, &data.fk_nb, self.config.stage_jitter, st)
+        regularize::regularize(&mut self.particles.parts().states[..live], errors, chart, self.config.stage_jitter, st)
     }
 
     fn resample<R: Rng + ?Sized>(&mut self, sum: T, rng: &mut R) {
