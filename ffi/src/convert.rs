@@ -262,6 +262,13 @@ pub(crate) fn step_status(e: StepError) -> LumpedStatus {
     }
 }
 
+impl From<StepError> for LumpedStatus {
+    /// A refused frame's status, its reason kept for `lumped_last_error`.
+    fn from(e: StepError) -> Self {
+        step_status(e)
+    }
+}
+
 /// Checks a C frame and copies it out of C memory (every count is checked
 /// before its array is read).
 pub(crate) fn frame_from_c(f: &LumpedFrame) -> Result<OwnedFrame<Scalar>, LumpedStatus> {

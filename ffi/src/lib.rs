@@ -95,9 +95,9 @@ pub(crate) trait Engine {
     fn scene(&self) -> &lumped::Scene<Scalar, DhChain<Scalar>>;
     fn correction(&self) -> lumped::Correction<Scalar, LUMPED_MAX_STATE>;
     fn corrector(&self) -> lumped::Corrector<Scalar, DhChain<Scalar>>;
-    fn config(&self) -> &lumped::Config<Scalar>;
     fn shake_likelihood(&self) -> Option<lumped::CameraNoise<Scalar>>;
     fn weigh_by_noise(&mut self, likelihood: &lumped::CameraNoise<Scalar>) -> Result<Scalar, lumped::StepError>;
+    fn expected(&self, camera: usize, joints: &[Scalar], camera_joints: &[Scalar]) -> Option<lumped::multi::Expected<Scalar>>;
 }
 
 /// [`Engine`] for a handle struct with fields `tracker` and `rng`.
@@ -115,6 +115,9 @@ macro_rules! engine {
             }
             fn weigh_by_noise(&mut self, likelihood: &lumped::CameraNoise<Scalar>) -> Result<Scalar, lumped::StepError> {
                 self.tracker.weigh_by_noise(likelihood, &mut self.rng)
+            }
+            fn expected(&self, camera: usize, joints: &[Scalar], camera_joints: &[Scalar]) -> Option<lumped::multi::Expected<Scalar>> {
+                self.tracker.expected(camera, joints, camera_joints)
             }
             fn estimate(&self) -> &lumped::Estimate<Scalar, LUMPED_MAX_STATE> {
                 self.tracker.estimate()
@@ -139,9 +142,6 @@ macro_rules! engine {
             }
             fn corrector(&self) -> lumped::Corrector<Scalar, lumped::DhChain<Scalar>> {
                 self.tracker.corrector()
-            }
-            fn config(&self) -> &lumped::Config<Scalar> {
-                self.tracker.config()
             }
         }
     };

@@ -2,9 +2,9 @@
 //! every tool's tracker on a frame, routing the unlabelled detections
 //! between them by their estimates first.
 
-use crate::convert::{frame_from_c, step_status};
-use crate::{guard, Engine, handle, handle_ref, out_slice, slice, LumpedCameraFrame, LumpedDiagnostics, LumpedFrame, LumpedStatus, LumpedTracker, Scalar};
-use lumped::multi::{expected_of, shake_of_others, Routes, MAX_ROUTED_TOOLS};
+use crate::convert::frame_from_c;
+use crate::{guard, handle, out_slice, slice, Engine, LumpedCameraFrame, LumpedDiagnostics, LumpedFrame, LumpedStatus, LumpedTracker, Scalar};
+use lumped::multi::{share_shake, step_tools, Expected, ToolFilter, ToolFrames, MAX_ROUTED_TOOLS};
 use lumped::Real;
 
 /// The most tools one `lumped_tools_step` call takes.
@@ -60,36 +60,10 @@ pub extern "C" fn lumped_tools_step(
             crate::last_error::within(&format_args!("unlabelled: keypoints are labelled (give them in the tool's frame)"), LumpedStatus::InvalidArgument);
             return Err(LumpedStatus::InvalidArgument);
         }
-        let shared_obs = shared.observations();
-        let readings = |p: *const f64, n: usize| -> heapless::Vec<Scalar, { lumped::filter::MAX_READINGS }> {
-            slice(p, n).map(|s| lumped::bounded::collect(s.iter().map(|x| Scalar::of(*x)))).unwrap_or_default()
-        };
-        let routes = {
-            // Every tracker checked, every rig the first's size, before any step.
-            let mut engines: heapless::Vec<&dyn Engine, LUMPED_MAX_TOOLS> = heapless::Vec::new();
-            for (i, t) in handles.iter().enumerate() {
-                let h = handle_ref(*t)?;
-                let (n, first) = (h.scene().rig.cameras().len(), engines.first().map_or(0, |e| e.scene().rig.cameras().len()));
-                if !engines.is_empty() && n != first {
-                    crate::last_error::within(&format_args!("trackers[{i}]: {n} cameras, trackers[0] has {first}"), LumpedStatus::InvalidArgument);
-                    return Err(LumpedStatus::InvalidArgument);
-                }
-                let _ = engines.push(h);
-            }
-            Routes::by_estimates(&shared_obs, tool_count, |c, k| {
-                let (h, f) = (engines.get(k)?, frames.get(k)?);
-                let scene = h.scene();
-                let (q, qc) = (readings(f.joints, f.joint_count), readings(f.camera_joints, f.camera_joint_count));
-                expected_of(&h.corrector(), &h.correction(), h.is_lost(), &scene.model, h.config(), scene.rig.cameras().get(c)?, &q, &qc)
-            })
-        };
+        let mut tools = engines(handles)?;
         let mut first_failure = None;
-        for (k, (t, f)) in handles.iter().zip(frames).enumerate() {
-            let stepped = frame_from_c(f).and_then(|own| {
-                let mine = own.with(|own| lumped::multi::tool_frame(own, &shared_obs, &routes, k)).map_err(step_status)?;
-                mine.with(|frame| handle(*t)?.step(frame).map_err(step_status))
-            });
-            let status = match stepped {
+        let stepped = step_tools(&mut tools, &CFrames(frames), &shared.observations(), true, |k, result| {
+            let status = match result {
                 Ok(d) => {
                     if let Some(o) = diag_out.as_deref_mut().and_then(|o| o.get_mut(k)) {
                         *o = LumpedDiagnostics::from_core(&d);
@@ -104,6 +78,11 @@ pub extern "C" fn lumped_tools_step(
             if let Some(o) = status_out.as_deref_mut().and_then(|o| o.get_mut(k)) {
                 *o = status as i32;
             }
+        });
+        if let Err(e) = stepped {
+            // Rigs that differ (the counts were checked by `tool_list`).
+            crate::last_error::within(&format_args!("trackers: {e}"), LumpedStatus::InvalidArgument);
+            return Err(LumpedStatus::InvalidArgument);
         }
         first_failure.map_or(Ok(()), Err)
     })
@@ -126,19 +105,67 @@ pub extern "C" fn lumped_tools_share_shake(trackers: *const *mut LumpedTracker, 
     guard(|| {
         let handles = tool_list(trackers, tool_count)?;
         let mut weighed_out = if out_weighed.is_null() { None } else { Some(out_slice(out_weighed, tool_count)?) };
-        let mut seen: heapless::Vec<Option<lumped::CameraNoise<Scalar>>, LUMPED_MAX_TOOLS> = heapless::Vec::new();
-        for t in handles {
-            let _ = seen.push(handle_ref(*t)?.shake_likelihood());
-        }
-        for (k, t) in handles.iter().enumerate() {
-            // A tracker that did not weigh its last frame refuses: unchanged.
-            let weighed = shake_of_others(&seen, k).is_some_and(|l| handle(*t).is_ok_and(|h| h.weigh_by_noise(&l).is_ok()));
-            if let Some(o) = weighed_out.as_deref_mut().and_then(|o| o.get_mut(k)) {
-                *o = i32::from(weighed);
-            }
+        let weighed = share_shake(&mut engines(handles)?);
+        for (k, o) in weighed_out.iter_mut().flat_map(|o| o.iter_mut()).enumerate() {
+            *o = i32::from(weighed & (1 << k) != 0);
         }
         Ok(())
     })
+}
+
+/// The trackers of a checked tool list, each as a several-tools call
+/// drives it; a handle that is not a live tracker fails the call before
+/// any is touched.
+fn engines(handles: &[*mut LumpedTracker]) -> Result<heapless::Vec<Tool<'_>, LUMPED_MAX_TOOLS>, LumpedStatus> {
+    let mut out = heapless::Vec::new();
+    for t in handles {
+        // (`tool_list` keeps the count within the capacity.)
+        let _ = out.push(Tool(handle(*t)?));
+    }
+    Ok(out)
+}
+
+/// A tracker behind a handle, as `lumped::multi` drives a tool.
+struct Tool<'a>(&'a mut dyn Engine);
+
+impl ToolFilter for Tool<'_> {
+    type Scalar = Scalar;
+    fn cameras(&self) -> usize {
+        self.0.scene().rig.cameras().len()
+    }
+    fn expected(&self, camera: usize, joints: &[Scalar], camera_joints: &[Scalar]) -> Option<Expected<Scalar>> {
+        self.0.expected(camera, joints, camera_joints)
+    }
+    fn step(&mut self, frame: &lumped::Frame<'_, Scalar>) -> Result<lumped::Diagnostics<Scalar>, lumped::StepError> {
+        self.0.step(frame)
+    }
+    fn shake_likelihood(&self) -> Option<lumped::CameraNoise<Scalar>> {
+        self.0.shake_likelihood()
+    }
+    fn weigh_by_noise(&mut self, likelihood: &lumped::CameraNoise<Scalar>) -> Result<Scalar, lumped::StepError> {
+        self.0.weigh_by_noise(likelihood)
+    }
+}
+
+/// The callers' per-tool frames, read one at a time (the stack holds one
+/// tool's frame, not every tool's).
+struct CFrames<'a>(&'a [LumpedFrame]);
+
+impl ToolFrames<Scalar> for CFrames<'_> {
+    type Error = LumpedStatus;
+    fn count(&self) -> usize {
+        self.0.len()
+    }
+    fn readings<R>(&self, k: usize, f: impl FnOnce(&[Scalar], &[Scalar]) -> R) -> Option<R> {
+        let of = |p: *const f64, n: usize| -> Option<heapless::Vec<Scalar, { lumped::filter::MAX_READINGS }>> {
+            slice(p, n).ok().map(|s| lumped::bounded::collect(s.iter().map(|x| Scalar::of(*x))))
+        };
+        let frame = self.0.get(k)?;
+        Some(f(&of(frame.joints, frame.joint_count)?, &of(frame.camera_joints, frame.camera_joint_count)?))
+    }
+    fn with_own<R>(&self, k: usize, f: impl FnOnce(&lumped::Frame<'_, Scalar>) -> R) -> Result<R, LumpedStatus> {
+        Ok(frame_from_c(self.0.get(k).ok_or(LumpedStatus::InvalidLength)?)?.with(f))
+    }
 }
 
 /// The tool list of a several-tools call: 1 to `LUMPED_MAX_TOOLS`

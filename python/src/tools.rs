@@ -6,7 +6,7 @@ use crate::convert::{self, is_ndarray};
 use crate::errors::{self, InputError};
 use crate::sequence::{replay_object, Replay};
 use crate::tracker::{Diagnostics, Tracker};
-use lumped::multi::{shake_of_others, expected_of, tool_frame, Routes, MAX_ROUTED_TOOLS};
+use lumped::multi::{self, Tool, MAX_ROUTED_TOOLS};
 use lumped::CameraObservations;
 use lumped_tools::multi_replay::{replay_multi, Together};
 use lumped_tools::replay::Options;
@@ -60,17 +60,16 @@ pub fn step_tools(
     let edges = convert::per_camera(edges, cams, "edges", is_ndarray, convert::pairs)?;
     let shared: Vec<CameraObservations<'_, f64>> =
         points.iter().zip(&edges).map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
-    let routes = Routes::by_estimates(&shared, tools.len(), |c, k| {
-        let (core, f) = (tools.get(k)?.core(), own.get(k)?);
-        let scene = core.scene();
-        expected_of(&core.corrector(), &core.correction(), core.is_lost(), &scene.model, core.config(), scene.rig.cameras().get(c)?, &f.joints, &f.camera_joints)
-    });
+    let mut outcomes = Vec::new();
+    {
+        let mut each: Vec<_> = tools.iter_mut().map(|t| t.parts_mut()).map(|(tracker, rng)| Tool { tracker, rng }).collect();
+        py.detach(|| multi::step_tools(&mut each, &own[..], &shared, true, |_, r| outcomes.push(r)))
+            .map_err(|e| InputError::new_err(format!("trackers: {e}")))?;
+    }
     let mut out = Vec::new();
     let mut refused = None;
-    for (k, (t, f)) in tools.iter_mut().zip(&own).enumerate() {
-        let merged = f.with(|f| tool_frame(f, &shared, &routes, k));
-        let (core, rng) = t.parts_mut();
-        match py.detach(|| merged.and_then(|m| m.with(|m| core.step(m, rng)))) {
+    for (k, (t, r)) in tools.iter_mut().zip(outcomes).enumerate() {
+        match r {
             Ok(d) => out.push(t.record(d)),
             Err(e) => {
                 refused.get_or_insert((k, e));
@@ -105,15 +104,9 @@ fn borrow_all<'py>(trackers: &[Bound<'py, Tracker>]) -> PyResult<Vec<PyRefMut<'p
 #[pyfunction]
 pub fn share_shake(trackers: Vec<Bound<'_, Tracker>>) -> PyResult<Vec<bool>> {
     let mut tools = borrow_all(&trackers)?;
-    let seen: Vec<_> = tools.iter().map(|t| t.core().shake_likelihood()).collect();
-    Ok(tools
-        .iter_mut()
-        .enumerate()
-        .map(|(k, t)| {
-            let (core, rng) = t.parts_mut();
-            shake_of_others(&seen, k).is_some_and(|l| core.weigh_by_noise(&l, rng).is_ok())
-        })
-        .collect())
+    let mut each: Vec<_> = tools.iter_mut().map(|t| t.parts_mut()).map(|(tracker, rng)| Tool { tracker, rng }).collect();
+    let weighed = multi::share_shake(&mut each);
+    Ok((0..each.len()).map(|k| k < MAX_ROUTED_TOOLS && weighed & (1 << k) != 0).collect())
 }
 
 /// replay_tools(path, *, mode="lumped", particles=None, seed=0, single_precision=False, route=True, share_shake=False) -> list[Replay]

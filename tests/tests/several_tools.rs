@@ -434,3 +434,93 @@ fn refusals(seq: &MultiSequence, trackers: Vec<*mut lumped_ffi::LumpedTracker>) 
         assert_eq!(lumped_tracker_free(t), LumpedStatus::Ok);
     }
 }
+
+/// Tool `k`'s fixed-capacity tracker as the replay sets it up: its view's
+/// scene and settings, `N` particles, the replay's tool seed.
+type FixedTool = lumped::multi::Tool<lumped::Tracker<f64, lumped::DhChain<f64>, 200, { lumped_tools::replay::HOST_STATE }>, rand_xoshiro::Xoshiro256PlusPlus>;
+
+fn fixed_tool(seq: &MultiSequence, k: usize, mode: Mode, seed: u64) -> FixedTool {
+    use rand_core::SeedableRng;
+    let view = tool_sequence(seq, k).unwrap();
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(lumped_tools::multi_replay::tool_seed(seed, k));
+    let tracker = lumped::Tracker::new(view.scene::<f64>().unwrap(), view.config::<f64>(mode).unwrap(), &mut rng).unwrap();
+    lumped::multi::Tool { tracker, rng }
+}
+
+#[test]
+fn a_fixed_capacity_tools_value_tracks_two_psms_as_the_replay_does() {
+    // lumped::multi::Tools, three tools' room inside the value (no heap),
+    // fed core frames built here from the file (each tool's readings and
+    // labelled lists, the unlabelled ones per camera), against the replay
+    // (heap trackers, its own frame conversion): the same Lumped Errors
+    // bit for bit, routed and with the shake shared; and each tool's pose
+    // against the simulator's truth, well inside the calibration's error.
+    use lumped::multi::{Together, Tools};
+    use lumped::{CameraObservations, Frame};
+    let seq = two_psm::simulate(&Params::paper(), true, 2, 60);
+    let opts = Options { mode: Mode::LumpedJoints, particles: Some(200), seed: 4, ..Options::default() };
+    for together in [Together::ROUTED, Together::SHARED] {
+        let rust = replay_multi(&seq, opts, together).unwrap();
+        let mut tools: Box<Tools<_, _, 3>> = Box::new(Tools::new(together));
+        for k in 0..2 {
+            assert_eq!(tools.add(fixed_tool(&seq, k, opts.mode, opts.seed)).ok(), Some(k));
+        }
+        let mut errors = vec![Vec::new(); 2];
+        for (i, f) in seq.frames.iter().enumerate() {
+            fn list(l: &[Vec<[f64; 2]>], c: usize) -> &[[f64; 2]] {
+                l.get(c).map_or(&[], |l| l)
+            }
+            let own: Vec<Vec<CameraObservations<f64>>> =
+                f.tools.iter().map(|t| (0..2).map(|c| CameraObservations { points: list(&t.points, c), edges: list(&t.edges, c), keypoints: &[] }).collect()).collect();
+            let frames: Vec<Frame<f64>> =
+                f.tools.iter().zip(&own).map(|(t, cams)| Frame { joints: &t.joints, camera_joints: &f.camera_joints, cameras: cams, time: Some(f.t) }).collect();
+            let unlabelled: Vec<_> = f.points.iter().zip(&f.edges).map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
+            let mut stepped = 0;
+            let weighed = tools.step(&frames[..], &unlabelled, |_, r| stepped += usize::from(r.is_ok())).unwrap();
+            assert_eq!((stepped, weighed), (2, if together.share_noise { 0b11 } else { 0 }), "frame {i}");
+            for (k, t) in tools.tools().iter().enumerate() {
+                assert_eq!(t.tracker.estimate().lumped, rust.lines[i].tools[k].lumped, "frame {i} tool {k} ({together:?})");
+                if i >= 40 {
+                    let truth = f.tools[k].truth.as_ref().unwrap().camera_from_end_effector.unwrap();
+                    errors[k].push(pose_error(&rows(&truth), &t.tracker.camera_from_end_effector().unwrap()).0);
+                }
+            }
+        }
+        for (k, e) in errors.into_iter().enumerate() {
+            let view = tool_sequence(&seq, k).unwrap();
+            let (cal, _) = lumped_tests::converged_error(&view, &calibration_only(&view), 40..60);
+            let median = lumped_tests::median(e);
+            assert!(median < 0.2 * cal && median < 2e-3, "tool {k}: {:.2} mm, calibration {:.1} mm", median * 1e3, cal * 1e3);
+        }
+    }
+}
+
+#[test]
+fn a_full_tools_value_gives_the_tool_back_and_a_wrong_frame_steps_nothing() {
+    use lumped::multi::{Together, Tools, ToolsError};
+    let seq = two_psm::simulate(&Params::paper(), false, 1, 2);
+    let mut tools: Box<Tools<_, _, 3>> = Box::new(Tools::new(Together::ROUTED));
+    for k in [0, 1, 0] {
+        tools.add(fixed_tool(&seq, k, Mode::Lumped, 1)).unwrap();
+    }
+    let (e, back) = tools.add(fixed_tool(&seq, 1, Mode::Lumped, 1)).unwrap_err();
+    assert_eq!(e, ToolsError::Full);
+    assert_eq!(back.tracker.estimate(), fixed_tool(&seq, 1, Mode::Lumped, 1).tracker.estimate(), "the fourth tool comes back whole");
+    let before: Vec<_> = tools.tools().iter().map(|t| *t.tracker.estimate()).collect();
+    let f = &seq.frames[0];
+    let frame = |k: usize| lumped::Frame { joints: &f.tools[k].joints, camera_joints: &[], cameras: &[], time: None };
+    // Two frames for three tools: refused, nothing stepped.
+    let two = [frame(0), frame(1)];
+    assert_eq!(tools.step(&two[..], &[], |_, _| panic!("no tool steps")), Err(ToolsError::Count { tools: 3, frames: 2 }));
+    // A third tool whose rig has one camera less: refused, nothing stepped.
+    let mut scene = tools.tools()[2].tracker.scene().clone();
+    let mut rig = lumped::Rig::new();
+    rig.add(scene.rig.cameras()[0]).unwrap();
+    scene.rig = rig;
+    let config = tools.tools()[2].tracker.config().clone();
+    let t = &mut tools.tools_mut()[2];
+    t.tracker = lumped::Tracker::new(scene, config, &mut t.rng).unwrap();
+    let three = [frame(0), frame(1), frame(0)];
+    assert_eq!(tools.step(&three[..], &[], |_, _| panic!("no tool steps")), Err(ToolsError::Cameras { tool: 2, cameras: 1, first: 2 }));
+    assert!(tools.tools().iter().zip(&before).take(2).all(|(t, b)| t.tracker.estimate() == b), "unchanged");
+}

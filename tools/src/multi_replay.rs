@@ -5,7 +5,8 @@
 use crate::format::{FormatError, Sequence};
 use crate::multi::{MultiEstimateLine, MultiSequence};
 use crate::replay::{particle_count, FrameResult, Options, ReplayError, ToolRun};
-use lumped::multi::{expected_of, shake_of_others, Routes};
+use lumped::filter::{OwnedFrame, StepError};
+use lumped::multi::{share_shake, step_tools, ToolFrames};
 use lumped::CameraObservations;
 use lumped::Real;
 use std::time::Instant;
@@ -20,28 +21,11 @@ pub struct MultiReplay {
     pub results: Vec<Vec<FrameResult>>,
 }
 
-/// What the tools' filters share (`lumped::multi`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Together {
-    /// The unlabelled detections routed by the tools' estimates; else
-    /// every one goes to every tool, the other tools' detections false
-    /// ones to it.
-    pub route: bool,
-    /// With the camera on an arm, each tool weighed after its step by what
-    /// the other tools saw of the camera's shake (`multi::shake_of_others`);
-    /// else each tool tracks the shake from its own image alone.
-    pub share_noise: bool,
-}
-
-impl Together {
-    /// Routed (the default of `lumped replay`).
-    pub const ROUTED: Self = Together { route: true, share_noise: false };
-    /// Routed, and the camera's shake shared (`--share-shake`).
-    pub const SHARED: Self = Together { route: true, share_noise: true };
-    /// Each tool tracked alone by its own filter (what a user without
-    /// multi-tool support would run; the baseline).
-    pub const ALONE: Self = Together { route: false, share_noise: false };
-}
+/// What the tools' filters share (`lumped::multi`): `ROUTED` is the
+/// default of `lumped replay`, `SHARED` its `--share-shake`, `ALONE`
+/// (every tool as if alone: what a user without multi-tool support runs)
+/// the evaluation's baseline.
+pub use lumped::multi::Together;
 
 /// The seed of tool `k`'s tracker: tool 0 takes the replay's seed, so a
 /// version 2 file with one tool replays as its version 1 view does.
@@ -67,50 +51,63 @@ fn run<T: Real + Default>(seq: &MultiSequence, opts: Options, together: Together
         let n = particle_count(view, opts)?;
         tools.push(ToolRun::<T>::new(view, None, opts, n, tool_seed(opts.seed, k)).map_err(|e| in_tool(e, k))?);
     }
-    let correctors: Vec<_> = tools.iter().map(|t| t.tracker.corrector()).collect();
-    let cameras: Vec<_> = tools.first().map(|t| t.tracker.scene().rig.cameras().to_vec()).unwrap_or_default();
-    let of = |x: &[f64]| x.iter().map(|v| T::of(*v)).collect::<Vec<T>>();
+    let cameras = views.first().map_or(0, |v| v.header.cameras.len());
     let pairs = |l: Option<&Vec<[f64; 2]>>| l.map_or(&[][..], |l| l).iter().map(|p| [T::of(p[0]), T::of(p[1])]).collect::<Vec<_>>();
     let mut out = MultiReplay { lines: Vec::new(), results: Vec::new() };
     for (i, f) in seq.frames.iter().enumerate() {
         let start = Instant::now();
-        let lists: Vec<_> = (0..f.points.len().max(f.edges.len())).map(|c| (pairs(f.points.get(c)), pairs(f.edges.get(c)))).collect();
+        // Each tool's own part (its readings and labelled detections), and
+        // the unlabelled lists of the rig's cameras.
+        let own: Vec<_> = (0..tools.len()).filter_map(|k| f.tool_frame(k, |_, _, _| false)).collect();
+        let frames = OwnFrames(own.iter().map(|d| d.owned::<T>(cameras)).collect());
+        let lists: Vec<_> = (0..f.points.len().max(f.edges.len()).min(cameras)).map(|c| (pairs(f.points.get(c)), pairs(f.edges.get(c)))).collect();
         let shared: Vec<_> = lists.iter().map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
-        let routes = match together.route {
-            false => Routes::everything(&shared, tools.len()),
-            true => {
-                let (camera_joints, joints): (Vec<T>, Vec<Vec<T>>) = (of(&f.camera_joints), f.tools.iter().map(|t| of(&t.joints)).collect());
-                let corrections: Vec<_> = tools.iter().map(|t| t.tracker.correction()).collect();
-                Routes::by_estimates(&shared, tools.len(), |c, k| {
-                    let tr = &tools.get(k)?.tracker;
-                    expected_of(correctors.get(k)?, corrections.get(k)?, tr.is_lost(), &tr.scene().model, tr.config(), cameras.get(c)?, joints.get(k)?, &camera_joints)
-                })
-            }
-        };
-        let route_us = start.elapsed().as_secs_f64() * 1e6;
-        let mut results = Vec::new();
-        for (k, t) in tools.iter_mut().enumerate() {
-            let Some(frame) = f.tool_frame(k, |c, kind, d| routes.takes(c, kind, d, k)) else { continue };
-            results.push(t.step(i, &frame));
-        }
+        let mut outcomes = Vec::new();
+        step_tools(&mut tools, &frames, &shared, together.route, |_, r| outcomes.push(r)).map_err(|e| {
+            // (Not from a checked file: every tool has a frame and the rig's cameras.)
+            ReplayError::Format(FormatError { line: i + 2, field: "tools".into(), message: e.to_string() })
+        })?;
+        let mut results: Vec<FrameResult> =
+            tools.iter_mut().zip(outcomes).zip(&own).map(|((t, r), d)| {
+                let us = std::mem::take(&mut t.timed_us);
+                t.result(i, d, r, us)
+            }).collect();
         if together.share_noise {
-            // What each tool saw of the camera's shake, read from all of
-            // them before any is weighed by the others' (`lumped::multi`).
-            let seen: Vec<_> = tools.iter().map(|t| t.tracker.shake_likelihood()).collect();
+            let weighed = share_shake(&mut tools);
             for (k, (t, r)) in tools.iter_mut().zip(results.iter_mut()).enumerate() {
-                if let Some(l) = shake_of_others(&seen, k) {
-                    t.weigh_by_shake(&l, r);
+                if weighed & (1 << k) != 0 {
+                    t.weighed(r);
                 }
             }
         }
         for (t, r) in tools.iter().zip(results.iter_mut()) {
             r.camera_noise = t.tracker.camera_noise().map(|n| n.means().iter().map(|x| x.to_f64()).collect());
         }
-        let step_us = route_us + results.iter().map(|r| r.estimate.step_us).sum::<f64>();
+        let step_us = start.elapsed().as_secs_f64() * 1e6;
         out.lines.push(MultiEstimateLine { t: f.t, tools: results.iter().map(|r| r.estimate.clone()).collect(), step_us });
         out.results.push(results);
     }
     Ok(out)
+}
+
+/// Each tool's own part of a frame, converted (or why it cannot be: that
+/// tool's frame is refused).
+struct OwnFrames<T>(Vec<Result<OwnedFrame<T>, StepError>>);
+
+impl<T: Copy> ToolFrames<T> for OwnFrames<T> {
+    type Error = StepError;
+    fn count(&self) -> usize {
+        self.0.len()
+    }
+    fn readings<R>(&self, k: usize, f: impl FnOnce(&[T], &[T]) -> R) -> Option<R> {
+        let own = self.0.get(k)?.as_ref().ok()?;
+        Some(f(&own.joints, &own.camera_joints))
+    }
+    fn with_own<R>(&self, k: usize, f: impl FnOnce(&lumped::Frame<'_, T>) -> R) -> Result<R, StepError> {
+        // (`step_tools` checked the count: every k has a frame.)
+        let own = self.0.get(k).ok_or(StepError::WrongReadingCount)?.as_ref().map_err(|e| *e)?;
+        Ok(own.with(f))
+    }
 }
 
 /// A tool's setup error, its fields named inside the tool.

@@ -215,6 +215,8 @@ pub(crate) struct ToolRun<T: Real> {
     cameras: usize,
     /// The last effective sample size (equal weights before the first frame).
     ess: f64,
+    /// The time of the last step or weighing through `multi::ToolFilter`.
+    pub timed_us: f64,
 }
 
 impl<T: Real + Default> ToolRun<T> {
@@ -232,19 +234,15 @@ impl<T: Real + Default> ToolRun<T> {
         let cameras = seq.header.cameras.len();
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let tracker = HeapTracker::<T, DhChain<T>, HOST_STATE>::on_heap(scene, config, n, &mut rng).map_err(ReplayError::Setup)?;
-        Ok(Self { tracker, rng, scene64, cameras, ess: n as f64 })
+        Ok(Self { tracker, rng, scene64, cameras, ess: n as f64, timed_us: 0.0 })
     }
 
-    /// Weighs the tracker after its step on frame `r` by what other tools
-    /// saw of the camera's shake (`Tracker::weigh_by_noise`), and makes
-    /// `r`'s estimate again; the time is added to its `step_us`.
-    pub fn weigh_by_shake(&mut self, l: &CameraNoise<T>, r: &mut FrameResult) {
-        let start = Instant::now();
-        if self.tracker.weigh_by_noise(l, &mut self.rng).is_err() {
-            return;
-        }
+    /// Makes `r`'s estimate again after the tracker was weighed by what
+    /// other tools saw of the camera's shake (`multi::share_shake`), the
+    /// weighing's time added to its `step_us`.
+    pub fn weighed(&mut self, r: &mut FrameResult) {
         self.estimate_into(r);
-        r.estimate.step_us += start.elapsed().as_secs_f64() * 1e6;
+        r.estimate.step_us += std::mem::take(&mut self.timed_us);
     }
 
     /// `r`'s estimate from the tracker as it is now: the pose (where the
@@ -269,6 +267,13 @@ impl<T: Real + Default> ToolRun<T> {
         let rng = &mut self.rng;
         let result = input.and_then(|input| input.with(|frame| tracker.step(frame, rng)));
         let step_us = start.elapsed().as_secs_f64() * 1e6;
+        self.result(i, f, result, step_us)
+    }
+
+    /// Frame `f`'s (index `i`) estimate line after its step gave `result`
+    /// in `step_us`.
+    pub fn result(&mut self, i: usize, f: &FrameDesc, result: Result<lumped::Diagnostics<T>, StepError>, step_us: f64) -> FrameResult {
+        let tracker = &self.tracker;
         let diag = match result {
             Ok(d) => Some(Diagnostics {
                 effective_particles: to64(d.effective_particles),
@@ -307,6 +312,33 @@ impl<T: Real + Default> ToolRun<T> {
         };
         let mut r = FrameResult { index: i, estimate, diagnostics: diag, refused: result.err(), camera_noise: None };
         self.estimate_into(&mut r);
+        r
+    }
+}
+
+/// A version 2 replay's tools step together (`multi::step_tools`); each
+/// step and weighing is timed for its tool's `step_us`.
+impl<T: Real + Default> lumped::multi::ToolFilter for ToolRun<T> {
+    type Scalar = T;
+    fn cameras(&self) -> usize {
+        self.cameras
+    }
+    fn expected(&self, camera: usize, joints: &[T], camera_joints: &[T]) -> Option<lumped::multi::Expected<T>> {
+        self.tracker.expected(camera, joints, camera_joints)
+    }
+    fn step(&mut self, frame: &lumped::Frame<'_, T>) -> Result<lumped::Diagnostics<T>, StepError> {
+        let start = Instant::now();
+        let r = self.tracker.step(frame, &mut self.rng);
+        self.timed_us = start.elapsed().as_secs_f64() * 1e6;
+        r
+    }
+    fn shake_likelihood(&self) -> Option<CameraNoise<T>> {
+        self.tracker.shake_likelihood()
+    }
+    fn weigh_by_noise(&mut self, likelihood: &CameraNoise<T>) -> Result<T, StepError> {
+        let start = Instant::now();
+        let r = self.tracker.weigh_by_noise(likelihood, &mut self.rng);
+        self.timed_us = start.elapsed().as_secs_f64() * 1e6;
         r
     }
 }

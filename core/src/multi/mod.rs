@@ -1,5 +1,13 @@
 //! Several tools under one camera rig: which unlabelled detection each
-//! tool's filter weighs.
+//! tool's filter weighs, and the tools stepped together.
+//!
+//! [`Tools`] is the tracker for several tools (up to `M` inside the value,
+//! no allocation; `HeapTools` with the `alloc` feature, any number): each
+//! frame it routes the unlabelled detections, steps every tool
+//! ([`step_tools`]) and, if chosen, shares the camera's shake
+//! ([`share_shake`]). Those two functions run over any [`ToolFilter`] (the
+//! C ABI's handles, Python's objects and the replay use them too), so the
+//! rule below is written once.
 //!
 //! Each tool keeps its own filter (its robot, features, n_b, Lumped Error
 //! and joint errors: the paper's model, once per tool). Detections the
@@ -74,10 +82,16 @@
 //! router is O(tools x detections x features) per frame, about what one
 //! particle's evaluation costs.
 
+mod tools;
+
+#[cfg(feature = "alloc")]
+pub use tools::HeapTools;
+pub use tools::{share_shake, step_tools, Together, Tool, ToolFilter, ToolFrames, ToolStore, Tools, ToolsError, ToolsIn};
+
 use crate::camera::{Camera, HoughLine, MAX_CAMERAS};
 use crate::features::{ToolModel, MAX_CYLINDERS, MAX_POINTS};
 use crate::filter::observation::{edge_cost, point_cost};
-use crate::filter::{CameraNoise, CameraObservations, Config, Correction, Corrector, Frame, OwnedFrame, StepError, MAX_DETECTIONS};
+use crate::filter::{CameraNoise, CameraObservations, Config, Correction, Corrector, Frame, OwnedFrame, Particles, StepError, TrackerIn, MAX_DETECTIONS};
 use crate::kinematics::Kinematics;
 use crate::Real;
 use heapless::Vec;
@@ -228,6 +242,16 @@ pub fn expected_of<T: Real, K: Kinematics<T>, const S: usize>(
     camera_joints: &[T],
 ) -> Option<Expected<T>> {
     (correction.started && !lost).then(|| Expected::at(corrector, correction, model, camera, joints, camera_joints, Gate::of(config)))
+}
+
+impl<T: Real, K: Kinematics<T> + Sync + Clone, P: Particles<T, S>, const S: usize> TrackerIn<T, K, P, S> {
+    /// What this tool's filter expects in camera `camera` of its rig for
+    /// readings `joints` / `camera_joints` ([`expected_of`] at its
+    /// estimate); `None` when it is not tracking or has no such camera.
+    pub fn expected(&self, camera: usize, joints: &[T], camera_joints: &[T]) -> Option<Expected<T>> {
+        let scene = self.scene();
+        expected_of(&self.corrector(), &self.correction(), self.is_lost(), &scene.model, self.config(), scene.rig.cameras().get(camera)?, joints, camera_joints)
+    }
 }
 
 /// Where a frame's unlabelled detections go: per camera, per detection of
