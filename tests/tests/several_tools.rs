@@ -524,3 +524,44 @@ fn a_full_tools_value_gives_the_tool_back_and_a_wrong_frame_steps_nothing() {
     assert_eq!(tools.step(&three[..], &[], |_, _| panic!("no tool steps")), Err(ToolsError::Cameras { tool: 2, cameras: 1, first: 2 }));
     assert!(tools.tools().iter().zip(&before).take(2).all(|(t, b)| t.tracker.estimate() == b), "unchanged");
 }
+
+#[test]
+fn tools_of_trackers_built_in_place_step_as_tools_that_own_them() {
+    // The firmware's way: each tracker built where it lives
+    // (`Tracker::init_in`, here in boxed slots standing for `static`s),
+    // the `Tools` borrowing them. Against a `Tools` owning trackers set up
+    // by value from the same scenes and seeds: the same Lumped Errors bit
+    // for bit, frame by frame (the ECM camera, the shake shared).
+    use lumped::multi::{Tool, Together, Tools};
+    use lumped::{CameraObservations, Frame};
+    use rand_core::SeedableRng;
+    use std::mem::MaybeUninit;
+    type Fixed = lumped::Tracker<f64, lumped::DhChain<f64>, 200, { lumped_tools::replay::HOST_STATE }>;
+    let seq = two_psm::simulate(&Params::paper(), true, 2, 30);
+    let mut slots: Vec<Box<MaybeUninit<Fixed>>> = (0..2).map(|_| Box::new(MaybeUninit::uninit())).collect();
+    let mut borrowed: Box<Tools<&mut Fixed, rand_xoshiro::Xoshiro256PlusPlus, 3>> = Box::new(Tools::new(Together::SHARED));
+    for (k, slot) in slots.iter_mut().enumerate() {
+        let view = tool_sequence(&seq, k).unwrap();
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(lumped_tools::multi_replay::tool_seed(6, k));
+        let tracker = Fixed::init_in(slot, view.scene().unwrap(), view.config(Mode::LumpedJoints).unwrap(), 200, &mut rng).unwrap();
+        borrowed.add(Tool { tracker, rng }).ok().unwrap();
+    }
+    let mut owned: Box<Tools<Fixed, _, 3>> = Box::new(Tools::new(Together::SHARED));
+    for k in 0..2 {
+        owned.add(fixed_tool(&seq, k, Mode::LumpedJoints, 6)).ok().unwrap();
+    }
+    let mut both = 0;
+    for (i, f) in seq.frames.iter().enumerate() {
+        let frames: Vec<Frame<f64>> = f.tools.iter().map(|t| Frame { joints: &t.joints, camera_joints: &f.camera_joints, cameras: &[], time: Some(f.t) }).collect();
+        let unlabelled: Vec<_> = f.points.iter().zip(&f.edges).map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
+        let a = borrowed.step(&frames[..], &unlabelled, |_, r| assert!(r.is_ok())).unwrap();
+        let b = owned.step(&frames[..], &unlabelled, |_, r| assert!(r.is_ok())).unwrap();
+        assert_eq!(a, b, "frame {i}: the same tools weighed by the other's shake");
+        both += usize::from(a == 0b11);
+        for (x, y) in borrowed.tools().iter().zip(owned.tools()) {
+            assert_eq!(x.tracker.estimate().lumped, y.tracker.estimate().lumped, "frame {i}");
+        }
+    }
+    // (A tool reported lost gives no likelihood, and is still weighed.)
+    assert!(both >= 20, "the shake shared on {both} of 30 frames");
+}

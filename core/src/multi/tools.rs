@@ -295,6 +295,13 @@ impl<F: ToolFilter> ToolStore for alloc::vec::Vec<F> {
 /// Use [`Tools`] (up to `M` tools inside the value, no allocation) or,
 /// with the `alloc` feature, `HeapTools` (any number; routing and the
 /// shared shake cover the first [`MAX_ROUTED_TOOLS`]).
+///
+/// On a microcontroller, where a tracker moved by value costs its size in
+/// stack on the way, build each tracker where it lives
+/// ([`Tracker::init_in`](crate::Tracker::init_in), in a `static`) and
+/// give the `Tools` borrowed trackers: `Tools<&mut Tracker<..>, R, 3>`
+/// with `Tool { tracker: &mut t, rng }` (a [`Tool`] may own or borrow its
+/// tracker).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ToolsIn<St> {
     store: St,
