@@ -2,7 +2,8 @@
 //! sequences' frames, per configuration and precision; and of one corrected
 //! pose at the controller's rate (`Corrector`, no step).
 //!
-//! `cargo bench -p lumped-tools --bench step` (`-- pose` for the poses alone)
+//! `cargo bench -p lumped-tools --bench step` (`-- pose` for the poses alone,
+//! `-- tools` for two tools under one camera stepped together)
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use lumped::OwnedFrame;
@@ -76,5 +77,44 @@ fn poses(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, steps, poses);
+/// Two PSMs under one camera (the simulator's two-PSM scene, every
+/// detection unlabelled), N = 1000 per tool: one frame of a `multi::Tools`
+/// each tool as if alone (every detection to both), routed by the tools'
+/// estimates, and routed with the camera's shake shared. Routed / alone is
+/// what the routing costs.
+fn bench_tools(c: &mut Criterion, eye_in_hand: bool) {
+    use lumped::multi::{Tool, Together, Tools};
+    use lumped::{CameraObservations, Frame};
+    let seq = lumped_tools::sim::two_psm::simulate(&lumped_tools::sim::dvrk::Params::paper(), eye_in_hand, 1, 140);
+    let scene = if eye_in_hand { "two_psm_eye_in_hand" } else { "two_psm" };
+    let mut g = c.benchmark_group("tools");
+    g.sample_size(20);
+    for (name, together) in [("alone", Together::ALONE), ("routed", Together::ROUTED), ("shared", Together::SHARED)] {
+        let mut tools: Box<Tools<Tracker<f64, DhChain<f64>, 1000, 16>, Xoshiro256PlusPlus, 3>> = Box::new(Tools::new(together));
+        for k in 0..2 {
+            let view = lumped_tools::multi_replay::tool_sequence(&seq, k).unwrap();
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(lumped_tools::multi_replay::tool_seed(1, k));
+            let tracker = Tracker::new(view.scene().unwrap(), view.config(Mode::LumpedJoints).unwrap(), &mut rng).unwrap();
+            tools.add(Tool { tracker, rng }).ok().unwrap();
+        }
+        let mut i = 0;
+        g.bench_function(BenchmarkId::new(name, scene), |b| {
+            b.iter(|| {
+                let f = &seq.frames[i % seq.frames.len()];
+                i += 1;
+                let frames: Vec<Frame<f64>> = f.tools.iter().map(|t| Frame { joints: &t.joints, camera_joints: &f.camera_joints, cameras: &[], time: None }).collect();
+                let unlabelled: Vec<_> = f.points.iter().zip(&f.edges).map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
+                tools.step(&frames[..], &unlabelled, |_, r| assert!(r.is_ok())).unwrap()
+            })
+        });
+    }
+    g.finish();
+}
+
+fn several_tools(c: &mut Criterion) {
+    bench_tools(c, false);
+    bench_tools(c, true);
+}
+
+criterion_group!(benches, steps, poses, several_tools);
 criterion_main!(benches);
