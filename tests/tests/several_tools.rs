@@ -523,6 +523,16 @@ fn a_full_tools_value_gives_the_tool_back_and_a_wrong_frame_steps_nothing() {
     let three = [frame(0), frame(1), frame(0)];
     assert_eq!(tools.step(&three[..], &[], |_, _| panic!("no tool steps")), Err(ToolsError::Cameras { tool: 2, cameras: 1, first: 2 }));
     assert!(tools.tools().iter().zip(&before).take(2).all(|(t, b)| t.tracker.estimate() == b), "unchanged");
+    // On the heap any number: a fourth tool (the scene's two tools twice)
+    // is taken, and every tool steps.
+    let mut heap: lumped::multi::HeapTools<_, _> = lumped::multi::HeapTools::new(Together::ROUTED);
+    for k in [0, 1, 0, 1] {
+        heap.add(fixed_tool(&seq, k, Mode::Lumped, 1)).ok().unwrap();
+    }
+    let four = [frame(0), frame(1), frame(0), frame(1)];
+    let mut stepped = 0;
+    assert_eq!(heap.step(&four[..], &[], |_, r| stepped += usize::from(r.is_ok())), Ok(0));
+    assert_eq!(stepped, 4);
 }
 
 #[test]
