@@ -646,8 +646,10 @@ enum LumpedStatus lumped_tools_step(struct LumpedTracker *const *trackers,
 // camera's shake (the arm's reading noise, the same for every tool), so
 // that the shake is tracked from every tool's image (`lumped::multi`,
 // docs/c.md: the shake is then tracked better, the tools' poses not, so
-// it is a choice). Every tool's likelihood is read before any tracker is
-// weighed; a tracker whose last step did not weigh its frame, that is
+// it is a choice). Pass the trackers whose `lumped_tools_step` status was
+// `LUMPED_STATUS_OK`: a tracker that refused the frame still holds an
+// older frame's shake. Every tool's likelihood is read before any tracker
+// is weighed; a tracker whose last step did not weigh its frame, that is
 // lost, or runs All Unknowns gives none, and one whose last step did not
 // weigh its frame is not weighed. `out_weighed[0..tool_count]` (may be
 // NULL) gets 1 for each tracker weighed, else 0. Stationary cameras:

@@ -159,7 +159,9 @@ public:
 
     /// Camera on an arm, after `step_tools` on a frame
     /// (`lumped_tools_share_shake`): weighs each tool by what the others saw
-    /// of the camera's shake; true for each tracker weighed.
+    /// of the camera's shake; true for each tracker weighed. Pass the tools
+    /// whose step status was `LUMPED_STATUS_OK` (one that refused the frame
+    /// holds an older frame's shake).
     static std::vector<bool> share_shake(const std::vector<Tracker*>& tools) {
         std::vector<LumpedTracker*> handles;
         for (Tracker* t : tools) handles.push_back(t ? t->get() : nullptr);

@@ -4,7 +4,7 @@
 
 use crate::convert::frame_from_c;
 use crate::{guard, handle, out_slice, slice, Engine, LumpedCameraFrame, LumpedDiagnostics, LumpedFrame, LumpedStatus, LumpedTracker, Scalar};
-use lumped::multi::{share_shake, step_tools, Expected, ToolFilter, ToolFrames, MAX_ROUTED_TOOLS};
+use lumped::multi::{all_tools, in_mask, share_shake, step_tools, Expected, ToolFilter, ToolFrames, ToolsError, MAX_ROUTED_TOOLS};
 use lumped::Real;
 
 /// The most tools one `lumped_tools_step` call takes.
@@ -81,7 +81,12 @@ pub extern "C" fn lumped_tools_step(
         });
         if let Err(e) = stepped {
             // Rigs that differ (the counts were checked by `tool_list`).
-            crate::last_error::within(&format_args!("trackers: {e}"), LumpedStatus::InvalidArgument);
+            match e {
+                ToolsError::Cameras { tool, cameras, first } => {
+                    crate::last_error::within(&format_args!("trackers[{tool}]: {cameras} cameras, trackers[0] has {first}"), LumpedStatus::InvalidArgument)
+                }
+                other => crate::last_error::within(&format_args!("trackers: {other}"), LumpedStatus::InvalidArgument),
+            }
             return Err(LumpedStatus::InvalidArgument);
         }
         first_failure.map_or(Ok(()), Err)
@@ -93,8 +98,10 @@ pub extern "C" fn lumped_tools_step(
 /// camera's shake (the arm's reading noise, the same for every tool), so
 /// that the shake is tracked from every tool's image (`lumped::multi`,
 /// docs/c.md: the shake is then tracked better, the tools' poses not, so
-/// it is a choice). Every tool's likelihood is read before any tracker is
-/// weighed; a tracker whose last step did not weigh its frame, that is
+/// it is a choice). Pass the trackers whose `lumped_tools_step` status was
+/// `LUMPED_STATUS_OK`: a tracker that refused the frame still holds an
+/// older frame's shake. Every tool's likelihood is read before any tracker
+/// is weighed; a tracker whose last step did not weigh its frame, that is
 /// lost, or runs All Unknowns gives none, and one whose last step did not
 /// weigh its frame is not weighed. `out_weighed[0..tool_count]` (may be
 /// NULL) gets 1 for each tracker weighed, else 0. Stationary cameras:
@@ -105,9 +112,9 @@ pub extern "C" fn lumped_tools_share_shake(trackers: *const *mut LumpedTracker, 
     guard(|| {
         let handles = tool_list(trackers, tool_count)?;
         let mut weighed_out = if out_weighed.is_null() { None } else { Some(out_slice(out_weighed, tool_count)?) };
-        let weighed = share_shake(&mut engines(handles)?);
+        let weighed = share_shake(&mut engines(handles)?, all_tools(tool_count));
         for (k, o) in weighed_out.iter_mut().flat_map(|o| o.iter_mut()).enumerate() {
-            *o = i32::from(weighed & (1 << k) != 0);
+            *o = i32::from(in_mask(weighed, k));
         }
         Ok(())
     })

@@ -253,6 +253,7 @@ pub struct MultiEstimateLine {
     pub t: f64,
     /// Per tool, in header order.
     pub tools: Vec<EstimateLine>,
-    /// The routing and every tool's step (us).
+    /// The whole frame: the routing, every tool's step and the shared
+    /// shake's weighing (us).
     pub step_us: f64,
 }

@@ -98,15 +98,22 @@ fn borrow_all<'py>(trackers: &[Bound<'py, Tracker>]) -> PyResult<Vec<PyRefMut<'p
 /// tool's tracker by what the other tools' images said of the camera's
 /// shake (the arm's reading noise, the same for every tool), so that the
 /// shake is tracked from every tool's image (as lumped_tools_share_shake
-/// in C). True for each tracker weighed; a tracker whose last step did not
-/// weigh its frame, that is lost or runs All Unknowns gives nothing, and
-/// one whose last step did not weigh its frame is not weighed.
+/// in C). Pass the trackers whose step succeeded (step_tools raised
+/// FrameRefused naming any other: a tracker that refused the frame still
+/// holds an older frame's shake). True for each tracker weighed; a tracker
+/// whose last step did not weigh its frame, that is lost or runs All
+/// Unknowns gives nothing, and one whose last step did not weigh its frame
+/// is not weighed.
 #[pyfunction]
 pub fn share_shake(trackers: Vec<Bound<'_, Tracker>>) -> PyResult<Vec<bool>> {
+    if trackers.is_empty() || trackers.len() > MAX_ROUTED_TOOLS {
+        return Err(InputError::new_err(format!("{} trackers: 1 to {MAX_ROUTED_TOOLS} tools", trackers.len())));
+    }
     let mut tools = borrow_all(&trackers)?;
     let mut each: Vec<_> = tools.iter_mut().map(|t| t.parts_mut()).map(|(tracker, rng)| Tool { tracker, rng }).collect();
-    let weighed = multi::share_shake(&mut each);
-    Ok((0..each.len()).map(|k| k < MAX_ROUTED_TOOLS && weighed & (1 << k) != 0).collect())
+    let all = multi::all_tools(each.len());
+    let weighed = multi::share_shake(&mut each, all);
+    Ok((0..each.len()).map(|k| multi::in_mask(weighed, k)).collect())
 }
 
 /// replay_tools(path, *, mode="lumped", particles=None, seed=0, single_precision=False, route=True, share_shake=False) -> list[Replay]

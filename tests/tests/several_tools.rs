@@ -447,14 +447,42 @@ fn fixed_tool(seq: &MultiSequence, k: usize, mode: Mode, seed: u64) -> FixedTool
     lumped::multi::Tool { tracker, rng }
 }
 
+/// One frame by the rule of `lumped::multi`'s text, from its parts:
+/// routes by every tool's estimate at its readings, each tool stepped on
+/// its own detections and those routed to it, then (`share`) each tool's
+/// shake likelihood read, and each weighed by the others'. Returns the
+/// tools weighed.
+fn oracle_frame(tools: &mut [FixedTool], frames: &[lumped::Frame<f64>], unlabelled: &[lumped::CameraObservations<f64>], share: bool) -> u32 {
+    use lumped::multi::{shake_of_others, tool_frame, Routes};
+    let routes = Routes::by_estimates(unlabelled, tools.len(), |c, k| tools[k].tracker.expected(c, frames[k].joints, frames[k].camera_joints));
+    for (k, t) in tools.iter_mut().enumerate() {
+        let mine = tool_frame(&frames[k], unlabelled, &routes, k).unwrap();
+        mine.with(|f| t.tracker.step(f, &mut t.rng)).unwrap();
+    }
+    if !share {
+        return 0;
+    }
+    let seen: Vec<_> = tools.iter().map(|t| t.tracker.shake_likelihood()).collect();
+    let mut weighed = 0;
+    for (k, t) in tools.iter_mut().enumerate() {
+        if shake_of_others(&seen, k).is_some_and(|l| t.tracker.weigh_by_noise(&l, &mut t.rng).is_ok()) {
+            weighed |= 1 << k;
+        }
+    }
+    weighed
+}
+
 #[test]
 fn a_fixed_capacity_tools_value_tracks_two_psms_as_the_replay_does() {
     // lumped::multi::Tools, three tools' room inside the value (no heap),
     // fed core frames built here from the file (each tool's readings and
     // labelled lists, the unlabelled ones per camera), against the replay
-    // (heap trackers, its own frame conversion): the same Lumped Errors
-    // bit for bit, routed and with the shake shared; and each tool's pose
-    // against the simulator's truth, well inside the calibration's error.
+    // (heap trackers, its own frame conversion) and against the module's
+    // rule spelled out here from its parts (`oracle_frame`: routes by the
+    // estimates, each tool's merged frame, the shake's likelihoods read
+    // from all before any weighing): the same Lumped Errors bit for bit,
+    // routed and with the shake shared; and each tool's pose against the
+    // simulator's truth, well inside the calibration's error.
     use lumped::multi::{Together, Tools};
     use lumped::{CameraObservations, Frame};
     let seq = two_psm::simulate(&Params::paper(), true, 2, 60);
@@ -462,8 +490,10 @@ fn a_fixed_capacity_tools_value_tracks_two_psms_as_the_replay_does() {
     for together in [Together::ROUTED, Together::SHARED] {
         let rust = replay_multi(&seq, opts, together).unwrap();
         let mut tools: Box<Tools<_, _, 3>> = Box::new(Tools::new(together));
+        let mut oracle: Vec<FixedTool> = Vec::new();
         for k in 0..2 {
             assert_eq!(tools.add(fixed_tool(&seq, k, opts.mode, opts.seed)).ok(), Some(k));
+            oracle.push(fixed_tool(&seq, k, opts.mode, opts.seed));
         }
         let mut errors = vec![Vec::new(); 2];
         for (i, f) in seq.frames.iter().enumerate() {
@@ -475,11 +505,13 @@ fn a_fixed_capacity_tools_value_tracks_two_psms_as_the_replay_does() {
             let frames: Vec<Frame<f64>> =
                 f.tools.iter().zip(&own).map(|(t, cams)| Frame { joints: &t.joints, camera_joints: &f.camera_joints, cameras: cams, time: Some(f.t) }).collect();
             let unlabelled: Vec<_> = f.points.iter().zip(&f.edges).map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
-            let mut stepped = 0;
-            let weighed = tools.step(&frames[..], &unlabelled, |_, r| stepped += usize::from(r.is_ok())).unwrap();
-            assert_eq!((stepped, weighed), (2, if together.share_noise { 0b11 } else { 0 }), "frame {i}");
-            for (k, t) in tools.tools().iter().enumerate() {
+            let done = tools.step(&frames, &unlabelled, |k, r| assert!(r.is_ok(), "frame {i} tool {k}")).unwrap();
+            let weighed = oracle_frame(&mut oracle, &frames, &unlabelled, together.share_noise);
+            assert_eq!((done.stepped, done.weighed), (0b11, weighed), "frame {i}");
+            assert!(weighed == 0 || together.share_noise);
+            for (k, (t, o)) in tools.tools().iter().zip(&oracle).enumerate() {
                 assert_eq!(t.tracker.estimate().lumped, rust.lines[i].tools[k].lumped, "frame {i} tool {k} ({together:?})");
+                assert_eq!(t.tracker.estimate().lumped, o.tracker.estimate().lumped, "frame {i} tool {k} ({together:?}), oracle");
                 if i >= 40 {
                     let truth = f.tools[k].truth.as_ref().unwrap().camera_from_end_effector.unwrap();
                     errors[k].push(pose_error(&rows(&truth), &t.tracker.camera_from_end_effector().unwrap()).0);
@@ -501,17 +533,15 @@ fn a_full_tools_value_gives_the_tool_back_and_a_wrong_frame_steps_nothing() {
     let seq = two_psm::simulate(&Params::paper(), false, 1, 2);
     let mut tools: Box<Tools<_, _, 3>> = Box::new(Tools::new(Together::ROUTED));
     for k in [0, 1, 0] {
-        tools.add(fixed_tool(&seq, k, Mode::Lumped, 1)).unwrap();
+        assert!(tools.add(fixed_tool(&seq, k, Mode::Lumped, 1)).is_ok());
     }
-    let (e, back) = tools.add(fixed_tool(&seq, 1, Mode::Lumped, 1)).unwrap_err();
-    assert_eq!(e, ToolsError::Full);
-    assert_eq!(back.tracker.estimate(), fixed_tool(&seq, 1, Mode::Lumped, 1).tracker.estimate(), "the fourth tool comes back whole");
-    let before: Vec<_> = tools.tools().iter().map(|t| *t.tracker.estimate()).collect();
+    let back = tools.add(fixed_tool(&seq, 1, Mode::Lumped, 1)).unwrap_err();
+    assert!(back == fixed_tool(&seq, 1, Mode::Lumped, 1), "the fourth tool comes back whole");
     let f = &seq.frames[0];
     let frame = |k: usize| lumped::Frame { joints: &f.tools[k].joints, camera_joints: &[], cameras: &[], time: None };
     // Two frames for three tools: refused, nothing stepped.
     let two = [frame(0), frame(1)];
-    assert_eq!(tools.step(&two[..], &[], |_, _| panic!("no tool steps")), Err(ToolsError::Count { tools: 3, frames: 2 }));
+    assert_eq!(tools.step(&two, &[], |_, _| panic!("no tool steps")), Err(ToolsError::Count { tools: 3, frames: 2 }));
     // A third tool whose rig has one camera less: refused, nothing stepped.
     let mut scene = tools.tools()[2].tracker.scene().clone();
     let mut rig = lumped::Rig::new();
@@ -521,18 +551,17 @@ fn a_full_tools_value_gives_the_tool_back_and_a_wrong_frame_steps_nothing() {
     let t = &mut tools.tools_mut()[2];
     t.tracker = lumped::Tracker::new(scene, config, &mut t.rng).unwrap();
     let three = [frame(0), frame(1), frame(0)];
-    assert_eq!(tools.step(&three[..], &[], |_, _| panic!("no tool steps")), Err(ToolsError::Cameras { tool: 2, cameras: 1, first: 2 }));
-    assert!(tools.tools().iter().zip(&before).take(2).all(|(t, b)| t.tracker.estimate() == b), "unchanged");
+    assert_eq!(tools.step(&three, &[], |_, _| panic!("no tool steps")), Err(ToolsError::Cameras { tool: 2, cameras: 1, first: 2 }));
     // On the heap any number: a fourth tool (the scene's two tools twice)
     // is taken, and every tool steps.
     let mut heap: lumped::multi::HeapTools<_, _> = lumped::multi::HeapTools::new(Together::ROUTED);
     for k in [0, 1, 0, 1] {
-        heap.add(fixed_tool(&seq, k, Mode::Lumped, 1)).ok().unwrap();
+        assert!(heap.add(fixed_tool(&seq, k, Mode::Lumped, 1)).is_ok());
     }
     let four = [frame(0), frame(1), frame(0), frame(1)];
     let mut stepped = 0;
-    assert_eq!(heap.step(&four[..], &[], |_, r| stepped += usize::from(r.is_ok())), Ok(0));
-    assert_eq!(stepped, 4);
+    let done = heap.step(&four, &[], |_, r| stepped += usize::from(r.is_ok())).unwrap();
+    assert_eq!((done.stepped, done.weighed, stepped), (0b1111, 0, 4));
 }
 
 #[test]
@@ -554,24 +583,67 @@ fn tools_of_trackers_built_in_place_step_as_tools_that_own_them() {
         let view = tool_sequence(&seq, k).unwrap();
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(lumped_tools::multi_replay::tool_seed(6, k));
         let tracker = Fixed::init_in(slot, view.scene().unwrap(), view.config(Mode::LumpedJoints).unwrap(), 200, &mut rng).unwrap();
-        borrowed.add(Tool { tracker, rng }).ok().unwrap();
+        assert!(borrowed.add(Tool { tracker, rng }).is_ok());
     }
     let mut owned: Box<Tools<Fixed, _, 3>> = Box::new(Tools::new(Together::SHARED));
     for k in 0..2 {
-        owned.add(fixed_tool(&seq, k, Mode::LumpedJoints, 6)).ok().unwrap();
+        assert!(owned.add(fixed_tool(&seq, k, Mode::LumpedJoints, 6)).is_ok());
     }
     let mut both = 0;
     for (i, f) in seq.frames.iter().enumerate() {
         let frames: Vec<Frame<f64>> = f.tools.iter().map(|t| Frame { joints: &t.joints, camera_joints: &f.camera_joints, cameras: &[], time: Some(f.t) }).collect();
         let unlabelled: Vec<_> = f.points.iter().zip(&f.edges).map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
-        let a = borrowed.step(&frames[..], &unlabelled, |_, r| assert!(r.is_ok())).unwrap();
-        let b = owned.step(&frames[..], &unlabelled, |_, r| assert!(r.is_ok())).unwrap();
+        let a = borrowed.step(&frames, &unlabelled, |_, r| assert!(r.is_ok())).unwrap();
+        let b = owned.step(&frames, &unlabelled, |_, r| assert!(r.is_ok())).unwrap();
         assert_eq!(a, b, "frame {i}: the same tools weighed by the other's shake");
-        both += usize::from(a == 0b11);
+        both += usize::from(a.weighed == 0b11);
         for (x, y) in borrowed.tools().iter().zip(owned.tools()) {
             assert_eq!(x.tracker.estimate().lumped, y.tracker.estimate().lumped, "frame {i}");
         }
     }
     // (A tool reported lost gives no likelihood, and is still weighed.)
     assert!(both >= 20, "the shake shared on {both} of 30 frames");
+}
+
+#[test]
+fn a_tool_that_refuses_its_frame_is_left_out_of_the_shared_shake() {
+    // Camera on the ECM, the shake shared. Frame 0: every detection is
+    // tool 1's own and tool 0 sees nothing, so tool 1's likelihood finds
+    // no other tool and tool 1 is not weighed (it keeps its frame-0
+    // likelihood). Frame 1: tool 1's readings are short (refused, left as
+    // it was) and tool 0 gets every detection. Tool 1's frame-0 shake is
+    // not this frame's: tool 0 must not be weighed by it, and tool 1 not
+    // by tool 0's.
+    use lumped::multi::{Together, Tools};
+    use lumped::{CameraObservations, Frame, StepError};
+    let seq = two_psm::simulate(&Params::paper(), true, 2, 2);
+    let mut tools: Box<Tools<_, _, 3>> = Box::new(Tools::new(Together::SHARED));
+    for k in 0..2 {
+        assert!(tools.add(fixed_tool(&seq, k, Mode::Lumped, 3)).is_ok());
+    }
+    let (f0, f1) = (&seq.frames[0], &seq.frames[1]);
+    let all: Vec<_> = f0.points.iter().zip(&f0.edges).map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
+    let frame0 = [
+        Frame { joints: &f0.tools[0].joints, camera_joints: &f0.camera_joints, cameras: &[], time: Some(f0.t) },
+        Frame { joints: &f0.tools[1].joints, camera_joints: &f0.camera_joints, cameras: &all, time: Some(f0.t) },
+    ];
+    let done = tools.step(&frame0, &[], |k, r| assert!(r.is_ok(), "frame 0 tool {k}")).unwrap();
+    assert_eq!((done.stepped, done.weighed), (0b11, 0), "tool 0 saw nothing: nobody weighed");
+    assert!(tools.tools()[1].tracker.shake_likelihood().is_some(), "tool 1 keeps its frame-0 likelihood");
+    let before = tools.tools()[1].clone();
+    let unlabelled: Vec<_> = f1.points.iter().zip(&f1.edges).map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
+    let frame1 = [
+        Frame { joints: &f1.tools[0].joints, camera_joints: &f1.camera_joints, cameras: &[], time: Some(f1.t) },
+        Frame { joints: &f1.tools[1].joints[..6], camera_joints: &f1.camera_joints, cameras: &[], time: Some(f1.t) },
+    ];
+    let mut refused = Vec::new();
+    let done = tools.step(&frame1, &unlabelled, |k, r| {
+        if let Err(e) = r {
+            refused.push((k, e));
+        }
+    });
+    assert_eq!(refused, [(1, StepError::WrongReadingCount)]);
+    assert_eq!(done.map(|d| (d.stepped, d.weighed)), Ok((0b01, 0)), "tool 0 stepped and not weighed by tool 1's old shake");
+    assert!(tools.tools()[1] == before, "the refusing tool is left as it was");
+    assert!(tools.tools()[0].tracker.shake_likelihood().is_some(), "tool 0's own frame, not weighed");
 }

@@ -100,11 +100,15 @@ fn bench_tools(c: &mut Criterion, eye_in_hand: bool) {
         let mut i = 0;
         g.bench_function(BenchmarkId::new(name, scene), |b| {
             b.iter(|| {
-                let f = &seq.frames[i % seq.frames.len()];
+                // Forwards then backwards through the sequence (no jump in
+                // the readings when it starts again).
+                let n = seq.frames.len();
+                let j = i % (2 * n - 2);
+                let f = &seq.frames[if j < n { j } else { 2 * n - 2 - j }];
                 i += 1;
                 let frames: Vec<Frame<f64>> = f.tools.iter().map(|t| Frame { joints: &t.joints, camera_joints: &f.camera_joints, cameras: &[], time: None }).collect();
                 let unlabelled: Vec<_> = f.points.iter().zip(&f.edges).map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
-                tools.step(&frames[..], &unlabelled, |_, r| assert!(r.is_ok())).unwrap()
+                tools.step(&frames, &unlabelled, |_, r| assert!(r.is_ok())).unwrap()
             })
         });
     }

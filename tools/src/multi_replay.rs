@@ -59,31 +59,35 @@ fn run<T: Real + Default>(seq: &MultiSequence, opts: Options, together: Together
         // Each tool's own part (its readings and labelled detections), and
         // the unlabelled lists of the rig's cameras.
         let own: Vec<_> = (0..tools.len()).filter_map(|k| f.tool_frame(k, |_, _, _| false)).collect();
-        let frames = OwnFrames(own.iter().map(|d| d.owned::<T>(cameras)).collect());
+        let of = |x: &[f64]| x.iter().map(|v| T::of(*v)).collect::<Vec<T>>();
+        let frames = OwnFrames {
+            frames: own.iter().map(|d| d.owned::<T>(cameras)).collect(),
+            readings: own.iter().map(|d| (of(&d.joints), of(&d.camera_joints))).collect(),
+        };
         let lists: Vec<_> = (0..f.points.len().max(f.edges.len()).min(cameras)).map(|c| (pairs(f.points.get(c)), pairs(f.edges.get(c)))).collect();
         let shared: Vec<_> = lists.iter().map(|(p, e)| CameraObservations { points: p, edges: e, keypoints: &[] }).collect();
         let mut outcomes = Vec::new();
-        step_tools(&mut tools, &frames, &shared, together.route, |_, r| outcomes.push(r)).map_err(|e| {
+        let stepped = step_tools(&mut tools, &frames, &shared, together.route, |_, r| outcomes.push(r)).map_err(|e| {
             // (Not from a checked file: every tool has a frame and the rig's cameras.)
             ReplayError::Format(FormatError { line: i + 2, field: "tools".into(), message: e.to_string() })
         })?;
-        let mut results: Vec<FrameResult> =
-            tools.iter_mut().zip(outcomes).zip(&own).map(|((t, r), d)| {
-                let us = std::mem::take(&mut t.timed_us);
-                t.result(i, d, r, us)
-            }).collect();
         if together.share_noise {
-            let weighed = share_shake(&mut tools);
-            for (k, (t, r)) in tools.iter_mut().zip(results.iter_mut()).enumerate() {
-                if weighed & (1 << k) != 0 {
-                    t.weighed(r);
-                }
-            }
-        }
-        for (t, r) in tools.iter().zip(results.iter_mut()) {
-            r.camera_noise = t.tracker.camera_noise().map(|n| n.means().iter().map(|x| x.to_f64()).collect());
+            share_shake(&mut tools, stepped);
         }
         let step_us = start.elapsed().as_secs_f64() * 1e6;
+        // Each tool's line from its tracker as the frame left it (weighed by
+        // the others' shake where it was).
+        let results: Vec<FrameResult> = tools
+            .iter_mut()
+            .zip(outcomes)
+            .zip(&own)
+            .map(|((t, r), d)| {
+                let us = std::mem::take(&mut t.timed_us);
+                let mut result = t.result(i, d, r, us);
+                result.camera_noise = t.tracker.camera_noise().map(|n| n.means().iter().map(|x| x.to_f64()).collect());
+                result
+            })
+            .collect();
         out.lines.push(MultiEstimateLine { t: f.t, tools: results.iter().map(|r| r.estimate.clone()).collect(), step_us });
         out.results.push(results);
     }
@@ -91,21 +95,26 @@ fn run<T: Real + Default>(seq: &MultiSequence, opts: Options, together: Together
 }
 
 /// Each tool's own part of a frame, converted (or why it cannot be: that
-/// tool's frame is refused).
-struct OwnFrames<T>(Vec<Result<OwnedFrame<T>, StepError>>);
+/// tool's frame is refused), and its readings for the routing (which
+/// routes by a tool's readings even when its frame is refused, as the C
+/// ABI does).
+struct OwnFrames<T> {
+    frames: Vec<Result<OwnedFrame<T>, StepError>>,
+    readings: Vec<(Vec<T>, Vec<T>)>,
+}
 
 impl<T: Copy> ToolFrames<T> for OwnFrames<T> {
     type Error = StepError;
     fn count(&self) -> usize {
-        self.0.len()
+        self.frames.len()
     }
     fn readings<R>(&self, k: usize, f: impl FnOnce(&[T], &[T]) -> R) -> Option<R> {
-        let own = self.0.get(k)?.as_ref().ok()?;
-        Some(f(&own.joints, &own.camera_joints))
+        let (q, qc) = self.readings.get(k)?;
+        Some(f(q, qc))
     }
     fn with_own<R>(&self, k: usize, f: impl FnOnce(&lumped::Frame<'_, T>) -> R) -> Result<R, StepError> {
         // (`step_tools` checked the count: every k has a frame.)
-        let own = self.0.get(k).ok_or(StepError::WrongReadingCount)?.as_ref().map_err(|e| *e)?;
+        let own = self.frames.get(k).ok_or(StepError::WrongReadingCount)?.as_ref().map_err(|e| *e)?;
         Ok(own.with(f))
     }
 }

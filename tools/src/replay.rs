@@ -215,7 +215,8 @@ pub(crate) struct ToolRun<T: Real> {
     cameras: usize,
     /// The last effective sample size (equal weights before the first frame).
     ess: f64,
-    /// The time of the last step or weighing through `multi::ToolFilter`.
+    /// The time of this frame's step and weighing through
+    /// `multi::ToolFilter`, taken by the version 2 replay once a frame.
     pub timed_us: f64,
 }
 
@@ -235,14 +236,6 @@ impl<T: Real + Default> ToolRun<T> {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let tracker = HeapTracker::<T, DhChain<T>, HOST_STATE>::on_heap(scene, config, n, &mut rng).map_err(ReplayError::Setup)?;
         Ok(Self { tracker, rng, scene64, cameras, ess: n as f64, timed_us: 0.0 })
-    }
-
-    /// Makes `r`'s estimate again after the tracker was weighed by what
-    /// other tools saw of the camera's shake (`multi::share_shake`), the
-    /// weighing's time added to its `step_us`.
-    pub fn weighed(&mut self, r: &mut FrameResult) {
-        self.estimate_into(r);
-        r.estimate.step_us += std::mem::take(&mut self.timed_us);
     }
 
     /// `r`'s estimate from the tracker as it is now: the pose (where the
@@ -329,7 +322,7 @@ impl<T: Real + Default> lumped::multi::ToolFilter for ToolRun<T> {
     fn step(&mut self, frame: &lumped::Frame<'_, T>) -> Result<lumped::Diagnostics<T>, StepError> {
         let start = Instant::now();
         let r = self.tracker.step(frame, &mut self.rng);
-        self.timed_us = start.elapsed().as_secs_f64() * 1e6;
+        self.timed_us += start.elapsed().as_secs_f64() * 1e6;
         r
     }
     fn shake_likelihood(&self) -> Option<CameraNoise<T>> {
@@ -338,7 +331,7 @@ impl<T: Real + Default> lumped::multi::ToolFilter for ToolRun<T> {
     fn weigh_by_noise(&mut self, likelihood: &CameraNoise<T>) -> Result<T, StepError> {
         let start = Instant::now();
         let r = self.tracker.weigh_by_noise(likelihood, &mut self.rng);
-        self.timed_us = start.elapsed().as_secs_f64() * 1e6;
+        self.timed_us += start.elapsed().as_secs_f64() * 1e6;
         r
     }
 }

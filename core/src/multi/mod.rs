@@ -86,7 +86,7 @@ mod tools;
 
 #[cfg(feature = "alloc")]
 pub use tools::HeapTools;
-pub use tools::{share_shake, step_tools, Together, Tool, ToolFilter, ToolFrames, ToolStore, Tools, ToolsError, ToolsIn};
+pub use tools::{in_mask, share_shake, step_tools, Stepped, Together, Tool, ToolFilter, ToolFrames, ToolStore, Tools, ToolsError, ToolsIn};
 
 use crate::camera::{Camera, HoughLine, MAX_CAMERAS};
 use crate::features::{ToolModel, MAX_CYLINDERS, MAX_POINTS};

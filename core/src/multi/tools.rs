@@ -105,7 +105,34 @@ impl<T: Copy> ToolFrames<T> for [OwnedFrame<T>] {
     }
 }
 
-/// Why a several-tools call did nothing, or which tool refused its frame.
+impl<T, const M: usize> ToolFrames<T> for [Frame<'_, T>; M] {
+    type Error = StepError;
+    fn count(&self) -> usize {
+        M
+    }
+    fn readings<R>(&self, k: usize, f: impl FnOnce(&[T], &[T]) -> R) -> Option<R> {
+        self[..].readings(k, f)
+    }
+    fn with_own<R>(&self, k: usize, f: impl FnOnce(&Frame<'_, T>) -> R) -> Result<R, StepError> {
+        self[..].with_own(k, f)
+    }
+}
+
+#[cfg(feature = "alloc")]
+impl<T> ToolFrames<T> for alloc::vec::Vec<Frame<'_, T>> {
+    type Error = StepError;
+    fn count(&self) -> usize {
+        self.len()
+    }
+    fn readings<R>(&self, k: usize, f: impl FnOnce(&[T], &[T]) -> R) -> Option<R> {
+        self[..].readings(k, f)
+    }
+    fn with_own<R>(&self, k: usize, f: impl FnOnce(&Frame<'_, T>) -> R) -> Result<R, StepError> {
+        self[..].with_own(k, f)
+    }
+}
+
+/// Why a several-tools call stepped no tool.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ToolsError {
     /// No tools, or frames for a different number of tools than given.
@@ -125,16 +152,6 @@ pub enum ToolsError {
         /// The first tool's.
         first: usize,
     },
-    /// A [`Tools`] is full.
-    Full,
-    /// Tool `tool` refused its frame (the first that did; every tool was
-    /// stepped, that one left as it was).
-    Refused {
-        /// The tool.
-        tool: usize,
-        /// Why.
-        error: StepError,
-    },
 }
 
 impl core::fmt::Display for ToolsError {
@@ -142,8 +159,6 @@ impl core::fmt::Display for ToolsError {
         match self {
             ToolsError::Count { tools, frames } => write!(f, "{tools} tools and {frames} frames: give one frame per tool, at least one tool"),
             ToolsError::Cameras { tool, cameras, first } => write!(f, "tool {tool}: {cameras} cameras, tool 0 has {first}"),
-            ToolsError::Full => write!(f, "no room for another tool"),
-            ToolsError::Refused { tool, error } => write!(f, "tool {tool}: frame refused: {error}"),
         }
     }
 }
@@ -154,15 +169,17 @@ impl core::fmt::Display for ToolsError {
 /// there) routed by the tools' estimates first when `route` (the rule of
 /// the module's text; else every one to every tool). `outcome(k, result)`
 /// gets each tool's result in order: its diagnostics, or why its frame was
-/// refused (that tool is left as it was, the others step). An `Err` is a
-/// call that stepped no tool: counts that do not match, rigs that differ.
+/// refused (that tool is left as it was, the others step). Returns the
+/// tools that stepped (bit k: tool k, see [`in_mask`]), what
+/// [`share_shake`] takes; an `Err` is a call that stepped no tool: counts
+/// that do not match, rigs that differ.
 pub fn step_tools<F: ToolFilter, Fr: ToolFrames<F::Scalar> + ?Sized>(
     tools: &mut [F],
     frames: &Fr,
     unlabelled: &[CameraObservations<'_, F::Scalar>],
     route: bool,
     mut outcome: impl FnMut(usize, Result<Diagnostics<F::Scalar>, Fr::Error>),
-) -> Result<(), ToolsError> {
+) -> Result<ToolMask, ToolsError> {
     if tools.is_empty() || frames.count() != tools.len() {
         return Err(ToolsError::Count { tools: tools.len(), frames: frames.count() });
     }
@@ -175,34 +192,57 @@ pub fn step_tools<F: ToolFilter, Fr: ToolFrames<F::Scalar> + ?Sized>(
     } else {
         Routes::everything(unlabelled, tools.len())
     };
+    let mut stepped = 0;
     for (k, t) in tools.iter_mut().enumerate() {
         let result = frames.with_own(k, |own| tool_frame(own, unlabelled, &routes, k).and_then(|mine| mine.with(|frame| t.step(frame))));
-        outcome(k, result.and_then(|r| r.map_err(Into::into)));
+        let result = result.and_then(|r| r.map_err(Into::into));
+        if result.is_ok() && k < MAX_ROUTED_TOOLS {
+            stepped |= 1 << k;
+        }
+        outcome(k, result);
     }
-    Ok(())
+    Ok(stepped)
 }
 
-/// With the camera on an arm, after [`step_tools`]: weighs each tool by
-/// what the other tools' images said of the camera's shake (every tool's
-/// [`ToolFilter::shake_likelihood`] read before any is weighed, then
-/// [`shake_of_others`]). Returns the tools weighed (bit k: tool k; a tool
-/// whose last step did not weigh its frame, that is lost or runs All
-/// Unknowns gives nothing, and one whose last step did not weigh its frame
-/// is not weighed). Tools past [`MAX_ROUTED_TOOLS`] neither give nor get.
-/// With a stationary camera nothing is weighed.
-pub fn share_shake<F: ToolFilter>(tools: &mut [F]) -> ToolMask {
+/// Whether tool `k` is in `mask` (false past [`MAX_ROUTED_TOOLS`]).
+pub fn in_mask(mask: ToolMask, k: usize) -> bool {
+    k < MAX_ROUTED_TOOLS && mask & (1 << k) != 0
+}
+
+/// With the camera on an arm, after [`step_tools`]: weighs each tool of
+/// `among` (the tools that stepped on this frame: what `step_tools`
+/// returned) by what the others of `among` said of the camera's shake
+/// (every tool's [`ToolFilter::shake_likelihood`] read before any is
+/// weighed, then [`shake_of_others`]). A tool that refused the frame is
+/// left out: its likelihood, if it has one, is an older frame's. Returns
+/// the tools weighed. Of `among`, a tool that is lost, runs All Unknowns
+/// or whose step weighed nothing (no detection, outlier readings) gives
+/// nothing and is still weighed by the others; one whose step weighed
+/// nothing, or that was weighed for this frame already, is not weighed.
+/// Tools past [`MAX_ROUTED_TOOLS`] neither give nor get. With a stationary
+/// camera nothing is weighed.
+pub fn share_shake<F: ToolFilter>(tools: &mut [F], among: ToolMask) -> ToolMask {
     // A few kilobytes of stack: one Gaussian per camera reading per tool.
     let mut seen: heapless::Vec<Option<CameraNoise<F::Scalar>>, MAX_ROUTED_TOOLS> = heapless::Vec::new();
-    for t in tools.iter().take(MAX_ROUTED_TOOLS) {
-        let _ = seen.push(t.shake_likelihood());
+    for (k, t) in tools.iter().enumerate().take(MAX_ROUTED_TOOLS) {
+        let _ = seen.push(if in_mask(among, k) { t.shake_likelihood() } else { None });
     }
     let mut weighed = 0;
     for (k, t) in tools.iter_mut().enumerate().take(seen.len()) {
-        if shake_of_others(&seen, k).is_some_and(|l| t.weigh_by_noise(&l).is_ok()) {
+        if in_mask(among, k) && shake_of_others(&seen, k).is_some_and(|l| t.weigh_by_noise(&l).is_ok()) {
             weighed |= 1 << k;
         }
     }
     weighed
+}
+
+/// What a [`Tools`] frame did, bit k for tool k ([`in_mask`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stepped {
+    /// The tools that stepped (the others refused their frame).
+    pub stepped: ToolMask,
+    /// The tools weighed by the others' shake.
+    pub weighed: ToolMask,
 }
 
 /// A tool of a [`Tools`]: its tracker and its random source.
@@ -324,12 +364,12 @@ impl<St: ToolStore + Default> ToolsIn<St> {
 }
 
 impl<St: ToolStore> ToolsIn<St> {
-    /// Adds a tool (its index is the count before); [`ToolsError::Full`]
-    /// and the tool back when there is no room. Every tool must be seen by
-    /// the same cameras (checked at each step).
-    pub fn add(&mut self, tool: St::Tool) -> Result<usize, (ToolsError, St::Tool)> {
+    /// Adds a tool (its index is the count before), or gives it back when
+    /// there is no room. Every tool must be seen by the same cameras
+    /// (checked at each step).
+    pub fn add(&mut self, tool: St::Tool) -> Result<usize, St::Tool> {
         let k = self.store.tools().len();
-        self.store.add(tool).map(|()| k).map_err(|t| (ToolsError::Full, t))
+        self.store.add(tool).map(|()| k)
     }
 
     /// The tools, in the order they were added.
@@ -350,24 +390,17 @@ impl<St: ToolStore> ToolsIn<St> {
     /// One frame: `frames[k]` tool k's own part (its readings, time and
     /// labelled detections), `unlabelled` the detections of no known tool,
     /// per camera. Routes and steps ([`step_tools`], `outcome(k, result)`
-    /// for each tool) and, if chosen, shares the shake ([`share_shake`]);
-    /// returns the tools weighed by the shared shake. `Err(Refused)` names
-    /// the first tool that refused its frame (every tool was stepped, the
-    /// shake shared among the others); any other `Err` stepped nothing.
+    /// for each tool: a tool that refuses its frame is left as it was, the
+    /// others step) and, if chosen, shares the shake among the tools that
+    /// stepped ([`share_shake`]). An `Err` stepped no tool.
     pub fn step<Fr: ToolFrames<<St::Tool as ToolFilter>::Scalar, Error = StepError> + ?Sized>(
         &mut self,
         frames: &Fr,
         unlabelled: &[CameraObservations<'_, <St::Tool as ToolFilter>::Scalar>],
-        mut outcome: impl FnMut(usize, Result<Diagnostics<<St::Tool as ToolFilter>::Scalar>, StepError>),
-    ) -> Result<ToolMask, ToolsError> {
-        let mut refused = None;
-        step_tools(self.store.tools_mut(), frames, unlabelled, self.together.route, |k, r| {
-            if let Err(error) = r {
-                refused.get_or_insert(ToolsError::Refused { tool: k, error });
-            }
-            outcome(k, r);
-        })?;
-        let weighed = if self.together.share_noise { share_shake(self.store.tools_mut()) } else { 0 };
-        refused.map_or(Ok(weighed), Err)
+        outcome: impl FnMut(usize, Result<Diagnostics<<St::Tool as ToolFilter>::Scalar>, StepError>),
+    ) -> Result<Stepped, ToolsError> {
+        let stepped = step_tools(self.store.tools_mut(), frames, unlabelled, self.together.route, outcome)?;
+        let weighed = if self.together.share_noise { share_shake(self.store.tools_mut(), stepped) } else { 0 };
+        Ok(Stepped { stepped, weighed })
     }
 }
