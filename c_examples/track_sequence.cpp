@@ -70,11 +70,24 @@ int main(int argc, char** argv) {
             const auto r = lumped::Tracker::step_tools(tools, {own, own}, unlabelled);
             if (r.statuses != std::vector<int32_t>{LUMPED_STATUS_OK, LUMPED_STATUS_OK}) return 1;
             ++stepped;
-            for (bool w : lumped::Tracker::share_shake(tools)) weighed += w;
+            // Among the tools that stepped (here both).
+            for (bool w : lumped::Tracker::share_shake(tools, r)) weighed += w;
             // Once a frame: a second call weighs nothing.
             for (bool w : lumped::Tracker::share_shake(tools)) if (w) return 1;
         }
         std::printf("tools %zu %zu\n", stepped, weighed);
+        if (seq.size() > 20) {
+            // A frame b refuses (a reading short): b is left out of the sharing.
+            const auto item = seq.at(20);
+            LumpedFrame own = item.frame, short_one = item.frame;
+            own.cameras = short_one.cameras = nullptr;
+            own.camera_count = short_one.camera_count = 0;
+            short_one.joint_count -= 1;
+            const std::vector<LumpedCameraFrame> unlabelled(item.frame.cameras, item.frame.cameras + item.frame.camera_count);
+            const auto r = lumped::Tracker::step_tools(tools, {own, short_one}, unlabelled);
+            if (r.statuses[0] != LUMPED_STATUS_OK || r.statuses[1] == LUMPED_STATUS_OK) return 1;
+            if (lumped::Tracker::share_shake(tools, r)[1]) return 1;
+        }
         try {
             lumped::Tracker::step_tools({&a, &a}, {LumpedFrame{}, LumpedFrame{}}, {});
             return 1;

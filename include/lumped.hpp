@@ -170,6 +170,22 @@ public:
         return std::vector<bool>(weighed.begin(), weighed.end());
     }
 
+    /// `share_shake` among the tools `step` says stepped (status OK), the
+    /// others left out (not weighed, `false`): what to call after
+    /// `step_tools` when a tool may have refused its frame.
+    static std::vector<bool> share_shake(const std::vector<Tracker*>& tools, const ToolsStep& step) {
+        if (step.statuses.size() != tools.size()) throw Error(LUMPED_STATUS_INVALID_LENGTH, "share_shake: one status per tool");
+        std::vector<Tracker*> stepped;
+        for (size_t k = 0; k < tools.size(); ++k)
+            if (step.statuses[k] == LUMPED_STATUS_OK) stepped.push_back(tools[k]);
+        std::vector<bool> out(tools.size(), false);
+        if (stepped.empty()) return out;
+        const std::vector<bool> weighed = share_shake(stepped);
+        for (size_t k = 0, j = 0; k < tools.size(); ++k)
+            if (step.statuses[k] == LUMPED_STATUS_OK) out[k] = weighed[j++];
+        return out;
+    }
+
     Pose camera_from_end_effector() const {
         Pose p{};
         check(lumped_tracker_camera_from_end_effector(get(), p.data()), "lumped_tracker_camera_from_end_effector");

@@ -219,6 +219,7 @@ def step_tools(
     *,
     points: PerCamera = None,
     edges: PerCamera = None,
+    share_shake: bool = False,
 ) -> list[Diagnostics]: ...
 def replay_tools(
     path: Union[str, os.PathLike[str]],

@@ -13,7 +13,7 @@ use lumped_tools::replay::Options;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// step_tools(trackers, frames, *, points=None, edges=None) -> list[Diagnostics]
+/// step_tools(trackers, frames, *, points=None, edges=None, share_shake=False) -> list[Diagnostics]
 ///
 /// Steps the trackers of several tools seen by one camera rig on one
 /// frame. `frames[k]` holds tool k's `Tracker.step` keywords (its
@@ -23,18 +23,21 @@ use pyo3::types::PyDict;
 /// Each unlabelled detection is withheld from a tool when another tool
 /// that is tracking explains it (under its association gate at its
 /// estimate) and this one does not; every other one goes to every tool.
-/// With the camera on an arm, share_shake may follow.
+/// With the camera on an arm, `share_shake=True` then weighs each tool
+/// that stepped by what the others that stepped saw of the camera's shake
+/// (as share_shake does, a tool that refused its frame left out).
 /// Every tool is stepped; if any refused its frame, FrameRefused names the
 /// first (the others stepped, that one unchanged). The trackers must be
 /// distinct and have the same cameras. The GIL is released during the steps.
 #[pyfunction]
-#[pyo3(signature = (trackers, frames, *, points = None, edges = None))]
+#[pyo3(signature = (trackers, frames, *, points = None, edges = None, share_shake = false))]
 pub fn step_tools(
     py: Python<'_>,
     trackers: Vec<Bound<'_, Tracker>>,
     frames: Vec<Bound<'_, PyDict>>,
     points: Option<&Bound<'_, PyAny>>,
     edges: Option<&Bound<'_, PyAny>>,
+    share_shake: bool,
 ) -> PyResult<Vec<Diagnostics>> {
     if trackers.is_empty() || trackers.len() > MAX_ROUTED_TOOLS || frames.len() != trackers.len() {
         return Err(InputError::new_err(format!(
@@ -63,8 +66,14 @@ pub fn step_tools(
     let mut outcomes = Vec::new();
     {
         let mut each: Vec<_> = tools.iter_mut().map(|t| t.parts_mut()).map(|(tracker, rng)| Tool { tracker, rng }).collect();
-        py.detach(|| multi::step_tools(&mut each, &own[..], &shared, true, |_, r| outcomes.push(r)))
-            .map_err(|e| InputError::new_err(format!("trackers: {e}")))?;
+        py.detach(|| {
+            let stepped = multi::step_tools(&mut each, &own[..], &shared, true, |_, r| outcomes.push(r))?;
+            if share_shake {
+                multi::share_shake(&mut each, stepped);
+            }
+            Ok::<_, multi::ToolsError>(())
+        })
+        .map_err(|e| InputError::new_err(format!("trackers: {e}")))?;
     }
     let mut out = Vec::new();
     let mut refused = None;

@@ -35,10 +35,11 @@ def test_replay_tools_equals_the_cli(cli, two_psm):
         assert np.array_equal(r.lumped, np.array([line["tools"][k]["lumped"] for line in lines])), k
 
 
-@pytest.mark.parametrize("share", [False, True])
+@pytest.mark.parametrize("share", [False, True, "keyword"])
 def test_step_tools_equals_replay_tools(two_psm, share):
-    """Frame by frame, with share_shake after each step when the replay
-    shares the camera's shake: the replay's Lumped Errors bit for bit."""
+    """Frame by frame, with share_shake after each step (or step_tools'
+    share_shake=True) when the replay shares the camera's shake: the
+    replay's Lumped Errors bit for bit."""
     text = two_psm.read_text().splitlines()
     header, frames = json.loads(text[0]), [json.loads(x) for x in text[1:]]
     trackers = []
@@ -50,14 +51,16 @@ def test_step_tools_equals_replay_tools(two_psm, share):
         if "camera_arm" in header:
             view["camera_arm"] = header["camera_arm"]
         trackers.append(lumped.Tracker(view, mode="lumped-joints", particles=200, seed=tool_seed(3, k)))
-    want = lumped.replay_tools(two_psm, mode="lumped-joints", particles=200, seed=3, share_shake=share)
+    want = lumped.replay_tools(two_psm, mode="lumped-joints", particles=200, seed=3, share_shake=bool(share))
     for i, f in enumerate(frames):
         own = [{"joints": np.array(t["joints"]), "camera_joints": np.array(f["camera_joints"]), "t": f["t"]} for t in f["tools"]]
         points = [np.array(p).reshape(-1, 2) for p in f["points"]]
         edges = [np.array(e).reshape(-1, 2) for e in f["edges"]]
-        diags = lumped.step_tools(trackers, own, points=points, edges=edges)
+        diags = lumped.step_tools(trackers, own, points=points, edges=edges, share_shake=share == "keyword")
         assert len(diags) == 2
-        if share:
+        if share == "keyword":
+            assert lumped.share_shake(trackers) == [False, False], "shared by the step already"
+        elif share:
             assert lumped.share_shake(trackers) == [True, True], i
             assert lumped.share_shake(trackers) == [False, False], "once a frame"
         for k, t in enumerate(trackers):
