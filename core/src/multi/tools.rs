@@ -336,6 +336,82 @@ impl<F: ToolFilter> ToolStore for alloc::vec::Vec<F> {
 /// with the `alloc` feature, `HeapTools` (any number; routing and the
 /// shared shake cover the first [`MAX_ROUTED_TOOLS`]).
 ///
+/// ## Example
+/// Two arms under one stereo pair, their markers unlabelled (the detector
+/// does not know whose they are), each calibration 5 mm off.
+/// ```
+/// use lumped::multi::{Tool, Together, Tools};
+/// use lumped::nalgebra::{Point3, Vector3};
+/// use lumped::{Camera, CameraObservations, Config, DhChain, DhJoint, Frame, Intrinsics, JointKind,
+///              Kinematics, Link, Mode, Mount, PointFeature, Pose, Rig, Scene, ToolModel, Tracker};
+/// # struct Lcg(u64);
+/// # impl rand_core::TryRng for Lcg {
+/// #     type Error = core::convert::Infallible;
+/// #     fn try_next_u32(&mut self) -> Result<u32, Self::Error> { Ok((self.try_next_u64()? >> 32) as u32) }
+/// #     fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
+/// #         self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+/// #         Ok(self.0)
+/// #     }
+/// #     fn try_fill_bytes(&mut self, d: &mut [u8]) -> Result<(), Self::Error> {
+/// #         for b in d { *b = self.try_next_u64()? as u8 } Ok(())
+/// #     }
+/// # }
+/// let row = |alpha, a| DhJoint { kind: JointKind::Revolute, alpha, a, theta: 0.0, d: 0.0, offset: 0.0 };
+/// let robot = DhChain::<f64>::new(&[row(0.0, 0.0), row(1.5708, 0.05)]).unwrap();
+/// let markers = [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.01, 0.01, 0.005]];
+/// let mut model = ToolModel::new();
+/// for p in markers {
+///     model.add_point(PointFeature { link: Link::Frame(2), position: Vector3::from(p) }).unwrap();
+/// }
+/// let k = Intrinsics { width: 640.0, height: 480.0, fx: 500.0, fy: 500.0, cx: 320.0, cy: 240.0 };
+/// let cams = [Pose::identity(), Pose::translation(-0.02, 0.0, 0.0)];
+/// let mut rig = Rig::new();
+/// for c in cams {
+///     rig.add(Camera { intrinsics: k, camera_from_rig: c }).unwrap();
+/// }
+/// // The arms' bases 8 cm apart, 0.2 m in front of the cameras.
+/// let truths = [Pose::translation(-0.08, 0.0, 0.2), Pose::translation(0.0, 0.0, 0.2)];
+/// let mut tools: Box<Tools<Tracker<f64, DhChain<f64>, 500, 0>, Lcg, 3>> = Box::new(Tools::new(Together::ROUTED));
+/// for (i, truth) in truths.iter().enumerate() {
+///     let calibration = Pose::translation(0.005, 0.0, 0.0) * *truth;
+///     let mount = Mount::Stationary { camera_from_base: calibration };
+///     let scene = Scene { robot: robot.clone(), model: model.clone(), rig: rig.clone(), mount, n_b: 1 };
+///     let mut config = Config::paper_dvrk(Mode::Lumped);
+///     config.lumped_init_std = [0.02, 0.02, 0.02, 0.005, 0.005, 0.005];
+///     let mut rng = Lcg(7 + i as u64);
+///     let tracker = Tracker::new(scene, config, &mut rng).unwrap();
+///     assert!(tools.add(Tool { tracker, rng }).is_ok());
+/// }
+/// let readings = |t: usize, i: usize| [0.1 * (t as f64 * 0.1 + i as f64).sin(), 0.3];
+/// for t in 0..30 {
+///     let q = [readings(t, 0), readings(t, 1)];
+///     // Every marker of both arms in each camera, whose is not said.
+///     let seen: Vec<Vec<[f64; 2]>> = cams
+///         .iter()
+///         .map(|cam| {
+///             let mut pixels = Vec::new();
+///             for (q, truth) in q.iter().zip(&truths) {
+///                 let link = robot.link_pose(0, Link::Frame(2), q).unwrap();
+///                 for p in markers {
+///                     pixels.push(k.project(&(*cam * *truth * link * Point3::from(p))).unwrap());
+///                 }
+///             }
+///             pixels
+///         })
+///         .collect();
+///     let unlabelled: Vec<_> = seen.iter().map(|p| CameraObservations { points: p, ..Default::default() }).collect();
+///     let own = [0, 1].map(|i| Frame { joints: &q[i], camera_joints: &[], cameras: &[], time: None });
+///     let done = tools.step(&own, &unlabelled, |_, r| assert!(r.is_ok())).unwrap();
+///     assert_eq!(done.stepped, 0b11);
+/// }
+/// for (i, tool) in tools.tools().iter().enumerate() {
+///     let true_ee = truths[i] * robot.end_effector_pose(0, &readings(29, i));
+///     let tracked = tool.tracker.camera_from_end_effector().unwrap();
+///     let error = (true_ee.translation.vector - tracked.translation.vector).norm();
+///     assert!(error < 1e-3, "tool {i}: {error}"); // calibration alone is 5 mm off
+/// }
+/// ```
+///
 /// On a microcontroller, where a tracker moved by value costs its size in
 /// stack on the way, build each tracker where it lives
 /// ([`Tracker::init_in`](crate::Tracker::init_in), in a `static`) and
