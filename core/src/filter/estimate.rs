@@ -15,7 +15,7 @@
 
 use super::frame::{ArmFrame, Model};
 use super::kernel::arm_fk_inverse;
-use super::lanes::{Block, Poses, L};
+use super::lanes::{fastest, Block, Pass, Poses, L};
 use super::storage::Particle;
 use super::types::Estimate;
 use crate::kinematics::Kinematics;
@@ -65,7 +65,37 @@ pub(super) fn reported_errors<T: Real, K: Kinematics<T>, const S: usize>(m: &Mod
 
 /// The weighted estimate of `states` with log-weights `log_w`; `arm` is the
 /// camera arm at the last frame's readings (for the reported Lumped Error).
+/// Compiled for AVX2 where the processor has it ([`fastest`]; with the
+/// camera on an arm each block's reported Lumped Error runs the arm's
+/// kinematics, and as baseline SSE2 code the estimate took 5% of a step).
 pub(super) fn compute<T: Real, K: Kinematics<T>, const S: usize>(
+    m: &Model<'_, T, K>,
+    arm: Option<&ArmFrame<T>>,
+    states: &[Particle<T, S>],
+    log_w: &[T],
+) -> Estimate<T, S> {
+    fastest(Compute { m, arm, states, log_w })
+}
+
+/// [`compute`]'s arguments, as a [`Pass`].
+struct Compute<'a, 'm, T: Real, K, const S: usize> {
+    m: &'a Model<'m, T, K>,
+    arm: Option<&'a ArmFrame<T>>,
+    states: &'a [Particle<T, S>],
+    log_w: &'a [T],
+}
+
+impl<T: Real, K: Kinematics<T>, const S: usize> Pass for Compute<'_, '_, T, K, S> {
+    type Out = Estimate<T, S>;
+    #[inline(always)]
+    fn run(self) -> Self::Out {
+        compute_in(self.m, self.arm, self.states, self.log_w)
+    }
+}
+
+/// [`compute`]'s work.
+#[inline(always)]
+fn compute_in<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
     arm: Option<&ArmFrame<T>>,
     states: &[Particle<T, S>],

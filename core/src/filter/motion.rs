@@ -62,12 +62,28 @@
 use super::config::{noise_fit_rounds, MAX_READINGS, MAX_TRACKED};
 use super::frame::{FrameData, Model};
 use super::kernel::{evaluate_in, Features};
-use super::lanes::{quat_mul, quat_rotate, splat, Block, Points, Rigid, L, V};
+use super::lanes::{fastest, quat_mul, quat_rotate, splat, Block, Pass, Points, Rigid, L, V};
 use crate::fastmath::LaneMath;
 use super::storage::Particle;
 use crate::kinematics::Kinematics;
 use crate::rng::Stream;
 use crate::Real;
+
+/// [`Model::noise_proposal`]'s arguments, as a [`Pass`].
+struct NoiseFit<'a, 'm, T: Real, K, const S: usize> {
+    m: &'a Model<'m, T, K>,
+    reference: &'a Particle<T, S>,
+    d: &'a FrameData<T>,
+    st: Stream,
+}
+
+impl<T: Real, K: Kinematics<T>, const S: usize> Pass for NoiseFit<'_, '_, T, K, S> {
+    type Out = NoiseProposal<T>;
+    #[inline(always)]
+    fn run(self) -> Self::Out {
+        self.m.fit_noise(self.reference, self.d, self.st)
+    }
+}
 
 /// A Gaussian for the camera-reading noise, per camera-arm reading.
 #[derive(Debug, Clone, Copy)]
@@ -271,7 +287,18 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// Gaussian, widened by half and kept between 0.2 and 1 prior standard
     /// deviation, with [`Self::draw_noise`]'s importance ratio keeping the
     /// weights exact.
+    ///
+    /// Compiled for AVX2 where the processor has it, as the weighing passes
+    /// are ([`fastest`]): the fit's 256 evaluations per frame (Lumped
+    /// Error + Observable Joints on a camera arm) took 5% of a step as
+    /// baseline SSE2 code.
     pub fn noise_proposal<const S: usize>(&self, reference: &Particle<T, S>, d: &FrameData<T>, st: Stream) -> NoiseProposal<T> {
+        fastest(NoiseFit { m: self, reference, d, st })
+    }
+
+    /// [`noise_proposal`](Self::noise_proposal)'s work.
+    #[inline(always)]
+    fn fit_noise<const S: usize>(&self, reference: &Particle<T, S>, d: &FrameData<T>, st: Stream) -> NoiseProposal<T> {
         let lay = self.layout;
         let k = self.config.noise_search;
         let mut q = self.noise_prior();
