@@ -222,6 +222,12 @@ typedef struct LumpedConfig {
   // 0: the paper's plain walk (the default of a `no_std` library, which
   // refuses 1 unless built with feature `guide`).
   uint32_t guided_walk;
+  // Where the tracked tool errors' walk settles, in units of each one's
+  // `joint_init_halfwidth`: each is pulled towards zero before a
+  // frame's walk so that its spread stays there (for bounded errors:
+  // backlash, a bias). 0 by default, the paper's unbounded walk; up to
+  // 100; see `lumped::Config::joint_error_spread`.
+  double joint_error_spread;
 } LumpedConfig;
 
 // One modified-DH row: `T_x(alpha, a) T_z(theta_i, d_i)` (FORMATS.md).

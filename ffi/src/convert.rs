@@ -183,6 +183,7 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         (c.stage_jitter, "stage_jitter"),
         (c.keypoint_std, "keypoint_std"),
         (c.joint_motion_walk, "joint_motion_walk"),
+        (c.joint_error_spread, "joint_error_spread"),
     ];
     for (x, name) in scalars {
         field!(finite(&[x]), "config.{name}")?;
@@ -205,6 +206,7 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         camera_joint_walk_std: list(&c.camera_joint_walk_std, c.camera_joint_count, "camera_joint_walk_std")?,
         camera_joint_noise_std: noise,
         joint_motion_walk: r(c.joint_motion_walk),
+        joint_error_spread: r(c.joint_error_spread),
         point_gamma: r(c.point_gamma),
         point_max_cost: r(c.point_max_cost),
         edge_gamma_rho: r(c.edge_gamma_rho),

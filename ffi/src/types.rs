@@ -368,6 +368,12 @@ pub struct LumpedConfig {
     /// 0: the paper's plain walk (the default of a `no_std` library, which
     /// refuses 1 unless built with feature `guide`).
     pub guided_walk: u32,
+    /// Where the tracked tool errors' walk settles, in units of each one's
+    /// `joint_init_halfwidth`: each is pulled towards zero before a
+    /// frame's walk so that its spread stays there (for bounded errors:
+    /// backlash, a bias). 0 by default, the paper's unbounded walk; up to
+    /// 100; see `lumped::Config::joint_error_spread`.
+    pub joint_error_spread: f64,
 }
 
 fn pad(v: &[f64]) -> [f64; LUMPED_MAX_READINGS] {
@@ -416,6 +422,7 @@ impl LumpedConfig {
             keypoint_std: c.keypoint_std,
             joint_motion_walk: c.joint_motion_walk,
             guided_walk: u32::from(c.guided_walk),
+            joint_error_spread: c.joint_error_spread,
         }
     }
 }

@@ -1,7 +1,9 @@
 //! The joint errors' walk grows with their joints' motion
-//! (`Config::joint_motion_walk`, see `lumped::filter::motion`): the model
-//! against its formula on a cloud of particles, and what it buys on real
-//! robot wrist motion against the sample's ground truth.
+//! (`Config::joint_motion_walk`, see `lumped::filter::motion`) and, where
+//! the user says the errors are bounded, settles at a spread
+//! (`Config::joint_error_spread`): each model against its formula on a
+//! cloud of particles, and what it buys against the samples' ground truth
+//! (real robot wrist motion; the Baxter hand's backlash).
 
 use lumped::nalgebra::{Point3, Vector3};
 use lumped::{
@@ -115,4 +117,94 @@ fn the_motion_walk_follows_fast_real_wrist_motion() {
     let (p, d) = (mean(&paper), mean(&default));
     assert!(d < 0.85 * p, "mean position: default {d:.2} mm, paper's walk {p:.2} mm");
     assert!(lumped_tests::worst(&default) < lumped_tests::worst(&paper), "worst seed: default {default:.2?}, paper's walk {paper:.2?}");
+}
+
+/// The deviation of each tracked joint error over the particles after
+/// `frames` frames without detections (prediction only), from the
+/// initial uniform draw over `(-h, h)`, h = 0.004, walk 0.001 per frame.
+fn errors_after(spread: f64, frames: usize) -> [f64; 2] {
+    let (scene, k) = scene();
+    let mut config = Config::paper_dvrk(Mode::LumpedJoints);
+    config.joint_init_halfwidth = [0.004; 3].into_iter().collect();
+    config.joint_walk_std = [0.001; 3].into_iter().collect();
+    config.joint_error_spread = spread;
+    let n = 4000;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+    let mut tracker = HeapTracker::<f64, DhChain<f64>, 4>::on_heap(scene.clone(), config, n, &mut rng).unwrap();
+    let q = [0.1, 0.3, -0.2];
+    let link = scene.robot.link_pose(0, Link::Frame(3), &q).unwrap();
+    let seen = MARKERS.map(|p| k.project(&(Pose::translation(-0.04, 0.0, 0.2) * link * Point3::from(p))).unwrap());
+    let cams = [CameraObservations { points: &seen, ..Default::default() }];
+    // The first frame keeps the initial draw (it weighs, and a fresh
+    // tracker does not walk); the rest only predict.
+    tracker.step(&Frame { joints: &q, cameras: &cams, ..Default::default() }, &mut rng).unwrap();
+    for _ in 0..frames {
+        tracker.step(&Frame { joints: &q, cameras: &[], ..Default::default() }, &mut rng).unwrap();
+    }
+    let sd = |j: usize| {
+        let x: Vec<f64> = (0..n).map(|i| tracker.particle(i).unwrap().1[j]).collect();
+        let mean = x.iter().sum::<f64>() / n as f64;
+        (x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64).sqrt()
+    };
+    [sd(0), sd(1)]
+}
+
+#[test]
+fn bounded_errors_settle_at_their_spread_and_unbounded_ones_keep_spreading() {
+    // AR(1) theory, independent of the code: e_t = rho e_{t-1} + z_t with
+    // rho^2 = 1 - q / s^2 has var_t = s^2 + rho^(2t) (var_0 - s^2); the
+    // paper's walk (no pull) var_0 + t q. The first frame re-samples the
+    // initial uniform draw, so var_0 is about h^2 / 3 (checked below), and
+    // 4000 particles give each deviation within about 2% (two standard
+    // errors) of its value.
+    let (h, q, t) = (0.004f64, 0.001f64 * 0.001, 400usize);
+    let var0 = errors_after(0.0, 0).map(|x| x * x);
+    for v in var0 {
+        assert!((v.sqrt() / (h / 3f64.sqrt()) - 1.0).abs() < 0.1, "initial deviation {}", v.sqrt());
+    }
+    let expect = |c: f64, var0: f64| {
+        let s2 = (c * h) * (c * h);
+        let rho2 = 1.0 - q / s2;
+        (s2 + rho2.powi(t as i32) * (var0 - s2)).sqrt()
+    };
+    for c in [0.577, 2.0] {
+        let got = errors_after(c, t);
+        for (g, v0) in got.iter().zip(var0) {
+            let e = expect(c, v0);
+            assert!((g / e - 1.0).abs() < 0.05, "spread {c}: deviation {g} against {e}");
+        }
+    }
+    // Without the pull the same frames leave the errors four times as wide.
+    let free = errors_after(0.0, t);
+    for (g, v0) in free.iter().zip(var0) {
+        let e = (v0 + t as f64 * q).sqrt();
+        assert!((g / e - 1.0).abs() < 0.05, "unbounded: deviation {g} against {e}");
+    }
+}
+
+#[test]
+fn bounded_errors_keep_the_baxter_hand_no_worse_than_its_calibration() {
+    // baxter_keypoints_seed1: the hand roll (the observable joint) carries
+    // backlash, which the keypoints barely see; unbounded, its tracked
+    // error drifts and the Lumped Error turns the hand to make up for it.
+    // Measured over seeds 0-9 (deg, worst seed of the median orientation
+    // error over frames 100-139): unbounded 0.72, calibration only 0.71;
+    // with the spread at the initial draw's deviation (0.577) 0.57.
+    let seq = sequence("baxter_keypoints_seed1");
+    let calibration = converged_error(&seq, &lumped_tests::calibration_only(&seq), CONVERGED).1.to_degrees();
+    let orientations = |spread: Option<f64>| -> Vec<f64> {
+        let mut seq = sequence("baxter_keypoints_seed1");
+        seq.header.filter.get_or_insert_with(Default::default).joint_error_spread = spread;
+        (0..10)
+            .map(|seed| {
+                let r = replay(&seq, Options { mode: Mode::LumpedJoints, particles: None, seed, single_precision: false, threads: 1 }).unwrap();
+                converged_error(&seq, &replay_poses(&r), CONVERGED).1.to_degrees()
+            })
+            .collect()
+    };
+    let bounded = orientations(Some(0.577));
+    let free = orientations(None);
+    let (b, f) = (lumped_tests::worst(&bounded), lumped_tests::worst(&free));
+    assert!(b < 0.9 * calibration, "worst orientation bounded {b:.2} deg, calibration only {calibration:.2}: {bounded:.2?}");
+    assert!(b < 0.9 * f, "worst orientation bounded {b:.2} deg, unbounded {f:.2}");
 }

@@ -176,6 +176,7 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
         ("frame_period", config.frame_period),
         ("keypoint_std", config.keypoint_std),
         ("joint_motion_walk", config.joint_motion_walk),
+        ("joint_error_spread", config.joint_error_spread),
     ] {
         let _ = writeln!(w, "    c->{name} = {};", c_real(x));
     }

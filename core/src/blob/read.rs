@@ -345,6 +345,8 @@ fn read_config<T: Real>(r: &mut Reader<'_>) -> Result<Config<T>, BlobError> {
     let joint_motion_walk = if r.version >= 6 { r.real()? } else { T::zero() };
     // Before version 7 every run drew from the plain walk.
     let guided_walk = if r.version >= 7 { r.flag()? } else { false };
+    // Before version 8 the errors walked without bound.
+    let joint_error_spread = if r.version >= 8 { r.real()? } else { T::zero() };
     Ok(Config {
         mode,
         resample_threshold,
@@ -356,6 +358,7 @@ fn read_config<T: Real>(r: &mut Reader<'_>) -> Result<Config<T>, BlobError> {
         camera_joint_walk_std,
         camera_joint_noise_std,
         joint_motion_walk,
+        joint_error_spread,
         point_gamma,
         point_max_cost,
         edge_gamma_rho,

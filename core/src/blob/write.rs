@@ -237,7 +237,8 @@ impl<S: Sink> Out<'_, S> {
         self.bound(c.reading_jump[1], "reading_jump")?;
         self.real(c.frame_period, "frame_period")?;
         self.real(c.joint_motion_walk, "joint_motion_walk")?;
-        self.u8(u8::from(c.guided_walk))
+        self.u8(u8::from(c.guided_walk))?;
+        self.real(c.joint_error_spread, "joint_error_spread")
     }
 
     fn frame<T: Real>(&mut self, f: &OwnedFrame<T>, cameras: usize) -> Result<(), EncodeError> {

@@ -154,6 +154,19 @@ pub struct Config<T> {
     /// the same in every frame either lags fast motion or shakes a still
     /// joint. 0 is the paper's walk.
     pub joint_motion_walk: T,
+    /// Where the tracked tool errors' walk settles, in units of each one's
+    /// `joint_init_halfwidth`: before a frame's walk each error is pulled
+    /// towards zero, `e <- rho e` with `rho = sqrt(1 - q / s^2)` (`q` the
+    /// step's variance for the frame, `s` this times the halfwidth), so
+    /// the errors' spread stays at `s` instead of growing without bound
+    /// (an AR(1) walk). For errors that are bounded: backlash, a bias, a
+    /// calibration offset of the encoder. 0 (the default) is the paper's
+    /// walk (eq:pf_joint_motion_model). Beyond the paper; measured in
+    /// docs/filter.md: 0.577 (the initial uniform draw's deviation) on the
+    /// Baxter scene, whose hand error is backlash, takes the worst seed's
+    /// orientation from 0.72 to 0.57 deg, but on errors that grow with the
+    /// motion (cable stretch past the halfwidth) it holds them back.
+    pub joint_error_spread: T,
     /// Standard deviation of the white noise on each camera-arm reading
     /// (eq:simulated_joint_noise_2), or empty for none; see `Tracker::predict`.
     pub camera_joint_noise_std: PerReading<T>,
@@ -246,6 +259,10 @@ pub const DEFAULT_MOTION_WALK: f64 = 0.05;
 /// Largest [`Config::joint_motion_walk`]: an error whose step is as large
 /// as its joint's is no longer an error of the reading.
 pub const MAX_MOTION_WALK: f64 = 1.0;
+
+/// Largest [`Config::joint_error_spread`] (in initial halfwidths; at 100
+/// the pull is 5e-5 of the error per frame at the header's walk, no pull).
+pub const MAX_ERROR_SPREAD: f64 = 100.0;
 
 /// Frames in a row whose readings may be set aside as outliers (see
 /// [`Config::reading_jump`]) before they are taken as the arm's motion.
@@ -386,6 +403,7 @@ impl<T: Real> Config<T> {
             // sigma_{c,l} of Table "Parameters used for simulated experiments".
             camera_joint_noise_std: list(&[0.0075, 0.0075, 0.75 * mm, 0.0075]),
             joint_motion_walk: T::of(DEFAULT_MOTION_WALK),
+            joint_error_spread: T::zero(),
             point_gamma: T::of(0.15),
             point_max_cost: T::of(25.0 * 0.15),
             edge_gamma_rho: T::of(0.1),
@@ -428,6 +446,7 @@ impl<T: Real> Config<T> {
         check(self.camera_joint_walk_std.iter().all(spread), "camera_joint_walk_std")?;
         check(self.camera_joint_noise_std.iter().all(spread), "camera_joint_noise_std")?;
         check(within(self.joint_motion_walk, MAX_MOTION_WALK), "joint_motion_walk")?;
+        check(within(self.joint_error_spread, MAX_ERROR_SPREAD), "joint_error_spread")?;
         check(gain(&self.point_gamma), "point_gamma")?;
         check(gain(&self.point_max_cost), "point_max_cost")?;
         check(gain(&self.edge_gamma_rho), "edge_gamma_rho")?;

@@ -62,7 +62,7 @@ mod tests;
 pub use config::{
     noise_fit_rounds, worst_case_evaluations, Config, ConfigError, FeatureCombination, KeypointCombination, Mode, PerReading, MAX_FRAME_PERIOD, MAX_GAIN,
     MAX_NOISE_SEARCH, MAX_READINGS, MAX_SPREAD, MAX_SPREAD_PX, MAX_STAGES, MAX_STAGE_JITTER, MAX_THREADS, MAX_TRIES, MAX_WALK_PERIODS,
-    MIN_FRAME_PERIOD, MIN_KEYPOINT_STD, OUTLIER_PATIENCE, DEFAULT_MOTION_WALK, MAX_MOTION_WALK,
+    MIN_FRAME_PERIOD, MIN_KEYPOINT_STD, OUTLIER_PATIENCE, DEFAULT_MOTION_WALK, MAX_MOTION_WALK, MAX_ERROR_SPREAD,
 };
 #[cfg(feature = "alloc")]
 pub use storage::Heap;

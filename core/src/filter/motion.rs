@@ -45,6 +45,21 @@
 //! errors in a persistent direction: the stationary scenes' worst-seed
 //! orientation grew from 0.47-0.57 deg to 0.65-0.84 deg.
 //!
+//! ## Errors that stay bounded
+//! A random walk's spread grows without bound (as the square root of the
+//! frames), while backlash, an encoder's offset or a bias stay within a
+//! range. An error that the images barely see then drifts as far as the
+//! walk lets it: on the Baxter scene the hand roll's tracked error wanders
+//! to -9..-18 mrad over frames 100-139 against a true -3 mrad, and the
+//! Lumped Error turns the hand to make up for it. With
+//! `Config::joint_error_spread` set, each tracked tool error is pulled
+//! towards zero before the frame's walk (`e <- rho e + z`, `rho = sqrt(1 -
+//! q / s^2)`, `q` the step's variance, `s` the spread times the error's
+//! initial halfwidth), whose spread settles at `s`: an AR(1) walk, the
+//! paper's with no pull. It is a choice about the robot, not a default:
+//! errors that grow with the motion (cable stretch) past the halfwidth
+//! are held back by it (docs/filter.md).
+//!
 //! ## Where the noise is applied
 //! The state is the paper's left Lumped Error T_L at the base
 //! (eq:final_estimation_equation), and so is its initial spread (a
@@ -183,6 +198,30 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
                 pair = normal_pairs::<T>(st, first, 3 + (j / 2) as u64);
             }
             *e += if j % 2 == 0 { pair.0 } else { pair.1 } * *step;
+        }
+    }
+
+    /// Pulls each tracked tool error towards zero before a frame's walk
+    /// (`Config::joint_error_spread`, see the module's notes): `e <- rho
+    /// e`, `rho = sqrt(1 - q / s^2)`, `q` the step's variance for the frame
+    /// (`error_steps`), `s` the spread times the error's
+    /// `joint_init_halfwidth`. Nothing with a spread of 0 (the paper's walk).
+    #[inline(always)]
+    pub fn pull_errors<const S: usize>(&self, scale: T, moved: Option<&[T; MAX_READINGS]>, b: &mut Block<T, S>) {
+        let c = self.config;
+        if !(c.joint_error_spread > T::zero()) {
+            return;
+        }
+        let steps = self.error_steps(scale, moved);
+        let halfwidths = self.tool_settings(&c.joint_init_halfwidth);
+        for ((e, step), h) in b.e.iter_mut().zip(steps.iter()).zip(halfwidths).take(self.layout.tool_count) {
+            let s = c.joint_error_spread * *h;
+            if !(s > T::zero()) {
+                continue;
+            }
+            // A step as large as the spread forgets the error at once.
+            let rho = (T::one() - (*step * *step) / (s * s)).max(T::zero()).sqrt();
+            *e = *e * rho;
         }
     }
 

@@ -199,10 +199,12 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
     best
 }
 
-/// A frame's walk step of the block: guided when the job has a guide
-/// (`guide`), else the plain walk. Returns its log proposal ratio.
+/// A frame's walk step of the block, after the pull of bounded errors
+/// (`Model::pull_errors`): guided when the job has a guide (`guide`),
+/// else the plain walk. Returns its log proposal ratio.
 #[inline(always)]
 fn walk<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, job: &Job<'_, T>, scale: T, st: Stream, index: usize, b: &mut Block<T, S>) -> V<T> {
+    m.pull_errors(scale, Some(&job.moved), b);
     #[cfg(feature = "guide")]
     if let Some(g) = job.guide {
         return m.draw_guided(g, &job.chart, st, index, b);
@@ -371,6 +373,7 @@ pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(
     let len = m.layout.state_len();
     for chunk in states.chunks_mut(L) {
         let mut b = Block::load_n(chunk, len);
+        m.pull_errors(walk, Some(moved), &mut b);
         m.draw_walk(chart, walk, Some(moved), stream, at, &mut b);
         if m.has_camera_noise() {
             let _ = m.draw_noise(&prior, stream.fork(1), at, &mut b);

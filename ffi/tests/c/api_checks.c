@@ -179,6 +179,11 @@ int main(int argc, char **argv) {
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
     EXPECT_MESSAGE("joint_motion_walk");
     config.joint_motion_walk = 0.05;
+    EXPECT(config.joint_error_spread == 0.0); /* the default: the paper's unbounded walk */
+    config.joint_error_spread = -0.5;
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_MESSAGE("joint_error_spread");
+    config.joint_error_spread = 0.0;
     EXPECT(t == NULL); /* nothing written on failure */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_OK);
     EXPECT(t == (LumpedTracker *)mem);
