@@ -34,40 +34,54 @@ fn scene() -> (Scene<f64, DhChain<f64>>, Intrinsics<f64>) {
     (Scene { robot, model, rig, mount, n_b: 1 }, k)
 }
 
-/// Each tracked joint error's change over one frame without detections
-/// (prediction only), per particle, when reading 1 moves by `dq` and
-/// reading 2 stays: the standard deviations of the two changes.
-fn walk_spread(motion_walk: f64, dq: f64) -> [f64; 2] {
+/// Particles in the tracker, and the tool's pose they start from.
+const N: usize = 4000;
+const Q0: [f64; 3] = [0.1, 0.3, -0.2];
+type Tracker = HeapTracker<f64, DhChain<f64>, 4>;
+
+/// A tracker of [`N`] particles on [`scene`] with `edit`ed settings (joint
+/// errors drawn over `(-0.004, 0.004)`, walking 0.001 per frame), after a
+/// first frame that shows the tool at [`Q0`] (a fresh tracker keeps its
+/// initial draw until one does).
+fn started(seed: u64, edit: impl FnOnce(&mut Config<f64>)) -> (Tracker, Xoshiro256PlusPlus) {
     let (scene, k) = scene();
     let mut config = Config::paper_dvrk(Mode::LumpedJoints);
     config.joint_init_halfwidth = [0.004; 3].into_iter().collect();
     config.joint_walk_std = [0.001; 3].into_iter().collect();
-    config.joint_motion_walk = motion_walk;
-    let n = 4000;
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
-    let mut tracker = HeapTracker::<f64, DhChain<f64>, 4>::on_heap(scene.clone(), config, n, &mut rng).unwrap();
-    // A first frame that shows the tool (a fresh tracker keeps its initial
-    // draw until one does).
-    let q0 = [0.1, 0.3, -0.2];
-    let link = scene.robot.link_pose(0, Link::Frame(3), &q0).unwrap();
+    edit(&mut config);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut tracker = Tracker::on_heap(scene.clone(), config, N, &mut rng).unwrap();
+    let link = scene.robot.link_pose(0, Link::Frame(3), &Q0).unwrap();
     let truth = Pose::translation(-0.04, 0.0, 0.2);
     let seen = MARKERS.map(|p| k.project(&(truth * link * Point3::from(p))).unwrap());
     let cams = [CameraObservations { points: &seen, ..Default::default() }];
-    tracker.step(&Frame { joints: &q0, cameras: &cams, ..Default::default() }, &mut rng).unwrap();
-    let errors = |t: &HeapTracker<f64, DhChain<f64>, 4>| (0..n).map(|i| t.particle(i).unwrap().1.to_vec()).collect::<Vec<_>>();
+    tracker.step(&Frame { joints: &Q0, cameras: &cams, ..Default::default() }, &mut rng).unwrap();
+    (tracker, rng)
+}
+
+/// Every particle's tracked joint errors.
+fn errors(t: &Tracker) -> Vec<Vec<f64>> {
+    (0..N).map(|i| t.particle(i).unwrap().1.to_vec()).collect()
+}
+
+/// Each tracked joint error's change over one frame without detections
+/// (prediction only), per particle, when reading 1 moves by `dq` and
+/// reading 2 stays: the standard deviations of the two changes.
+fn walk_spread(motion_walk: f64, dq: f64) -> [f64; 2] {
+    let (mut tracker, mut rng) = started(11, |c| c.joint_motion_walk = motion_walk);
     let before = errors(&tracker);
     // Nothing seen: the particles only predict, and are not re-sampled
     // (their weights do not change), so particle i is the same slot.
-    let q1 = [q0[0], q0[1] + dq, q0[2]];
+    let q1 = [Q0[0], Q0[1] + dq, Q0[2]];
     let d = tracker.step(&Frame { joints: &q1, cameras: &[], ..Default::default() }, &mut rng).unwrap();
     assert!(!d.resampled);
     let after = errors(&tracker);
     let spread = |j: usize| {
         let steps: Vec<f64> = before.iter().zip(&after).map(|(b, a)| a[j] - b[j]).collect();
-        let mean = steps.iter().sum::<f64>() / n as f64;
-        let var = steps.iter().map(|s| (s - mean) * (s - mean)).sum::<f64>() / (n - 1) as f64;
+        let mean = steps.iter().sum::<f64>() / N as f64;
+        let var = steps.iter().map(|s| (s - mean) * (s - mean)).sum::<f64>() / (N - 1) as f64;
         // A zero-mean walk: the mean within 4 standard errors of 0.
-        assert!(mean.abs() < 4.0 * (var / n as f64).sqrt(), "joint {j}: mean step {mean}");
+        assert!(mean.abs() < 4.0 * (var / N as f64).sqrt(), "joint {j}: mean step {mean}");
         var.sqrt()
     };
     [spread(0), spread(1)]
@@ -120,31 +134,26 @@ fn the_motion_walk_follows_fast_real_wrist_motion() {
 }
 
 /// The deviation of each tracked joint error over the particles after
-/// `frames` frames without detections (prediction only), from the
-/// initial uniform draw over `(-h, h)`, h = 0.004, walk 0.001 per frame.
-fn errors_after(spread: f64, frames: usize) -> [f64; 2] {
-    let (scene, k) = scene();
-    let mut config = Config::paper_dvrk(Mode::LumpedJoints);
-    config.joint_init_halfwidth = [0.004; 3].into_iter().collect();
-    config.joint_walk_std = [0.001; 3].into_iter().collect();
-    config.joint_error_spread = spread;
-    let n = 4000;
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
-    let mut tracker = HeapTracker::<f64, DhChain<f64>, 4>::on_heap(scene.clone(), config, n, &mut rng).unwrap();
-    let q = [0.1, 0.3, -0.2];
-    let link = scene.robot.link_pose(0, Link::Frame(3), &q).unwrap();
-    let seen = MARKERS.map(|p| k.project(&(Pose::translation(-0.04, 0.0, 0.2) * link * Point3::from(p))).unwrap());
-    let cams = [CameraObservations { points: &seen, ..Default::default() }];
-    // The first frame keeps the initial draw (it weighs, and a fresh
-    // tracker does not walk); the rest only predict.
-    tracker.step(&Frame { joints: &q, cameras: &cams, ..Default::default() }, &mut rng).unwrap();
+/// `frames` more frames, from the initial uniform draw over `(-h, h)`, h =
+/// 0.004, walk 0.001 per frame: frames without detections (prediction
+/// only) or, `weighing`, frames whose only detection is far from every
+/// marker (every particle equally likely: weighed, never re-sampled).
+fn errors_after(spread: f64, frames: usize, weighing: bool) -> [f64; 2] {
+    let (mut tracker, mut rng) = started(5, |c| {
+        c.joint_error_spread = spread;
+        c.lost_after = u16::MAX;
+    });
+    let far = [[5.0, 5.0]];
+    let cams = [CameraObservations { points: &far, ..Default::default() }];
+    let cams: &[CameraObservations<'_, f64>] = if weighing { &cams } else { &[] };
     for _ in 0..frames {
-        tracker.step(&Frame { joints: &q, cameras: &[], ..Default::default() }, &mut rng).unwrap();
+        let d = tracker.step(&Frame { joints: &Q0, cameras: cams, ..Default::default() }, &mut rng).unwrap();
+        assert_eq!((d.updated, d.resampled), (weighing, false));
     }
+    let e = errors(&tracker);
     let sd = |j: usize| {
-        let x: Vec<f64> = (0..n).map(|i| tracker.particle(i).unwrap().1[j]).collect();
-        let mean = x.iter().sum::<f64>() / n as f64;
-        (x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64).sqrt()
+        let mean = e.iter().map(|x| x[j]).sum::<f64>() / N as f64;
+        (e.iter().map(|x| (x[j] - mean) * (x[j] - mean)).sum::<f64>() / (N - 1) as f64).sqrt()
     };
     [sd(0), sd(1)]
 }
@@ -158,24 +167,32 @@ fn bounded_errors_settle_at_their_spread_and_unbounded_ones_keep_spreading() {
     // 4000 particles give each deviation within about 2% (two standard
     // errors) of its value.
     let (h, q, t) = (0.004f64, 0.001f64 * 0.001, 400usize);
-    let var0 = errors_after(0.0, 0).map(|x| x * x);
+    let var0 = errors_after(0.0, 0, false).map(|x| x * x);
     for v in var0 {
         assert!((v.sqrt() / (h / 3f64.sqrt()) - 1.0).abs() < 0.1, "initial deviation {}", v.sqrt());
     }
-    let expect = |c: f64, var0: f64| {
+    let expect = |c: f64, var0: f64, frames: usize| {
         let s2 = (c * h) * (c * h);
         let rho2 = 1.0 - q / s2;
-        (s2 + rho2.powi(t as i32) * (var0 - s2)).sqrt()
+        (s2 + rho2.powi(frames as i32) * (var0 - s2)).sqrt()
     };
     for c in [0.577, 2.0] {
-        let got = errors_after(c, t);
+        let got = errors_after(c, t, false);
         for (g, v0) in got.iter().zip(var0) {
-            let e = expect(c, v0);
+            let e = expect(c, v0, t);
             assert!((g / e - 1.0).abs() < 0.05, "spread {c}: deviation {g} against {e}");
         }
     }
-    // Without the pull the same frames leave the errors four times as wide.
-    let free = errors_after(0.0, t);
+    // The same pull in a frame's weighing pass (its walk): a strong one
+    // (spread 0.3, rho^2 = 0.31) settles within 12 frames.
+    let got = errors_after(0.3, 12, true);
+    for (g, v0) in got.iter().zip(var0) {
+        let e = expect(0.3, v0, 12);
+        assert!((g / e - 1.0).abs() < 0.05, "weighing, spread 0.3: deviation {g} against {e}");
+    }
+    // Without the pull the same frames leave the errors 2.5 (spread 2) to
+    // 9 (spread 0.577) times as wide.
+    let free = errors_after(0.0, t, false);
     for (g, v0) in free.iter().zip(var0) {
         let e = (v0 + t as f64 * q).sqrt();
         assert!((g / e - 1.0).abs() < 0.05, "unbounded: deviation {g} against {e}");
@@ -189,7 +206,7 @@ fn bounded_errors_keep_the_baxter_hand_no_worse_than_its_calibration() {
     // error drifts and the Lumped Error turns the hand to make up for it.
     // Measured over seeds 0-9 (deg, worst seed of the median orientation
     // error over frames 100-139): unbounded 0.72, calibration only 0.71;
-    // with the spread at the initial draw's deviation (0.577) 0.57.
+    // with the spread at the initial draw's deviation (0.577) 0.56.
     let seq = sequence("baxter_keypoints_seed1");
     let calibration = converged_error(&seq, &lumped_tests::calibration_only(&seq), CONVERGED).1.to_degrees();
     let orientations = |spread: Option<f64>| -> Vec<f64> {

@@ -32,7 +32,7 @@ pub enum BlobError {
 impl core::fmt::Display for BlobError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(match self {
-            Self::Magic => "not a lumped blob of version 5 or 6",
+            Self::Magic => "not a lumped blob of version 5 to 8",
             Self::Truncated => "the blob ends early or a count exceeds a capacity",
             Self::TrailingBytes => "bytes follow the blob's end",
             Self::Checksum => "the blob's checksum does not match (damaged bytes)",

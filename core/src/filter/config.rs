@@ -158,13 +158,15 @@ pub struct Config<T> {
     /// `joint_init_halfwidth`: before a frame's walk each error is pulled
     /// towards zero, `e <- rho e` with `rho = sqrt(1 - q / s^2)` (`q` the
     /// step's variance for the frame, `s` this times the halfwidth), so
-    /// the errors' spread stays at `s` instead of growing without bound
-    /// (an AR(1) walk). For errors that are bounded: backlash, a bias, a
-    /// calibration offset of the encoder. 0 (the default) is the paper's
-    /// walk (eq:pf_joint_motion_model). Beyond the paper; measured in
+    /// the errors' spread settles at `s` instead of growing without bound
+    /// (an AR(1) walk); a frame whose step is larger than `s` (fast motion
+    /// under `joint_motion_walk`) forgets the error instead (`rho` 0), and
+    /// an error with a halfwidth of 0 is not pulled. For errors that are
+    /// bounded: backlash, a bias, a calibration offset of the encoder. 0
+    /// (the default) is the paper's walk (eq:pf_joint_motion_model). Beyond the paper; measured in
     /// docs/filter.md: 0.577 (the initial uniform draw's deviation) on the
     /// Baxter scene, whose hand error is backlash, takes the worst seed's
-    /// orientation from 0.72 to 0.57 deg, but on errors that grow with the
+    /// orientation from 0.72 to 0.56 deg, but on errors that grow with the
     /// motion (cable stretch past the halfwidth) it holds them back.
     pub joint_error_spread: T,
     /// Standard deviation of the white noise on each camera-arm reading
@@ -260,8 +262,9 @@ pub const DEFAULT_MOTION_WALK: f64 = 0.05;
 /// as its joint's is no longer an error of the reading.
 pub const MAX_MOTION_WALK: f64 = 1.0;
 
-/// Largest [`Config::joint_error_spread`] (in initial halfwidths; at 100
-/// the pull is 5e-5 of the error per frame at the header's walk, no pull).
+/// Largest [`Config::joint_error_spread`] (in initial halfwidths; at 100,
+/// with a walk a tenth of the halfwidth as in the sample headers, the pull
+/// takes 5e-7 of the error per frame: none).
 pub const MAX_ERROR_SPREAD: f64 = 100.0;
 
 /// Frames in a row whose readings may be set aside as outliers (see

@@ -187,6 +187,9 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         base.q = one.q.map(|x| splat(x.at(0)));
         base.t = one.t.map(|x| splat(x.at(0)));
         base.e = one.e.map(|x| splat(x.at(0)));
+        // Where the frame's pull of bounded errors (`pull_errors`) takes
+        // the reference, as it takes every particle before its step.
+        self.pull_errors(scale, Some(moved), &mut base);
         for (e, mean) in self.layout.noise_mut(&mut base.e).iter_mut().zip(noise.mean()) {
             *e = splat(*mean);
         }
