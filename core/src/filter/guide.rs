@@ -39,11 +39,11 @@
 //! [`GUIDE_DIM`] dimensions, when a walk deviation is zero, or when the
 //! factorisation fails.
 
-use super::config::{GUIDE_DIM, MAX_READINGS};
+use super::config::GUIDE_DIM;
 use super::frame::{FrameData, Model};
 use super::kernel::{pixels_in, DetectorTerms, Features, PixelOf};
 use super::lanes::{quat_mul, quat_rotate, splat, Block, Rigid, L, V};
-use super::motion::{normal_pairs, NoiseProposal};
+use super::motion::{normal_pairs, ErrorSteps, NoiseProposal};
 use super::observation::insertion_sort;
 use super::storage::Particle;
 use crate::fastmath::LaneMath;
@@ -108,12 +108,12 @@ struct Pair<T> {
 
 /// The walk's variances `Q` (Lumped Error at frame n_b, then the tracked
 /// errors), as [`Model::draw_walk`] draws them for a frame.
-fn walk_variances<T: Real, K: Kinematics<T>>(m: &Model<'_, T, K>, scale: T, moved: &[T; MAX_READINGS]) -> Option<heapless::Vec<T, GUIDE_DIM>> {
+fn walk_variances<T: Real, K: Kinematics<T>>(m: &Model<'_, T, K>, scale: T, steps: &ErrorSteps<T>) -> Option<heapless::Vec<T, GUIDE_DIM>> {
     let mut q = heapless::Vec::new();
     for sd in m.config.lumped_walk_std.iter() {
         q.push(*sd * scale * *sd * scale).ok()?;
     }
-    for sd in m.error_steps(scale, Some(moved)).iter() {
+    for sd in steps.steps() {
         q.push(*sd * *sd).ok()?;
     }
     q.iter().all(|v| *v > T::zero() && v.is_finite()).then_some(q)
@@ -175,9 +175,9 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         noise: &NoiseProposal<T>,
         chart: &Rigid<T>,
         scale: T,
-        moved: &[T; MAX_READINGS],
+        steps: &ErrorSteps<T>,
     ) -> Option<Guide<T>> {
-        let q = walk_variances(self, scale, moved)?;
+        let q = walk_variances(self, scale, steps)?;
         let dim = q.len();
         let tracked = dim.saturating_sub(6);
         // Every lane the reference, its camera-reading noise at the fitted mean.
@@ -189,7 +189,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         base.e = one.e.map(|x| splat(x.at(0)));
         // Where the frame's pull of bounded errors (`pull_errors`) takes
         // the reference, as it takes every particle before its step.
-        self.pull_errors(scale, Some(moved), &mut base);
+        self.pull_errors(steps, &mut base);
         for (e, mean) in self.layout.noise_mut(&mut base.e).iter_mut().zip(noise.mean()) {
             *e = splat(*mean);
         }

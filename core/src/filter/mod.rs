@@ -648,6 +648,12 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             _ => None,
         };
         let chart = Rigid::of(&data.fk_nb);
+        // The tracked errors' steps, the same for every particle of the pass.
+        let steps = match proposal {
+            Proposal::Frame(scale) => m.error_steps(scale, Some(&data.moved)),
+            Proposal::Jitter(scale) => m.error_steps(scale, None),
+            Proposal::Initial => m.error_steps(T::zero(), None),
+        };
         let mut noise = m.noise_prior();
         // The guided walk (`guide`) for a frame's single candidate per slot;
         // it draws the camera-reading noise too, linearised at zero noise
@@ -658,7 +664,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         #[cfg(feature = "guide")]
         let guide = {
             let try_guide = |noise: &NoiseProposal<T>| match (reference, proposal) {
-                (Some(r), Proposal::Frame(scale)) if guided => m.guide(data, r, noise, &chart, scale, &data.moved),
+                (Some(r), Proposal::Frame(scale)) if guided => m.guide(data, r, noise, &chart, scale, &steps),
                 _ => None,
             };
             let mut guide = try_guide(&noise);
@@ -678,7 +684,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             stream: Stream::new(rng),
             noise,
             chart,
-            moved: data.moved,
+            steps,
             #[cfg(feature = "guide")]
             guide: guide.as_ref(),
             #[cfg(not(feature = "guide"))]

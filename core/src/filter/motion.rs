@@ -84,6 +84,30 @@ use crate::kinematics::Kinematics;
 use crate::rng::Stream;
 use crate::Real;
 
+/// The tracked errors' walk for one pass ([`Model::error_steps`]): the same
+/// for every particle, so computed once per pass instead of once per block.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct ErrorSteps<T> {
+    /// Each tracked error's step deviation (tool, then camera arm); the
+    /// first `len` are used.
+    step: [T; MAX_TRACKED],
+    len: usize,
+    /// Each tool error's pull towards zero under
+    /// `Config::joint_error_spread` (see the module's notes): `rho = sqrt(1 -
+    /// q / s^2)`, `q` the step's variance, `s` the spread times the error's
+    /// `joint_init_halfwidth`; 1 where there is none.
+    rho: [T; MAX_TRACKED],
+    /// Whether any `rho` is not 1 (a spread is set).
+    pulls: bool,
+}
+
+impl<T> ErrorSteps<T> {
+    /// The step deviations in use.
+    pub fn steps(&self) -> &[T] {
+        self.step.get(..self.len).unwrap_or(&[])
+    }
+}
+
 /// [`Model::noise_proposal`]'s arguments, as a [`Pass`].
 struct NoiseFit<'a, 'm, T: Real, K, const S: usize> {
     m: &'a Model<'m, T, K>,
@@ -177,12 +201,11 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// between update stages); the Lumped Error's at frame n_b, `m` being the
     /// frame's `FK_{n_b}(q~)`:
     /// `M [exp(w) | v] M^-1 = [exp(R_M w) | R_M v + t_M - exp(R_M w) t_M]`.
-    /// The camera-reading noise is left as it is. A frame's step (`moved`:
-    /// how far each tracked tool reading moved since the last frame) adds
-    /// `Config::joint_motion_walk` times that to each tool error's
-    /// deviation, in quadrature; a stage's jitter (`None`) does not.
+    /// The camera-reading noise is left as it is. The tracked errors step
+    /// by `steps` ([`Self::error_steps`] at the same `scale`: with the
+    /// frame's motion walk for a frame, without it for a stage's jitter).
     #[inline(always)]
-    pub fn draw_walk<const S: usize>(&self, m: &Rigid<T>, scale: T, moved: Option<&[T; MAX_READINGS]>, st: Stream, first: usize, b: &mut Block<T, S>) {
+    pub fn draw_walk<const S: usize>(&self, m: &Rigid<T>, scale: T, steps: &ErrorSteps<T>, st: Stream, first: usize, b: &mut Block<T, S>) {
         let c = self.config;
         let mut xi = [splat(T::zero()); 6];
         for k in 0..3 {
@@ -191,9 +214,8 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             xi[2 * k + 1] = z1 * (c.lumped_walk_std[2 * k + 1] * scale);
         }
         Self::step_lumped(m, &xi, b);
-        let steps = self.error_steps(scale, moved);
         let mut pair = (splat(T::zero()), splat(T::zero()));
-        for (j, (e, step)) in b.e.iter_mut().zip(steps.iter()).enumerate() {
+        for (j, (e, step)) in b.e.iter_mut().zip(steps.steps()).enumerate() {
             if j % 2 == 0 {
                 pair = normal_pairs::<T>(st, first, 3 + (j / 2) as u64);
             }
@@ -203,47 +225,53 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
 
     /// Pulls each tracked tool error towards zero before a frame's walk
     /// (`Config::joint_error_spread`, see the module's notes): `e <- rho
-    /// e`, `rho = sqrt(1 - q / s^2)`, `q` the step's variance for the frame
-    /// (`error_steps`), `s` the spread times the error's
-    /// `joint_init_halfwidth`. Nothing with a spread of 0 (the paper's walk).
+    /// e`, `rho` from `steps` ([`ErrorSteps::rho`]). Nothing with a spread
+    /// of 0 (the paper's walk).
     #[inline(always)]
-    pub fn pull_errors<const S: usize>(&self, scale: T, moved: Option<&[T; MAX_READINGS]>, b: &mut Block<T, S>) {
-        let c = self.config;
-        if !(c.joint_error_spread > T::zero()) {
+    pub fn pull_errors<const S: usize>(&self, steps: &ErrorSteps<T>, b: &mut Block<T, S>) {
+        if !steps.pulls {
             return;
         }
-        let steps = self.error_steps(scale, moved);
-        let halfwidths = self.tool_settings(&c.joint_init_halfwidth);
-        for ((e, step), h) in b.e.iter_mut().zip(steps.iter()).zip(halfwidths).take(self.layout.tool_count) {
-            let s = c.joint_error_spread * *h;
-            if !(s > T::zero()) {
-                continue;
-            }
-            // A step as large as the spread forgets the error at once.
-            let rho = (T::one() - (*step * *step) / (s * s)).max(T::zero()).sqrt();
-            *e = *e * rho;
+        for (e, rho) in b.e.iter_mut().zip(steps.rho.iter()).take(self.layout.tool_count) {
+            *e = *e * *rho;
         }
     }
 
     /// The walk's standard deviation for each tracked error (tool, then
     /// camera arm), each times `scale`; a frame's step (`moved`) adds
     /// `Config::joint_motion_walk` times each tool reading's motion in
-    /// quadrature (see the module's notes).
-    pub fn error_steps(&self, scale: T, moved: Option<&[T; MAX_READINGS]>) -> heapless::Vec<T, MAX_TRACKED> {
+    /// quadrature (see the module's notes). With it, each tool error's
+    /// pull under `Config::joint_error_spread`. The same for every particle
+    /// of a pass, which computes it once (not per block).
+    pub fn error_steps(&self, scale: T, moved: Option<&[T; MAX_READINGS]>) -> ErrorSteps<T> {
         let c = self.config;
         let lay = self.layout;
         let walks = self.tool_settings(&c.joint_walk_std).iter().chain(c.camera_joint_walk_std.iter().take(lay.camera_count));
         let kappa = c.joint_motion_walk;
         let moved = moved.filter(|_| kappa > T::zero());
-        let mut out = heapless::Vec::new();
-        for (j, sd) in walks.take(lay.tool_count + lay.camera_count).enumerate() {
+        let mut out = ErrorSteps { step: [T::zero(); MAX_TRACKED], rho: [T::one(); MAX_TRACKED], len: 0, pulls: false };
+        for (j, (sd, o)) in walks.zip(out.step.iter_mut()).take(lay.tool_count + lay.camera_count).enumerate() {
             let mut step = *sd * scale;
             // The tool's errors (the first `tool_count`) move with their joints.
             if let Some(dq) = moved.and_then(|d| d.get(j)).filter(|_| j < lay.tool_count) {
                 let by_motion = kappa * *dq;
                 step = (step * step + by_motion * by_motion).sqrt();
             }
-            let _ = out.push(step);
+            *o = step;
+            out.len = j + 1;
+        }
+        if c.joint_error_spread > T::zero() {
+            let halfwidths = self.tool_settings(&c.joint_init_halfwidth);
+            for ((rho, step), h) in out.rho.iter_mut().zip(out.step.iter()).zip(halfwidths).take(lay.tool_count) {
+                let s = c.joint_error_spread * *h;
+                if !(s > T::zero()) {
+                    continue;
+                }
+                // rho = sqrt(1 - q / s^2); a step as large as the spread
+                // forgets the error at once.
+                *rho = (T::one() - (*step * *step) / (s * s)).max(T::zero()).sqrt();
+                out.pulls = true;
+            }
         }
         out
     }

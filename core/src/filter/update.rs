@@ -13,7 +13,7 @@ use super::lanes::{fastest, splat, Block, Pass, Rigid, L, V};
 use crate::fastmath::LaneMath;
 #[cfg(feature = "guide")]
 use super::guide::Guide;
-use super::motion::NoiseProposal;
+use super::motion::{ErrorSteps, NoiseProposal};
 use super::storage::Particle;
 use crate::kinematics::Kinematics;
 use crate::rng::Stream;
@@ -44,9 +44,10 @@ pub(super) struct Job<'g, T> {
     pub noise: NoiseProposal<T>,
     /// The walk's chart `FK_{n_b}(q~)`.
     pub chart: Rigid<T>,
-    /// How far each tracked tool reading moved since the last frame (for
-    /// the motion walk, see `motion`).
-    pub moved: [T; MAX_READINGS],
+    /// The tracked errors' steps (and pulls) for the proposal's walk or
+    /// jitter: [`Model::error_steps`] at its scale, with the frame's motion
+    /// walk for `Proposal::Frame` (see `motion`).
+    pub steps: ErrorSteps<T>,
     /// The frame's guided walk (`guide`), for `Proposal::Frame`; `None`
     /// for the plain walk. Builds with feature `guide` only; without it
     /// the lifetime is unused. (A reference, so the pass does not copy the
@@ -163,7 +164,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
                         log_ratio += m.draw_noise(&job.noise, st.fork(1), index, &mut cand);
                     }
                 }
-                Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, None, st, index, &mut cand),
+                Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, &job.steps, st, index, &mut cand),
             }
             let s = evaluate_in(m, d, &cand, &mut scratch);
             let lw = s.log_likelihood + log_ratio;
@@ -204,12 +205,12 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
 /// else the plain walk. Returns its log proposal ratio.
 #[inline(always)]
 fn walk<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, job: &Job<'_, T>, scale: T, st: Stream, index: usize, b: &mut Block<T, S>) -> V<T> {
-    m.pull_errors(scale, Some(&job.moved), b);
+    m.pull_errors(&job.steps, b);
     #[cfg(feature = "guide")]
     if let Some(g) = job.guide {
         return m.draw_guided(g, &job.chart, st, index, b);
     }
-    m.draw_walk(&job.chart, scale, Some(&job.moved), st, index, b);
+    m.draw_walk(&job.chart, scale, &job.steps, st, index, b);
     splat(T::zero())
 }
 
@@ -243,7 +244,7 @@ fn first_candidate<T: Real, K: Kinematics<T>, const S: usize>(
             }
             return ratio;
         }
-        Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, None, st, index, b),
+        Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, &job.steps, st, index, b),
     }
     splat(T::zero())
 }
@@ -371,10 +372,11 @@ pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(
     let prior = m.noise_prior();
     let mut at = 0;
     let len = m.layout.state_len();
+    let steps = m.error_steps(walk, Some(moved));
     for chunk in states.chunks_mut(L) {
         let mut b = Block::load_n(chunk, len);
-        m.pull_errors(walk, Some(moved), &mut b);
-        m.draw_walk(chart, walk, Some(moved), stream, at, &mut b);
+        m.pull_errors(&steps, &mut b);
+        m.draw_walk(chart, walk, &steps, stream, at, &mut b);
         if m.has_camera_noise() {
             let _ = m.draw_noise(&prior, stream.fork(1), at, &mut b);
         }
