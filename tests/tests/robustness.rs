@@ -520,3 +520,35 @@ fn lengths_beyond_a_kilometre_are_refused() {
     q[2] = 0.2;
     assert!(t.step(&Frame { joints: &q, camera_joints: &f.camera_joints, cameras: &obs, time: f.time }, &mut rng).is_ok());
 }
+
+/// docs/bad_input.md cites a C check as `api_checks.c #N`, N its row, and
+/// that check in ffi/tests/c/api_checks.c carries `/* bad input #N */`
+/// (`#N, #M` for several rows): tags, because the line numbers cited before
+/// went stale as the file grew. Every tag cited must be on a check and every
+/// check's tag cited, so neither file can drift from the other unseen.
+#[test]
+fn bad_input_tags_in_the_doc_and_the_c_checks_agree() {
+    use std::collections::BTreeSet;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let doc = std::fs::read_to_string(root.join("docs/bad_input.md")).unwrap();
+    let c = std::fs::read_to_string(root.join("ffi/tests/c/api_checks.c")).unwrap();
+    let tag = |s: &str| s.chars().take_while(|ch| ch.is_ascii_alphanumeric() || *ch == '-').collect::<String>();
+    // Cited in the table's rows.
+    let cited: BTreeSet<String> =
+        doc.lines().filter(|l| l.starts_with('|')).flat_map(|l| l.split("api_checks.c #").skip(1).map(tag)).collect();
+    // On the checks, each entry of a comment's list a whole tag (`#1` is not `#12`).
+    let mut tagged = BTreeSet::new();
+    for comment in c.split("/* bad input ").skip(1) {
+        for entry in comment.split("*/").next().unwrap().split(',') {
+            let t = entry.trim().strip_prefix('#').unwrap_or_else(|| panic!("not a tag: {entry:?}"));
+            assert!(!t.is_empty() && tag(t) == t, "not a tag: {entry:?}");
+            tagged.insert(t.to_string());
+        }
+    }
+    assert!(!doc.contains("api_checks.c:"), "docs/bad_input.md cites a line of api_checks.c: cite its tag");
+    assert!(cited.len() >= 20, "only {} tags cited: {cited:?}", cited.len());
+    let missing: Vec<_> = cited.difference(&tagged).collect();
+    assert!(missing.is_empty(), "cited in docs/bad_input.md but on no check in api_checks.c: {missing:?}");
+    let uncited: Vec<_> = tagged.difference(&cited).collect();
+    assert!(uncited.is_empty(), "on a check in api_checks.c but cited in no row of docs/bad_input.md: {uncited:?}");
+}

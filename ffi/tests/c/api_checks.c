@@ -93,13 +93,13 @@ int main(int argc, char **argv) {
     /* Static strings. */
     EXPECT(strlen(lumped_version()) > 0);
     EXPECT(strcmp(lumped_status_message(LUMPED_STATUS_OK), "ok") == 0);
-    EXPECT(strcmp(lumped_status_message(999), "unknown status") == 0);
-    EXPECT(strcmp(lumped_status_message(-1), "unknown status") == 0);
+    EXPECT(strcmp(lumped_status_message(999), "unknown status") == 0); /* bad input #87 */
+    EXPECT(strcmp(lumped_status_message(-1), "unknown status") == 0); /* bad input #87 */
 
     /* Configuration. */
     LumpedConfig config;
-    EXPECT_STATUS(lumped_config_default(99, &config), LUMPED_STATUS_INVALID_ARGUMENT);
-    EXPECT_STATUS(lumped_config_default(LUMPED_MODE_LUMPED, NULL), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_config_default(99, &config), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #36 */
+    EXPECT_STATUS(lumped_config_default(LUMPED_MODE_LUMPED, NULL), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
     EXPECT_STATUS(lumped_config_default(LUMPED_MODE_LUMPED_JOINTS, &config), LUMPED_STATUS_OK);
     EXPECT(config.joint_count == 7 && config.particles == 1000);
     config.particles = 200;
@@ -133,96 +133,96 @@ int main(int argc, char **argv) {
     unsigned char *mem = aligned_alloc(align, rounded + align);
     EXPECT(mem != NULL);
     LumpedTracker *t = NULL;
-    EXPECT_STATUS(lumped_tracker_init(NULL, size, &setup, &config, &t), LUMPED_STATUS_NULL_POINTER);
-    EXPECT_STATUS(lumped_tracker_init(mem, size - 1, &setup, &config, &t), LUMPED_STATUS_BUFFER_TOO_SMALL);
-    EXPECT_STATUS(lumped_tracker_init(mem + 1, size, &setup, &config, &t), LUMPED_STATUS_MISALIGNED);
-    EXPECT_STATUS(lumped_tracker_init(mem, size, NULL, &config, &t), LUMPED_STATUS_NULL_POINTER);
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, NULL), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_tracker_init(NULL, size, &setup, &config, &t), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
+    EXPECT_STATUS(lumped_tracker_init(mem, size - 1, &setup, &config, &t), LUMPED_STATUS_BUFFER_TOO_SMALL); /* bad input #80 */
+    EXPECT_STATUS(lumped_tracker_init(mem + 1, size, &setup, &config, &t), LUMPED_STATUS_MISALIGNED); /* bad input #79 */
+    EXPECT_STATUS(lumped_tracker_init(mem, size, NULL, &config, &t), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, NULL), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
     rows[2].kind = 7; /* unknown joint kind */
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #37 */
     rows[2].kind = LUMPED_JOINT_KIND_PRISMATIC;
     rows[3].d = NAN;
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NOT_FINITE);
-    EXPECT_MESSAGE("setup.robot.rows[3]: ");
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NOT_FINITE); /* bad input #38 */
+    EXPECT_MESSAGE("setup.robot.rows[3]: "); /* bad input #119 */
     rows[3].d = 0.4162;
     camera_from_base[0] = 1.5; /* not a rotation */
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NOT_RIGID);
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NOT_RIGID); /* bad input #11 */
     camera_from_base[0] = 1.0;
     cameras[0].fx = 1e308; /* finite, but no lens: focal lengths are bounded */
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
-    EXPECT_MESSAGE("setup.cameras[0]: ");
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #111 */
+    EXPECT_MESSAGE("setup.cameras[0]: "); /* bad input #119 */
     cameras[0].fx = 467.65;
     setup.robot.row_count = 7; /* more rows than the array: the count is the contract */
     setup.robot.rows = NULL;
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
     setup.robot.rows = rows;
     setup.robot.row_count = 6;
     setup.camera_count = 0;
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_LENGTH);
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_LENGTH); /* bad input #15 */
     setup.camera_count = 2;
     setup.n_b = 5; /* a marker and the shaft sit on link 4, before n_b */
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_SETUP);
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_SETUP); /* bad input #17 */
     setup.n_b = 4;
     config.particles = 0;
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
-    EXPECT_MESSAGE("config.particles");
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #34 */
+    EXPECT_MESSAGE("config.particles"); /* bad input #119 */
     config.particles = 200;
     config.mode = 42;
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
-    EXPECT_MESSAGE("config.mode: 42");
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #36 */
+    EXPECT_MESSAGE("config.mode: 42"); /* bad input #119 */
     config.mode = LUMPED_MODE_LUMPED_JOINTS;
     config.joint_count = 6; /* the robot has 7 readings */
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #21 */
     config.joint_count = 7;
     EXPECT(config.joint_motion_walk == 0.05); /* the default: the paper's largest stretch coefficient */
     config.joint_motion_walk = -0.05; /* a walk that shrinks with motion */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
-    EXPECT_MESSAGE("joint_motion_walk");
+    EXPECT_MESSAGE("joint_motion_walk"); /* bad input #30 */
     config.joint_motion_walk = 0.05;
     EXPECT(config.joint_error_spread == 0.0); /* the default: the paper's unbounded walk */
     config.joint_error_spread = -0.5;
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
-    EXPECT_MESSAGE("joint_error_spread");
+    EXPECT_MESSAGE("joint_error_spread"); /* bad input #30 */
     config.joint_error_spread = 0.0;
-    EXPECT(t == NULL); /* nothing written on failure */
+    EXPECT(t == NULL); /* nothing written on failure */ /* bad input #77 */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_OK);
     EXPECT(t == (LumpedTracker *)mem);
 
     /* Before any frame there is no pose. */
     double pose[16];
-    EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, pose), LUMPED_STATUS_NO_FRAME_YET);
+    EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, pose), LUMPED_STATUS_NO_FRAME_YET); /* bad input #74 */
 
     /* Frames from the sequence file. */
     LumpedSequence *seq = NULL;
-    EXPECT_STATUS(lumped_sequence_open("/nonexistent.jsonl", &seq), LUMPED_STATUS_PARSE);
-    EXPECT_STATUS(lumped_sequence_open(NULL, &seq), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_sequence_open("/nonexistent.jsonl", &seq), LUMPED_STATUS_PARSE); /* bad input #8 */
+    EXPECT_STATUS(lumped_sequence_open(NULL, &seq), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
     EXPECT_STATUS(lumped_sequence_open(argv[1], &seq), LUMPED_STATUS_OK);
     size_t n = 0;
     EXPECT_STATUS(lumped_sequence_frame_count(seq, &n), LUMPED_STATUS_OK);
     EXPECT(n > 10);
     LumpedFrame frame;
-    EXPECT_STATUS(lumped_sequence_frame(seq, n, &frame, NULL, NULL, NULL), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_sequence_frame(seq, n, &frame, NULL, NULL, NULL), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #88 */
     EXPECT_STATUS(lumped_sequence_frame(seq, 0, &frame, NULL, NULL, NULL), LUMPED_STATUS_OK);
 
     /* Bad handles. */
     LumpedDiagnostics d;
-    EXPECT_STATUS(lumped_tracker_step(NULL, &frame, &d), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_tracker_step(NULL, &frame, &d), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
     double *garbage = calloc(1, size + 64);
-    EXPECT_STATUS(lumped_tracker_step((LumpedTracker *)garbage, &frame, &d), LUMPED_STATUS_INVALID_HANDLE);
-    EXPECT_STATUS(lumped_tracker_step((LumpedTracker *)((char *)garbage + 4), &frame, &d), LUMPED_STATUS_MISALIGNED);
+    EXPECT_STATUS(lumped_tracker_step((LumpedTracker *)garbage, &frame, &d), LUMPED_STATUS_INVALID_HANDLE); /* bad input #81 */
+    EXPECT_STATUS(lumped_tracker_step((LumpedTracker *)((char *)garbage + 4), &frame, &d), LUMPED_STATUS_MISALIGNED); /* bad input #79 */
     free(garbage);
-    EXPECT_STATUS(lumped_tracker_step(t, NULL, &d), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_tracker_step(t, NULL, &d), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
 
     /* Bad frames: each refused with its status, the tracker untouched. */
     LumpedFrame bad = frame;
     bad.joint_count = 6;
-    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_LENGTH);
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_LENGTH); /* bad input #42 */
     double nan_joints[7];
     memcpy(nan_joints, frame.joints, sizeof nan_joints);
     nan_joints[2] = NAN;
     bad = frame;
     bad.joints = nan_joints;
-    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_NOT_FINITE);
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_NOT_FINITE); /* bad input #40 */
     double crowd[2 * 33];
     for (int i = 0; i < 66; i++) crowd[i] = 100.0 + i;
     LumpedCameraFrame cams[2] = {frame.cameras[0], frame.cameras[1]};
@@ -230,49 +230,49 @@ int main(int argc, char **argv) {
     cams[0].point_count = 33;
     bad = frame;
     bad.cameras = cams;
-    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_TOO_MANY_DETECTIONS);
-    EXPECT_MESSAGE("frame.cameras[0]: ");
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_TOO_MANY_DETECTIONS); /* bad input #45 */
+    EXPECT_MESSAGE("frame.cameras[0]: "); /* bad input #119 */
     cams[0] = frame.cameras[0];
     cams[0].points = NULL; /* count > 0 with NULL */
-    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
     cams[0] = frame.cameras[0];
     LumpedKeypointDetection kp = {0, 10.0, 10.0, 2.0};
     cams[0].keypoints = &kp;
     cams[0].keypoint_count = 1;
-    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_CONFIDENCE);
-    EXPECT_MESSAGE("a keypoint confidence is outside [0, 1]");
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_CONFIDENCE); /* bad input #46 */
+    EXPECT_MESSAGE("a keypoint confidence is outside [0, 1]"); /* bad input #119 */
     cams[0] = frame.cameras[0];
     bad.camera_count = 5;
-    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_LENGTH);
-    EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, pose), LUMPED_STATUS_NO_FRAME_YET);
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_LENGTH); /* bad input #47 */
+    EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, pose), LUMPED_STATUS_NO_FRAME_YET); /* bad input #74 */
 
     /* And a good frame still works, with NULL diagnostics allowed. */
-    EXPECT_STATUS(lumped_tracker_step(t, &frame, NULL), LUMPED_STATUS_OK);
+    EXPECT_STATUS(lumped_tracker_step(t, &frame, NULL), LUMPED_STATUS_OK); /* bad input #78 */
     /* Times: the sequence's frames carry theirs; the same time again is
        refused (the tracker unchanged), a frame without one is one period on. */
     EXPECT(frame.has_time == 1);
-    EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_TIME_NOT_INCREASING);
+    EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_TIME_NOT_INCREASING); /* bad input #48 */
     bad = frame;
     bad.time = frame.time - 1.0;
-    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_TIME_NOT_INCREASING);
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_TIME_NOT_INCREASING); /* bad input #49 */
     bad.time = NAN;
-    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_TIME_NOT_INCREASING);
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_TIME_NOT_INCREASING); /* bad input #50 */
     bad = frame;
     bad.has_time = 2;
-    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_tracker_step(t, &bad, &d), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #51 */
     frame.has_time = 0;
     EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_OK);
     EXPECT(d.stages >= 1);
-    EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, NULL), LUMPED_STATUS_NULL_POINTER);
+    EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, NULL), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
     EXPECT_STATUS(lumped_tracker_camera_from_end_effector(t, pose), LUMPED_STATUS_OK);
     EXPECT(isfinite(pose[3]) && pose[15] == 1.0);
-    EXPECT_STATUS(lumped_tracker_camera_from_link(t, -7, pose), LUMPED_STATUS_INVALID_ARGUMENT);
-    EXPECT_STATUS(lumped_tracker_camera_from_link(t, 2, pose), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_tracker_camera_from_link(t, -7, pose), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #75 */
+    EXPECT_STATUS(lumped_tracker_camera_from_link(t, 2, pose), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #75 */
     EXPECT_STATUS(lumped_tracker_camera_from_link(t, LUMPED_LINK_JAW_LEFT, pose), LUMPED_STATUS_OK);
     size_t count = 99;
     double errors[3];
-    EXPECT_STATUS(lumped_tracker_joint_errors(t, NULL, 0, &count), LUMPED_STATUS_BUFFER_TOO_SMALL);
-    EXPECT(count == 3);
+    EXPECT_STATUS(lumped_tracker_joint_errors(t, NULL, 0, &count), LUMPED_STATUS_BUFFER_TOO_SMALL); /* bad input #80 */
+    EXPECT(count == 3); /* bad input #80 */
     EXPECT_STATUS(lumped_tracker_joint_errors(t, errors, 3, &count), LUMPED_STATUS_OK);
     double lumped[6];
     EXPECT_STATUS(lumped_tracker_lumped_error(t, lumped), LUMPED_STATUS_OK);
@@ -282,18 +282,18 @@ int main(int argc, char **argv) {
 
     /* Forward kinematics and features. */
     double q[7] = {0, 0, 0.1, 0, 0, 0, 0.3}, fk[16];
-    EXPECT_STATUS(lumped_tracker_forward_kinematics(t, LUMPED_LINK_END_EFFECTOR, q, 6, fk), LUMPED_STATUS_INVALID_LENGTH);
-    EXPECT_STATUS(lumped_tracker_forward_kinematics(t, 40, q, 7, fk), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_tracker_forward_kinematics(t, LUMPED_LINK_END_EFFECTOR, q, 6, fk), LUMPED_STATUS_INVALID_LENGTH); /* bad input #76 */
+    EXPECT_STATUS(lumped_tracker_forward_kinematics(t, 40, q, 7, fk), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #75 */
     EXPECT_STATUS(lumped_tracker_forward_kinematics(t, 6, q, 7, fk), LUMPED_STATUS_OK);
     /* psm_large_needle_driver.json reference_fk, q = (0, 0, 0.1, 0, 0, 0): frame 6 at z = -0.0935. */
     EXPECT(fabs(fk[11] + 0.0935) < 1e-9 && fabs(fk[3]) < 1e-12);
     q[1] = NAN;
-    EXPECT_STATUS(lumped_tracker_forward_kinematics(t, 6, q, 7, fk), LUMPED_STATUS_NOT_FINITE);
+    EXPECT_STATUS(lumped_tracker_forward_kinematics(t, 6, q, 7, fk), LUMPED_STATUS_NOT_FINITE); /* bad input #76 */
     size_t np = 0, nc = 0;
     LumpedPointFeature fp[3];
     LumpedCylinderFeature fc[1];
-    EXPECT_STATUS(lumped_tracker_features(t, NULL, 0, &np, NULL, 0, &nc), LUMPED_STATUS_BUFFER_TOO_SMALL);
-    EXPECT(np == 3 && nc == 1);
+    EXPECT_STATUS(lumped_tracker_features(t, NULL, 0, &np, NULL, 0, &nc), LUMPED_STATUS_BUFFER_TOO_SMALL); /* bad input #80 */
+    EXPECT(np == 3 && nc == 1); /* bad input #80 */
     EXPECT_STATUS(lumped_tracker_features(t, fp, 3, &np, fc, 1, &nc), LUMPED_STATUS_OK);
     EXPECT(fp[1].link == LUMPED_LINK_JAW_LEFT && fc[0].radius == 0.0042);
 
@@ -306,20 +306,20 @@ int main(int argc, char **argv) {
         EXPECT(csize > 0 && (calign & (calign - 1)) == 0);
         unsigned char *cmem = aligned_alloc(calign, (csize + calign) / calign * calign + calign);
         LumpedCorrector *k = NULL;
-        EXPECT_STATUS(lumped_corrector_init(NULL, cmem, csize, &k), LUMPED_STATUS_NULL_POINTER);
-        EXPECT_STATUS(lumped_corrector_init(t, NULL, csize, &k), LUMPED_STATUS_NULL_POINTER);
-        EXPECT_STATUS(lumped_corrector_init(t, cmem, csize - 1, &k), LUMPED_STATUS_BUFFER_TOO_SMALL);
-        EXPECT_STATUS(lumped_corrector_init(t, cmem + 1, csize, &k), LUMPED_STATUS_MISALIGNED);
+        EXPECT_STATUS(lumped_corrector_init(NULL, cmem, csize, &k), LUMPED_STATUS_NULL_POINTER); /* bad input #121 */
+        EXPECT_STATUS(lumped_corrector_init(t, NULL, csize, &k), LUMPED_STATUS_NULL_POINTER); /* bad input #121 */
+        EXPECT_STATUS(lumped_corrector_init(t, cmem, csize - 1, &k), LUMPED_STATUS_BUFFER_TOO_SMALL); /* bad input #121 */
+        EXPECT_STATUS(lumped_corrector_init(t, cmem + 1, csize, &k), LUMPED_STATUS_MISALIGNED); /* bad input #121 */
         EXPECT(k == NULL);
         memset(cmem, 0, csize);
         LumpedCorrection c;
-        EXPECT_STATUS(lumped_tracker_correction(t, NULL), LUMPED_STATUS_NULL_POINTER);
+        EXPECT_STATUS(lumped_tracker_correction(t, NULL), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
         EXPECT_STATUS(lumped_tracker_correction(t, &c), LUMPED_STATUS_OK);
         EXPECT(c.started == 1 && c.error_count == 3 && c.camera_count == 0);
         double kp[16], want[16], fk[16], tl[16], tmp[16];
         /* Memory that holds no corrector. */
         EXPECT_STATUS(lumped_corrector_camera_from_end_effector((LumpedCorrector *)cmem, &c, q, 7, NULL, 0, kp),
-                      LUMPED_STATUS_INVALID_HANDLE);
+                      LUMPED_STATUS_INVALID_HANDLE); /* bad input #121 */
         EXPECT_STATUS(lumped_corrector_init(t, cmem, csize, &k), LUMPED_STATUS_OK);
         EXPECT(k == (LumpedCorrector *)cmem);
         double qn[7] = {0.1, -0.2, 0.12, 0.3, 0.2, -0.1, 0.4}, qe[7];
@@ -344,44 +344,44 @@ int main(int argc, char **argv) {
         EXPECT(max_diff(kp, want) < 1e-12);
         /* A link: the jaw. */
         EXPECT_STATUS(lumped_corrector_camera_from_link(k, &c, qn, 7, NULL, 0, LUMPED_LINK_JAW_LEFT, kp), LUMPED_STATUS_OK);
-        EXPECT_STATUS(lumped_corrector_camera_from_link(k, &c, qn, 7, NULL, 0, 2, kp), LUMPED_STATUS_INVALID_ARGUMENT);
+        EXPECT_STATUS(lumped_corrector_camera_from_link(k, &c, qn, 7, NULL, 0, 2, kp), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #121 */
         EXPECT_MESSAGE("link: before frame n_b");
         /* Bad input: a status and a message, nothing written. */
         kp[0] = 42.0;
-        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 6, NULL, 0, kp), LUMPED_STATUS_INVALID_LENGTH);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 6, NULL, 0, kp), LUMPED_STATUS_INVALID_LENGTH); /* bad input #121 */
         EXPECT_MESSAGE("joints: not one per tool reading");
-        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 7, qn, 1, kp), LUMPED_STATUS_INVALID_LENGTH);
-        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 100, NULL, 0, kp), LUMPED_STATUS_INVALID_LENGTH);
-        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, NULL, 7, NULL, 0, kp), LUMPED_STATUS_NULL_POINTER);
-        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, NULL, qn, 7, NULL, 0, kp), LUMPED_STATUS_NULL_POINTER);
-        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 7, NULL, 0, NULL), LUMPED_STATUS_NULL_POINTER);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 7, qn, 1, kp), LUMPED_STATUS_INVALID_LENGTH); /* bad input #121 */
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 100, NULL, 0, kp), LUMPED_STATUS_INVALID_LENGTH); /* bad input #121 */
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, NULL, 7, NULL, 0, kp), LUMPED_STATUS_NULL_POINTER); /* bad input #121 */
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, NULL, qn, 7, NULL, 0, kp), LUMPED_STATUS_NULL_POINTER); /* bad input #121 */
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qn, 7, NULL, 0, NULL), LUMPED_STATUS_NULL_POINTER); /* bad input #121 */
         qe[1] = NAN;
-        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qe, 7, NULL, 0, kp), LUMPED_STATUS_NOT_FINITE);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qe, 7, NULL, 0, kp), LUMPED_STATUS_NOT_FINITE); /* bad input #121 */
         qe[1] = 1e308;
         qe[2] = 1e308;
-        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qe, 7, NULL, 0, kp), LUMPED_STATUS_NOT_FINITE);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &c, qe, 7, NULL, 0, kp), LUMPED_STATUS_NOT_FINITE); /* bad input #121 */
         LumpedCorrection bad_c = c;
         bad_c.error_count = 99;
-        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &bad_c, qn, 7, NULL, 0, kp), LUMPED_STATUS_INVALID_LENGTH);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &bad_c, qn, 7, NULL, 0, kp), LUMPED_STATUS_INVALID_LENGTH); /* bad input #121 */
         bad_c.error_count = 0; /* a Lumped Error tracker's */
-        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &bad_c, qn, 7, NULL, 0, kp), LUMPED_STATUS_INVALID_ARGUMENT);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &bad_c, qn, 7, NULL, 0, kp), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #121 */
         EXPECT_MESSAGE("another configuration");
         bad_c = c;
         bad_c.lumped[4] = INFINITY;
-        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &bad_c, qn, 7, NULL, 0, kp), LUMPED_STATUS_NOT_FINITE);
-        EXPECT(kp[0] == 42.0);
+        EXPECT_STATUS(lumped_corrector_camera_from_end_effector(k, &bad_c, qn, 7, NULL, 0, kp), LUMPED_STATUS_NOT_FINITE); /* bad input #121 */
+        EXPECT(kp[0] == 42.0); /* bad input #121 */
         free(cmem);
     }
 
     /* Controllers. */
     double goal[3] = {0.0, 0.0, 0.1}, here[3] = {0.0, 0.0, 0.0}, target[3], dist = -1.0;
-    EXPECT_STATUS(lumped_tracker_position_step(t, goal, here, 0.0, target, &dist), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_tracker_position_step(t, goal, here, 0.0, target, &dist), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #73 */
     EXPECT_STATUS(lumped_tracker_position_step(t, goal, here, 0.001, target, &dist), LUMPED_STATUS_OK);
     EXPECT(dist > 0.0 && fabs(sqrt(target[0] * target[0] + target[1] * target[1] + target[2] * target[2]) - 0.001) < 1e-12);
     double rot[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, out_rot[9];
     EXPECT_STATUS(lumped_tracker_orientation_target(t, rot, out_rot), LUMPED_STATUS_OK);
     rot[0] = 2.0;
-    EXPECT_STATUS(lumped_tracker_orientation_target(t, rot, out_rot), LUMPED_STATUS_NOT_RIGID);
+    EXPECT_STATUS(lumped_tracker_orientation_target(t, rot, out_rot), LUMPED_STATUS_NOT_RIGID); /* bad input #13 */
     EXPECT_STATUS(lumped_tracker_reinitialize(t), LUMPED_STATUS_OK);
 
     /* Heap trackers, JSON, free. */
@@ -389,15 +389,15 @@ int main(int argc, char **argv) {
     /* Unbounded work is refused at set-up (UINT32_MAX tries or stages). */
     LumpedConfig huge = config;
     huge.init_tries = UINT32_MAX;
-    EXPECT_STATUS(lumped_tracker_new(&setup, &huge, &h), LUMPED_STATUS_INVALID_ARGUMENT);
-    EXPECT(h == NULL);
+    EXPECT_STATUS(lumped_tracker_new(&setup, &huge, &h), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #23 */
+    EXPECT(h == NULL); /* bad input #23 */
     huge = config;
     huge.max_stages = UINT32_MAX;
-    EXPECT_STATUS(lumped_tracker_new(&setup, &huge, &h), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_tracker_new(&setup, &huge, &h), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #25 */
     huge = config;
     huge.frame_period = 0.0;
-    EXPECT_STATUS(lumped_tracker_new(&setup, &huge, &h), LUMPED_STATUS_INVALID_ARGUMENT);
-    EXPECT(h == NULL);
+    EXPECT_STATUS(lumped_tracker_new(&setup, &huge, &h), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #31 */
+    EXPECT(h == NULL); /* bad input #31 */
     EXPECT_STATUS(lumped_tracker_new(&setup, &config, &h), LUMPED_STATUS_OK);
     EXPECT_STATUS(lumped_tracker_step(h, &frame, &d), LUMPED_STATUS_OK);
 
@@ -413,57 +413,57 @@ int main(int argc, char **argv) {
         double from_heap[6], from_caller[6];
         EXPECT_STATUS(lumped_tracker_lumped_error(h, from_heap), LUMPED_STATUS_OK);
         EXPECT_STATUS(lumped_tracker_lumped_error(c2, from_caller), LUMPED_STATUS_OK);
-        EXPECT(memcmp(from_heap, from_caller, sizeof from_heap) == 0);
+        EXPECT(memcmp(from_heap, from_caller, sizeof from_heap) == 0); /* bad input #114 */
         LumpedConfig many = config;
         many.particles = LUMPED_MAX_PARTICLES + 1;
-        EXPECT_STATUS(lumped_tracker_init(mem2, rounded, &setup, &many, &c2), LUMPED_STATUS_INVALID_ARGUMENT);
+        EXPECT_STATUS(lumped_tracker_init(mem2, rounded, &setup, &many, &c2), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #35 */
         many.particles = 3000;
-        EXPECT_STATUS(lumped_tracker_new(&setup, &many, &big), LUMPED_STATUS_OK);
+        EXPECT_STATUS(lumped_tracker_new(&setup, &many, &big), LUMPED_STATUS_OK); /* bad input #114 */
         /* A frame that shows nothing leaves the initial draw's equal
            weights: the effective count is then the count in use. */
         LumpedCameraFrame blind[2] = {{NULL, 0, NULL, 0, NULL, 0}, {NULL, 0, NULL, 0, NULL, 0}};
         LumpedFrame dark = frame;
         dark.cameras = blind;
         dark.has_time = 0;
-        EXPECT_STATUS(lumped_tracker_step(big, &dark, &d), LUMPED_STATUS_OK);
-        EXPECT(fabs(d.effective_particles - 3000.0) < 1e-6);
+        EXPECT_STATUS(lumped_tracker_step(big, &dark, &d), LUMPED_STATUS_OK); /* bad input #60 */
+        EXPECT(fabs(d.effective_particles - 3000.0) < 1e-6); /* bad input #60 */
         EXPECT_STATUS(lumped_tracker_step(big, &frame, &d), LUMPED_STATUS_OK);
         EXPECT_STATUS(lumped_tracker_free(big), LUMPED_STATUS_OK);
         many.particles = LUMPED_MAX_HEAP_PARTICLES + 1;
         big = NULL;
-        EXPECT_STATUS(lumped_tracker_new(&setup, &many, &big), LUMPED_STATUS_INVALID_ARGUMENT);
-        EXPECT(big == NULL);
+        EXPECT_STATUS(lumped_tracker_new(&setup, &many, &big), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #35 */
+        EXPECT(big == NULL); /* bad input #35 */
         free(mem2);
     }
     EXPECT_STATUS(lumped_tracker_free(h), LUMPED_STATUS_OK);
-    EXPECT_STATUS(lumped_tracker_free(NULL), LUMPED_STATUS_OK);
+    EXPECT_STATUS(lumped_tracker_free(NULL), LUMPED_STATUS_OK); /* bad input #78 */
 
     /* Lifetimes: misuse gets a status and reads no freed memory (this
        program also runs under valgrind). */
     double lum_after[6];
-    EXPECT_STATUS(lumped_tracker_free(h), LUMPED_STATUS_INVALID_HANDLE);                 /* double free */
-    EXPECT_STATUS(lumped_tracker_step(h, &frame, &d), LUMPED_STATUS_INVALID_HANDLE);     /* step after free */
-    EXPECT_STATUS(lumped_tracker_lumped_error(h, lum_after), LUMPED_STATUS_INVALID_HANDLE);
-    EXPECT_STATUS(lumped_tracker_free(t), LUMPED_STATUS_CALLER_MEMORY);                  /* caller memory */
-    EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_OK);                 /* still live */
-    EXPECT_STATUS(lumped_tracker_free((LumpedTracker *)&config), LUMPED_STATUS_INVALID_HANDLE); /* never a tracker */
+    EXPECT_STATUS(lumped_tracker_free(h), LUMPED_STATUS_INVALID_HANDLE);                 /* double free */ /* bad input #82 */
+    EXPECT_STATUS(lumped_tracker_step(h, &frame, &d), LUMPED_STATUS_INVALID_HANDLE);     /* step after free */ /* bad input #83 */
+    EXPECT_STATUS(lumped_tracker_lumped_error(h, lum_after), LUMPED_STATUS_INVALID_HANDLE); /* bad input #83 */
+    EXPECT_STATUS(lumped_tracker_free(t), LUMPED_STATUS_CALLER_MEMORY);                  /* caller memory */ /* bad input #84 */
+    EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_OK);                 /* still live */ /* bad input #84 */
+    EXPECT_STATUS(lumped_tracker_free((LumpedTracker *)&config), LUMPED_STATUS_INVALID_HANDLE); /* never a tracker */ /* bad input #85 */
     setup.n_b = 5; /* reusing the memory for a set-up that fails ... */
-    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_SETUP);
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_SETUP); /* bad input #86 */
     /* lumped_last_error says what the status cannot: here the rule broken. */
     char why[256];
     size_t why_len = lumped_last_error(why, sizeof why);
-    EXPECT(why_len == strlen(why) && strstr(why, "before frame n_b") != NULL);
+    EXPECT(why_len == strlen(why) && strstr(why, "before frame n_b") != NULL); /* bad input #119 */
     char tiny[8];
-    EXPECT(lumped_last_error(tiny, sizeof tiny) == why_len && strlen(tiny) == 7); /* cut, NUL-terminated */
-    EXPECT(lumped_last_error(NULL, 0) == why_len);
+    EXPECT(lumped_last_error(tiny, sizeof tiny) == why_len && strlen(tiny) == 7); /* cut, NUL-terminated */ /* bad input #119 */
+    EXPECT(lumped_last_error(NULL, 0) == why_len); /* bad input #119 */
     setup.n_b = 4;
-    EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_INVALID_HANDLE);     /* ... ends the old tracker */
+    EXPECT_STATUS(lumped_tracker_step(t, &frame, &d), LUMPED_STATUS_INVALID_HANDLE);     /* ... ends the old tracker */ /* bad input #86 */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_OK);
-    EXPECT(lumped_last_error(NULL, 0) == 0); /* a call that succeeds clears it */
+    EXPECT(lumped_last_error(NULL, 0) == 0); /* a call that succeeds clears it */ /* bad input #119 */
     const char *not_json = "{\"format\": 3}";
-    EXPECT_STATUS(lumped_tracker_new_from_json(not_json, strlen(not_json), LUMPED_MODE_LUMPED, 0, 0, &h), LUMPED_STATUS_PARSE);
+    EXPECT_STATUS(lumped_tracker_new_from_json(not_json, strlen(not_json), LUMPED_MODE_LUMPED, 0, 0, &h), LUMPED_STATUS_PARSE); /* bad input #10 */
     lumped_last_error(why, sizeof why);
-    EXPECT(strstr(why, "format") != NULL);
+    EXPECT(strstr(why, "format") != NULL); /* bad input #119 */
     /* A sequence whose third line is bad: the message names the line. */
     {
         char bad_path[4096];
@@ -482,19 +482,19 @@ int main(int argc, char **argv) {
         LumpedSequence *bad_seq = NULL;
         EXPECT_STATUS(lumped_sequence_open(bad_path, &bad_seq), LUMPED_STATUS_PARSE);
         lumped_last_error(why, sizeof why);
-        EXPECT(strncmp(why, "line 3: ", 8) == 0);
+        EXPECT(strncmp(why, "line 3: ", 8) == 0); /* bad input #119 */
         remove(bad_path);
     }
-    EXPECT_STATUS(lumped_sequence_new_tracker(seq, 9, 0, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
-    EXPECT_STATUS(lumped_sequence_new_tracker(seq, LUMPED_MODE_LUMPED, LUMPED_MAX_HEAP_PARTICLES + 1, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_STATUS(lumped_sequence_new_tracker(seq, 9, 0, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #36 */
+    EXPECT_STATUS(lumped_sequence_new_tracker(seq, LUMPED_MODE_LUMPED, LUMPED_MAX_HEAP_PARTICLES + 1, 0, &h), LUMPED_STATUS_INVALID_ARGUMENT); /* bad input #35 */
     EXPECT_STATUS(lumped_sequence_new_tracker(seq, LUMPED_MODE_LUMPED, 3000, 0, &h), LUMPED_STATUS_OK);
     EXPECT_STATUS(lumped_tracker_free(h), LUMPED_STATUS_OK);
 
     /* dVRK kinematics files: the same PSM, so the same forward kinematics. */
     if (argc > 3) {
         LumpedTracker *dv = NULL;
-        EXPECT_STATUS(lumped_tracker_new_with_dvrk_files(NULL, argv[3], &setup, &config, &dv), LUMPED_STATUS_NULL_POINTER);
-        EXPECT_STATUS(lumped_tracker_new_with_dvrk_files("/nonexistent.json", NULL, &setup, &config, &dv), LUMPED_STATUS_PARSE);
+        EXPECT_STATUS(lumped_tracker_new_with_dvrk_files(NULL, argv[3], &setup, &config, &dv), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
+        EXPECT_STATUS(lumped_tracker_new_with_dvrk_files("/nonexistent.json", NULL, &setup, &config, &dv), LUMPED_STATUS_PARSE); /* bad input #106 */
         EXPECT_STATUS(lumped_tracker_new_with_dvrk_files(argv[2], argv[3], &setup, &config, &dv), LUMPED_STATUS_OK);
         double q2[7] = {0.1, -0.2, 0.15, 0.3, -0.4, 0.5, 0.2}, a[16], b[16];
         EXPECT_STATUS(lumped_tracker_forward_kinematics(dv, LUMPED_LINK_END_EFFECTOR, q2, 7, a), LUMPED_STATUS_OK);
@@ -513,8 +513,8 @@ int main(int argc, char **argv) {
         snprintf(arm, sizeof arm, "%s/arm/PSM_LARGE_NEEDLE_DRIVER_400006.json", argv[4]);
         LumpedTracker *dv = NULL;
         uint32_t skipped = 99;
-        EXPECT_STATUS(lumped_tracker_new_with_dvrk_arm(NULL, arm, NULL, &setup, &config, &skipped, &dv), LUMPED_STATUS_NULL_POINTER);
-        EXPECT_STATUS(lumped_tracker_new_with_dvrk_arm(argv[4], arm, "NO_SUCH_TOOL:1", &setup, &config, &skipped, &dv), LUMPED_STATUS_PARSE);
+        EXPECT_STATUS(lumped_tracker_new_with_dvrk_arm(NULL, arm, NULL, &setup, &config, &skipped, &dv), LUMPED_STATUS_NULL_POINTER); /* bad input #77 */
+        EXPECT_STATUS(lumped_tracker_new_with_dvrk_arm(argv[4], arm, "NO_SUCH_TOOL:1", &setup, &config, &skipped, &dv), LUMPED_STATUS_PARSE); /* bad input #101 */
         EXPECT_STATUS(lumped_tracker_new_with_dvrk_arm(argv[4], arm, NULL, &setup, &config, &skipped, &dv), LUMPED_STATUS_OK);
         EXPECT(skipped == 0);
         double q_mm[7];
@@ -522,13 +522,13 @@ int main(int argc, char **argv) {
         q_mm[2] *= 1000.0;
         LumpedFrame mm = frame;
         mm.joints = q_mm;
-        EXPECT_STATUS(lumped_tracker_step(dv, &mm, &d), LUMPED_STATUS_OUTSIDE_LIMITS);
+        EXPECT_STATUS(lumped_tracker_step(dv, &mm, &d), LUMPED_STATUS_OUTSIDE_LIMITS); /* bad input #52 */
         EXPECT_STATUS(lumped_tracker_step(dv, &frame, &d), LUMPED_STATUS_OK);
         lumped_tracker_free(dv);
     }
     EXPECT_STATUS(lumped_sequence_free(seq), LUMPED_STATUS_OK);
-    EXPECT_STATUS(lumped_sequence_free(seq), LUMPED_STATUS_INVALID_HANDLE);              /* double free */
-    EXPECT_STATUS(lumped_sequence_free(NULL), LUMPED_STATUS_OK);
+    EXPECT_STATUS(lumped_sequence_free(seq), LUMPED_STATUS_INVALID_HANDLE);              /* double free */ /* bad input #82 */
+    EXPECT_STATUS(lumped_sequence_free(NULL), LUMPED_STATUS_OK); /* bad input #78 */
     free(mem);
 
     printf("%d passed, %d failed\n", passed, failed);
