@@ -629,20 +629,17 @@ fn associate<T: Real, D, P>(
     // Pairs under the gate in any lane: cost, hit (1 or 0 per lane), indexes.
     let mut hits: heapless::Vec<(V<T>, V<T>, u8, u8), GATED> = heapless::Vec::new();
     let mut overflow = false;
-    // Pairs per detection and per model feature, per lane (for the conflict
-    // test): only as many entries as there are, zeroed (the full arrays
-    // were 1.5 KiB of memset per call at f64).
-    let mut per_det: heapless::Vec<V<T>, { crate::filter::MAX_DETECTIONS }> = heapless::Vec::new();
-    let mut per_model: heapless::Vec<V<T>, MAX_PAIRS> = heapless::Vec::new();
-    // (`push`, not `extend`, which panics when full: the firmware links
-    // only without panic paths.)
-    for _ in 0..detections.len() {
-        let _ = per_det.push(zero);
-    }
-    for _ in 0..projected.len() {
-        let _ = per_model.push(zero);
-    }
-    for ((k, det), dn) in detections.iter().enumerate().zip(per_det.iter_mut()) {
+    // Pairs per model feature, per lane (for the conflict test), in a
+    // plain array: 16 vector stores, where pushing each entry onto a
+    // `heapless::Vec` (with its length and capacity checks) was about 2% of
+    // a step's instructions.
+    let mut per_model = [zero; MAX_PAIRS];
+    // Most pairs of one detection or one model feature, per lane: a lane
+    // with more than one has a conflict.
+    let mut most = zero;
+    for (k, det) in detections.iter().enumerate().take(crate::filter::MAX_DETECTIONS) {
+        // This detection's pairs, per lane, kept in a register.
+        let mut dn = zero;
         for ((i, p), mn) in projected.iter().enumerate().zip(per_model.iter_mut()) {
             if !reach(det, i) {
                 continue;
@@ -651,16 +648,17 @@ fn associate<T: Real, D, P>(
             let hit = and(ok, c.le(gate_v));
             if hit.any() {
                 let h = hit.0;
-                *dn += h;
+                dn += h;
                 *mn += h;
                 overflow |= hits.push((c, h, k as u8, i as u8)).is_err();
             }
         }
+        most = most.max(dn);
     }
-    // Most pairs per detection or per model feature, per lane: a lane with
-    // more than one has a conflict.
-    let mut most = splat(T::of(if overflow { 2.0 } else { 0.0 }));
-    for x in per_det.iter().chain(per_model.iter()) {
+    if overflow {
+        most = most.max(splat(T::of(2.0)));
+    }
+    for x in per_model.iter().take(projected.len()) {
         most = most.max(*x);
     }
     let conflict = one.lt(most);
