@@ -149,7 +149,7 @@ pub(super) struct Moved<T> {
 /// frame when joint errors move them, and the points and cylinders in the
 /// rig's frame (computed once for every camera of the rig).
 ///
-/// 5.5 KiB at f64: a caller that evaluates many blocks keeps one (see
+/// 7 KiB at f64: a caller that evaluates many blocks keeps one (see
 /// [`evaluate_in`]) instead of zeroing and returning a new one per block,
 /// which cost 6% of a step in `memset` and `memmove`. Every entry the model
 /// has is written on every call (the model does not change between
@@ -158,6 +158,8 @@ pub(super) struct Features<T> {
     moved: Moved<T>,
     rig_points: [Points<T>; MAX_POINTS],
     rig_cylinders: [(Points<T>, Points<T>); MAX_CYLINDERS],
+    /// One camera's pixels of the points and where they are in front of it.
+    pixels: [(V<T>, V<T>, Mask<T>); MAX_POINTS],
 }
 
 impl<T: Real> Features<T> {
@@ -167,6 +169,7 @@ impl<T: Real> Features<T> {
             moved: Moved { points: [z; MAX_POINTS], cylinders: [(z, z); MAX_CYLINDERS], keypoints: [z; MAX_KEYPOINTS] },
             rig_points: [z; MAX_POINTS],
             rig_cylinders: [(z, z); MAX_CYLINDERS],
+            pixels: [(splat(T::zero()), splat(T::zero()), Mask::splat(false)); MAX_POINTS],
         }
     }
 }
@@ -392,7 +395,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
     let c = m.config;
     let model = &m.scene.model;
     let rig_from_lumped = rig_from_lumped(m, d, b);
-    let Features { moved, rig_points, rig_cylinders } = scratch;
+    let Features { moved, rig_points, rig_cylinders, pixels } = scratch;
     let own = if d.shared.is_none() {
         features(m, d, b, moved);
         Some(&*moved)
@@ -427,12 +430,12 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
         let x = Constant::of(camera_from_rig);
         let k = &cam.intrinsics;
         if use_points {
-            // Lists with only the entries in use (a full array is zeroed
-            // on every call: 1.5 KiB per camera and block at f64).
-            let mut proj: heapless::Vec<(V<T>, V<T>, Mask<T>), MAX_POINTS> = heapless::Vec::new();
-            for p in rig_points.iter().take(n_points) {
-                let _ = proj.push(project(k, &x.point(p)));
+            // Into the pass's scratch space (a list made per call, zeroed
+            // or pushed onto, cost 3% of a step's instructions).
+            for (o, p) in pixels.iter_mut().zip(rig_points.iter()).take(n_points) {
+                *o = project(k, &x.point(p));
             }
+            let proj = pixels.get(..n_points).unwrap_or(&[]);
             let gamma = c.point_gamma;
             let cost = |det: &[T; 2], (u, v, ok): &(V<T>, V<T>, Mask<T>)| {
                 let (du, dv) = (splat(det[0]) - *u, splat(det[1]) - *v);
@@ -466,7 +469,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
                 !PIXEL_BOXES || boxes.get(i).is_some_and(|b| det[0] >= b[0] && det[0] <= b[1] && det[1] >= b[2] && det[1] <= b[3])
             };
             let rule = Rule { gate: c.point_max_cost, combination: c.feature_combination };
-            associate(points, &proj, rule, cost, reach, &mut s.log_likelihood, &mut s.points);
+            associate(points, proj, rule, cost, reach, &mut s.log_likelihood, &mut s.points);
         }
         if use_edges {
             let n = n_cylinders;
