@@ -320,6 +320,11 @@ fn rig_from_lumped<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K
     }
 }
 
+/// Whether a lane operation is one SIMD instruction for all lanes (x86,
+/// Arm64), not one scalar instruction per lane (the Cortex-M build): what
+/// pays differs between the two (see [`PIXEL_BOXES`], [`greedy_credit`]).
+const SIMD_LANES: bool = cfg!(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64"));
+
 /// Whether the point association first bounds each model point's pixels
 /// over a block's lanes and skips the detections outside (by the gate's
 /// radius). Where the lanes are SIMD registers (x86, Arm64) the bounds and
@@ -328,7 +333,7 @@ fn rig_from_lumped<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K
 /// instruction (the Cortex-M build) they save more than they cost. The
 /// boxes are padded so that a skipped pair is one no lane has under the
 /// gate, rounding included: the same pairs and bits either way.
-const PIXEL_BOXES: bool = !cfg!(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64"));
+const PIXEL_BOXES: bool = !SIMD_LANES;
 
 /// Which list a pixel of [`pixels_in`] belongs to.
 #[cfg(feature = "guide")]
@@ -691,8 +696,20 @@ fn associate<T: Real, D, P>(
         let n_model = T::of(projected.len() as f64);
         (sum + (splat(n_model) - matched).max(zero) * (cmin - gate_v).exp()).ln() - cmin
     };
+    // Lanes with a conflict: by the greedy rule, with SIMD lanes all of them
+    // at once where they are several (a far camera puts the jaw's two
+    // markers inside each other's gate in most lanes: the lane-by-lane
+    // greedy was a sixth of the fast-wrist sample's instructions), else
+    // lane by lane (on the device, where lanes are scalar, always: the
+    // all-lane rounds cost it more than they save).
+    let all_at_once = SIMD_LANES && product && !overflow && (0..L).filter(|&l| conflict.get(l)).count() > 1;
+    if all_at_once {
+        let (credit, n) = greedy_credit(&mut hits, gate_v);
+        ll = V::select(conflict, credit, ll);
+        matched = V::select(conflict, n, matched);
+    }
     for l in 0..L {
-        if conflict.get(l) {
+        if conflict.get(l) && !all_at_once {
             let (c, n) = greedy_lane(detections, projected, &hits, overflow, gate, &cost, l);
             let c = &c[..n.min(MAX_PAIRS)];
             ll.0[l] =
@@ -704,6 +721,43 @@ fn associate<T: Real, D, P>(
     for (o, m) in counts.iter_mut().zip(matched.0) {
         *o = o.saturating_add(m.to_f64() as u16);
     }
+}
+
+/// The greedy association of every lane at once, from the pairs under the
+/// gate (`hits`: cost, 1 or 0 per lane, detection, model feature), for
+/// independent detections: each round, every lane takes its cheapest pair
+/// whose detection and model feature are both still free (the first of
+/// equal costs, as [`greedy_gated`]'s stable sort does) and credits `gate -
+/// cost`, in the order [`greedy_lane`] takes them: the same pairs and the
+/// same sums, bit for bit. Returns the credit and the pair count per lane;
+/// clears the hits' lanes as it goes.
+#[inline(always)]
+fn greedy_credit<T: Real>(hits: &mut [(V<T>, V<T>, u8, u8)], gate: V<T>) -> (V<T>, V<T>) {
+    let (zero, one, half) = (splat(T::zero()), splat(T::one()), splat(T::of(0.5)));
+    let none = gate + one;
+    let (mut credit, mut count) = (zero, zero);
+    for _ in 0..hits.len() {
+        let (mut best, mut bk, mut bi) = (none, splat(-T::one()), splat(-T::one()));
+        for (c, h, k, i) in hits.iter() {
+            let take = and(zero.lt(*h), c.lt(best));
+            best = V::select(take, *c, best);
+            bk = V::select(take, splat(T::of(f64::from(*k))), bk);
+            bi = V::select(take, splat(T::of(f64::from(*i))), bi);
+        }
+        let found = best.lt(none);
+        if !found.any() {
+            break;
+        }
+        credit += V::select(found, gate - best, zero);
+        count += V::select(found, one, zero);
+        // The taken pairs' detections and model features are no longer free.
+        for (_, h, k, i) in hits.iter_mut() {
+            let same_k = (splat(T::of(f64::from(*k))) - bk).abs().lt(half);
+            let same_i = (splat(T::of(f64::from(*i))) - bi).abs().lt(half);
+            *h = V::select(or(same_k, same_i), zero, *h);
+        }
+    }
+    (credit, count)
 }
 
 /// The greedy association of one lane: its associated costs and their count.
@@ -745,4 +799,72 @@ fn greedy_lane<T: Real, D, P>(
         greedy_gated(&mut gated, &mut take);
     }
     (costs, n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The greedy rule for one lane, written out plainly: round by round the
+    /// cheapest pair (the first listed among equal costs) whose detection
+    /// and model feature are both free; the credits summed in that order.
+    fn greedy_reference(pairs: &[(f64, u8, u8)], gate: f64) -> (f64, usize) {
+        let (mut det, mut model, mut credit, mut n) = ([false; 64], [false; 64], 0.0, 0);
+        loop {
+            let mut best: Option<(f64, u8, u8)> = None;
+            for &(c, k, i) in pairs {
+                if !det[k as usize] && !model[i as usize] && best.is_none_or(|b| c < b.0) {
+                    best = Some((c, k, i));
+                }
+            }
+            let Some((c, k, i)) = best else { return (credit, n) };
+            det[k as usize] = true;
+            model[i as usize] = true;
+            credit += gate - c;
+            n += 1;
+        }
+    }
+
+    #[test]
+    fn greedy_of_all_lanes_at_once_is_each_lanes_greedy() {
+        let gate = 3.75;
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = |m: u64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state % m
+        };
+        let mut conflicts = 0;
+        for _ in 0..2000 {
+            // A few detections and model features crowded together; costs
+            // from a coarse grid so that equal costs are common.
+            let (dets, feats) = (1 + next(4) as u8, 1 + next(4) as u8);
+            let mut hits = Vec::new();
+            for k in 0..dets {
+                for i in 0..feats {
+                    let mut c = [0.0; L];
+                    let mut h = [0.0; L];
+                    for l in 0..L {
+                        c[l] = next(9) as f64 * 0.5;
+                        h[l] = if c[l] <= gate && next(4) != 0 { 1.0 } else { 0.0 };
+                    }
+                    if h.iter().any(|&x| x > 0.0) {
+                        hits.push((V(c), V(h), k, i));
+                    }
+                }
+            }
+            let mut lanes = hits.clone();
+            let (credit, count) = greedy_credit(&mut lanes, splat(gate));
+            for l in 0..L {
+                let pairs: Vec<_> = hits.iter().filter(|p| p.1.at(l) > 0.0).map(|p| (p.0.at(l), p.2, p.3)).collect();
+                let (want, n) = greedy_reference(&pairs, gate);
+                conflicts += usize::from(n < pairs.len());
+                assert_eq!(credit.at(l).to_bits(), want.to_bits(), "lane {l} of {hits:?}");
+                assert_eq!(count.at(l), n as f64, "lane {l} of {hits:?}");
+            }
+        }
+        // The draws must have made the rule choose (pairs left out).
+        assert!(conflicts > 1000, "only {conflicts} lanes with a conflict");
+    }
 }
