@@ -149,7 +149,7 @@ pub(super) struct Moved<T> {
 /// frame when joint errors move them, and the points and cylinders in the
 /// rig's frame (computed once for every camera of the rig).
 ///
-/// 7 KiB at f64: a caller that evaluates many blocks keeps one (see
+/// 7.5 KiB at f64: a caller that evaluates many blocks keeps one (see
 /// [`evaluate_in`]) instead of zeroing and returning a new one per block,
 /// which cost 6% of a step in `memset` and `memmove`. Every entry the model
 /// has is written on every call (the model does not change between
