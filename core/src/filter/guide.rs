@@ -108,7 +108,8 @@ struct Pair<T> {
 
 /// The walk's variances `Q` (Lumped Error at frame n_b, then the tracked
 /// errors), as [`Model::draw_walk`] draws them for a frame.
-fn walk_variances<T: Real, K: Kinematics<T>>(m: &Model<'_, T, K>, scale: T, steps: &ErrorSteps<T>) -> Option<heapless::Vec<T, GUIDE_DIM>> {
+fn walk_variances<T: Real, K: Kinematics<T>>(m: &Model<'_, T, K>, steps: &ErrorSteps<T>) -> Option<heapless::Vec<T, GUIDE_DIM>> {
+    let scale = steps.scale();
     let mut q = heapless::Vec::new();
     for sd in m.config.lumped_walk_std.iter() {
         q.push(*sd * scale * *sd * scale).ok()?;
@@ -174,10 +175,9 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         reference: &Particle<T, S>,
         noise: &NoiseProposal<T>,
         chart: &Rigid<T>,
-        scale: T,
         steps: &ErrorSteps<T>,
     ) -> Option<Guide<T>> {
-        let q = walk_variances(self, scale, steps)?;
+        let q = walk_variances(self, steps)?;
         let dim = q.len();
         let tracked = dim.saturating_sub(6);
         // Every lane the reference, its camera-reading noise at the fitted mean.

@@ -664,7 +664,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         #[cfg(feature = "guide")]
         let guide = {
             let try_guide = |noise: &NoiseProposal<T>| match (reference, proposal) {
-                (Some(r), Proposal::Frame(scale)) if guided => m.guide(data, r, noise, &chart, scale, &steps),
+                (Some(r), Proposal::Frame(_)) if guided => m.guide(data, r, noise, &chart, &steps),
                 _ => None,
             };
             let mut guide = try_guide(&noise);

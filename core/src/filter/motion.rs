@@ -88,8 +88,11 @@ use crate::Real;
 /// for every particle, so computed once per pass instead of once per block.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct ErrorSteps<T> {
-    /// Each tracked error's step deviation (tool, then camera arm); the
-    /// first `len` are used.
+    /// The walk's scale (1 for a frame; `Config::stage_jitter` between
+    /// update stages; see [`Model::draw_walk`]).
+    scale: T,
+    /// Each tracked error's step deviation at that scale (tool, then camera
+    /// arm); the first `len` are used.
     step: [T; MAX_TRACKED],
     len: usize,
     /// Each tool error's pull towards zero under
@@ -101,7 +104,11 @@ pub(super) struct ErrorSteps<T> {
     pulls: bool,
 }
 
-impl<T> ErrorSteps<T> {
+impl<T: Copy> ErrorSteps<T> {
+    /// The walk's scale, which the Lumped Error's steps take too.
+    pub fn scale(&self) -> T {
+        self.scale
+    }
     /// The step deviations in use.
     pub fn steps(&self) -> &[T] {
         self.step.get(..self.len).unwrap_or(&[])
@@ -197,16 +204,17 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     }
 
     /// A Wiener-process step of every slowly moving state, each standard
-    /// deviation times `scale` (1 for a frame; `Config::stage_jitter`
+    /// deviation times `steps.scale()` (1 for a frame; `Config::stage_jitter`
     /// between update stages); the Lumped Error's at frame n_b, `m` being the
     /// frame's `FK_{n_b}(q~)`:
     /// `M [exp(w) | v] M^-1 = [exp(R_M w) | R_M v + t_M - exp(R_M w) t_M]`.
     /// The camera-reading noise is left as it is. The tracked errors step
-    /// by `steps` ([`Self::error_steps`] at the same `scale`: with the
-    /// frame's motion walk for a frame, without it for a stage's jitter).
+    /// by `steps` ([`Self::error_steps`]: with the frame's motion walk for a
+    /// frame, without it for a stage's jitter).
     #[inline(always)]
-    pub fn draw_walk<const S: usize>(&self, m: &Rigid<T>, scale: T, steps: &ErrorSteps<T>, st: Stream, first: usize, b: &mut Block<T, S>) {
+    pub fn draw_walk<const S: usize>(&self, m: &Rigid<T>, steps: &ErrorSteps<T>, st: Stream, first: usize, b: &mut Block<T, S>) {
         let c = self.config;
+        let scale = steps.scale;
         let mut xi = [splat(T::zero()); 6];
         for k in 0..3 {
             let (z0, z1) = normal_pairs::<T>(st, first, k as u64);
@@ -249,7 +257,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         let walks = self.tool_settings(&c.joint_walk_std).iter().chain(c.camera_joint_walk_std.iter().take(lay.camera_count));
         let kappa = c.joint_motion_walk;
         let moved = moved.filter(|_| kappa > T::zero());
-        let mut out = ErrorSteps { step: [T::zero(); MAX_TRACKED], rho: [T::one(); MAX_TRACKED], len: 0, pulls: false };
+        let mut out = ErrorSteps { scale, step: [T::zero(); MAX_TRACKED], rho: [T::one(); MAX_TRACKED], len: 0, pulls: false };
         for (j, (sd, o)) in walks.zip(out.step.iter_mut()).take(lay.tool_count + lay.camera_count).enumerate() {
             let mut step = *sd * scale;
             // The tool's errors (the first `tool_count`) move with their joints.

@@ -153,10 +153,10 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
             match job.proposal {
                 _ if k == 0 => log_ratio = first_candidate(m, job, noise, index, &mut cand, Some((&mut walked, &mut walk_ratio))),
                 Proposal::Initial => m.draw_initial(st, index, &mut cand),
-                Proposal::Frame(scale) => {
+                Proposal::Frame(_) => {
                     if !noise {
                         walked = base;
-                        walk_ratio = walk(m, job, scale, st, index, &mut walked);
+                        walk_ratio = walk(m, job, st, index, &mut walked);
                     }
                     cand = walked;
                     log_ratio = walk_ratio;
@@ -164,7 +164,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
                         log_ratio += m.draw_noise(&job.noise, st.fork(1), index, &mut cand);
                     }
                 }
-                Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, &job.steps, st, index, &mut cand),
+                Proposal::Jitter(_) => m.draw_walk(&job.chart, &job.steps, st, index, &mut cand),
             }
             let s = evaluate_in(m, d, &cand, &mut scratch);
             let lw = s.log_likelihood + log_ratio;
@@ -204,13 +204,13 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
 /// (`Model::pull_errors`): guided when the job has a guide (`guide`),
 /// else the plain walk. Returns its log proposal ratio.
 #[inline(always)]
-fn walk<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, job: &Job<'_, T>, scale: T, st: Stream, index: usize, b: &mut Block<T, S>) -> V<T> {
+fn walk<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, job: &Job<'_, T>, st: Stream, index: usize, b: &mut Block<T, S>) -> V<T> {
     m.pull_errors(&job.steps, b);
     #[cfg(feature = "guide")]
     if let Some(g) = job.guide {
         return m.draw_guided(g, &job.chart, st, index, b);
     }
-    m.draw_walk(&job.chart, scale, &job.steps, st, index, b);
+    m.draw_walk(&job.chart, &job.steps, st, index, b);
     splat(T::zero())
 }
 
@@ -232,8 +232,8 @@ fn first_candidate<T: Real, K: Kinematics<T>, const S: usize>(
     let st = job.stream.fork(0);
     match job.proposal {
         Proposal::Initial => {}
-        Proposal::Frame(scale) => {
-            let ratio = walk(m, job, scale, st, index, b);
+        Proposal::Frame(_) => {
+            let ratio = walk(m, job, st, index, b);
             if let Some((w, r)) = walked {
                 *w = *b;
                 *r = ratio;
@@ -244,7 +244,7 @@ fn first_candidate<T: Real, K: Kinematics<T>, const S: usize>(
             }
             return ratio;
         }
-        Proposal::Jitter(scale) => m.draw_walk(&job.chart, scale, &job.steps, st, index, b),
+        Proposal::Jitter(_) => m.draw_walk(&job.chart, &job.steps, st, index, b),
     }
     splat(T::zero())
 }
@@ -376,7 +376,7 @@ pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(
     for chunk in states.chunks_mut(L) {
         let mut b = Block::load_n(chunk, len);
         m.pull_errors(&steps, &mut b);
-        m.draw_walk(chart, walk, &steps, stream, at, &mut b);
+        m.draw_walk(chart, &steps, stream, at, &mut b);
         if m.has_camera_noise() {
             let _ = m.draw_noise(&prior, stream.fork(1), at, &mut b);
         }
