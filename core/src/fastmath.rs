@@ -32,6 +32,11 @@ pub trait LaneMath: Copy {
     fn ln(self) -> Self;
     /// `(sin x, cos x)` per lane.
     fn sin_cos(self) -> (Self, Self);
+    /// [`Self::sin_cos`], the same bits, for arguments that are almost
+    /// always within `pi/4` (joint errors, half the angle of a walk step):
+    /// there the range reduction is the identity (`r = x`, quadrant 0), so
+    /// when every lane is inside it is skipped; else the full path runs.
+    fn sin_cos_small(self) -> (Self, Self);
     /// `atan2(self, x)` per lane, in `[-pi, pi]`.
     fn atan2(self, x: Self) -> Self;
 }
@@ -46,6 +51,9 @@ pub trait FastMath: Copy {
     fn lane_ln(x: V<Self>) -> V<Self>;
     /// `(sin x, cos x)` per lane.
     fn lane_sin_cos(x: V<Self>) -> (V<Self>, V<Self>);
+    /// `(sin x, cos x)` per lane, skipping the range reduction when every
+    /// lane is within `pi/4` (see [`LaneMath::sin_cos_small`]).
+    fn lane_sin_cos_small(x: V<Self>) -> (V<Self>, V<Self>);
     /// `atan2(y, x)` per lane.
     fn lane_atan2(y: V<Self>, x: V<Self>) -> V<Self>;
     /// Square roots per lane, correctly rounded. With `std` this is the
@@ -74,6 +82,10 @@ impl<T: FastMath> LaneMath for V<T> {
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         T::lane_sin_cos(self)
+    }
+    #[inline(always)]
+    fn sin_cos_small(self) -> (Self, Self) {
+        T::lane_sin_cos_small(self)
     }
     #[inline(always)]
     fn atan2(self, x: Self) -> Self {
@@ -151,13 +163,40 @@ macro_rules! fast_math {
                 let z = r * r;
                 let s = r + r * z * estrin(&$sin_poly, z);
                 let c = (splat(1.0) - z * 0.5) + z * z * estrin(&$cos_poly, z);
-                // Quadrant j: (sin, cos) = (s, c), (c, -s), (-s, -c), (-c, s).
-                let q = per_lane!(|l| y.0[l].to_bits() & 3).0;
-                let odd = Mask(per_lane!(|l| if q[l] & 1 != 0 { 1.0 } else { 0.0 }));
-                let neg_s = Mask(per_lane!(|l| if q[l] & 2 != 0 { 1.0 } else { 0.0 }));
-                let neg_c = Mask(per_lane!(|l| if (q[l] + 1) & 2 != 0 { 1.0 } else { 0.0 }));
+                // Quadrant j: (sin, cos) = (s, c), (c, -s), (-s, -c), (-c, s),
+                // by q = j mod 4 (floored), in float lanes: j / 4 is exact
+                // and a quarter-integer, so rounding j / 4 - 3/8 (no ties)
+                // is its floor, and q = j - 4 floor(j / 4) is 0, 1, 2 or 3
+                // exactly. (Taking the bits of y lane by lane, as before,
+                // moved every lane out of its vector register and back.)
+                let floor4 = ((j * 0.25 - 0.375) + MAGIC) - MAGIC;
+                let q = j - floor4 * 4.0;
+                let (half, one_half, two_half) = (splat(0.5), splat(1.5), splat(2.5));
+                let d = (q - 2.0).abs();
+                let odd = half.lt(d).and(d.lt(one_half));
+                let neg_s = one_half.lt(q);
+                let neg_c = half.lt(q).and(q.lt(two_half));
                 let (sv, cv) = (V::select(odd, c, s), V::select(odd, s, c));
                 (V::select(neg_s, -sv, sv), V::select(neg_c, -cv, cv))
+            }
+
+            #[inline(always)]
+            fn lane_sin_cos_small(this: V<$t>) -> (V<$t>, V<$t>) {
+                // Below 0.785 < pi/4, x 2/pi rounds to j = 0: then r = x - 0
+                // p1 - 0 p2 - 0 p3 = x exactly, the quadrant is 0, and the
+                // polynomials below are `lane_sin_cos`'s on the same r, in
+                // the same order: the same bits. (The reduction, and above
+                // all the quadrant's bits taken out lane by lane, were about
+                // half of a call.) NaN fails the test and takes the full path.
+                if this.abs().lt(splat(0.785)).all() {
+                    let r = this;
+                    let z = r * r;
+                    let s = r + r * z * estrin(&$sin_poly, z);
+                    let c = (splat(1.0) - z * 0.5) + z * z * estrin(&$cos_poly, z);
+                    (s, c)
+                } else {
+                    Self::lane_sin_cos(this)
+                }
             }
 
             #[inline(always)]
@@ -369,6 +408,49 @@ mod tests {
             assert!((s as f64 - s64).abs() <= 1e-7, "sinf {x}: {s} vs {s64}");
             assert!((c as f64 - c64).abs() <= 1e-7, "cosf {x}: {c} vs {c64}");
         }
+    }
+
+    /// The small-argument path skips the reduction only where it is the
+    /// identity: against libm on its range, and bit for bit the general
+    /// path's values on any block (all lanes inside, the bound's edges, one
+    /// lane outside, NaN, signed zeros), at both precisions.
+    #[test]
+    fn sin_cos_small_is_sin_cos() {
+        use super::LaneMath;
+        use crate::filter::lanes::V;
+        fn same<T: FastMath + Copy + Into<f64>>(x: [T; 4]) {
+            let (a, b) = (V(x).sin_cos_small(), V(x).sin_cos());
+            for l in 0..4 {
+                let bits = |v: T| v.into().to_bits();
+                assert_eq!((bits(a.0 .0[l]), bits(a.1 .0[l])), (bits(b.0 .0[l]), bits(b.1 .0[l])), "{:?}", x.map(Into::into));
+            }
+        }
+        let mut u = 0x2545_f491_4f6c_dd1du64;
+        let mut next = |scale: f64| {
+            u ^= u << 13;
+            u ^= u >> 7;
+            u ^= u << 17;
+            scale * ((u >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0)
+        };
+        for _ in 0..20_000 {
+            let x = [next(0.785), next(0.785), next(0.05), next(0.785)];
+            let (s, c) = V(x).sin_cos_small();
+            for l in 0..4 {
+                assert!((s.0[l] - libm::sin(x[l])).abs() <= 4.0 * f64::EPSILON * libm::sin(x[l]).abs() + 1e-16, "sin {}", x[l]);
+                assert!((c.0[l] - libm::cos(x[l])).abs() <= 4.0 * f64::EPSILON, "cos {}", x[l]);
+            }
+            same(x);
+            same(x.map(|v| v as f32));
+            same([x[0], x[1], next(4.0), x[3]]);
+            same([x[0] as f32, next(40.0) as f32, x[2] as f32, x[3] as f32]);
+        }
+        let edge = [0.785f64, -0.785, 0.784_999_999_999, core::f64::consts::FRAC_PI_4];
+        same(edge);
+        same(edge.map(|v| v as f32));
+        same([0.0f64, -0.0, 1e-300, -1e-9]);
+        same([0.0f32, -0.0, 1e-30, -1e-9]);
+        same([0.1f64, f64::NAN, 0.2, 0.3]);
+        same([0.1f32, 0.2, 0.3, f32::NAN]);
     }
 
     #[test]

@@ -69,7 +69,7 @@ pub(super) fn run_chain<T: Real, K: Kinematics<T>>(
             f = if j == 0 { Poses::splat(joint) } else { f.then(joint) };
             match kind {
                 JointKind::Revolute => {
-                    let (s, c) = e.sin_cos();
+                    let (s, c) = e.sin_cos_small();
                     f.turn_z(&c, &s);
                 }
                 JointKind::Prismatic => f.slide_z(e),
@@ -92,7 +92,7 @@ pub(super) fn run_chain<T: Real, K: Kinematics<T>>(
         let mut g = f.then(branch);
         match gain {
             Some(gain) if chain.own_z => {
-                let (s, c) = (*jaw * *gain).sin_cos();
+                let (s, c) = (*jaw * *gain).sin_cos_small();
                 g.turn_z(&c, &s);
             }
             _ => {

@@ -89,6 +89,12 @@ impl<T: Real> Mask<T> {
         let v = &self.0 .0;
         (v[0] != T::zero()) | (v[1] != T::zero()) | (v[2] != T::zero()) | (v[3] != T::zero())
     }
+    /// Whether every lane is set.
+    #[inline(always)]
+    pub fn all(&self) -> bool {
+        let v = &self.0 .0;
+        (v[0] != T::zero()) & (v[1] != T::zero()) & (v[2] != T::zero()) & (v[3] != T::zero())
+    }
     /// Per lane `self && o`.
     #[inline(always)]
     pub fn and(self, o: Self) -> Self {

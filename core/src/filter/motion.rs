@@ -154,7 +154,7 @@ fn quaternions_of<T: Real>(w: &Points<T>) -> [V<T>; 4] {
     let t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
     let small = t2.lt(splat(T::EPSILON.sqrt() * T::of(1e-2)));
     let t = V::select(small, one, t2.sqrt());
-    let (s, c) = (t * T::of(0.5)).sin_cos();
+    let (s, c) = (t * T::of(0.5)).sin_cos_small();
     let k = V::select(small, splat(T::of(0.5)) - t2 / T::of(48.0), s / t);
     let c = V::select(small, one - t2 / T::of(8.0), c);
     [c, w[0] * k, w[1] * k, w[2] * k]
