@@ -163,19 +163,11 @@ macro_rules! fast_math {
                 let z = r * r;
                 let s = r + r * z * estrin(&$sin_poly, z);
                 let c = (splat(1.0) - z * 0.5) + z * z * estrin(&$cos_poly, z);
-                // Quadrant j: (sin, cos) = (s, c), (c, -s), (-s, -c), (-c, s),
-                // by q = j mod 4 (floored), in float lanes: j / 4 is exact
-                // and a quarter-integer, so rounding j / 4 - 3/8 (no ties)
-                // is its floor, and q = j - 4 floor(j / 4) is 0, 1, 2 or 3
-                // exactly. (Taking the bits of y lane by lane, as before,
-                // moved every lane out of its vector register and back.)
-                let floor4 = ((j * 0.25 - 0.375) + MAGIC) - MAGIC;
-                let q = j - floor4 * 4.0;
-                let (half, one_half, two_half) = (splat(0.5), splat(1.5), splat(2.5));
-                let d = (q - 2.0).abs();
-                let odd = half.lt(d).and(d.lt(one_half));
-                let neg_s = one_half.lt(q);
-                let neg_c = half.lt(q).and(q.lt(two_half));
+                // Quadrant j: (sin, cos) = (s, c), (c, -s), (-s, -c), (-c, s).
+                let q = per_lane!(|l| y.0[l].to_bits() & 3).0;
+                let odd = Mask(per_lane!(|l| if q[l] & 1 != 0 { 1.0 } else { 0.0 }));
+                let neg_s = Mask(per_lane!(|l| if q[l] & 2 != 0 { 1.0 } else { 0.0 }));
+                let neg_c = Mask(per_lane!(|l| if (q[l] + 1) & 2 != 0 { 1.0 } else { 0.0 }));
                 let (sv, cv) = (V::select(odd, c, s), V::select(odd, s, c));
                 (V::select(neg_s, -sv, sv), V::select(neg_c, -cv, cv))
             }
@@ -185,9 +177,8 @@ macro_rules! fast_math {
                 // Below 0.785 < pi/4, x 2/pi rounds to j = 0: then r = x - 0
                 // p1 - 0 p2 - 0 p3 = x exactly, the quadrant is 0, and the
                 // polynomials below are `lane_sin_cos`'s on the same r, in
-                // the same order: the same bits. (The reduction, and above
-                // all the quadrant's bits taken out lane by lane, were about
-                // half of a call.) NaN fails the test and takes the full path.
+                // the same order: the same bits. NaN fails the test and takes
+                // the full path.
                 if this.abs().lt(splat(0.785)).all() {
                     let r = this;
                     let z = r * r;

@@ -5,7 +5,7 @@
 //! frame when no joint error moves them).
 
 use super::config::{per_reading, Config, PerReading, MAX_READINGS};
-use super::lanes::{Poses, Rigid};
+use super::lanes::{Constant, Poses, Rigid};
 use super::layout::Layout;
 use super::types::{Frame, Scene, StepError, MAX_DETECTIONS, MAX_LENGTH};
 use crate::camera::{HoughLine, MAX_CAMERAS};
@@ -123,8 +123,9 @@ pub(super) struct FrameData<T: Real> {
     pub camera_from_base: Rigid<T>,
     /// `FK_{n_b}(q~)`: the random walk's chart (`motion`).
     pub fk_nb: Pose<T>,
-    /// Each camera from the rig.
-    pub cameras: [Rigid<T>; MAX_CAMERAS],
+    /// Each camera from the rig, classified once per frame (the identity,
+    /// a shift, or general) rather than once per block and camera.
+    pub cameras: [Constant<T>; MAX_CAMERAS],
     /// The tool chain beyond n_b, when joint errors are tracked.
     pub tool_chain: Option<ErrorChain<T>>,
     /// Features when no particle moves them.
@@ -198,9 +199,9 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             return Err(StepError::TooManyCameras);
         }
         let fk_nb = robot.chain(0, l.n_b, frame.joints);
-        let mut cameras = [Rigid::of(&Pose::identity()); MAX_CAMERAS];
+        let mut cameras = [Constant::Identity; MAX_CAMERAS];
         for (o, c) in cameras.iter_mut().zip(cams) {
-            *o = Rigid::of(&c.camera_from_rig);
+            *o = Constant::of(&Rigid::of(&c.camera_from_rig));
         }
         let mut d = FrameData {
             camera_from_base: Rigid::of(&scene.mount.camera_from_base(frame.camera_joints)),

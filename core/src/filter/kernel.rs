@@ -16,7 +16,7 @@
 
 use super::config::{FeatureCombination, KeypointCombination, MAX_READINGS};
 use super::frame::{frame_slot, ArmFrame, ErrorChain, FrameData, Model, SharedFeatures};
-use super::lanes::{and, or, splat, Block, Constant, Mask, Points, Poses, Rigid, L, V};
+use super::lanes::{and, or, splat, Block, Mask, Points, Poses, Rigid, L, V};
 use crate::fastmath::LaneMath;
 use super::observation::{clipped_gaussian_sum, greedy_gated, greedy_scan, Gated, GATED};
 use crate::camera::{HoughLine, Intrinsics, MIN_DEPTH};
@@ -368,7 +368,7 @@ pub(super) fn pixels_in<T: Real, K: Kinematics<T>, const S: usize>(
     let n_points = m.scene.model.points.len().min(MAX_POINTS);
     let lists = d.points.iter().zip(&d.keypoints).zip(&d.cameras);
     for (j, (cam, ((points, keypoints), camera_from_rig))) in m.scene.rig.cameras().iter().zip(lists).enumerate() {
-        let x = Constant::of(camera_from_rig);
+        let x = *camera_from_rig;
         let k = &cam.intrinsics;
         if !points.is_empty() {
             for i in 0..n_points {
@@ -432,7 +432,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
         if !(use_points || use_edges || !keypoints.is_empty()) {
             continue;
         }
-        let x = Constant::of(camera_from_rig);
+        let x = *camera_from_rig;
         let k = &cam.intrinsics;
         if use_points {
             // Into the pass's scratch space (a list made per call, zeroed

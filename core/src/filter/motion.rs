@@ -105,7 +105,9 @@ pub(super) struct ErrorSteps<T> {
 }
 
 impl<T: Copy> ErrorSteps<T> {
-    /// The walk's scale, which the Lumped Error's steps take too.
+    /// The walk's scale, which the Lumped Error's steps take too (read by
+    /// the guide; the plain walk reads the field).
+    #[cfg(feature = "guide")]
     pub fn scale(&self) -> T {
         self.scale
     }
