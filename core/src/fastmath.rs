@@ -160,9 +160,7 @@ macro_rules! fast_math {
                 let y = this * (core::f64::consts::FRAC_2_PI as $t) + MAGIC;
                 let j = y - MAGIC;
                 let r = ((this - j * P[0]) - j * P[1]) - j * P[2];
-                let z = r * r;
-                let s = r + r * z * estrin(&$sin_poly, z);
-                let c = (splat(1.0) - z * 0.5) + z * z * estrin(&$cos_poly, z);
+                let (s, c) = reduced_sin_cos(r, &$sin_poly, &$cos_poly);
                 // Quadrant j: (sin, cos) = (s, c), (c, -s), (-s, -c), (-c, s).
                 let q = per_lane!(|l| y.0[l].to_bits() & 3).0;
                 let odd = Mask(per_lane!(|l| if q[l] & 1 != 0 { 1.0 } else { 0.0 }));
@@ -175,16 +173,11 @@ macro_rules! fast_math {
             #[inline(always)]
             fn lane_sin_cos_small(this: V<$t>) -> (V<$t>, V<$t>) {
                 // Below 0.785 < pi/4, x 2/pi rounds to j = 0: then r = x - 0
-                // p1 - 0 p2 - 0 p3 = x exactly, the quadrant is 0, and the
-                // polynomials below are `lane_sin_cos`'s on the same r, in
-                // the same order: the same bits. NaN fails the test and takes
-                // the full path.
+                // p1 - 0 p2 - 0 p3 = x exactly and the quadrant is 0, so
+                // `lane_sin_cos` is its reduced-range evaluation of x: the
+                // same bits. NaN fails the test and takes the full path.
                 if this.abs().lt(splat(0.785)).all() {
-                    let r = this;
-                    let z = r * r;
-                    let s = r + r * z * estrin(&$sin_poly, z);
-                    let c = (splat(1.0) - z * 0.5) + z * z * estrin(&$cos_poly, z);
-                    (s, c)
+                    reduced_sin_cos(this, &$sin_poly, &$cos_poly)
                 } else {
                     Self::lane_sin_cos(this)
                 }
@@ -276,6 +269,15 @@ fast_math!(f32, u32, 23, 127, -87.0, 88.0,
     [-0.1666666466231437862, 0.0083327482706297494849, -0.00019587890880412385786],
     [0.041666664659502206772, -0.0013888303035894866037, 0.000024547942085071572513],
     [-0.333333317612, 0.199995404836, -0.14263955598, 0.107437314908, -0.0645192820812]);
+
+/// `(sin r, cos r)` on the reduced range `|r| <= pi/4`, `z = r^2`: `r +
+/// r z S(z)` and `1 - z/2 + z^2 C(z)`, with the sine's and cosine's
+/// coefficients `s` and `c` (the evaluation both sine paths share).
+#[inline(always)]
+fn reduced_sin_cos<T: crate::Real, const NS: usize, const NC: usize>(r: V<T>, s: &[T; NS], c: &[T; NC]) -> (V<T>, V<T>) {
+    let z = r * r;
+    (r + r * z * estrin(s, z), (splat(T::one()) - z * T::of(0.5)) + z * z * estrin(c, z))
+}
 
 /// `c[0] + c[1] z + c[2] z^2 + ...` by Estrin's scheme: pairs `c[2i] +
 /// c[2i+1] z`, then pairs of those with `z^2`, and so on; the same
