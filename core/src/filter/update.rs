@@ -136,6 +136,11 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
             let log_ratio = first_candidate(m, job, noise, index, &mut cand, None);
             let sc = evaluate_in(m, d, &cand, &mut scratch);
             cand.store_n(chunk, len);
+            // The proposal's ratio goes with the log-likelihood, so a frame
+            // applied in stages tempers it too (`Tracker::update` scales
+            // `log_l`). On purpose: weighed whole, as exact importance
+            // sampling would, the guided walk's ratio dominated the weights
+            // and doubled the ECM's orientation error (docs/filter.md).
             let lse = sc.log_likelihood + log_ratio;
             record(&mut best, first, at, chunk.len(), lse - ln_tries, &sc, log_w, log_l);
             at += chunk.len();
