@@ -363,7 +363,7 @@ pub struct LumpedConfig {
     /// paper's walk, to 1; see `lumped::Config::joint_motion_walk`).
     pub joint_motion_walk: f64,
     /// 1: draw a frame's walk from the guided proposal, which leans towards
-    /// the frame's features with exact importance weights (see
+    /// the frame's features with its importance weights (see
     /// `lumped::Config::guided_walk`; the default of the hosted library);
     /// 0: the paper's plain walk (the default of a `no_std` library, which
     /// refuses 1 unless built with feature `guide`).

@@ -218,8 +218,10 @@ pub struct Config<T> {
     /// (see `motion`); 0 draws the noise from its prior.
     pub noise_search: usize,
     /// Draw a frame's walk (and camera-reading noise) from a Gaussian
-    /// proposal linearised at the frame's paired features, with exact
-    /// importance weights (see `filter::guide`); false is the paper's
+    /// proposal linearised at the frame's paired features, with its
+    /// importance weights (exact where a frame takes one update stage,
+    /// tempered with the likelihood where it takes more; see
+    /// `filter::guide`, docs/filter.md); false is the paper's
     /// bootstrap proposal, the motion model itself. On by default where
     /// the build has feature `guide` (which `std` implies); a build
     /// without it (the default firmware, whose stack is budgeted: the
