@@ -5,8 +5,11 @@
 # keeping every C ABI function of include/lumped.h (-u), with a stub for the
 # handler's undefined symbol, then maps every call into
 # core's panic functions back to the first source line of this repository
-# (addr2line -i walks the inlining). "?" lines are inlined without a line:
-# read the panic Location the call passes (r2 or r1) in the disassembly.
+# (addr2line -i walks the inlining). Where the line tables have no line
+# for the call ("?": code inlined without one), the site is named by the
+# panic `Location` the call passes instead (its address built by movw/movt
+# into r2, or r1 for panic_fmt: file, line and column, read from .rodata),
+# marked "(from the panic's Location)".
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data_dir="${LUMPED_DATA:-data}"
@@ -31,6 +34,30 @@ arm-none-eabi-objdump -dC "$elf" | awk '
     !inside && /\tbl?(\.w)?\t.*<core::(panicking|slice::index|option::expect_failed|result::unwrap_failed)/ { sub(":", "", $1); print $1 }
 ' > "$work/calls"
 echo "$(wc -l < "$work/calls") panic call sites"
+rodata_vma=$((16#$(arm-none-eabi-objdump -h "$elf" | awk '$2 == ".rodata" { print $4 }')))
+arm-none-eabi-objcopy -O binary --only-section=.rodata "$elf" "$work/rodata.bin"
+word() { od -An -tu4 -j $(($1 - rodata_vma)) -N4 "$work/rodata.bin" | tr -d ' '; }
+# The Location the call at $1 passes: the last movw/movt pair into its
+# register (r1 for panic_fmt, r2 otherwise) in the 48 bytes before it.
+location() {
+    local a=$((16#$1)) reg=r2 lo hi
+    grep -q "panic_fmt" <(arm-none-eabi-objdump -d --start-address=$a --stop-address=$((a + 4)) "$elf") && reg=r1
+    local before
+    before=$(arm-none-eabi-objdump -d --start-address=$((a - 48)) --stop-address=$a "$elf")
+    lo=$(grep -E "movw\s+$reg, #" <<< "$before" | tail -1 | sed -E 's/.*#([0-9]+).*/\1/')
+    hi=$(grep -E "movt\s+$reg, #" <<< "$before" | tail -1 | sed -E 's/.*#([0-9]+).*/\1/')
+    [ -n "$lo" ] && [ -n "$hi" ] || return 1
+    local loc=$(((hi << 16) | lo))
+    [ $loc -ge $rodata_vma ] || return 1
+    local file len line
+    file=$(word $loc) len=$(word $((loc + 4))) line=$(word $((loc + 8)))
+    [ "$len" -gt 0 ] && [ "$len" -lt 400 ] || return 1
+    printf '%s:%s (from the panic'"'"'s Location)\n' "$(dd if="$work/rodata.bin" bs=1 skip=$((file - rodata_vma)) count="$len" 2>/dev/null)" "$line"
+}
 while read -r a; do
-    arm-none-eabi-addr2line -i -e "$elf" "$a" | grep -m1 "^$root/" | sed "s|^$root/||" || echo "(outside this repository) 0x$a"
+    site=$(arm-none-eabi-addr2line -i -e "$elf" "$a" | grep -m1 "^$root/" | sed "s|^$root/||") || site="(outside this repository) 0x$a"
+    if [[ $site == *":?"* ]]; then
+        site=$(location "$a") || site="$site 0x$a"
+    fi
+    echo "$site"
 done < "$work/calls" | sort | uniq -c
