@@ -38,12 +38,13 @@ rodata_vma=$((16#$(arm-none-eabi-objdump -h "$elf" | awk '$2 == ".rodata" { prin
 arm-none-eabi-objcopy -O binary --only-section=.rodata "$elf" "$work/rodata.bin"
 word() { od -An -tu4 -j $(($1 - rodata_vma)) -N4 "$work/rodata.bin" | tr -d ' '; }
 # The Location the call at $1 passes: the last movw/movt pair into its
-# register (r1 for panic_fmt, r2 otherwise) in the 48 bytes before it.
+# register (r1 for panic_fmt, r2 otherwise) in the 48 bytes before it
+# (one disassembly of those bytes and the call, the call its last line).
 location() {
-    local a=$((16#$1)) reg=r2 lo hi
-    grep -q "panic_fmt" <(arm-none-eabi-objdump -d --start-address=$a --stop-address=$((a + 4)) "$elf") && reg=r1
-    local before
-    before=$(arm-none-eabi-objdump -d --start-address=$((a - 48)) --stop-address=$a "$elf")
+    local a=$((16#$1)) reg=r2 lo hi code before
+    code=$(arm-none-eabi-objdump -d --start-address=$((a - 48)) --stop-address=$((a + 4)) "$elf")
+    tail -1 <<< "$code" | grep -q "panic_fmt" && reg=r1
+    before=$(head -n -1 <<< "$code")
     lo=$(grep -E "movw\s+$reg, #" <<< "$before" | tail -1 | sed -E 's/.*#([0-9]+).*/\1/')
     hi=$(grep -E "movt\s+$reg, #" <<< "$before" | tail -1 | sed -E 's/.*#([0-9]+).*/\1/')
     [ -n "$lo" ] && [ -n "$hi" ] || return 1
