@@ -21,7 +21,8 @@ if [ "${1:-}" = "--smoke" ]; then
     # Without debug info: the smoke's build took 6.1 min with it, 2.8
     # without (4.7 with line tables only), on 2 cores from clean. A crash
     # still names its functions; replaying it (below) rebuilds with it.
-    export CARGO_PROFILE_DEV_DEBUG=0
+    # Not incremental: the smoke builds once, from clean in CI.
+    export CARGO_PROFILE_DEV_DEBUG=0 CARGO_INCREMENTAL=0
     shift
 else
     seconds="${1:-20}"

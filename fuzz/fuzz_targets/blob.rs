@@ -7,23 +7,22 @@
 
 use libfuzzer_sys::fuzz_target;
 use lumped::blob::Blob;
-use lumped::{DhChain, Real, Tracker};
+use lumped_fuzz::{Fuzzed, Rng};
 use rand_core::SeedableRng;
-use rand_xoshiro::Xoshiro256PlusPlus;
 
-fn run<T: Real>(blob: &Blob<'_>) {
+fn run<T: Fuzzed>(blob: &Blob<'_>) {
     let (Ok(scene), Ok(mut config)) = (blob.scene::<T>(), blob.config::<T>()) else { return };
     // Bounded work per input: few particles, few candidates.
     config.init_tries = config.init_tries.min(2);
     config.max_stages = config.max_stages.min(2);
     config.noise_search = config.noise_search.min(4);
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(blob.seed);
+    let mut rng = Rng::seed_from_u64(blob.seed);
     // For the failure message only (formatting per input would slow the search).
     let shown = (scene.clone(), config.clone());
-    let Ok(mut t) = Tracker::<T, DhChain<T>, 8, 16>::with_particles(scene, config, blob.particles.clamp(1, 8), &mut rng) else { return };
+    let Ok(mut t) = T::set_up(scene, config, blob.particles.clamp(1, 8), &mut rng) else { return };
     for f in blob.frames::<T>().take(8) {
         let f = f.expect("a parsed blob's frames decode");
-        if f.with(|f| t.step(f, &mut rng)).is_ok() {
+        if f.with(|f| T::step(&mut t, f, &mut rng)).is_ok() {
             let e = t.estimate();
             assert!(e.lumped.iter().all(|x| x.is_finite()), "{:?}\n{:?}\n{f:?}", e.lumped, shown);
         }

@@ -5,10 +5,10 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use lumped::{DhChain, Frame, Kinematics, Mode, Tracker};
+use lumped::{Frame, Kinematics, Mode};
+use lumped_fuzz::{Fuzzed, Rng};
 use lumped_formats::format::{parse_json, RobotDescription, Sequence};
 use rand_core::SeedableRng;
-use rand_xoshiro::Xoshiro256PlusPlus;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };
@@ -27,9 +27,9 @@ fuzz_target!(|data: &[u8]| {
             lumped::Mount::OnArm(a) => vec![0.0; a.arm.reading_count()],
             lumped::Mount::Stationary { .. } => vec![],
         };
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
-        if let Ok(mut t) = Tracker::<f64, DhChain<f64>, 8, 16>::with_particles(scene, config, 8, &mut rng) {
-            if t.step(&Frame { joints: &q, camera_joints: &cq, ..Default::default() }, &mut rng).is_ok() {
+        let mut rng = Rng::seed_from_u64(3);
+        if let Ok(mut t) = f64::set_up(scene, config, 8, &mut rng) {
+            if f64::step(&mut t, &Frame { joints: &q, camera_joints: &cq, ..Default::default() }, &mut rng).is_ok() {
                 assert!(t.estimate().lumped.iter().all(|x| x.is_finite()));
             }
         }

@@ -5,11 +5,11 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use lumped::{DhChain, Mode, Tracker};
+use lumped::Mode;
+use lumped_fuzz::{Fuzzed, Rng};
 use lumped_formats::format::Sequence;
 use lumped_formats::format::SequenceReader;
 use rand_core::SeedableRng;
-use rand_xoshiro::Xoshiro256PlusPlus;
 
 const SAMPLE: &str = include_str!("../../data/sequences/psm_stationary_seed1.jsonl");
 
@@ -24,13 +24,13 @@ fuzz_target!(|data: &[u8]| {
     let cameras = seq.header.cameras.len();
     let mut config = seq.config::<f64>(Mode::LumpedJoints).expect("the sample's settings");
     config.init_tries = 2;
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
-    let mut t = Tracker::<f64, DhChain<f64>, 16, 8>::with_particles(seq.scene().expect("the sample scene"), config, 16, &mut rng)
+    let mut rng = Rng::seed_from_u64(1);
+    let mut t = f64::set_up(seq.scene().expect("the sample scene"), config, 16, &mut rng)
         .expect("set-up");
     for frame in reader.by_ref().take(16) {
         let Ok((_, f)) = frame else { break };
         let before = *t.estimate();
-        match f.owned::<f64>(cameras).and_then(|o| o.with(|o| t.step(o, &mut rng))) {
+        match f.owned::<f64>(cameras).and_then(|o| o.with(|o| f64::step(&mut t, o, &mut rng))) {
             Ok(_) => {
                 let e = t.estimate();
                 assert!(e.lumped.iter().chain(e.joint_errors()).all(|x| x.is_finite()), "{e:?}");
