@@ -113,8 +113,11 @@ fn run(variant: Variant) -> (String, Vec<String>) {
     );
     succeeded(&link, "arm-none-eabi-gcc");
     let device = run_on_qemu(&elf, None);
+    // The twin with feature `guide`, as the Rust firmware's test builds it
+    // (one twin build for both tests): a blob with the plain walk runs the
+    // same code with it as without (that test checks it on the device).
     let mut twin = firmware::cargo();
-    twin.current_dir(root().join("firmware")).args(["run", "--profile", "twin", "-q", "-p", "lumped-firmware-host", "--"]);
+    twin.current_dir(root().join("firmware")).args(["run", "--profile", "twin", "-q", "-p", "lumped-firmware-host", "--features", "guide", "--"]);
     if let Variant::Double = variant {
         twin.arg("--f64");
     }

@@ -8,7 +8,8 @@
 use super::*;
 use crate::camera::{Camera, Intrinsics, Rig};
 use crate::features::{PointFeature, ToolModel};
-use crate::kinematics::{DhChain, DhJoint, JointKind};
+use crate::kinematics::{DhChain, DhJoint, JointKind, Link};
+use crate::se3::Pose;
 use crate::lumped::Mount;
 use core::mem::MaybeUninit;
 use nalgebra::{Point3, Vector3};
