@@ -228,6 +228,12 @@ typedef struct LumpedConfig {
   // backlash, a bias). 0 by default, the paper's unbounded walk; up to
   // 100; see `lumped::Config::joint_error_spread`.
   double joint_error_spread;
+  // How much more the Lumped Error's translation walks in a frame in
+  // which the hidden joints (before n_b) moved: each one's error steps
+  // by this times its reading's change, moved to the tool through the
+  // chain. 0 by default, the paper's walk; up to 1; see
+  // `lumped::Config::lumped_motion_walk`.
+  double lumped_motion_walk;
 } LumpedConfig;
 
 // One modified-DH row: `T_x(alpha, a) T_z(theta_i, d_i)` (FORMATS.md).

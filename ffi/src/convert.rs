@@ -184,6 +184,7 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         (c.keypoint_std, "keypoint_std"),
         (c.joint_motion_walk, "joint_motion_walk"),
         (c.joint_error_spread, "joint_error_spread"),
+        (c.lumped_motion_walk, "lumped_motion_walk"),
     ];
     for (x, name) in scalars {
         field!(finite(&[x]), "config.{name}")?;
@@ -207,6 +208,7 @@ pub(crate) fn config_from_c(c: &LumpedConfig) -> Result<(Config<Scalar>, usize, 
         camera_joint_noise_std: noise,
         joint_motion_walk: r(c.joint_motion_walk),
         joint_error_spread: r(c.joint_error_spread),
+        lumped_motion_walk: r(c.lumped_motion_walk),
         point_gamma: r(c.point_gamma),
         point_max_cost: r(c.point_max_cost),
         edge_gamma_rho: r(c.edge_gamma_rho),

@@ -374,6 +374,12 @@ pub struct LumpedConfig {
     /// backlash, a bias). 0 by default, the paper's unbounded walk; up to
     /// 100; see `lumped::Config::joint_error_spread`.
     pub joint_error_spread: f64,
+    /// How much more the Lumped Error's translation walks in a frame in
+    /// which the hidden joints (before n_b) moved: each one's error steps
+    /// by this times its reading's change, moved to the tool through the
+    /// chain. 0 by default, the paper's walk; up to 1; see
+    /// `lumped::Config::lumped_motion_walk`.
+    pub lumped_motion_walk: f64,
 }
 
 fn pad(v: &[f64]) -> [f64; LUMPED_MAX_READINGS] {
@@ -423,6 +429,7 @@ impl LumpedConfig {
             joint_motion_walk: c.joint_motion_walk,
             guided_walk: u32::from(c.guided_walk),
             joint_error_spread: c.joint_error_spread,
+            lumped_motion_walk: c.lumped_motion_walk,
         }
     }
 }

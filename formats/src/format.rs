@@ -372,6 +372,10 @@ pub struct FilterDesc {
     /// the default, is the paper's unbounded walk).
     #[serde(default)]
     pub joint_error_spread: Option<f64>,
+    /// Extension (optional): see `lumped::Config::lumped_motion_walk` (0,
+    /// the default, is the paper's walk).
+    #[serde(default)]
+    pub lumped_motion_walk: Option<f64>,
     /// Extension (optional): see `lumped::Config::max_stages`.
     pub max_stages: Option<usize>,
     /// Extension (optional): see `lumped::Config::stage_jitter`.
@@ -629,6 +633,7 @@ impl Sequence {
         set(&mut c.stage_jitter, f.stage_jitter);
         set(&mut c.frame_period, f.frame_period);
         set(&mut c.joint_motion_walk, f.joint_motion_walk);
+        set(&mut c.lumped_motion_walk, f.lumped_motion_walk);
         set(&mut c.joint_error_spread, f.joint_error_spread);
         if let Some(j) = f.reading_jump {
             c.reading_jump = j.map(T::of);

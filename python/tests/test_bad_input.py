@@ -121,6 +121,7 @@ def test_bad_headers_and_settings(stationary):
         ("setting of the wrong length", lambda: lumped.Tracker(h, joint_walk_std=[0.1]), lumped.FormatError, "joint_walk_std"),
         ("motion walk below 0", lambda: lumped.Tracker(h, joint_motion_walk=-0.05), lumped.FormatError, "joint_motion_walk"),
         ("error spread below 0", lambda: lumped.Tracker(h, joint_error_spread=-0.5), lumped.FormatError, "joint_error_spread"),
+        ("Lumped Error motion walk above 1", lambda: lumped.Tracker(h, lumped_motion_walk=1.5), lumped.FormatError, "lumped_motion_walk"),
         ("unknown combination", lambda: lumped.Tracker(h, keypoint_combination="max"), lumped.FormatError, "keypoint_combination"),
         ("missing file", lambda: lumped.read_sequence("/nonexistent.jsonl"), lumped.FormatError, "nonexistent"),
         ("unknown scenario", lambda: lumped.simulate("moon"), lumped.InputError, "stationary"),

@@ -113,6 +113,7 @@ fn core_encoder_round_trips_every_setting() {
     c.frame_period = 0.02;
     c.joint_motion_walk = 0.031;
     c.joint_error_spread = 0.577;
+    c.lumped_motion_walk = 0.15;
     c.guided_walk = !c.guided_walk;
     c.threads = 4;
     let default = lumped::Config::<f32>::paper_dvrk(Mode::AllUnknowns);

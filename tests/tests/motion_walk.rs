@@ -1,5 +1,6 @@
 //! The joint errors' walk grows with their joints' motion
-//! (`Config::joint_motion_walk`, see `lumped::filter::motion`) and, where
+//! (`Config::joint_motion_walk`, see `lumped::filter::motion`), the Lumped
+//! Error's with the hidden joints' (`Config::lumped_motion_walk`), and, where
 //! the user says the errors are bounded, settles at a spread
 //! (`Config::joint_error_spread`): each model against its formula on a
 //! cloud of particles, and what it buys against the samples' ground truth
@@ -44,7 +45,13 @@ type Tracker = HeapTracker<f64, DhChain<f64>, 4>;
 /// first frame that shows the tool at [`Q0`] (a fresh tracker keeps its
 /// initial draw until one does).
 fn started(seed: u64, edit: impl FnOnce(&mut Config<f64>)) -> (Tracker, Xoshiro256PlusPlus) {
-    let (scene, k) = scene();
+    started_at(1, seed, edit)
+}
+
+/// [`started`] with the scene's n_b set to `n_b`.
+fn started_at(n_b: usize, seed: u64, edit: impl FnOnce(&mut Config<f64>)) -> (Tracker, Xoshiro256PlusPlus) {
+    let (mut scene, k) = scene();
+    scene.n_b = n_b;
     let mut config = Config::paper_dvrk(Mode::LumpedJoints);
     config.joint_init_halfwidth = [0.004; 3].into_iter().collect();
     config.joint_walk_std = [0.001; 3].into_iter().collect();
@@ -104,10 +111,17 @@ fn a_moving_joint_walks_by_the_formula_and_a_still_one_as_the_paper() {
 /// The converged error (mm) per seed of Lumped Error + Observable Joints on
 /// a sample, with the header's settings and `motion_walk` for the walk.
 fn positions(stem: &str, motion_walk: Option<f64>, seeds: std::ops::Range<u64>) -> Vec<f64> {
+    positions_with(stem, |f| {
+        if let Some(m) = motion_walk {
+            f.joint_motion_walk = Some(m);
+        }
+    }, seeds)
+}
+
+/// [`positions`] with the header's filter settings `edit`ed.
+fn positions_with(stem: &str, edit: impl FnOnce(&mut lumped_tools::format::FilterDesc), seeds: std::ops::Range<u64>) -> Vec<f64> {
     let mut seq = sequence(stem);
-    if let Some(m) = motion_walk {
-        seq.header.filter.get_or_insert_with(Default::default).joint_motion_walk = Some(m);
-    }
+    edit(seq.header.filter.get_or_insert_with(Default::default));
     seeds
         .map(|seed| {
             let r = replay(&seq, Options { mode: Mode::LumpedJoints, particles: None, seed, single_precision: false, threads: 1 }).unwrap();
@@ -224,4 +238,71 @@ fn bounded_errors_keep_the_baxter_hand_no_worse_than_its_calibration() {
     let (b, f) = (lumped_tests::worst(&bounded), lumped_tests::worst(&free));
     assert!(b < 0.9 * calibration, "worst orientation bounded {b:.2} deg, calibration only {calibration:.2}: {bounded:.2?}");
     assert!(b < 0.9 * f, "worst orientation bounded {b:.2} deg, unbounded {f:.2}");
+}
+
+/// The mean square over the particles of how far the Lumped Error's walk
+/// moves the origin of frame n_b = 2 over one frame without detections
+/// (prediction only) in which reading 0 (hidden) moves by `dq`, at
+/// `lumped_motion_walk` `kappa`: `T_L,after M' 0 - T_L,before M' 0`, `M'`
+/// frame 2 at the new readings. A rotation step of the walk leaves that
+/// origin where it is, so this is the translation walk's variance summed
+/// over the three axes.
+fn frame_origin_spread(kappa: f64, dq: f64) -> (f64, Vec<f64>) {
+    let (mut tracker, mut rng) = started_at(2, 3, |c| c.lumped_motion_walk = kappa);
+    let lumped = |t: &Tracker| -> Vec<Pose<f64>> {
+        (0..N)
+            .map(|i| {
+                let l = t.particle(i).unwrap().0;
+                let r = lumped::nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(l[0], l[1], l[2]));
+                Pose::from_parts(lumped::nalgebra::Translation3::new(l[3], l[4], l[5]), r)
+            })
+            .collect()
+    };
+    let before = lumped(&tracker);
+    let q1 = [Q0[0] + dq, Q0[1], Q0[2]];
+    let d = tracker.step(&Frame { joints: &q1, cameras: &[], ..Default::default() }, &mut rng).unwrap();
+    assert!(!d.resampled);
+    let after = lumped(&tracker);
+    let origin = tracker.scene().robot.chain(0, 2, &q1) * Point3::origin();
+    let squares: Vec<f64> = before.iter().zip(&after).map(|(b, a)| (a * origin - b * origin).norm_squared()).collect();
+    (squares.iter().sum::<f64>() / N as f64, squares)
+}
+
+#[test]
+fn the_lumped_walk_grows_by_the_hidden_joints_lever_arm() {
+    // The lever arm from the chain alone, by a finite difference
+    // independent of the code's error transforms: moving reading 0 by e
+    // turns FK_2 into FK_2 X(e), and the translation of X(e) / e is how
+    // far frame 2's origin moves per unit of joint 0's error, in frame 2.
+    let (scene, _) = scene();
+    let q1 = [Q0[0] + 0.2, Q0[1], Q0[2]];
+    let e = 1e-7;
+    let moved = [q1[0] + e, q1[1], q1[2]];
+    let x = (scene.robot.chain(0, 2, &q1).inverse() * scene.robot.chain(0, 2, &moved)).translation.vector / e;
+    assert!(x.norm() > 0.02, "frame 2 sits off joint 0's axis: {x}");
+    // The paper's walk: 0.25 mm per axis (Config::paper_dvrk), three axes.
+    let walk = 3.0 * 0.25e-3f64.powi(2);
+    let (kappa, dq) = (0.5, 0.2);
+    let expected = walk + (kappa * dq * x.norm()).powi(2);
+    let (got, squares) = frame_origin_spread(kappa, dq);
+    // The mean of 4000 squares, most of the variance on one axis: about
+    // 2.3% standard error; 8% is 3.5 of them.
+    assert!((got / expected - 1.0).abs() < 0.08, "mean square {got:.3e} m^2 against {expected:.3e}");
+    assert!(squares.iter().all(|s| s.is_finite()));
+    // 0, the default, is the paper's walk whatever the hidden joints do.
+    let (got, _) = frame_origin_spread(0.0, dq);
+    assert!((got / walk - 1.0).abs() < 0.08, "paper's walk: {got:.3e} m^2 against {walk:.3e}");
+}
+
+#[test]
+fn the_lumped_motion_walk_takes_the_stereo_depth_lag_away() {
+    // psm_stationary_hard_seed3: a stationary stereo endoscope (5 mm
+    // baseline) over a PSM whose hidden joints' errors grow with cable
+    // stretch. At the header's walk the estimate lags their drift in depth.
+    // Measured over seeds 0-9 (mm, median over frames 100-139): unset
+    // 0.21-0.32, median 0.25; at 0.15 0.13-0.23, median 0.14.
+    let unset = positions_with("psm_stationary_hard_seed3", |_| {}, 0..5);
+    let set = positions_with("psm_stationary_hard_seed3", |f| f.lumped_motion_walk = Some(0.15), 0..5);
+    assert!(lumped_tools::evaluate::median(set.clone()) < 0.2, "median with 0.15: {set:.2?} mm");
+    assert!(lumped_tests::worst(&set) < 0.8 * lumped_tests::worst(&unset), "worst seed: 0.15 {set:.2?}, unset {unset:.2?}");
 }

@@ -406,7 +406,7 @@ fn every_setting_has_a_bound_and_a_bad_one_is_named() {
     type Edit = fn(&mut Config<f64>);
     // The unbounded cases (10^9 tries, 1e300 deviations, 1e308 and
     // 1e-300 gains), and the rest of the settings past their ranges.
-    let cases: [(&str, Edit); 23] = [
+    let cases: [(&str, Edit); 26] = [
         ("init_tries", |c| c.init_tries = 1_000_000_000),
         ("step_tries", |c| c.step_tries = u32::MAX as usize),
         ("max_stages", |c| c.max_stages = 1_000_000_000),
@@ -430,6 +430,9 @@ fn every_setting_has_a_bound_and_a_bad_one_is_named() {
         ("joint_error_spread", |c| c.joint_error_spread = -0.5),
         ("joint_error_spread", |c| c.joint_error_spread = f64::INFINITY),
         ("joint_error_spread", |c| c.joint_error_spread = 101.0),
+        ("lumped_motion_walk", |c| c.lumped_motion_walk = -0.15),
+        ("lumped_motion_walk", |c| c.lumped_motion_walk = 1.5),
+        ("lumped_motion_walk", |c| c.lumped_motion_walk = f64::NAN),
     ];
     for (name, edit) in cases {
         let mut c = base.clone();
@@ -444,6 +447,7 @@ fn every_setting_has_a_bound_and_a_bad_one_is_named() {
     (c.init_tries, c.step_tries, c.max_stages, c.noise_search) = (MAX_TRIES, MAX_TRIES, MAX_STAGES, MAX_NOISE_SEARCH);
     c.joint_motion_walk = lumped::filter::MAX_MOTION_WALK;
     c.joint_error_spread = lumped::filter::MAX_ERROR_SPREAD;
+    c.lumped_motion_walk = lumped::filter::MAX_MOTION_WALK;
     assert_eq!(c.validate(7, 0), Ok(()));
 
     // From a file, the message names the line and the field.

@@ -177,6 +177,7 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
         ("keypoint_std", config.keypoint_std),
         ("joint_motion_walk", config.joint_motion_walk),
         ("joint_error_spread", config.joint_error_spread),
+        ("lumped_motion_walk", config.lumped_motion_walk),
     ] {
         let _ = writeln!(w, "    c->{name} = {};", c_real(x));
     }

@@ -10,7 +10,7 @@
 //! translation (3) and unit quaternion `w, x, y, z` (4); so a scene decodes
 //! to itself bit for bit in its own precision. A *bound* is a real that may
 //! be infinite (a reading's limit, `reading_jump`), never NaN. In order:
-//! - `"LMPD"`, version `u16` (8; 5 to 7 are read too, see [`OLDEST_VERSION`]), the width of reals `u8` (4 or 8), the
+//! - `"LMPD"`, version `u16` (9; 5 to 8 are read too, see [`OLDEST_VERSION`]), the width of reals `u8` (4 or 8), the
 //!   blob's length in bytes `u32` (everything, the checksum included);
 //! - particles `u16`, seed `u64`;
 //! - the robot as a *chain*: row count `u8`, per row kind `u8` (0 revolute,
@@ -34,7 +34,8 @@
 //!   combination `u8` (their `code`s), lost-after `u16`, max stages `u8`,
 //!   stage jitter, init tries `u8`, step tries `u8`, noise search `u16`,
 //!   reading jump (2 bounds), frame period, joint motion walk (version 6),
-//!   guided walk `u8` (0 or 1; version 7), joint error spread (version 8).
+//!   guided walk `u8` (0 or 1; version 7), joint error spread (version 8),
+//!   Lumped Error motion walk (version 9).
 //!   `threads` is not carried (a
 //!   decoded configuration has 1);
 //! - the frame count `u16` and per frame its time (`f64`, s), the readings
@@ -56,14 +57,15 @@ pub use write::{encode, EncodeError, Sink, SliceSink};
 use crate::filter::Config;
 
 /// The format version [`encode`] writes and [`Blob::parse`] reads.
-pub const VERSION: u16 = 8;
+pub const VERSION: u16 = 9;
 
 /// The oldest format version [`Blob::parse`] still reads: version 5 is
 /// version 6 without the motion walk, which decodes as 0 (the paper's
 /// walk, what such a blob's runs used); versions 5 and 6 have no guided
 /// walk, which decodes as off (their runs drew from the plain walk);
 /// versions before 8 have no joint error spread, which decodes as 0 (the
-/// unbounded walk their runs used).
+/// unbounded walk their runs used); versions before 9 have no Lumped
+/// Error motion walk, which decodes as 0 (the paper's walk).
 pub const OLDEST_VERSION: u16 = 5;
 
 /// Bytes before the run settings: magic, version, width of reals, length.

@@ -32,7 +32,7 @@ pub enum BlobError {
 impl core::fmt::Display for BlobError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(match self {
-            Self::Magic => "not a lumped blob of version 5 to 8",
+            Self::Magic => "not a lumped blob of version 5 to 9",
             Self::Truncated => "the blob ends early or a count exceeds a capacity",
             Self::TrailingBytes => "bytes follow the blob's end",
             Self::Checksum => "the blob's checksum does not match (damaged bytes)",
@@ -347,6 +347,8 @@ fn read_config<T: Real>(r: &mut Reader<'_>) -> Result<Config<T>, BlobError> {
     let guided_walk = if r.version >= 7 { r.flag()? } else { false };
     // Before version 8 the errors walked without bound.
     let joint_error_spread = if r.version >= 8 { r.real()? } else { T::zero() };
+    // Before version 9 the Lumped Error walked as the paper's.
+    let lumped_motion_walk = if r.version >= 9 { r.real()? } else { T::zero() };
     Ok(Config {
         mode,
         resample_threshold,
@@ -358,6 +360,7 @@ fn read_config<T: Real>(r: &mut Reader<'_>) -> Result<Config<T>, BlobError> {
         camera_joint_walk_std,
         camera_joint_noise_std,
         joint_motion_walk,
+        lumped_motion_walk,
         joint_error_spread,
         point_gamma,
         point_max_cost,

@@ -238,7 +238,8 @@ impl<S: Sink> Out<'_, S> {
         self.real(c.frame_period, "frame_period")?;
         self.real(c.joint_motion_walk, "joint_motion_walk")?;
         self.u8(u8::from(c.guided_walk))?;
-        self.real(c.joint_error_spread, "joint_error_spread")
+        self.real(c.joint_error_spread, "joint_error_spread")?;
+        self.real(c.lumped_motion_walk, "lumped_motion_walk")
     }
 
     fn frame<T: Real>(&mut self, f: &OwnedFrame<T>, cameras: usize) -> Result<(), EncodeError> {

@@ -169,6 +169,17 @@ pub struct Config<T> {
     /// orientation from 0.72 to 0.56 deg, but on errors that grow with the
     /// motion (cable stretch past the halfwidth) it holds them back.
     pub joint_error_spread: T,
+    /// How much more the Lumped Error's translation walks in a frame in
+    /// which the hidden joints (before n_b) moved: each one's error is taken
+    /// to step by `lumped_motion_walk * dq_j` (as `joint_motion_walk` does
+    /// for the tracked ones), and that step, moved to frame n_b through the
+    /// chain (the joint's lever arm at the tool), adds its variance to the
+    /// walk's (see `motion`, "Errors that move with their joint"). Beyond
+    /// the paper; 0 (the default) is the paper's walk. For a camera that
+    /// sees the tool in stereo over a cable-driven arm (0.15 takes
+    /// psm_stationary_hard_seed3 from 0.25 to 0.14 mm); not for errors from
+    /// backlash (docs/results.md).
+    pub lumped_motion_walk: T,
     /// Standard deviation of the white noise on each camera-arm reading
     /// (eq:simulated_joint_noise_2), or empty for none; see `Tracker::predict`.
     pub camera_joint_noise_std: PerReading<T>,
@@ -260,8 +271,9 @@ pub struct Config<T> {
 /// tracked better, the other scenes as before; twice as much shakes the
 /// Baxter hand's backlash-only error.
 pub const DEFAULT_MOTION_WALK: f64 = 0.05;
-/// Largest [`Config::joint_motion_walk`]: an error whose step is as large
-/// as its joint's is no longer an error of the reading.
+/// Largest [`Config::joint_motion_walk`] and [`Config::lumped_motion_walk`]:
+/// an error whose step is as large as its joint's is no longer an error of
+/// the reading.
 pub const MAX_MOTION_WALK: f64 = 1.0;
 
 /// Largest [`Config::joint_error_spread`] (in initial halfwidths; at 100,
@@ -409,6 +421,7 @@ impl<T: Real> Config<T> {
             camera_joint_noise_std: list(&[0.0075, 0.0075, 0.75 * mm, 0.0075]),
             joint_motion_walk: T::of(DEFAULT_MOTION_WALK),
             joint_error_spread: T::zero(),
+            lumped_motion_walk: T::zero(),
             point_gamma: T::of(0.15),
             point_max_cost: T::of(25.0 * 0.15),
             edge_gamma_rho: T::of(0.1),
@@ -452,6 +465,7 @@ impl<T: Real> Config<T> {
         check(self.camera_joint_noise_std.iter().all(spread), "camera_joint_noise_std")?;
         check(within(self.joint_motion_walk, MAX_MOTION_WALK), "joint_motion_walk")?;
         check(within(self.joint_error_spread, MAX_ERROR_SPREAD), "joint_error_spread")?;
+        check(within(self.lumped_motion_walk, MAX_MOTION_WALK), "lumped_motion_walk")?;
         check(gain(&self.point_gamma), "point_gamma")?;
         check(gain(&self.point_max_cost), "point_max_cost")?;
         check(gain(&self.edge_gamma_rho), "edge_gamma_rho")?;

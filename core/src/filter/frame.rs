@@ -139,6 +139,10 @@ pub(super) struct FrameData<T: Real> {
     /// How far each tracked tool reading moved since the last frame (zero
     /// unless the tracker sets it: `prepare` sees one frame).
     pub moved: [T; MAX_READINGS],
+    /// The variance the hidden joints' motion adds to the Lumped Error
+    /// walk's translation, per axis (`Model::lumped_motion`); zero unless
+    /// the tracker sets it.
+    pub lumped_motion: [T; 3],
     pub skipped: u16,
     /// Whether anything in the frame can update the weights.
     pub any: bool,
@@ -214,6 +218,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             edges: Default::default(),
             keypoints: Default::default(),
             moved: [T::zero(); MAX_READINGS],
+            lumped_motion: [T::zero(); 3],
             skipped: 0,
             any: false,
         };

@@ -111,8 +111,11 @@ struct Pair<T> {
 fn walk_variances<T: Real, K: Kinematics<T>>(m: &Model<'_, T, K>, steps: &ErrorSteps<T>) -> Option<heapless::Vec<T, GUIDE_DIM>> {
     let scale = steps.scale();
     let mut q = heapless::Vec::new();
-    for sd in m.config.lumped_walk_std.iter() {
-        q.push(*sd * scale * *sd * scale).ok()?;
+    let extra = steps.lumped_extra();
+    for (k, sd) in m.config.lumped_walk_std.iter().enumerate() {
+        // The hidden joints' motion adds to the translation's variance.
+        let more = if k >= 3 { extra.get(k - 3).copied().unwrap_or_else(T::zero) } else { T::zero() };
+        q.push(*sd * scale * *sd * scale + more).ok()?;
     }
     for sd in steps.steps() {
         q.push(*sd * *sd).ok()?;

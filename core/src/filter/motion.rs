@@ -45,6 +45,24 @@
 //! errors in a persistent direction: the stationary scenes' worst-seed
 //! orientation grew from 0.47-0.57 deg to 0.65-0.84 deg.
 //!
+//! The hidden joints' errors (joints before n_b) move with their joints
+//! too, and the Lumped Error absorbs them (Claim 1), so with
+//! `Config::lumped_motion_walk` (`kappa_L`) set, the Lumped Error's
+//! translation walks further in a frame in which they moved: each hidden
+//! joint's error is taken to step by `kappa_L dq_j`, moved to frame n_b
+//! through the chain (its lever arm at the tool; `Model::lumped_motion`).
+//! Beyond the paper, and off by default (0): measured on the sample
+//! sequences (docs/results.md), a halved walk's loss on the stationary
+//! stereo scenes is a depth bias that lags the hidden joints' cable
+//! stretch, which 0.15 removes (psm_stationary_hard_seed3 0.25 -> 0.14 mm
+//! median at the header's walk), but the Baxter scene (six hidden joints
+//! with long lever arms, errors from backlash, which does not move with
+//! the motion) loses orientation with it. Its rotation part is left out:
+//! it cost orientation on the scenes with the camera on an arm and was not
+//! needed for the gain in position. A camera arm's readings are not
+//! included: their errors in the paper's model (a bias and white noise,
+//! eq:simulated_joint_noise_2) do not grow with the motion.
+//!
 //! ## Errors that stay bounded
 //! A random walk's spread grows without bound (as the square root of the
 //! frames), while backlash, an encoder's offset or a bias stay within a
@@ -102,6 +120,12 @@ pub(super) struct ErrorSteps<T> {
     rho: [T; MAX_TRACKED],
     /// Whether any `rho` is not 1 (a spread is set).
     pulls: bool,
+    /// The Lumped Error walk's deviation per coordinate `[w; v]` at frame
+    /// n_b: `lumped_walk_std` at the scale, with a frame's share of the
+    /// hidden joints' motion in quadrature (`Config::lumped_motion_walk`).
+    lumped: [T; 6],
+    /// That share: the variance added to each translation coordinate.
+    lumped_extra: [T; 3],
 }
 
 impl<T: Copy> ErrorSteps<T> {
@@ -114,6 +138,12 @@ impl<T: Copy> ErrorSteps<T> {
     /// The step deviations in use.
     pub fn steps(&self) -> &[T] {
         self.step.get(..self.len).unwrap_or(&[])
+    }
+    /// The variance the hidden joints' motion adds to each translation
+    /// coordinate of the Lumped Error's walk (read by the guide).
+    #[cfg(feature = "guide")]
+    pub fn lumped_extra(&self) -> &[T; 3] {
+        &self.lumped_extra
     }
 }
 
@@ -215,13 +245,11 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// frame, without it for a stage's jitter).
     #[inline(always)]
     pub fn draw_walk<const S: usize>(&self, m: &Rigid<T>, steps: &ErrorSteps<T>, st: Stream, first: usize, b: &mut Block<T, S>) {
-        let c = self.config;
-        let scale = steps.scale;
         let mut xi = [splat(T::zero()); 6];
         for k in 0..3 {
             let (z0, z1) = normal_pairs::<T>(st, first, k as u64);
-            xi[2 * k] = z0 * (c.lumped_walk_std[2 * k] * scale);
-            xi[2 * k + 1] = z1 * (c.lumped_walk_std[2 * k + 1] * scale);
+            xi[2 * k] = z0 * steps.lumped[2 * k];
+            xi[2 * k + 1] = z1 * steps.lumped[2 * k + 1];
         }
         Self::step_lumped(m, &xi, b);
         let mut pair = (splat(T::zero()), splat(T::zero()));
@@ -253,13 +281,24 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// quadrature (see the module's notes). With it, each tool error's
     /// pull under `Config::joint_error_spread`. The same for every particle
     /// of a pass, which computes it once (not per block).
-    pub fn error_steps(&self, scale: T, moved: Option<&[T; MAX_READINGS]>) -> ErrorSteps<T> {
+    pub fn error_steps(&self, scale: T, moved: Option<(&[T; MAX_READINGS], &[T; 3])>) -> ErrorSteps<T> {
+        let none = [T::zero(); 3];
+        let hidden = moved.map_or(&none, |m| m.1);
+        let moved = moved.map(|m| m.0);
         let c = self.config;
         let lay = self.layout;
         let walks = self.tool_settings(&c.joint_walk_std).iter().chain(c.camera_joint_walk_std.iter().take(lay.camera_count));
         let kappa = c.joint_motion_walk;
         let moved = moved.filter(|_| kappa > T::zero());
-        let mut out = ErrorSteps { scale, step: [T::zero(); MAX_TRACKED], rho: [T::one(); MAX_TRACKED], len: 0, pulls: false };
+        // The Lumped Error's rotation walks as set; its translation adds
+        // the hidden joints' motion (a variance) in quadrature.
+        let mut lumped = c.lumped_walk_std.map(|sd| sd * scale);
+        for (o, v) in lumped.iter_mut().skip(3).zip(hidden) {
+            if *v > T::zero() {
+                *o = (*o * *o + *v).sqrt();
+            }
+        }
+        let mut out = ErrorSteps { scale, step: [T::zero(); MAX_TRACKED], rho: [T::one(); MAX_TRACKED], len: 0, pulls: false, lumped, lumped_extra: *hidden };
         for (j, (sd, o)) in walks.zip(out.step.iter_mut()).take(lay.tool_count + lay.camera_count).enumerate() {
             let mut step = *sd * scale;
             // The tool's errors (the first `tool_count`) move with their joints.
@@ -312,6 +351,43 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         let [qw, qx, qy, qz] = quat_mul(&b.q, &qs);
         let inv = splat(T::one()) / (qw * qw + qx * qx + qy * qy + qz * qz).sqrt();
         b.q = [qw * inv, qx * inv, qy * inv, qz * inv];
+    }
+
+    /// The variance the hidden joints' motion adds to the Lumped Error
+    /// walk's translation at frame n_b, per axis, for readings `now` after
+    /// `before` (`Config::lumped_motion_walk`, `kappa`; see the module's
+    /// notes): each joint `j < n_b` whose reading moved by `dq_j` has an
+    /// error taken to step by `kappa dq_j`. An error step `d` of joint j
+    /// turns the calibrated chain into `FK_{n_b} X_j(d)` with `X_j(d) = C^-1
+    /// E_j(d) C` (`E_j` the joint's error transform, `C` frame j from frame
+    /// n_b), so the Lumped Error steps by `X_j` at frame n_b, where its walk
+    /// is drawn (eq:right_handed_lumped_error); the translation of `X_j` per
+    /// unit error, `x_j`, is the joint's lever arm at the tool (taken at `d
+    /// = 1e-3`, where the chord differs from the tangent by 5e-4 of its
+    /// length). The variances are `sum_j (kappa dq_j x_j)^2` per axis (the
+    /// diagonal: the walk draws its coordinates independently). Zero for a
+    /// `kappa` of 0, and under All Unknowns (no hidden joints).
+    pub fn lumped_motion(&self, now: &[T], before: &[T]) -> [T; 3] {
+        let mut var = [T::zero(); 3];
+        let kappa = self.config.lumped_motion_walk;
+        if !(kappa > T::zero()) || before.len() != now.len() {
+            return var;
+        }
+        let robot = &self.scene.robot;
+        let n_b = self.layout.n_b;
+        let d = T::of(1e-3);
+        for (j, (q, p)) in now.iter().zip(before).enumerate().take(n_b) {
+            let per = kappa * (*q - *p) / d;
+            if per == T::zero() {
+                continue;
+            }
+            let c = robot.chain(j, n_b, now);
+            let x = (c.inverse() * robot.error_transform(j, d) * c).translation.vector;
+            for (o, t) in var.iter_mut().zip([x.x, x.y, x.z]) {
+                *o += (per * t) * (per * t);
+            }
+        }
+        var
     }
 
     /// Whether particles carry camera-reading noise.

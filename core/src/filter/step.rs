@@ -42,13 +42,15 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             self.outlier_frames = 0;
             frame
         };
-        // How far the tracked tool readings moved since the last frame, for
+        // How far the tracked tool readings moved since the last frame, and
+        // what the hidden ones' motion adds to the Lumped Error's walk, for
         // the walk (`motion`): nothing on a fresh tracker or an outlier.
         if !self.last_joints.is_empty() {
             let (now, before) = (self.layout.tool_readings(frame.joints), self.layout.tool_readings(&self.last_joints));
             for ((d, q), p) in data.moved.iter_mut().zip(now).zip(before) {
                 *d = *q - *p;
             }
+            data.lumped_motion = self.model().lumped_motion(frame.joints, &self.last_joints);
         }
         let mut diag = Diagnostics::empty(data.skipped);
         diag.outlier_readings = outlier;
@@ -64,7 +66,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             let st = Stream::new(rng);
             let live = self.live();
             let m = Model { scene: &self.scene, config: &self.config, layout: self.layout };
-            update::predict(&m, &Rigid::of(&data.fk_nb), walk, &data.moved, st, &mut self.particles.parts().states[..live]);
+            update::predict(&m, &Rigid::of(&data.fk_nb), walk, (&data.moved, &data.lumped_motion), st, &mut self.particles.parts().states[..live]);
         }
         self.last_joints = config::per_reading(frame.joints);
         self.last_camera_joints = config::per_reading(frame.camera_joints);
@@ -186,7 +188,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let chart = Rigid::of(&data.fk_nb);
         // The tracked errors' steps, the same for every particle of the pass.
         let steps = match proposal {
-            Proposal::Frame(scale) => m.error_steps(scale, Some(&data.moved)),
+            Proposal::Frame(scale) => m.error_steps(scale, Some((&data.moved, &data.lumped_motion))),
             Proposal::Jitter(scale) => m.error_steps(scale, None),
             Proposal::Initial => m.error_steps(T::zero(), None),
         };

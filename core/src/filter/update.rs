@@ -370,7 +370,7 @@ pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
     chart: &Rigid<T>,
     walk: T,
-    moved: &[T; MAX_READINGS],
+    moved: (&[T; MAX_READINGS], &[T; 3]),
     stream: Stream,
     states: &mut [Particle<T, S>],
 ) {

@@ -184,6 +184,11 @@ int main(int argc, char **argv) {
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
     EXPECT_MESSAGE("joint_error_spread"); /* bad input #30 */
     config.joint_error_spread = 0.0;
+    EXPECT(config.lumped_motion_walk == 0.0); /* the default: the paper's walk */
+    config.lumped_motion_walk = 1.5;
+    EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_INVALID_ARGUMENT);
+    EXPECT_MESSAGE("lumped_motion_walk"); /* bad input #30 */
+    config.lumped_motion_walk = 0.0;
     EXPECT(t == NULL); /* nothing written on failure */ /* bad input #77 */
     EXPECT_STATUS(lumped_tracker_init(mem, size, &setup, &config, &t), LUMPED_STATUS_OK);
     EXPECT(t == (LumpedTracker *)mem);
