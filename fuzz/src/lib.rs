@@ -8,8 +8,9 @@
 use lumped::{Config, DhChain, Diagnostics, Frame, Real, Scene, SetupError, StepError, Tracker};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-/// Small capacities keep each input's work bounded (16 particles, 16
-/// state dimensions: the All Unknowns state of any chain the formats take).
+/// Small capacities keep each input's work bounded: 16 particles and 16
+/// state dimensions (every sample scene in every mode; a larger state is
+/// refused at set-up, which the targets take like any refusal).
 pub type Small<T> = Tracker<T, DhChain<T>, 16, 16>;
 
 /// The random source of every target.
