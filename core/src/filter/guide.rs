@@ -111,10 +111,10 @@ struct Pair<T> {
 fn walk_variances<T: Real, K: Kinematics<T>>(m: &Model<'_, T, K>, steps: &ErrorSteps<T>) -> Option<heapless::Vec<T, GUIDE_DIM>> {
     let scale = steps.scale();
     let mut q = heapless::Vec::new();
-    let extra = steps.lumped_extra();
-    for (k, sd) in m.config.lumped_walk_std.iter().enumerate() {
-        // The hidden joints' motion adds to the translation's variance.
-        let more = if k >= 3 { extra.get(k - 3).copied().unwrap_or_else(T::zero) } else { T::zero() };
+    // The hidden joints' motion adds to the translation's variances.
+    let [x, y, z] = *steps.lumped_extra();
+    let zero = T::zero();
+    for (sd, more) in m.config.lumped_walk_std.iter().zip([zero, zero, zero, x, y, z]) {
         q.push(*sd * scale * *sd * scale + more).ok()?;
     }
     for sd in steps.steps() {

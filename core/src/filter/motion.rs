@@ -124,7 +124,9 @@ pub(super) struct ErrorSteps<T> {
     /// n_b: `lumped_walk_std` at the scale, with a frame's share of the
     /// hidden joints' motion in quadrature (`Config::lumped_motion_walk`).
     lumped: [T; 6],
-    /// That share: the variance added to each translation coordinate.
+    /// That share: the variance added to each translation coordinate (the
+    /// guide adds it to its own `(sd scale)^2`, so that without it its
+    /// variances are what they were, bit for bit).
     lumped_extra: [T; 3],
 }
 
@@ -276,15 +278,18 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     }
 
     /// The walk's standard deviation for each tracked error (tool, then
-    /// camera arm), each times `scale`; a frame's step (`moved`) adds
-    /// `Config::joint_motion_walk` times each tool reading's motion in
-    /// quadrature (see the module's notes). With it, each tool error's
-    /// pull under `Config::joint_error_spread`. The same for every particle
-    /// of a pass, which computes it once (not per block).
-    pub fn error_steps(&self, scale: T, moved: Option<(&[T; MAX_READINGS], &[T; 3])>) -> ErrorSteps<T> {
+    /// camera arm) and for the Lumped Error, each times `scale`; a frame's
+    /// step (`frame`: its readings' motion, `FrameData::moved` and
+    /// `FrameData::lumped_motion`) adds `Config::joint_motion_walk` times
+    /// each tool reading's motion in quadrature, and the hidden joints'
+    /// share to the Lumped Error's translation (see the module's notes).
+    /// With it, each tool error's pull under `Config::joint_error_spread`.
+    /// The same for every particle of a pass, which computes it once (not
+    /// per block).
+    pub fn error_steps(&self, scale: T, frame: Option<&FrameData<T>>) -> ErrorSteps<T> {
         let none = [T::zero(); 3];
-        let hidden = moved.map_or(&none, |m| m.1);
-        let moved = moved.map(|m| m.0);
+        let hidden = frame.map_or(&none, |d| &d.lumped_motion);
+        let moved = frame.map(|d| &d.moved);
         let c = self.config;
         let lay = self.layout;
         let walks = self.tool_settings(&c.joint_walk_std).iter().chain(c.camera_joint_walk_std.iter().take(lay.camera_count));

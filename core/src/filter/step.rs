@@ -66,7 +66,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             let st = Stream::new(rng);
             let live = self.live();
             let m = Model { scene: &self.scene, config: &self.config, layout: self.layout };
-            update::predict(&m, &Rigid::of(&data.fk_nb), walk, (&data.moved, &data.lumped_motion), st, &mut self.particles.parts().states[..live]);
+            update::predict(&m, &data, walk, st, &mut self.particles.parts().states[..live]);
         }
         self.last_joints = config::per_reading(frame.joints);
         self.last_camera_joints = config::per_reading(frame.camera_joints);
@@ -188,7 +188,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let chart = Rigid::of(&data.fk_nb);
         // The tracked errors' steps, the same for every particle of the pass.
         let steps = match proposal {
-            Proposal::Frame(scale) => m.error_steps(scale, Some((&data.moved, &data.lumped_motion))),
+            Proposal::Frame(scale) => m.error_steps(scale, Some(data)),
             Proposal::Jitter(scale) => m.error_steps(scale, None),
             Proposal::Initial => m.error_steps(T::zero(), None),
         };

@@ -6,7 +6,6 @@
 //! over particles runs afterwards, in index order, on one thread: so the
 //! result is the same, bit for bit, for any thread count and SIMD width.
 
-use super::config::MAX_READINGS;
 use super::frame::{FrameData, Model};
 use super::kernel::{evaluate_in, Features, Scores};
 use super::lanes::{fastest, splat, Block, Pass, Rigid, L, V};
@@ -364,20 +363,21 @@ pub(super) fn weigh<T: Real, K: Kinematics<T> + Sync, const S: usize>(
 }
 
 /// The motion step alone, for a frame with nothing to weigh by: every
-/// particle walks (scaled by `walk`, see [`Proposal::Frame`]) and draws its
+/// particle walks (scaled by `walk`, see [`Proposal::Frame`]; at the
+/// frame's `FK_{n_b}`, with its readings' motion) and draws its
 /// camera-reading noise from the prior.
 pub(super) fn predict<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
-    chart: &Rigid<T>,
+    data: &FrameData<T>,
     walk: T,
-    moved: (&[T; MAX_READINGS], &[T; 3]),
     stream: Stream,
     states: &mut [Particle<T, S>],
 ) {
     let prior = m.noise_prior();
     let mut at = 0;
     let len = m.layout.state_len();
-    let steps = m.error_steps(walk, Some(moved));
+    let chart = &Rigid::of(&data.fk_nb);
+    let steps = m.error_steps(walk, Some(data));
     for chunk in states.chunks_mut(L) {
         let mut b = Block::load_n(chunk, len);
         m.pull_errors(&steps, &mut b);
