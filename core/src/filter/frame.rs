@@ -148,6 +148,28 @@ pub(super) struct FrameData<T: Real> {
     pub any: bool,
 }
 
+impl<T: Real> FrameData<T> {
+    /// A frame with nothing in it, for [`Model::prepare_into`] to fill.
+    pub fn empty() -> Self {
+        let id = Pose::identity();
+        FrameData {
+            camera_from_base: Rigid::of(&id),
+            fk_nb: id,
+            cameras: [Constant::Identity; MAX_CAMERAS],
+            tool_chain: None,
+            shared: None,
+            arm: None,
+            points: Default::default(),
+            edges: Default::default(),
+            keypoints: Default::default(),
+            moved: [T::zero(); MAX_READINGS],
+            lumped_motion: [T::zero(); 3],
+            skipped: 0,
+            any: false,
+        }
+    }
+}
+
 /// The slot of a link among the frames a particle's chain produces:
 /// frames n_b..=n, then the branches.
 pub(super) fn frame_slot(link: Link, n_b: usize, n: usize) -> Option<usize> {
@@ -167,6 +189,17 @@ fn beyond_reach<T: Real, K: Kinematics<T>>(k: &K, readings: &[T]) -> bool {
 impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// Validates a frame and filters its detections, or refuses it.
     pub fn prepare(&self, frame: &Frame<'_, T>) -> Result<FrameData<T>, StepError> {
+        let mut d = FrameData::empty();
+        self.prepare_into(frame, &mut d)?;
+        Ok(d)
+    }
+
+    /// [`Self::prepare`] into `d` (every field written; on a refusal `d`
+    /// is left partly written). For a caller that keeps one frame's data
+    /// and may prepare it twice (`step`, whose outlier path prepares the
+    /// held readings): a `FrameData` returned by value was a second copy
+    /// of 7 KB on the step's stack (f32; docs/firmware.md).
+    pub fn prepare_into(&self, frame: &Frame<'_, T>, d: &mut FrameData<T>) -> Result<(), StepError> {
         let scene = self.scene;
         let robot = &scene.robot;
         let l = self.layout;
@@ -207,7 +240,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         for (o, c) in cameras.iter_mut().zip(cams) {
             *o = Constant::of(&Rigid::of(&c.camera_from_rig));
         }
-        let mut d = FrameData {
+        *d = FrameData {
             camera_from_base: Rigid::of(&scene.mount.camera_from_base(frame.camera_joints)),
             fk_nb,
             cameras,
@@ -277,7 +310,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
                 || (!edges.is_empty() && !model.cylinders.is_empty())
                 || !keypoints.is_empty();
         }
-        Ok(d)
+        Ok(())
     }
 
     /// Every feature in the tool's base frame for readings that carry no

@@ -123,29 +123,32 @@ fn walk_variances<T: Real, K: Kinematics<T>>(m: &Model<'_, T, K>, steps: &ErrorS
     q.iter().all(|v| *v > T::zero() && v.is_finite()).then_some(q)
 }
 
-/// The lower Cholesky factor of the leading `n x n` block of `a`, or
-/// `None` if it is not positive definite.
-fn cholesky<T: Real>(a: &[[T; GUIDE_DIM]; GUIDE_DIM], n: usize) -> Option<[[T; GUIDE_DIM]; GUIDE_DIM]> {
+/// Replaces the leading `n x n` block of `a` (its lower triangle read) by
+/// its lower Cholesky factor, zeros above the diagonal; `None` if it is not
+/// positive definite. In place, column by column: each entry is read
+/// before it is written, so no second matrix (on the device the pilot's
+/// matrices are most of its stack, see docs/firmware.md).
+fn cholesky_in_place<T: Real>(a: &mut [[T; GUIDE_DIM]; GUIDE_DIM], n: usize) -> Option<()> {
     let n = n.min(GUIDE_DIM);
-    let mut low = [[T::zero(); GUIDE_DIM]; GUIDE_DIM];
     for j in 0..n {
         let mut s = a[j][j];
         for k in 0..j {
-            s -= low[j][k] * low[j][k];
+            s -= a[j][k] * a[j][k];
         }
         if !(s > T::zero()) {
             return None;
         }
-        low[j][j] = s.sqrt();
+        a[j][j] = s.sqrt();
         for i in j + 1..n {
             let mut s = a[i][j];
             for k in 0..j {
-                s -= low[i][k] * low[j][k];
+                s -= a[i][k] * a[j][k];
             }
-            low[i][j] = s / low[j][j];
+            a[i][j] = s / a[j][j];
+            a[j][i] = T::zero();
         }
     }
-    Some(low)
+    Some(())
 }
 
 /// `(L L^T)^-1 x` for the factor of [`cholesky`] (first `n` entries).
@@ -169,9 +172,20 @@ fn solve<T: Real>(low: &[[T; GUIDE_DIM]; GUIDE_DIM], n: usize, x: &[T; GUIDE_DIM
     y
 }
 
+impl<T: Real> Guide<T> {
+    /// Every entry zero: the slot a pilot fills.
+    fn zeroed() -> Self {
+        let (z, m) = ([T::zero(); GUIDE_DIM], [[T::zero(); GUIDE_DIM]; GUIDE_DIM]);
+        Guide { dim: 0, joint: 0, q: [splat(T::zero()); 4], t: [splat(T::zero()); 3], e: z, mean: z, gain: m, root: m, low: m, u_inv: z, constant: T::zero() }
+    }
+}
+
 impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// The frame's guide, linearised at `reference` (see the module's
-    /// notes); `None` where the plain walk is used.
+    /// notes), into `out`; `None` there where the plain walk is used.
+    /// Built in place: the guide's three matrices are filled where the
+    /// caller keeps them, not built and copied (on the device the pilot's
+    /// stack frame is the step's deepest, docs/firmware.md).
     pub(super) fn guide<const S: usize>(
         &self,
         d: &FrameData<T>,
@@ -179,7 +193,25 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         noise: &NoiseProposal<T>,
         chart: &Rigid<T>,
         steps: &ErrorSteps<T>,
-    ) -> Option<Guide<T>> {
+        out: &mut Option<Guide<T>>,
+    ) {
+        let g = out.insert(Guide::zeroed());
+        if self.pilot(d, reference, noise, chart, steps, g).is_none() {
+            *out = None;
+        }
+    }
+
+    /// [`Self::guide`]'s work, filling `g`; `None` where the plain walk
+    /// is used (`g` then partly written).
+    fn pilot<const S: usize>(
+        &self,
+        d: &FrameData<T>,
+        reference: &Particle<T, S>,
+        noise: &NoiseProposal<T>,
+        chart: &Rigid<T>,
+        steps: &ErrorSteps<T>,
+        g: &mut Guide<T>,
+    ) -> Option<()> {
         let q = walk_variances(self, steps)?;
         let dim = q.len();
         let tracked = dim.saturating_sub(6);
@@ -285,13 +317,14 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         for (v, x) in var.iter_mut().zip(q.iter().copied().chain(noise_sd.iter().map(|sd| *sd * *sd))) {
             *v = x;
         }
-        let mut a = hj;
-        let mut u_inv = [T::zero(); GUIDE_DIM];
+        // A in the guide's `low`, factored there.
+        g.low = hj;
         for i in 0..joint {
-            u_inv[i] = T::one() / var[i];
-            a[i][i] += u_inv[i];
+            g.u_inv[i] = T::one() / var[i];
+            g.low[i][i] += g.u_inv[i];
         }
-        let low = cholesky(&a, joint)?;
+        cholesky_in_place(&mut g.low, joint)?;
+        let low = &g.low;
         let mut constant = T::zero();
         for j in 0..joint {
             constant -= low[j][j].ln() + var[j].ln() * T::of(0.5);
@@ -304,16 +337,15 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
                 rhs[i] += *h_in * *n0;
             }
         }
-        let mean = solve(&low, joint, &rhs);
-        let mut gain = [[T::zero(); GUIDE_DIM]; GUIDE_DIM];
+        g.mean = solve(low, joint, &rhs);
         for j in 0..dim {
-            let col = solve(&low, joint, &core::array::from_fn(|i| hj[i][j]));
+            let col = solve(low, joint, &core::array::from_fn(|i| hj[i][j]));
             for i in 0..joint {
-                gain[i][j] = col[i];
+                g.gain[i][j] = col[i];
             }
         }
         // root = L^-T: column j solves L^T x = e_j.
-        let mut root = [[T::zero(); GUIDE_DIM]; GUIDE_DIM];
+        let root = &mut g.root;
         // (Exclusive ranges: with `..=j` the compiler lost the bound.)
         for j in 0..joint.min(GUIDE_DIM) {
             for i in (0..j + 1).rev() {
@@ -325,14 +357,14 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             }
         }
         let finite = |m: &[[T; GUIDE_DIM]; GUIDE_DIM]| m.iter().all(|r| r.iter().all(|x| x.is_finite()));
-        if !(finite(&gain) && finite(&root) && mean.iter().all(|x| x.is_finite()) && constant.is_finite()) {
+        if !(finite(&g.gain) && finite(&g.root) && g.mean.iter().all(|x| x.is_finite()) && constant.is_finite()) {
             return None;
         }
-        let mut e = [T::zero(); GUIDE_DIM];
-        for (o, x) in e.iter_mut().zip(base.e.iter()).take(tracked) {
+        for (o, x) in g.e.iter_mut().zip(base.e.iter()).take(tracked) {
             *o = x.at(0);
         }
-        Some(Guide { dim, joint, q: base.q, t: base.t, e, mean, gain, root, low, u_inv, constant })
+        (g.dim, g.joint, g.q, g.t, g.constant) = (dim, joint, base.q, base.t, constant);
+        Some(())
     }
 
     /// The reference's pairs (lane 0 of `b`): each model point with its

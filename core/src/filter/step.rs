@@ -27,7 +27,9 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
     ///
     /// A refused frame (`Err`) leaves the tracker exactly as it was.
     pub fn step<R: Rng + ?Sized>(&mut self, frame: &Frame<'_, T>, rng: &mut R) -> Result<Diagnostics<T>, StepError> {
-        let mut data = self.model().prepare(frame)?;
+        // One frame's data, prepared in place (twice for an outlier).
+        let mut data = FrameData::empty();
+        self.model().prepare_into(frame, &mut data)?;
         let periods = self.periods_since(frame.time)?;
         let outlier = self.jumps(frame, periods);
         let (last, held);
@@ -35,7 +37,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
             // Predict from the last accepted readings, weigh by nothing.
             last = (self.last_joints.clone(), self.last_camera_joints.clone());
             held = Frame { joints: &last.0, camera_joints: &last.1, cameras: &[], time: frame.time };
-            data = self.model().prepare(&held)?;
+            self.model().prepare_into(&held, &mut data)?;
             self.outlier_frames = self.outlier_frames.saturating_add(1);
             &held
         } else {
@@ -199,19 +201,23 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         // camera shake), at the noise fitted to the frame
         // (`motion::noise_proposal`), which is the noise's proposal when
         // there is no guide.
+        // (One slot, which the pilot fills in place: on the device a guide
+        // returned by value was a second copy on the stack.)
         #[cfg(feature = "guide")]
-        let guide = {
-            let try_guide = |noise: &NoiseProposal<T>| match (reference, proposal) {
-                (Some(r), Proposal::Frame(_)) if guided => m.guide(data, r, noise, &chart, &steps),
-                _ => None,
+        let mut guide = None;
+        #[cfg(feature = "guide")]
+        {
+            let frame = matches!(proposal, Proposal::Frame(_));
+            let try_guide = |noise: &NoiseProposal<T>, guide: &mut Option<_>| match reference {
+                Some(r) if guided && frame => m.guide(data, r, noise, &chart, &steps, guide),
+                _ => {}
             };
-            let mut guide = try_guide(&noise);
+            try_guide(&noise, &mut guide);
             if let Some(r) = reference.filter(|_| guide.is_none() && m.has_camera_noise()) {
                 noise = m.noise_proposal(r, data, Stream::new(rng));
-                guide = try_guide(&noise);
+                try_guide(&noise, &mut guide);
             }
-            guide
-        };
+        }
         #[cfg(not(feature = "guide"))]
         if let Some(r) = reference.filter(|_| m.has_camera_noise()) {
             noise = m.noise_proposal(r, data, Stream::new(rng));
