@@ -7,9 +7,10 @@
 # calibrated against a loop of known length, then counts instructions). Then the same for the C
 # firmware (firmware/c) over the C ABI's embedded variant (f32, capacity
 # 256), for N = 64 and 256. Needs arm-none-eabi-gcc and -size (Debian's
-# gcc-arm-none-eabi). FIRMWARE_N="256" (say) runs only those particle counts;
-# FIRMWARE_GUIDE=1 builds the Rust firmware with feature `guide` and runs
-# blobs with the guided walk (the C firmware keeps the plain walk).
+# gcc-arm-none-eabi). FIRMWARE_N="256" (say) runs only those particle counts.
+# The Rust firmware runs blobs with the guided walk (its default feature
+# `guide`); FIRMWARE_GUIDE=0 builds it without the feature and runs
+# plain-walk blobs instead. The C firmware keeps the plain walk.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data_dir="${LUMPED_DATA:-data}"
@@ -44,8 +45,8 @@ qemu() {
 scenes=(psm_stationary_seed1 psm_eye_in_hand_seed1)
 rows=$(mktemp -d)
 sizes="${FIRMWARE_N:-64 256 1024}"
-guide_features=() walk=""
-if [ "${FIRMWARE_GUIDE:-0}" = 1 ]; then guide_features=(--features guide); walk=guided; fi
+guide_features=() walk=guided
+if [ "${FIRMWARE_GUIDE:-1}" = 0 ]; then guide_features=(--no-default-features); walk=""; fi
 for n in $sizes; do
     (cd firmware && LUMPED_CAPACITY=$n cargo build -q --release -p lumped-firmware "${guide_features[@]}" --target thumbv7em-none-eabihf)
     elf=firmware/target/thumbv7em-none-eabihf/release/lumped-firmware
