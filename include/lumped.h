@@ -218,9 +218,10 @@ typedef struct LumpedConfig {
   double joint_motion_walk;
   // 1: draw a frame's walk from the guided proposal, which leans towards
   // the frame's features with its importance weights (see
-  // `lumped::Config::guided_walk`; the default of the hosted library);
-  // 0: the paper's plain walk (the default of a `no_std` library, which
-  // refuses 1 unless built with feature `guide`).
+  // `lumped::Config::guided_walk`; the default of the hosted library
+  // and of the `embedded` variant); 0: the paper's plain walk (the
+  // default of a `no_std` library without feature `guide`, which then
+  // refuses 1).
   uint32_t guided_walk;
   // Where the tracked tool errors' walk settles, in units of each one's
   // `joint_init_halfwidth`: each is pulled towards zero before a

@@ -8,9 +8,9 @@
 # firmware (firmware/c) over the C ABI's embedded variant (f32, capacity
 # 256), for N = 64 and 256. Needs arm-none-eabi-gcc and -size (Debian's
 # gcc-arm-none-eabi). FIRMWARE_N="256" (say) runs only those particle counts.
-# The Rust firmware runs blobs with the guided walk (its default feature
-# `guide`); FIRMWARE_GUIDE=0 builds it without the feature and runs
-# plain-walk blobs instead. The C firmware keeps the plain walk.
+# Both firmwares run the guided walk (the Rust firmware's default feature
+# `guide`, part of the C ABI's `embedded`); FIRMWARE_GUIDE=0 builds the
+# Rust firmware without the feature and runs plain-walk blobs instead.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data_dir="${LUMPED_DATA:-data}"
@@ -73,7 +73,7 @@ inc=$(mktemp -d)
 for n in $sizes; do
     [ "$n" -le 256 ] || continue
     cargo run -q --release -p lumped-tools --example encode_blob -- \
-        "$data_dir/sequences/psm_stationary_seed1.jsonl" "$inc/sequence.h" lumped-joints "$n" 11 12 >/dev/null
+        "$data_dir/sequences/psm_stationary_seed1.jsonl" "$inc/sequence.h" lumped-joints "$n" 11 12 guided >/dev/null
     elf="$inc/c-firmware.elf"
     arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -O2 -std=c11 -ffreestanding -nostdlib \
         -Wl,--gc-sections -Wl,--no-warn-rwx-segments -DLUMPED_EMBEDDED -Iinclude -I"$inc" -T firmware/c/link.ld \

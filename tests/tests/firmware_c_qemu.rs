@@ -11,9 +11,9 @@
 //! that exists nowhere, and every C ABI function is kept in the link, so the
 //! firmware links only if no panic path survives anywhere in the C ABI.
 //!
-//! Two builds: the library's f64 arithmetic (against the twin in f64), and
-//! the firmware variant (feature `embedded`: f32, 256 particles) against the
-//! twin in f32.
+//! Two builds: the library's f64 arithmetic with the plain walk (against
+//! the twin in f64), and the firmware variant (feature `embedded`: f32, 256
+//! particles, the guided walk) against the twin in f32.
 
 use lumped::Mode;
 use lumped_tests::firmware::{self, run_on_qemu, succeeded};
@@ -50,12 +50,22 @@ fn run(variant: Variant) -> (String, Vec<String>) {
     // The twin's blob in the C library's precision (the C source carries
     // the sequence's doubles, which the library converts as the blob's
     // encoder does).
-    let bytes = match variant {
-        Variant::Double => lumped_tools::blob::encode_in::<f64>(&seq, Mode::LumpedJoints, particles, seed, frames),
-        Variant::Embedded => lumped_tools::blob::encode_in::<f32>(&seq, Mode::LumpedJoints, particles, seed, frames),
+    // The embedded variant has the guided walk (feature `guide`, part of
+    // `embedded`) and runs the header's; the f64 one the plain walk.
+    let (bytes, source) = match variant {
+        Variant::Double => (
+            lumped_tools::blob::encode_in::<f64>(&seq, Mode::LumpedJoints, particles, seed, frames),
+            lumped_tools::blob::c_source(&seq, Mode::LumpedJoints, particles, seed, frames),
+        ),
+        Variant::Embedded => (
+            lumped_tools::blob::encode_guided(&seq, Mode::LumpedJoints, particles, seed, frames),
+            lumped_tools::blob::c_source_guided(&seq, Mode::LumpedJoints, particles, seed, frames),
+        ),
     };
     std::fs::write(&blob, bytes.unwrap()).unwrap();
-    std::fs::write(dir.join("sequence.h"), lumped_tools::blob::c_source(&seq, Mode::LumpedJoints, particles, seed, frames).unwrap()).unwrap();
+    let source = source.unwrap();
+    assert_eq!(source.contains("c->guided_walk = 1;"), matches!(variant, Variant::Embedded));
+    std::fs::write(dir.join("sequence.h"), source).unwrap();
 
     let (features, define) = match variant {
         Variant::Double => ("panic-never", None),

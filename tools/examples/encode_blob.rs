@@ -3,7 +3,9 @@
 //! `[guided]` with MODE lumped, lumped-joints or all-unknowns. An OUT ending
 //! in `.h` gets the same inputs as C initialisers for the C firmware
 //! (`firmware/c`). `guided` keeps the header's guided walk (for a firmware
-//! built with feature `guide`); without it the blob carries the plain walk.
+//! or C ABI built with feature `guide`: the Rust firmware's default, and
+//! part of the C ABI's `embedded` variant); without it the blob carries the
+//! plain walk.
 
 use lumped::Mode;
 use lumped_tools::format::Sequence;
@@ -21,9 +23,12 @@ fn main() {
     };
     let num = |i: usize, d: u64| a.get(i).map_or(d, |s| s.parse().expect("a number"));
     let (particles, seed, frames) = (num(4, 64) as u16, num(5, 1), num(6, 10) as usize);
-    let bytes = if a[2].ends_with(".h") {
+    let guided = a.get(7).map(String::as_str) == Some("guided");
+    let bytes = if a[2].ends_with(".h") && guided {
+        lumped_tools::blob::c_source_guided(&seq, mode, particles, seed, frames).unwrap().into_bytes()
+    } else if a[2].ends_with(".h") {
         lumped_tools::blob::c_source(&seq, mode, particles, seed, frames).unwrap().into_bytes()
-    } else if a.get(7).map(String::as_str) == Some("guided") {
+    } else if guided {
         lumped_tools::blob::encode_guided(&seq, mode, particles, seed, frames).unwrap()
     } else {
         lumped_tools::blob::encode(&seq, mode, particles, seed, frames).unwrap()

@@ -90,6 +90,18 @@ fn c_rows(m: &Rows) -> String {
 /// sequence's own double, so that a C ABI in f64 gets the inputs of an f64
 /// blob ([`encode_in::<f64>`](encode_in)) and one in f32 those of an f32 blob.
 pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize) -> Result<String, FormatError> {
+    c_source_walk(seq, mode, particles, seed, frames, false)
+}
+
+/// As [`c_source`], with the header's walk: guided where it asks for the
+/// guided walk (as [`encode_guided`]), for a C ABI built with feature
+/// `guide` (the `embedded` variant has it).
+pub fn c_source_guided(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize) -> Result<String, FormatError> {
+    c_source_walk(seq, mode, particles, seed, frames, true)
+}
+
+/// [`c_source`], with the header's guided walk kept if `guided`.
+fn c_source_walk(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize, guided: bool) -> Result<String, FormatError> {
     use std::fmt::Write;
     let h = &seq.header;
     let camera_from_base = h.camera_from_base.as_ref().ok_or_else(|| err("camera_from_base", "stationary-camera scenes only"))?;
@@ -99,7 +111,7 @@ pub fn c_source(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: u
     // The same run as the blob's: refuse what `encode` refuses (it is
     // cheap, so it is simply run).
     encode(seq, mode, particles, seed, frames)?;
-    let config = firmware_config::<f64>(seq, mode, false)?;
+    let config = firmware_config::<f64>(seq, mode, guided)?;
     let robot = h.robot.chain::<f64>(1, "robot")?;
     let n = frames.min(seq.frames.len());
     let mut s = String::new();

@@ -235,9 +235,9 @@ pub struct Config<T> {
     /// `filter::guide`, docs/filter.md); false is the paper's
     /// bootstrap proposal, the motion model itself. On by default where
     /// the build has feature `guide` (which `std` implies); a build
-    /// without it (the C ABI's embedded variant, whose stack is
-    /// budgeted: the guide needs about 3.5 KiB more) does not compile the
-    /// guide, defaults to false and refuses true
+    /// without it (for a stack budget: the guide needs about 3-4 KiB
+    /// more; the Rust firmware and the C ABI's `embedded` variant have
+    /// it) does not compile the guide, defaults to false and refuses true
     /// (`ConfigError::Invalid("guided_walk")`).
     pub guided_walk: bool,
     /// Threads one step spreads its particles over, 1 to [`MAX_THREADS`]

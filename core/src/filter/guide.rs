@@ -86,10 +86,13 @@ pub(super) struct Guide<T> {
     /// `A^-1 H` (its state columns), row-major: the mean's pull on a
     /// particle's offset from the reference.
     gain: [[T; GUIDE_DIM]; GUIDE_DIM],
-    /// `L^-T` (upper triangular), `L L^T = A`: a square root of `A^-1`.
-    root: [[T; GUIDE_DIM]; GUIDE_DIM],
-    /// `L` (lower triangular), for the proposal's density at a draw.
-    low: [[T; GUIDE_DIM]; GUIDE_DIM],
+    /// Two triangles in one matrix (on the device the guide is on the
+    /// stack): on and below the diagonal `L`, `L L^T = A`, for the
+    /// proposal's density at a draw; above it `L^-T`, a square root of
+    /// `A^-1` (upper triangular), whose diagonal is [`Self::root_diag`].
+    tri: [[T; GUIDE_DIM]; GUIDE_DIM],
+    /// The diagonal of `L^-T`.
+    root_diag: [T; GUIDE_DIM],
     /// The prior's precisions, `1 / Q_jj` then `1 / sd_j^2`.
     u_inv: [T; GUIDE_DIM],
     /// `ln prior(u) - ln N(u; mu, A^-1)` less its quadratic terms:
@@ -176,7 +179,7 @@ impl<T: Real> Guide<T> {
     /// Every entry zero: the slot a pilot fills.
     fn zeroed() -> Self {
         let (z, m) = ([T::zero(); GUIDE_DIM], [[T::zero(); GUIDE_DIM]; GUIDE_DIM]);
-        Guide { dim: 0, joint: 0, q: [splat(T::zero()); 4], t: [splat(T::zero()); 3], e: z, mean: z, gain: m, root: m, low: m, u_inv: z, constant: T::zero() }
+        Guide { dim: 0, joint: 0, q: [splat(T::zero()); 4], t: [splat(T::zero()); 3], e: z, mean: z, gain: m, tri: m, root_diag: z, u_inv: z, constant: T::zero() }
     }
 }
 
@@ -317,14 +320,14 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         for (v, x) in var.iter_mut().zip(q.iter().copied().chain(noise_sd.iter().map(|sd| *sd * *sd))) {
             *v = x;
         }
-        // A in the guide's `low`, factored there.
-        g.low = hj;
+        // A in the guide's `tri`, factored there.
+        g.tri = hj;
         for i in 0..joint {
             g.u_inv[i] = T::one() / var[i];
-            g.low[i][i] += g.u_inv[i];
+            g.tri[i][i] += g.u_inv[i];
         }
-        cholesky_in_place(&mut g.low, joint)?;
-        let low = &g.low;
+        cholesky_in_place(&mut g.tri, joint)?;
+        let low = &g.tri;
         let mut constant = T::zero();
         for j in 0..joint {
             constant -= low[j][j].ln() + var[j].ln() * T::of(0.5);
@@ -344,20 +347,27 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
                 g.gain[i][j] = col[i];
             }
         }
-        // root = L^-T: column j solves L^T x = e_j.
-        let root = &mut g.root;
+        // root = L^-T: column j solves L^T x = e_j; above the diagonal of
+        // `tri` (whose lower triangle is L), its diagonal in `root_diag`.
+        let (tri, root_diag) = (&mut g.tri, &mut g.root_diag);
         // (Exclusive ranges: with `..=j` the compiler lost the bound.)
         for j in 0..joint.min(GUIDE_DIM) {
             for i in (0..j + 1).rev() {
                 let mut s = if i == j { T::one() } else { T::zero() };
                 for k in i + 1..j + 1 {
-                    s -= low[k][i] * root[k][j];
+                    let root_kj = if k == j { root_diag[j] } else { tri[k][j] };
+                    s -= tri[k][i] * root_kj;
                 }
-                root[i][j] = s / low[i][i];
+                let x = s / tri[i][i];
+                if i == j {
+                    root_diag[j] = x;
+                } else {
+                    tri[i][j] = x;
+                }
             }
         }
         let finite = |m: &[[T; GUIDE_DIM]; GUIDE_DIM]| m.iter().all(|r| r.iter().all(|x| x.is_finite()));
-        if !(finite(&g.gain) && finite(&g.root) && g.mean.iter().all(|x| x.is_finite()) && constant.is_finite()) {
+        if !(finite(&g.gain) && finite(&g.tri) && g.root_diag.iter().all(|x| x.is_finite()) && g.mean.iter().all(|x| x.is_finite()) && constant.is_finite()) {
             return None;
         }
         for (o, x) in g.e.iter_mut().zip(base.e.iter()).take(tracked) {
@@ -498,9 +508,11 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             for k in 0..dim {
                 m -= delta[k] * g.gain[i][k];
             }
+            // (L^-T's diagonal, then the rest of row i above it.)
             let mut zi = m;
-            for k in i..joint {
-                zi += eps[k] * g.root[i][k];
+            zi += eps[i] * g.root_diag[i];
+            for k in i + 1..joint {
+                zi += eps[k] * g.tri[i][k];
             }
             mu[i] = m;
             z[i] = V::select(plain, eps[i] * (T::one() / g.u_inv[i]).sqrt(), zi);
@@ -513,7 +525,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         for i in 0..joint {
             let mut w = zero;
             for k in i..joint {
-                w += (z[k] - mu[k]) * g.low[k][i];
+                w += (z[k] - mu[k]) * g.tri[k][i];
             }
             fit += w * w;
         }

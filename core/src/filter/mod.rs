@@ -44,10 +44,10 @@ mod correction;
 mod estimate;
 pub mod fit;
 mod frame;
-// The guided walk: feature `guide` (on with `std`, and the Rust
-// firmware's default). A `no_std` build without it (the C ABI's embedded
-// variant, whose stack is budgeted: the guide costs about 3.5 KiB of it)
-// refuses `Config::guided_walk` and does not compile it.
+// The guided walk: feature `guide` (on with `std`, in the Rust firmware's
+// default and in the C ABI's `embedded` variant). A `no_std` build without
+// it (a budgeted stack: the guide costs about 3-4 KiB of it) refuses
+// `Config::guided_walk` and does not compile it.
 #[cfg(feature = "guide")]
 mod guide;
 mod kernel;
