@@ -17,7 +17,7 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cargo run -q --release -p lumped-tools --example encode_blob -- \
     "$data_dir/sequences/psm_stationary_seed1.jsonl" "$work/sequence.h" lumped-joints 64 11 12 >/dev/null
-features="panic-never${1:+,$1}"  # e.g. scripts/panic_sites.sh embedded (or embedded,guide)
+features="panic-never${1:+,$1}"  # e.g. scripts/panic_sites.sh embedded (which has the guide)
 cargo build -q -p lumped-ffi --release --no-default-features --features "$features" --target thumbv7em-none-eabihf
 echo 'void lumped_panic_is_reachable(void) { for (;;) {} }' > "$work/stub.c"
 elf="$work/firmware.elf"

@@ -3,8 +3,8 @@
 //! the same libm (lumped's `libm-force`), and f32 arithmetic is IEEE on both.
 //! One build runs both scenes: the blob is written to the firmware's blob
 //! region at run time, as a flash tool would. It is built with `panic-never`, so it links only if no panic path is
-//! reachable in it. The build has feature `guide` (the firmware's default;
-//! named, so the test does not hang on it), so each scene runs twice, with the
+//! reachable in it. The build has feature `guide` (the firmware's default,
+//! named so that the test does not depend on it), so each scene runs twice, with the
 //! plain walk (the default blob) and with the guided walk
 //! (`lumped::filter::guide`, `encode_guided`), against a twin with the
 //! same feature: the guide is panic-free and bit-exact on the device too.

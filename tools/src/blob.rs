@@ -23,8 +23,8 @@ pub fn encode(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usi
 
 /// As [`encode`], with the header's walk: guided where it asks for the
 /// guided walk (the host default), for a firmware built with feature
-/// `guide` (`firmware/device`'s default; built without it, and the C
-/// firmware, refuse such a blob).
+/// `guide` (`firmware/device`'s default; a build without it refuses such
+/// a blob).
 pub fn encode_guided(seq: &Sequence, mode: Mode, particles: u16, seed: u64, frames: usize) -> Result<Vec<u8>, FormatError> {
     encode_walk::<f32>(seq, mode, particles, seed, frames, true)
 }

@@ -154,7 +154,8 @@ fn cholesky_in_place<T: Real>(a: &mut [[T; GUIDE_DIM]; GUIDE_DIM], n: usize) -> 
     Some(())
 }
 
-/// `(L L^T)^-1 x` for the factor of [`cholesky`] (first `n` entries).
+/// `(L L^T)^-1 x` for the factor of [`cholesky_in_place`] (first `n`
+/// entries; reads `low` on and below the diagonal only).
 fn solve<T: Real>(low: &[[T; GUIDE_DIM]; GUIDE_DIM], n: usize, x: &[T; GUIDE_DIM]) -> [T; GUIDE_DIM] {
     let n = n.min(GUIDE_DIM);
     let mut y = [T::zero(); GUIDE_DIM];
@@ -186,9 +187,9 @@ impl<T: Real> Guide<T> {
 impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// The frame's guide, linearised at `reference` (see the module's
     /// notes), into `out`; `None` there where the plain walk is used.
-    /// Built in place: the guide's three matrices are filled where the
-    /// caller keeps them, not built and copied (on the device the pilot's
-    /// stack frame is the step's deepest, docs/firmware.md).
+    /// Built in place: the guide's matrices are filled where the caller
+    /// keeps them, not built and copied (on the device the pilot's stack
+    /// frame is among the step's deepest, docs/firmware.md).
     pub(super) fn guide<const S: usize>(
         &self,
         d: &FrameData<T>,
