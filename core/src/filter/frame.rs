@@ -236,25 +236,15 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             return Err(StepError::TooManyCameras);
         }
         let fk_nb = robot.chain(0, l.n_b, frame.joints);
-        let mut cameras = [Constant::Identity; MAX_CAMERAS];
-        for (o, c) in cameras.iter_mut().zip(cams) {
+        // From empty (the detection lists, counts and motion), then this
+        // frame's poses.
+        *d = FrameData::empty();
+        for (o, c) in d.cameras.iter_mut().zip(cams) {
             *o = Constant::of(&Rigid::of(&c.camera_from_rig));
         }
-        *d = FrameData {
-            camera_from_base: Rigid::of(&scene.mount.camera_from_base(frame.camera_joints)),
-            fk_nb,
-            cameras,
-            tool_chain: None,
-            shared: None,
-            arm: if l.camera_per_particle() { ArmFrame::new(&scene.mount, frame.camera_joints) } else { None },
-            points: Default::default(),
-            edges: Default::default(),
-            keypoints: Default::default(),
-            moved: [T::zero(); MAX_READINGS],
-            lumped_motion: [T::zero(); 3],
-            skipped: 0,
-            any: false,
-        };
+        d.camera_from_base = Rigid::of(&scene.mount.camera_from_base(frame.camera_joints));
+        d.fk_nb = fk_nb;
+        d.arm = if l.camera_per_particle() { ArmFrame::new(&scene.mount, frame.camera_joints) } else { None };
         if l.tool_count == 0 {
             d.shared = Some(self.shared_features(frame.joints, &fk_nb));
         } else {
