@@ -4,7 +4,8 @@
 # seeds (fuzz/seeds/TARGET, small) plus what earlier runs found
 # (fuzz/corpus/TARGET, not committed). A crash stops the script with the
 # input written to fuzz/artifacts/TARGET/; `cargo +nightly fuzz run
-# --fuzz-dir fuzz TARGET fuzz/artifacts/TARGET/crash-...` replays it.
+# --fuzz-dir fuzz TARGET fuzz/artifacts/TARGET/crash-...` replays it
+# (with RUSTFLAGS as below, or it rebuilds).
 #
 #   scripts/fuzz.sh [SECONDS] [TARGET...]   (release build, default 20 s each)
 #   scripts/fuzz.sh --smoke                 (the test command's: an unoptimised
@@ -31,6 +32,15 @@ fi
 targets=("$@")
 [ ${#targets[@]} -gt 0 ] || targets=(blob sequence header dvrk c_abi c_setup)
 
+# On an AVX2 machine, built for AVX2 as the test command's build is
+# (scripts/ci-env.sh): the particle passes then have one copy, not an AVX2
+# and a baseline one chosen at run time (lanes::fastest), and on such a
+# machine only the AVX2 copy ever ran. The smoke's build took 6.3 min with
+# both copies, 2.0 min with one (2 cores, from clean, the same session).
+# cargo-fuzz appends RUSTFLAGS to its own flags (it sets RUSTFLAGS, so the
+# per-target variable ci-env.sh exports would be ignored).
+. scripts/ci-env.sh
+export RUSTFLAGS="${RUSTFLAGS:-} ${CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUSTFLAGS:-}"
 rustup toolchain list | grep -q '^nightly' || rustup toolchain install nightly --profile minimal
 command -v cargo-fuzz >/dev/null 2>&1 || cargo install cargo-fuzz --locked
 cargo +nightly fuzz build "${profile[@]}" --fuzz-dir fuzz
