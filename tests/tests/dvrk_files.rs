@@ -315,7 +315,7 @@ fn a_snake_like_instrument_is_tracked() {
     config.joint_init_halfwidth = list(&[0.004, 0.004, 0.002, 0.004, 0.03, 0.03, 0.03, 0.03, 0.06]);
     config.joint_walk_std = list(&[0.0025, 0.0025, 0.001, 0.0025, 0.0015, 0.0015, 0.0015, 0.0015, 0.005]);
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
-    let mut t = Box::new(Tracker::<f64, lumped::DhChain<f64>, 600, 8>::with_particles(scene, config, 600, &mut rng).unwrap());
+    let mut t = Box::new(Tracker::<f64, lumped::DhChain<f64>, 600, 16>::with_particles(scene, config, 600, &mut rng).unwrap());
     let (mut tracked, mut calibrated) = (Vec::new(), Vec::new());
     let mut seen = 0;
     for f in seq.frames.iter().take(80) {

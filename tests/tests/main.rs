@@ -2,6 +2,12 @@
 //! otherwise be its own executable, linking and instantiating the tracker
 //! again (the test command is compile-bound). Run one group with
 //! `cargo test -p lumped-tests --profile ci -- claim1::`.
+//!
+//! The step is compiled once per precision and joint-error capacity `S`
+//! (the particle storage does not matter: the passes take slices), so the
+//! trackers here all take `S` = 16 (`lumped_tools::replay::HOST_STATE`):
+//! two more capacities (8 and 4) made this binary's build 3.3x longer
+//! (289 -> 87 s alone on 2 cores).
 
 mod blob;
 mod c_clients;

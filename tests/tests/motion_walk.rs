@@ -38,7 +38,7 @@ fn scene() -> (Scene<f64, DhChain<f64>>, Intrinsics<f64>) {
 /// Particles in the tracker, and the tool's pose they start from.
 const N: usize = 4000;
 const Q0: [f64; 3] = [0.1, 0.3, -0.2];
-type Tracker = HeapTracker<f64, DhChain<f64>, 4>;
+type Tracker = HeapTracker<f64, DhChain<f64>, 16>;
 
 /// A tracker of [`N`] particles on [`scene`] with `edit`ed settings (joint
 /// errors drawn over `(-0.004, 0.004)`, walking 0.001 per frame), after a
