@@ -58,7 +58,8 @@ pub trait FastMath: Copy {
     fn lane_atan2(y: V<Self>, x: V<Self>) -> V<Self>;
     /// Square roots per lane, correctly rounded. With `std` this is the
     /// compiler's square root, which vectorises; without, libm's, which on
-    /// x86 is an inline `sqrtsd` per value (the same bits either way).
+    /// x86 is an inline `sqrtsd` per value, and in f32 on a hard-float ARM
+    /// the FPU's `vsqrt.f32` (the same bits every way).
     fn lane_sqrt(x: V<Self>) -> V<Self>;
     /// `e^x` (see the module documentation for the range).
     fn fast_exp(self) -> Self;
@@ -94,7 +95,7 @@ impl<T: FastMath> LaneMath for V<T> {
 }
 
 macro_rules! fast_math {
-    ($t:ty, $bits:ty, $mant:expr, $bias:expr, $lo:expr, $hi:expr, $pio2:expr, $exp_terms:expr, $log_poly:expr, $sin_poly:expr, $cos_poly:expr, $atan_poly:expr) => {
+    ($t:ty, $bits:ty, $root:path, $mant:expr, $bias:expr, $lo:expr, $hi:expr, $pio2:expr, $exp_terms:expr, $log_poly:expr, $sin_poly:expr, $cos_poly:expr, $atan_poly:expr) => {
         impl FastMath for $t {
             #[inline(always)]
             fn lane_exp(this: V<$t>) -> V<$t> {
@@ -216,7 +217,7 @@ macro_rules! fast_math {
                 #[cfg(feature = "std")]
                 let root = per_lane!(|l| x.0[l].sqrt());
                 #[cfg(not(feature = "std"))]
-                let root = per_lane!(|l| nalgebra::ComplexField::sqrt(x.0[l]));
+                let root = per_lane!(|l| $root(x.0[l]));
                 root
             }
 
@@ -248,7 +249,7 @@ macro_rules! fast_math {
 // P of degree 6 on w <= 0.0295 (2e-18); sin's S and cos's C of degree 5 on
 // z <= (pi/4)^2 (1e-17, 5e-19); atan's P of degree 9 on z <= tan^2(pi/8)
 // (of (atan(sqrt z)/sqrt z - 1)/z; 6e-17 in the angle).
-fast_math!(f64, u64, 52, 1023, -708.0, 709.0,
+fast_math!(f64, u64, nalgebra::ComplexField::sqrt, 52, 1023, -708.0, 709.0,
     [1.57079632673412561417e+00, 6.07710050630396597660e-11, 2.02226624879595063154e-21],
     13,
     [0.33333333333333348431, 0.19999999999949752245, 0.14285714312987742461, 0.11111105567397539928, 0.090914445626308610401,
@@ -262,13 +263,53 @@ fast_math!(f64, u64, 52, 1023, -708.0, 709.0,
 // f32: the split of `trig` (j p1, j p2 exact for |j| < 2^13); 7 terms of
 // e^r; ln's P of degree 2 (1e-9); S and C of degree 2 (1e-8, 8e-10);
 // atan's P of degree 4 (1e-9).
-fast_math!(f32, u32, 23, 127, -87.0, 88.0,
+fast_math!(f32, u32, sqrt_f32, 23, 127, -87.0, 88.0,
     [1.570_312_5, 4.837_512_969_970_703_125e-4, 7.549_789_954_891_882e-8],
     7,
     [0.33333342519787927511, 0.1999439028301099095, 0.14789974695986392355],
     [-0.1666666466231437862, 0.0083327482706297494849, -0.00019587890880412385786],
     [0.041666664659502206772, -0.0013888303035894866037, 0.000024547942085071572513],
     [-0.333333317612, 0.199995404836, -0.14263955598, 0.107437314908, -0.0645192820812]);
+
+/// An f32 square root for builds without `std`, correctly rounded as every
+/// square root here: on a hard-float ARM (the Cortex-M4F's FPv4-SP, the
+/// M7's FPv5) the FPU's `vsqrt.f32`, one instruction where libm's
+/// software routine (which libm uses there, having no ARM path) runs a
+/// few dozen integer ones; elsewhere libm's (an inline `sqrtss` on
+/// x86-64). IEEE 754 square roots are exact to the rounding, so the bits
+/// are libm's either way: the firmware still equals its host twin.
+#[cfg(not(feature = "std"))]
+#[inline(always)]
+#[allow(unsafe_code)]
+fn sqrt_f32(x: f32) -> f32 {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    {
+        let bits: u32;
+        // The `sreg` register class needs the `vfp2` target feature, which
+        // a single-precision FPU does not claim, so the value travels in a
+        // core register and `s0` is saved and restored around its use
+        // (hence the stack, and no `nostack`). The rounding mode is the
+        // reset default, round to nearest, as libm assumes.
+        // SAFETY: touches only its operand, `s0` (restored) and the stack
+        // below the stack pointer, which it gives back.
+        unsafe {
+            core::arch::asm!(
+                "vpush {{s0}}",
+                "vmov s0, {x}",
+                "vsqrt.f32 s0, s0",
+                "vmov {x}, s0",
+                "vpop {{s0}}",
+                x = inout(reg) x.to_bits() => bits,
+                options(pure, nomem, preserves_flags),
+            );
+        }
+        f32::from_bits(bits)
+    }
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    {
+        nalgebra::ComplexField::sqrt(x)
+    }
+}
 
 /// `(sin r, cos r)` on the reduced range `|r| <= pi/4`, `z = r^2`: `r +
 /// r z S(z)` and `1 - z/2 + z^2 C(z)`, with the sine's and cosine's

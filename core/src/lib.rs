@@ -106,7 +106,8 @@
 #![deny(missing_docs)]
 // One function writes a tracker in place (`Tracker::init_in`), and the
 // host build calls its SIMD versions of the particle loop after checking
-// the processor (`filter::update`); nothing else may use unsafe code.
+// the processor (`filter::update`), and a hard-float ARM build takes the
+// FPU's square root (`fastmath`); nothing else may use unsafe code.
 #![deny(unsafe_code)]
 // `!(x > y)` is deliberate throughout: it is also true when x is NaN, which
 // is how degenerate input is caught before it reaches the filter state.

@@ -32,6 +32,10 @@ pub trait Real: RealField + Copy + sealed::Sealed + crate::fastmath::FastMath {
     /// libm's f32 sine and cosine run in software doubles on an FPU without
     /// them.
     fn sincos(self) -> (Self, Self);
+    /// `self as u16` (saturating; NaN gives 0), converted in this type: by
+    /// way of [`Self::to_f64`] an f32 count would take a software double
+    /// conversion and two software comparisons on a single-precision FPU.
+    fn to_u16(self) -> u16;
 }
 
 impl Real for f32 {
@@ -56,6 +60,10 @@ impl Real for f32 {
     fn sincos(self) -> (f32, f32) {
         crate::trig::sin_cos(self)
     }
+    #[inline]
+    fn to_u16(self) -> u16 {
+        self as u16
+    }
 }
 
 impl Real for f64 {
@@ -77,5 +85,9 @@ impl Real for f64 {
     #[inline]
     fn sincos(self) -> (f64, f64) {
         nalgebra::ComplexField::sin_cos(self)
+    }
+    #[inline]
+    fn to_u16(self) -> u16 {
+        self as u16
     }
 }

@@ -95,6 +95,10 @@ pub(super) struct Guide<T> {
     root_diag: [T; GUIDE_DIM],
     /// The prior's precisions, `1 / Q_jj` then `1 / sd_j^2`.
     u_inv: [T; GUIDE_DIM],
+    /// The prior's deviations, `sqrt(1 / u_inv)`: the plain walk's scale
+    /// for the defensive share (once per frame, not per block: on the
+    /// device a scalar square root is a libm call).
+    prior_sd: [T; GUIDE_DIM],
     /// `ln prior(u) - ln N(u; mu, A^-1)` less its quadratic terms:
     /// `-sum ln var_j / 2 - sum ln L_jj`.
     constant: T,
@@ -180,7 +184,7 @@ impl<T: Real> Guide<T> {
     /// Every entry zero: the slot a pilot fills.
     fn zeroed() -> Self {
         let (z, m) = ([T::zero(); GUIDE_DIM], [[T::zero(); GUIDE_DIM]; GUIDE_DIM]);
-        Guide { dim: 0, joint: 0, q: [splat(T::zero()); 4], t: [splat(T::zero()); 3], e: z, mean: z, gain: m, tri: m, root_diag: z, u_inv: z, constant: T::zero() }
+        Guide { dim: 0, joint: 0, q: [splat(T::zero()); 4], t: [splat(T::zero()); 3], e: z, mean: z, gain: m, tri: m, root_diag: z, u_inv: z, prior_sd: z, constant: T::zero() }
     }
 }
 
@@ -325,6 +329,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         g.tri = hj;
         for i in 0..joint {
             g.u_inv[i] = T::one() / var[i];
+            g.prior_sd[i] = (T::one() / g.u_inv[i]).sqrt();
             g.tri[i][i] += g.u_inv[i];
         }
         cholesky_in_place(&mut g.tri, joint)?;
@@ -516,7 +521,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
                 zi += eps[k] * g.tri[i][k];
             }
             mu[i] = m;
-            z[i] = V::select(plain, eps[i] * (T::one() / g.u_inv[i]).sqrt(), zi);
+            z[i] = V::select(plain, eps[i] * g.prior_sd[i], zi);
             prior += z[i] * z[i] * g.u_inv[i];
         }
         // ln q(u) / p(u) of the guide, `d = -|L^T (u - mu)|^2 / 2 + u^T

@@ -16,7 +16,7 @@
 
 use super::config::{FeatureCombination, KeypointCombination, MAX_READINGS};
 use super::frame::{frame_slot, ArmFrame, ErrorChain, FrameData, Model, SharedFeatures};
-use super::lanes::{and, or, splat, Block, Mask, Points, Poses, Rigid, L, V};
+use super::lanes::{and, or, splat, Block, Mask, Points, Poses, Rigid, L, SIMD_LANES, V};
 use crate::fastmath::LaneMath;
 use super::observation::{clipped_gaussian_sum, greedy_gated, greedy_scan, Gated, GATED};
 use crate::camera::{HoughLine, Intrinsics, MIN_DEPTH};
@@ -319,11 +319,6 @@ fn rig_from_lumped<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K
         None => lumped.after(&d.camera_from_base),
     }
 }
-
-/// Whether a lane operation is one SIMD instruction for all lanes (x86,
-/// Arm64), not one scalar instruction per lane (the Cortex-M build): what
-/// pays differs between the two (see [`PIXEL_BOXES`], [`greedy_credit`]).
-const SIMD_LANES: bool = cfg!(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64"));
 
 /// Whether the point association first bounds each model point's pixels
 /// over a block's lanes and skips the detections outside (by the gate's
@@ -719,7 +714,7 @@ fn associate<T: Real, D, P>(
     }
     *log_likelihood += ll;
     for (o, m) in counts.iter_mut().zip(matched.0) {
-        *o = o.saturating_add(m.to_f64() as u16);
+        *o = o.saturating_add(m.to_u16());
     }
 }
 

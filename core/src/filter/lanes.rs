@@ -496,6 +496,12 @@ impl<T: Real> Constant<T> {
     }
 }
 
+/// Whether a lane operation is one SIMD instruction for all lanes (x86,
+/// Arm64), not one scalar instruction per lane (the Cortex-M build): what
+/// pays differs between the two (see `kernel::PIXEL_BOXES`,
+/// `kernel::greedy_credit`, `Poses::literal`).
+pub(crate) const SIMD_LANES: bool = cfg!(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64"));
+
 /// One rigid transform per lane.
 #[derive(Debug, Clone, Copy)]
 pub struct Poses<T> {
@@ -536,9 +542,25 @@ impl<T: Real> Poses<T> {
         }
     }
 
+    /// The transform with rotation entries `r(i, j)` and translation `t(i)`,
+    /// as a literal: where lanes are in memory (the device), a copy of
+    /// `self` overwritten entry by entry stayed a copy (a 192-byte memcpy
+    /// per product in f32, 7% of a frame with the camera on the ECM). Where
+    /// they are SIMD registers (the host) the copy costs nothing and the
+    /// literal 0.8% more instructions, so the products below keep their
+    /// loops there. The same operations in the same order either way.
+    #[inline(always)]
+    fn literal(r: impl Fn(usize, usize) -> V<T>, t: impl Fn(usize) -> V<T>) -> Self {
+        Self { r: [r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2)], t: [t(0), t(1), t(2)] }
+    }
+
     /// `a * self` (the constant transform on the left).
     #[inline(always)]
     pub fn after(&self, a: &Rigid<T>) -> Self {
+        if !SIMD_LANES {
+            let r = |i: usize, j: usize| self.r[j] * a.r[3 * i] + self.r[3 + j] * a.r[3 * i + 1] + self.r[6 + j] * a.r[3 * i + 2];
+            return Self::literal(r, |i| self.t[0] * a.r[3 * i] + self.t[1] * a.r[3 * i + 1] + self.t[2] * a.r[3 * i + 2] + a.t[i]);
+        }
         let mut out = *self;
         for i in 0..3 {
             let (a0, a1, a2) = (a.r[3 * i], a.r[3 * i + 1], a.r[3 * i + 2]);
@@ -553,6 +575,10 @@ impl<T: Real> Poses<T> {
     /// `self * b` (the constant transform on the right).
     #[inline(always)]
     pub fn then(&self, b: &Rigid<T>) -> Self {
+        if !SIMD_LANES {
+            let r = |i: usize, j: usize| self.r[3 * i] * b.r[j] + self.r[3 * i + 1] * b.r[3 + j] + self.r[3 * i + 2] * b.r[6 + j];
+            return Self::literal(r, |i| self.r[3 * i] * b.t[0] + self.r[3 * i + 1] * b.t[1] + self.r[3 * i + 2] * b.t[2] + self.t[i]);
+        }
         let mut out = *self;
         for i in 0..3 {
             let (x0, x1, x2) = (self.r[3 * i], self.r[3 * i + 1], self.r[3 * i + 2]);
@@ -567,6 +593,10 @@ impl<T: Real> Poses<T> {
     /// `self * o`, lane by lane.
     #[inline(always)]
     pub fn then_each(&self, o: &Poses<T>) -> Self {
+        if !SIMD_LANES {
+            let r = |i: usize, j: usize| self.r[3 * i] * o.r[j] + self.r[3 * i + 1] * o.r[3 + j] + self.r[3 * i + 2] * o.r[6 + j];
+            return Self::literal(r, |i| self.r[3 * i] * o.t[0] + self.r[3 * i + 1] * o.t[1] + self.r[3 * i + 2] * o.t[2] + self.t[i]);
+        }
         let mut out = *self;
         for i in 0..3 {
             let (x0, x1, x2) = (self.r[3 * i], self.r[3 * i + 1], self.r[3 * i + 2]);
@@ -581,6 +611,10 @@ impl<T: Real> Poses<T> {
     /// The inverse of every lane's transform.
     #[inline(always)]
     pub fn inverse(&self) -> Self {
+        let x = &self.r;
+        if !SIMD_LANES {
+            return Self::literal(|i, j| x[3 * j + i], |i| -(x[i] * self.t[0] + x[3 + i] * self.t[1] + x[6 + i] * self.t[2]));
+        }
         let mut out = *self;
         for i in 0..3 {
             for j in 0..3 {
