@@ -53,7 +53,11 @@ for a, c in cost.items():
     for n in names:
         funcs[n] += c
     if not names and st:
-        outside[re.sub(r"<[^<>]*>", "", st[-1][0])] += c  # code the project's own frames do not reach (libraries)
+        # Code outside the project's frames (libraries), by its outermost
+        # named frame: macro-made functions (compiler_builtins' memset and
+        # memcpy) have `$t` and the like as their outer frames' names.
+        name = next((f for f, _ in reversed(st) if not f.startswith("$")), st[0][0])
+        outside[re.sub(r"<[^<>]*>", "", name)] += c
 total = sum(cost.values())
 print(f"\n{total / 1e6:.1f}M instructions in {binary}\n\n== by line (innermost frame outside the lane arithmetic)")
 for k, v in lines.most_common(top):
