@@ -500,6 +500,22 @@ impl<T: Real> Constant<T> {
 /// Arm64), not one scalar instruction per lane (the Cortex-M build): what
 /// pays differs between the two (see `kernel::PIXEL_BOXES`,
 /// `kernel::greedy_credit`, `Poses::literal`).
+///
+/// The same split decides inlining: with SIMD lanes the pass's functions
+/// are `inline(always)` (they must be, to be compiled for AVX2 inside
+/// [`fastest`]); without, `kernel::evaluate_in` and
+/// `update::first_candidate` are `inline(never)`. Inlined into the
+/// weighing pass, their scalar lanes' spills made one stack frame of about
+/// 10 KiB, mostly beyond the 1020-byte offset `vldr` reaches, and a tenth
+/// of the Cortex-M4F's instructions were `add.w rX, sp, #imm` computing
+/// the addresses; a frame of its own each brings the data within reach
+/// (stationary 5.06M -> 4.67M instructions per later frame at N = 256, ECM
+/// 11.9M -> 10.8M; the same operations, so the same bits). The smaller
+/// callees then tempt the inliner to fold `fit::estimate_fit` and
+/// `Model::noise_proposal` (once per frame) into `step`, whose frame would
+/// grow by 7 KiB: on the device they stay calls. Outlining more
+/// (`kernel::associate`, `kernel::features`) saves another 0.5% but stacks
+/// their frames on the deepest path (1.4 KiB more RAM).
 pub(crate) const SIMD_LANES: bool = cfg!(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64"));
 
 /// One rigid transform per lane.
