@@ -506,11 +506,13 @@ impl<T: Real> Constant<T> {
 /// [`fastest`]); without, `kernel::evaluate_in` and
 /// `update::first_candidate` are `inline(never)`. Inlined into the
 /// weighing pass, their scalar lanes' spills made one stack frame of about
-/// 10 KiB, mostly beyond the 1020-byte offset `vldr` reaches, and a tenth
+/// 11 KiB, mostly beyond the 1020-byte offset `vldr` reaches, and a tenth
 /// of the Cortex-M4F's instructions were `add.w rX, sp, #imm` computing
 /// the addresses; a frame of its own each brings the data within reach
-/// (stationary 5.06M -> 4.67M instructions per later frame at N = 256, ECM
-/// 11.9M -> 10.8M; the same operations, so the same bits). The smaller
+/// (frames 3-6 at N = 256: stationary 5.06M -> 4.67M instructions a frame,
+/// ECM 11.9M -> 10.8M; the same operations, so the same bits; docs/speed.md).
+/// The attributes repeat this constant's condition (an attribute cannot
+/// read a constant). The smaller
 /// callees then tempt the inliner to fold `fit::estimate_fit` and
 /// `Model::noise_proposal` (once per frame) into `step`, whose frame would
 /// grow by 7 KiB: on the device they stay calls. Outlining more
