@@ -57,7 +57,7 @@ const KEYPOINT_SIGMAS: f64 = 3.0;
 /// The fit of `state` (the estimate, as a particle) to a prepared frame:
 /// `Some(fit)` in [0, 1], or `None` when the frame offers too little to
 /// judge. `camera_from_link` gives the estimate's rig-from-link poses.
-#[cfg_attr(not(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64")), inline(never))]
+#[cfg_attr(not(simd_lanes), inline(never))]
 pub(super) fn estimate_fit<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
     d: &FrameData<T>,

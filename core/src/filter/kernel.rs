@@ -385,8 +385,8 @@ pub(super) fn evaluate<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, 
 }
 
 /// [`evaluate`] with the caller's scratch space for the moved features.
-#[cfg_attr(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64"), inline(always))]
-#[cfg_attr(not(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64")), inline(never))]
+#[cfg_attr(simd_lanes, inline(always))]
+#[cfg_attr(not(simd_lanes), inline(never))]
 pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
     d: &FrameData<T>,

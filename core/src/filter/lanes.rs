@@ -511,14 +511,14 @@ impl<T: Real> Constant<T> {
 /// the addresses; a frame of its own each brings the data within reach
 /// (frames 3-6 at N = 256: stationary 5.06M -> 4.67M instructions a frame,
 /// ECM 11.9M -> 10.8M; the same operations, so the same bits; docs/speed.md).
-/// The attributes repeat this constant's condition (an attribute cannot
-/// read a constant). The smaller
-/// callees then tempt the inliner to fold `fit::estimate_fit` and
+/// Both this constant and those attributes read the `simd_lanes` cfg set
+/// by the core's build script (an attribute cannot read a constant).
+/// The smaller callees then tempt the inliner to fold `fit::estimate_fit` and
 /// `Model::noise_proposal` (once per frame) into `step`, whose frame would
 /// grow by 7 KiB: on the device they stay calls. Outlining more
 /// (`kernel::associate`, `kernel::features`) saves another 0.5% but stacks
 /// their frames on the deepest path (1.4 KiB more RAM).
-pub(crate) const SIMD_LANES: bool = cfg!(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64"));
+pub(crate) const SIMD_LANES: bool = cfg!(simd_lanes);
 
 /// One rigid transform per lane.
 #[derive(Debug, Clone, Copy)]

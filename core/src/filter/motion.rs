@@ -450,7 +450,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// are ([`fastest`]): the fit's 256 evaluations per frame (Lumped
     /// Error + Observable Joints on a camera arm) took 5% of a step as
     /// baseline SSE2 code.
-    #[cfg_attr(not(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64")), inline(never))]
+    #[cfg_attr(not(simd_lanes), inline(never))]
     pub fn noise_proposal<const S: usize>(&self, reference: &Particle<T, S>, d: &FrameData<T>, st: Stream) -> NoiseProposal<T> {
         fastest(NoiseFit { m: self, reference, d, st })
     }

@@ -224,8 +224,8 @@ fn walk<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, job: &Jo
 /// receives the state after the walk and before the noise, which the later
 /// tries share, and the walk's log ratio), or jittered (`Jitter`). Returns
 /// its log proposal ratio.
-#[cfg_attr(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64"), inline(always))]
-#[cfg_attr(not(any(target_arch = "x86_64", target_arch = "x86", target_arch = "aarch64")), inline(never))]
+#[cfg_attr(simd_lanes, inline(always))]
+#[cfg_attr(not(simd_lanes), inline(never))]
 fn first_candidate<T: Real, K: Kinematics<T>, const S: usize>(
     m: &Model<'_, T, K>,
     job: &Job<'_, T>,
