@@ -143,6 +143,11 @@ pub(super) struct FrameData<T: Real> {
     /// walk's translation, per axis (`Model::lumped_motion`); zero unless
     /// the tracker sets it.
     pub lumped_motion: [T; 3],
+    /// The pixel distance of a point pair at the gate's cost,
+    /// `sqrt(point_max_cost / point_gamma)`, padded by 0.01 px: the pixel
+    /// boxes' radius (`kernel::PIXEL_BOXES`), once per frame rather than a
+    /// software square root per block and camera.
+    pub point_reach: T,
     pub skipped: u16,
     /// Whether anything in the frame can update the weights.
     pub any: bool,
@@ -164,6 +169,7 @@ impl<T: Real> FrameData<T> {
             keypoints: Default::default(),
             moved: [T::zero(); MAX_READINGS],
             lumped_motion: [T::zero(); 3],
+            point_reach: T::zero(),
             skipped: 0,
             any: false,
         }
@@ -244,6 +250,8 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         }
         d.camera_from_base = Rigid::of(&scene.mount.camera_from_base(frame.camera_joints));
         d.fk_nb = fk_nb;
+        let c = self.config;
+        d.point_reach = (c.point_max_cost / c.point_gamma).sqrt() + T::of(0.01);
         d.arm = if l.camera_per_particle() { ArmFrame::new(&scene.mount, frame.camera_joints) } else { None };
         if l.tool_count == 0 {
             d.shared = Some(self.shared_features(frame.joints, &fk_nb));

@@ -381,10 +381,14 @@ pub(super) fn pixels_in<T: Real, K: Kinematics<T>, const S: usize>(
 /// The block's log-likelihoods for a prepared frame.
 #[inline(always)]
 pub(super) fn evaluate<T: Real, K: Kinematics<T>, const S: usize>(m: &Model<'_, T, K>, d: &FrameData<T>, b: &Block<T, S>) -> Scores<T> {
-    evaluate_in(m, d, b, &mut Features::new())
+    evaluate_in(m, d, b, &mut Features::new(), false)
 }
 
 /// [`evaluate`] with the caller's scratch space for the moved features.
+/// `kept`: the block's tool joint errors are those of the last call with
+/// this scratch space, whose features placed by them are reused (the
+/// camera-noise fit varies only the noise: on the device its 256
+/// evaluations a frame placed the same features each time).
 #[cfg_attr(simd_lanes, inline(always))]
 #[cfg_attr(not(simd_lanes), inline(never))]
 pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
@@ -392,13 +396,16 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
     d: &FrameData<T>,
     b: &Block<T, S>,
     scratch: &mut Features<T>,
+    kept: bool,
 ) -> Scores<T> {
     let c = m.config;
     let model = &m.scene.model;
     let rig_from_lumped = rig_from_lumped(m, d, b);
     let Features { moved, rig_points, rig_cylinders, pixels } = scratch;
     let own = if d.shared.is_none() {
-        features(m, d, b, moved);
+        if !kept {
+            features(m, d, b, moved);
+        }
         Some(&*moved)
     } else {
         None
@@ -452,8 +459,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
                 // coordinate: f32 rounds at 1.2e-7 of it), so no pair under
                 // the gate is ever skipped: the firmware pairs and weighs
                 // exactly as its host twin, which has no boxes.
-                let radius = (c.point_max_cost / gamma).sqrt() + T::of(0.01);
-                let pad = |x: T| radius + x.abs() * T::of(1e-6);
+                let pad = |x: T| d.point_reach + x.abs() * T::of(1e-6);
                 for (u, v, ok) in proj.iter() {
                     let far = splat(T::of(1e30));
                     let (lo_u, hi_u) = (V::select(*ok, *u, far), V::select(*ok, *u, -far));

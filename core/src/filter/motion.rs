@@ -475,7 +475,9 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             while i < k {
                 let mut c = base;
                 let lr = self.draw_noise(&q, st.fork(round), i, &mut c);
-                let s = evaluate_in(self, d, &c, &mut scratch);
+                // Every draw keeps the reference's tool errors: the features
+                // they place are the first evaluation's.
+                let s = evaluate_in(self, d, &c, &mut scratch, round > 0 || i > 0);
                 for l in 0..L.min(k - i) {
                     let ll = s.log_likelihood.at(l) + lr.at(l);
                     // Running weighted moments with a moving log-scale.

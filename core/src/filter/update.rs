@@ -133,7 +133,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
             // the block: they were 3% of a step).
             let mut cand = base;
             let log_ratio = first_candidate(m, job, noise, index, &mut cand, None);
-            let sc = evaluate_in(m, d, &cand, &mut scratch);
+            let sc = evaluate_in(m, d, &cand, &mut scratch, false);
             cand.store_n(chunk, len);
             // The proposal's ratio goes with the log-likelihood, so a frame
             // applied in stages tempers it too (`Tracker::update` scales
@@ -170,7 +170,7 @@ fn weigh_range<T: Real, K: Kinematics<T>, const S: usize>(
                 }
                 Proposal::Jitter(_) => m.draw_walk(&job.chart, &job.steps, st, index, &mut cand),
             }
-            let s = evaluate_in(m, d, &cand, &mut scratch);
+            let s = evaluate_in(m, d, &cand, &mut scratch, false);
             let lw = s.log_likelihood + log_ratio;
             if k == 0 {
                 // The first candidate is kept as it is (no selection to make).
