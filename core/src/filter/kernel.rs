@@ -284,8 +284,8 @@ fn cylinder_edges<T: Real>(k: &Intrinsics<T>, p: &Points<T>, d: &Points<T>, r: T
     let c = ih * r;
     let s = (one - c * c).max(zero).sqrt();
     let eps = T::EPSILON;
-    let mut out = [(zero, zero, Mask::splat(false)); 2];
-    for (o, ss) in out.iter_mut().zip([s, -s]) {
+    core::array::from_fn(|j| {
+        let ss = if j == 0 { s } else { -s };
         let (nx, ny, nz) = (u1x * c + u2x * ss, u1y * c + u2y * ss, u1z * c + u2z * ss);
         // n_x (u - cx)/fx + n_y (v - cy)/fy + n_z = 0  =>  a u + b v = rhs.
         let a = nx / k.fx;
@@ -302,9 +302,8 @@ fn cylinder_edges<T: Real>(k: &Intrinsics<T>, p: &Points<T>, d: &Points<T>, r: T
         let flip = or(below, above);
         let rho = V::select(flip, -rho, rho);
         let bad = or(phi.lt(zero), pi.le(phi));
-        *o = (rho, V::select(bad, zero, phi), ok);
-    }
-    out
+        (rho, V::select(bad, zero, phi), ok)
+    })
 }
 
 /// Rig from tool base, times each lane's Lumped Error
@@ -476,7 +475,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
                 !PIXEL_BOXES || boxes.get(i).is_some_and(|b| det[0] >= b[0] && det[0] <= b[1] && det[1] >= b[2] && det[1] <= b[3])
             };
             let rule = Rule { gate: c.point_max_cost, combination: c.feature_combination };
-            associate(points, proj, rule, cost, reach, &mut s.log_likelihood, &mut s.points);
+            associate::<_, _, _, MAX_POINTS>(points, proj, rule, cost, reach, &mut s.log_likelihood, &mut s.points);
         }
         if use_edges {
             let n = n_cylinders;
@@ -497,7 +496,7 @@ pub(super) fn evaluate_in<T: Real, K: Kinematics<T>, const S: usize>(
                 (flipped.min(same), *ok)
             };
             let rule = Rule { gate: c.edge_max_cost, combination: c.feature_combination };
-            associate(edges, &proj[..2 * n], rule, cost, |_, _| true, &mut s.log_likelihood, &mut s.edges);
+            associate::<_, _, _, { 2 * MAX_CYLINDERS }>(edges, &proj[..2 * n], rule, cost, |_, _| true, &mut s.log_likelihood, &mut s.edges);
         }
         if !keypoints.is_empty() {
             // Each keypoint's squared pixel residual per lane, and where its
@@ -622,9 +621,12 @@ const MAX_PAIRS: usize = if MAX_POINTS > 2 * MAX_CYLINDERS { MAX_POINTS } else {
 /// takes every gated pair, and the association and the sum run on all lanes
 /// at once. A lane with a conflict is redone exactly, on its own, by the
 /// greedy rule. `reach(detection, i)` may rule out pairs that no lane can
-/// have under the gate, before their costs are computed.
+/// have under the gate, before their costs are computed. `M`: most model
+/// features of the kind (the per-feature counts are cleared for each call:
+/// sized for the points, 256 bytes at f32, they were the edges' largest
+/// clear on the device).
 #[inline(always)]
-fn associate<T: Real, D, P>(
+fn associate<T: Real, D, P, const M: usize>(
     detections: &[D],
     projected: &[P],
     rule: Rule<T>,
@@ -643,7 +645,7 @@ fn associate<T: Real, D, P>(
     // plain array: 16 vector stores, where pushing each entry onto a
     // `heapless::Vec` (with its length and capacity checks) was about 2% of
     // a step's instructions.
-    let mut per_model = [zero; MAX_PAIRS];
+    let mut per_model = [zero; M];
     // Most pairs of one detection or one model feature, per lane: a lane
     // with more than one has a conflict.
     let mut most = zero;

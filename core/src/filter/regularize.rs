@@ -34,6 +34,10 @@ use crate::Real;
 /// 18 joint errors (a larger state keeps the motion model's jitter).
 pub(super) const MAX_DIM: usize = 24;
 
+/// The per-block arrays' size for states up to 12 coordinates (the Lumped
+/// Error with up to six joint errors).
+const SMALL_DIM: usize = 12;
+
 /// Entries of a packed lower triangle of `MAX_DIM` rows.
 const TRIANGLE: usize = MAX_DIM * (MAX_DIM + 1) / 2;
 
@@ -72,9 +76,9 @@ fn between<T: Real>(a: &Fixed<T>, q: &[V<T>; 4], t: &Points<T>, b: &Fixed<T>) ->
 /// normalised first, as a stored quaternion may have drifted from unit
 /// length by rounding.
 #[inline(always)]
-fn coordinates<T: Real, const S: usize>(chunk: &[Particle<T, S>], to_chart: &Fixed<T>, m: &Fixed<T>, errors: usize) -> [V<T>; MAX_DIM] {
+fn coordinates<T: Real, const S: usize, const D: usize>(chunk: &[Particle<T, S>], to_chart: &Fixed<T>, m: &Fixed<T>, errors: usize) -> [V<T>; D] {
     let zero = splat(T::zero());
-    let mut out = [zero; MAX_DIM];
+    let mut out = [zero; D];
     let (mut q, mut t) = ([zero; 4], [zero; 3]);
     let Some(last) = chunk.last() else { return out };
     for l in 0..L {
@@ -109,27 +113,27 @@ fn lanes_below<T: Real>(count: usize) -> Mask<T> {
 /// the kernel's coordinates: one pass, lanes added in lane order. The
 /// coordinates are small (relative to the reference), so the one-pass sums
 /// lose nothing that matters.
-struct Moments<'a, T, const S: usize> {
+struct Moments<'a, T, const S: usize, const D: usize> {
     states: &'a [Particle<T, S>],
     to_chart: Fixed<T>,
     m: Fixed<T>,
     errors: usize,
 }
 
-impl<T: Real, const S: usize> Pass for Moments<'_, T, S> {
+impl<T: Real, const S: usize, const D: usize> Pass for Moments<'_, T, S, D> {
     type Out = ([T; MAX_DIM], [T; TRIANGLE]);
     #[inline(always)]
     fn run(self) -> Self::Out {
-        let d = (6 + self.errors).min(MAX_DIM);
+        let d = (6 + self.errors).min(D);
         let zero = splat(T::zero());
-        let mut mean = [zero; MAX_DIM];
+        let mut mean = [zero; D];
         // Scalars, each block's lanes added in lane order: lane sums here
         // would be 4.8 KiB of stack at f32, more than a firmware can spare.
         let mut cov = [T::zero(); TRIANGLE];
         let add = |v: &V<T>| v.0.iter().fold(T::zero(), |a, b| a + *b);
         for chunk in self.states.chunks(L) {
             let used = lanes_below::<T>(chunk.len());
-            let mut x = coordinates(chunk, &self.to_chart, &self.m, self.errors);
+            let mut x = coordinates::<T, S, D>(chunk, &self.to_chart, &self.m, self.errors);
             for v in x.iter_mut().take(d) {
                 *v = V::select(used, *v, zero);
             }
@@ -146,12 +150,16 @@ impl<T: Real, const S: usize> Pass for Moments<'_, T, S> {
                 }
             }
         }
-        (mean.map(|v| add(&v)), cov)
+        let mut sums = [T::zero(); MAX_DIM];
+        for (o, v) in sums.iter_mut().zip(&mean) {
+            *o = add(v);
+        }
+        (sums, cov)
     }
 }
 
 /// Moves every state: `x <- mu + a (x - mu) + h L z`.
-struct Move<'a, T, const S: usize> {
+struct Move<'a, T, const S: usize, const D: usize> {
     states: &'a mut [Particle<T, S>],
     to_chart: Fixed<T>,
     from_chart: Fixed<T>,
@@ -166,24 +174,24 @@ struct Move<'a, T, const S: usize> {
     stream: Stream,
 }
 
-impl<T: Real, const S: usize> Pass for Move<'_, T, S> {
+impl<T: Real, const S: usize, const D: usize> Pass for Move<'_, T, S, D> {
     type Out = ();
     #[inline(always)]
     fn run(self) {
-        let d = (6 + self.errors).min(MAX_DIM);
+        let d = (6 + self.errors).min(D);
         let (zero, one, half) = (splat(T::zero()), splat(T::one()), T::of(0.5));
         let mut first = 0;
         for chunk in self.states.chunks_mut(L) {
-            let x = coordinates(chunk, &self.to_chart, &self.m, self.errors);
+            let x = coordinates::<T, S, D>(chunk, &self.to_chart, &self.m, self.errors);
             // Box-Muller from each particle's own stream.
-            let mut z = [zero; MAX_DIM];
+            let mut z = [zero; D];
             for (k, pair) in z.chunks_mut(2).take(d.div_ceil(2)).enumerate() {
                 let (z0, z1) = normal_pairs::<T>(self.stream, first, k as u64);
                 for (o, v) in pair.iter_mut().zip([z0, z1]) {
                     *o = v;
                 }
             }
-            let mut y = [zero; MAX_DIM];
+            let mut y = [zero; D];
             let mut ok = Mask::splat(true);
             let mut k = 0;
             for (i, ((yi, xi), mean)) in y.iter_mut().zip(x.iter()).zip(self.mean.iter()).enumerate().take(d) {
@@ -228,7 +236,15 @@ pub(super) fn regularize<T: Real, const S: usize>(states: &mut [Particle<T, S>],
     let reference = Pose::from_parts(nalgebra::Translation3::new(p[4], p[5], p[6]), q);
     let (to_chart, from_chart) = (Fixed::of(&(m.inverse() * reference.inverse())), Fixed::of(&(reference * m)));
     let (m_inv, m) = (Fixed::of(&m.inverse()), Fixed::of(m));
-    let (sum, mut cov) = fastest(Moments { states, to_chart, m, errors });
+    // The per-block arrays sized for the state: most filters' states fit
+    // the small size, whose arrays the device clears four times a block
+    // (at MAX_DIM they were 2% of its instructions).
+    let small = d <= SMALL_DIM;
+    let (sum, mut cov) = if small {
+        fastest(Moments::<T, S, SMALL_DIM> { states, to_chart, m, errors })
+    } else {
+        fastest(Moments::<T, S, MAX_DIM> { states, to_chart, m, errors })
+    };
     let n = T::of(states.len() as f64);
     let mean = sum.map(|x| x / n);
     // Row i of the packed triangle starts at i (i + 1) / 2.
@@ -270,6 +286,10 @@ pub(super) fn regularize<T: Real, const S: usize>(states: &mut [Particle<T, S>],
     }
     let a = (T::one() - h * h).sqrt();
     let stream = st.fork(TAG);
-    fastest(Move { states, to_chart, from_chart, m, m_inv, errors, mean, factor: cov, a, h, stream });
+    if small {
+        fastest(Move::<T, S, SMALL_DIM> { states, to_chart, from_chart, m, m_inv, errors, mean, factor: cov, a, h, stream });
+    } else {
+        fastest(Move::<T, S, MAX_DIM> { states, to_chart, from_chart, m, m_inv, errors, mean, factor: cov, a, h, stream });
+    }
     true
 }
