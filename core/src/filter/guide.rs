@@ -447,9 +447,24 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// notes): the block moves as [`Model::draw_walk`] moves it, by a step
     /// drawn from the guide; returns `ln N(z; 0, Q) - ln N(z; mu, P)`, which
     /// the caller adds to the candidates' log-likelihood.
+    ///
+    /// Its per-block arrays are sized for the guide's dimension, in three
+    /// sizes (Lumped Error + Observable Joints takes 9 with a stationary
+    /// camera and 13 on the ECM): four arrays at [`GUIDE_DIM`] were a
+    /// clear of 2 KiB per block at f64 on the host.
     #[inline(always)]
     pub(super) fn draw_guided<const S: usize>(&self, g: &Guide<T>, chart: &Rigid<T>, st: Stream, first: usize, b: &mut Block<T, S>) -> V<T> {
-        let joint = g.joint.min(GUIDE_DIM);
+        match g.joint {
+            0..=10 => self.draw_guided_in::<S, 10>(g, chart, st, first, b),
+            11..=13 => self.draw_guided_in::<S, 13>(g, chart, st, first, b),
+            _ => self.draw_guided_in::<S, GUIDE_DIM>(g, chart, st, first, b),
+        }
+    }
+
+    /// [`Self::draw_guided`] with arrays of `D` entries (`D >= 6`).
+    #[inline(always)]
+    fn draw_guided_in<const S: usize, const D: usize>(&self, g: &Guide<T>, chart: &Rigid<T>, st: Stream, first: usize, b: &mut Block<T, S>) -> V<T> {
+        let joint = g.joint.min(D).min(GUIDE_DIM);
         let dim = g.dim.min(joint);
         let zero = splat(T::zero());
         // The particle's offset from the reference in the walk's chart:
@@ -464,7 +479,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         let tm = [splat(chart.t[0]), splat(chart.t[1]), splat(chart.t[2])];
         let turned = quat_rotate(&rel, &tm);
         let r = &chart.r;
-        let mut delta = [zero; GUIDE_DIM];
+        let mut delta = [zero; D];
         for i in 0..3 {
             // R_M^T x: column i of R_M.
             delta[i] = w_rel[0] * r[i] + w_rel[1] * r[3 + i] + w_rel[2] * r[6 + i];
@@ -476,7 +491,7 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
         }
         // eps ~ N(0, I), numbered as the plain walk and the noise draw
         // number their normals.
-        let mut eps = [zero; GUIDE_DIM];
+        let mut eps = [zero; D];
         for k in 0..3 {
             (eps[2 * k], eps[2 * k + 1]) = normal_pairs::<T>(st, first, k as u64);
         }
@@ -506,8 +521,8 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
             plain.0[l] = st.fork(3).unit(first + l, 0);
         }
         let plain = plain.lt(splat(T::of(DEFENSIVE)));
-        let mut z = [zero; GUIDE_DIM];
-        let mut mu = [zero; GUIDE_DIM];
+        let mut z = [zero; D];
+        let mut mu = [zero; D];
         let mut prior = zero;
         for i in 0..joint {
             let mut m = splat(g.mean[i]);
