@@ -780,15 +780,27 @@ impl<T: Real, const S: usize> Block<T, S> {
     /// state's length, `Layout::state_len`; the rest zero). Copying all `S`
     /// of a host build's 16 when a scene uses 3 was most of a pass's
     /// transposition into lanes.
+    ///
+    /// Each entry is written once, gathered over the lanes: a zeroed block
+    /// filled lane by lane was a 512-byte copy of zeros per block on the
+    /// host (f64, `S` = 16), a library call.
     #[inline(always)]
     pub fn load_n(states: &[Particle<T, S>], n: usize) -> Self {
         let z = splat(T::zero());
-        let mut b = Block { q: [z; 4], t: [z; 3], e: [z; S], count: states.len().min(L) };
-        let Some(last) = states.get(b.count.wrapping_sub(1)) else { return b };
-        for l in 0..L {
-            read_lane(states.get(l).unwrap_or(last), l, n, &mut b.q, &mut b.t, &mut b.e);
-        }
-        b
+        let count = states.len().min(L);
+        let Some(last) = states.get(count.wrapping_sub(1)) else { return Block { q: [z; 4], t: [z; 3], e: [z; S], count } };
+        let gather = |x: &dyn Fn(&Particle<T, S>) -> T| {
+            let mut v = z;
+            for (l, o) in v.0.iter_mut().enumerate() {
+                *o = x(states.get(l).unwrap_or(last));
+            }
+            v
+        };
+        let at = |a: &[T], k: usize| a.get(k).copied().unwrap_or_else(T::zero);
+        let q = core::array::from_fn(|k| gather(&|s| at(&s.pose, k)));
+        let t = core::array::from_fn(|k| gather(&|s| at(&s.pose, 4 + k)));
+        let e = core::array::from_fn(|j| if j < n { gather(&|s| at(&s.errors, j)) } else { z });
+        Block { q, t, e, count }
     }
 
     /// Writes the block's particles back.
