@@ -34,9 +34,10 @@ use crate::Real;
 /// 18 joint errors (a larger state keeps the motion model's jitter).
 pub(super) const MAX_DIM: usize = 24;
 
-/// The per-block arrays' size for states up to 12 coordinates (the Lumped
-/// Error with up to six joint errors).
-const SMALL_DIM: usize = 12;
+/// The per-block arrays' size for states up to 13 coordinates (the Lumped
+/// Error with up to seven joint errors: every configuration of the PSM with
+/// a stationary camera, and Lumped Error + Observable Joints on the ECM).
+const SMALL_DIM: usize = 13;
 
 /// Entries of a packed lower triangle of `MAX_DIM` rows.
 const TRIANGLE: usize = MAX_DIM * (MAX_DIM + 1) / 2;
