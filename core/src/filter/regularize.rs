@@ -238,8 +238,8 @@ pub(super) fn regularize<T: Real, const S: usize>(states: &mut [Particle<T, S>],
     let (to_chart, from_chart) = (Fixed::of(&(m.inverse() * reference.inverse())), Fixed::of(&(reference * m)));
     let (m_inv, m) = (Fixed::of(&m.inverse()), Fixed::of(m));
     // The per-block arrays sized for the state: most filters' states fit
-    // the small size, whose arrays the device clears four times a block
-    // (at MAX_DIM they were 2% of its instructions).
+    // the small size (the device clears these arrays four times a block,
+    // 384 bytes each at MAX_DIM and f32).
     let small = d <= SMALL_DIM;
     let (sum, mut cov) = if small {
         fastest(Moments::<T, S, SMALL_DIM> { states, to_chart, m, errors })
