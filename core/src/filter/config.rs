@@ -12,6 +12,13 @@ pub const MAX_READINGS: usize = MAX_JOINTS + 1;
 /// on the ECM needs 13 and All Unknowns with a stationary camera 13; All
 /// Unknowns with the camera on the ECM (21) keeps the plain walk.
 pub const GUIDE_DIM: usize = 16;
+/// The size of the per-block arrays of the regularisation kernel and the
+/// guided draw for a state of at most this many coordinates (every PSM
+/// configuration with a stationary camera, Lumped Error + Observable Joints
+/// on the ECM); larger states take arrays of the largest size. Arrays of
+/// the largest size were clears of up to 2 KiB per block (f64, host) and
+/// 384 bytes, four times a block, in the device's regularisation.
+pub(super) const SMALL_DIM: usize = 13;
 /// Most tracked errors a walk steps (tool and camera arm).
 pub const MAX_TRACKED: usize = 2 * MAX_READINGS;
 

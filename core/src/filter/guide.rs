@@ -39,7 +39,7 @@
 //! [`GUIDE_DIM`] dimensions, when a walk deviation is zero, or when the
 //! factorisation fails.
 
-use super::config::GUIDE_DIM;
+use super::config::{GUIDE_DIM, SMALL_DIM};
 use super::frame::{FrameData, Model};
 use super::kernel::{pixels_in, DetectorTerms, Features, PixelOf};
 use super::lanes::{quat_mul, quat_rotate, splat, Block, Rigid, L, V};
@@ -448,16 +448,14 @@ impl<T: Real, K: Kinematics<T>> Model<'_, T, K> {
     /// drawn from the guide; returns `ln N(z; 0, Q) - ln N(z; mu, P)`, which
     /// the caller adds to the candidates' log-likelihood.
     ///
-    /// Its per-block arrays are sized for the guide's dimension, in three
-    /// sizes (Lumped Error + Observable Joints takes 9 with a stationary
-    /// camera and 13 on the ECM): four arrays at [`GUIDE_DIM`] were a
-    /// clear of 2 KiB per block at f64 on the host.
+    /// Its per-block arrays are sized for the guide's dimension, as the
+    /// regularisation's are for its state (`SMALL_DIM`).
     #[inline(always)]
     pub(super) fn draw_guided<const S: usize>(&self, g: &Guide<T>, chart: &Rigid<T>, st: Stream, first: usize, b: &mut Block<T, S>) -> V<T> {
-        match g.joint {
-            0..=10 => self.draw_guided_in::<S, 10>(g, chart, st, first, b),
-            11..=13 => self.draw_guided_in::<S, 13>(g, chart, st, first, b),
-            _ => self.draw_guided_in::<S, GUIDE_DIM>(g, chart, st, first, b),
+        if g.joint <= SMALL_DIM {
+            self.draw_guided_in::<S, SMALL_DIM>(g, chart, st, first, b)
+        } else {
+            self.draw_guided_in::<S, GUIDE_DIM>(g, chart, st, first, b)
         }
     }
 

@@ -23,6 +23,7 @@
 //! joint errors: `x_i = (w_i, v_i, e_i)`. The camera-reading noise (drawn
 //! afresh every frame) is left as it is.
 
+use super::config::SMALL_DIM;
 use super::lanes::{fastest, quat_mul, quat_rotate, read_lane, splat, write_lane, Mask, Pass, Points, L, V};
 use super::motion::normal_pairs;
 use super::storage::Particle;
@@ -33,11 +34,6 @@ use crate::Real;
 /// Largest state the kernel handles: 6 Lumped Error coordinates and up to
 /// 18 joint errors (a larger state keeps the motion model's jitter).
 pub(super) const MAX_DIM: usize = 24;
-
-/// The per-block arrays' size for states up to 13 coordinates (the Lumped
-/// Error with up to seven joint errors: every configuration of the PSM with
-/// a stationary camera, and Lumped Error + Observable Joints on the ECM).
-const SMALL_DIM: usize = 13;
 
 /// Entries of a packed lower triangle of `MAX_DIM` rows.
 const TRIANGLE: usize = MAX_DIM * (MAX_DIM + 1) / 2;
@@ -237,9 +233,7 @@ pub(super) fn regularize<T: Real, const S: usize>(states: &mut [Particle<T, S>],
     let reference = Pose::from_parts(nalgebra::Translation3::new(p[4], p[5], p[6]), q);
     let (to_chart, from_chart) = (Fixed::of(&(m.inverse() * reference.inverse())), Fixed::of(&(reference * m)));
     let (m_inv, m) = (Fixed::of(&m.inverse()), Fixed::of(m));
-    // The per-block arrays sized for the state: most filters' states fit
-    // the small size (the device clears these arrays four times a block,
-    // 384 bytes each at MAX_DIM and f32).
+    // The per-block arrays sized for the state (`SMALL_DIM`).
     let small = d <= SMALL_DIM;
     let (sum, mut cov) = if small {
         fastest(Moments::<T, S, SMALL_DIM> { states, to_chart, m, errors })
