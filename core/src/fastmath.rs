@@ -452,8 +452,12 @@ mod tests {
     fn sin_cos_small_is_sin_cos() {
         use super::LaneMath;
         use crate::filter::lanes::V;
+        // Four values, repeated over the block's lanes (4 or 8).
+        fn block<T: Copy>(x: [T; 4]) -> V<T> {
+            V(core::array::from_fn(|l| x[l % 4]))
+        }
         fn same<T: FastMath + Copy + Into<f64>>(x: [T; 4]) {
-            let (a, b) = (V(x).sin_cos_small(), V(x).sin_cos());
+            let (a, b) = (block(x).sin_cos_small(), block(x).sin_cos());
             for l in 0..4 {
                 let bits = |v: T| v.into().to_bits();
                 assert_eq!((bits(a.0 .0[l]), bits(a.1 .0[l])), (bits(b.0 .0[l]), bits(b.1 .0[l])), "{:?}", x.map(Into::into));
@@ -468,7 +472,7 @@ mod tests {
         };
         for _ in 0..20_000 {
             let x = [next(0.785), next(0.785), next(0.05), next(0.785)];
-            let (s, c) = V(x).sin_cos_small();
+            let (s, c) = block(x).sin_cos_small();
             for l in 0..4 {
                 assert!((s.0[l] - libm::sin(x[l])).abs() <= 4.0 * f64::EPSILON * libm::sin(x[l]).abs() + 1e-16, "sin {}", x[l]);
                 assert!((c.0[l] - libm::cos(x[l])).abs() <= 4.0 * f64::EPSILON, "cos {}", x[l]);

@@ -13,13 +13,58 @@ use crate::fastmath::LaneMath;
 use crate::se3::Pose;
 use crate::Real;
 
-/// Particles per block: 4, an AVX2 register of f64 (two SSE2 ones). Wider
-/// blocks (8, for AVX-512) measured little faster here and made the
-/// optimiser's work on the unrolled lanes, and so build times, several
-/// times longer.
+/// Particles per block: 8 where lanes are SIMD (an AVX2 register of f32,
+/// two of f64, where 4 filled only half an f32 register: 0.60x the
+/// instructions of 4 lanes in f32, 0.88x in f64, docs/speed.md), 4 where
+/// they are scalar (the Cortex-M build, where a wider block is only more
+/// stack). Sums over particles run in groups of [`GROUP`] lanes whatever
+/// `L` is, so the width changes no result: every build, the firmware's
+/// too, gives the same bits.
+#[cfg(simd_lanes)]
+pub const L: usize = 8;
+/// Particles per block (see the SIMD build's `L`).
+#[cfg(not(simd_lanes))]
 pub const L: usize = 4;
 
-/// The lanes written out, `V([e(0), e(1), e(2), e(3)])` for
+/// Lanes per group of a sum over particles: lane `j` of a group adds
+/// particles `j, j + GROUP, ...` and the group's lanes are added in order
+/// at the end, for any block width `L` (a multiple of it). The order of a
+/// floating-point sum is its result, so this is what keeps wider blocks,
+/// and the firmware's, bit for bit equal.
+pub const GROUP: usize = 4;
+const _: () = assert!(L % GROUP == 0);
+
+/// Running sums, one per lane of a [`GROUP`].
+pub type Group<T> = [T; GROUP];
+
+/// Adds a block's lanes to the group's running sums: lane `c GROUP + j`
+/// onto sum `j`, `c` in order.
+#[inline(always)]
+pub fn add_to_group<T: Real>(acc: &mut Group<T>, v: &V<T>) {
+    for c in v.0.chunks_exact(GROUP) {
+        for (a, x) in acc.iter_mut().zip(c) {
+            *a += *x;
+        }
+    }
+}
+
+/// A group's sums added in lane order.
+#[inline(always)]
+pub fn group_total<T: Real>(acc: &Group<T>) -> T {
+    acc.iter().fold(T::zero(), |a, b| a + *b)
+}
+
+/// Adds a block's lanes onto `o`, one group after another, each group's
+/// lanes first summed in order from zero: with `L = GROUP`, `o += ((l0 +
+/// l1) + l2) + l3` per block, the order wider blocks keep.
+#[inline(always)]
+pub fn add_by_groups<T: Real>(o: &mut T, v: &V<T>) {
+    for c in v.0.chunks_exact(GROUP) {
+        *o += c.iter().fold(T::zero(), |a, b| a + *b);
+    }
+}
+
+/// The lanes written out, `V([e(0), e(1), ..., e(L - 1)])` for
 /// `per_lane!(|l| e(l))`: straight-line code that the compiler packs into
 /// SIMD instructions, not a loop. The kernel inlines thousands of lane
 /// operations into one function; as four-iteration loops each had to be
@@ -27,31 +72,31 @@ pub const L: usize = 4;
 /// the function's size: 70% of the optimiser's time and minutes per build
 /// (lumped-ffi for thumbv7em: 208 s, now 60 s; `-Z time-llvm-passes`).
 /// The same operations in the same order, so the same bits.
+#[cfg(simd_lanes)]
 macro_rules! per_lane {
     (|$l:ident| $e:expr) => {
-        $crate::filter::lanes::V([
-            {
-                let $l = 0;
-                $e
-            },
-            {
-                let $l = 1;
-                $e
-            },
-            {
-                let $l = 2;
-                $e
-            },
-            {
-                let $l = 3;
-                $e
-            },
-        ])
+        $crate::filter::lanes::lanes_of!($l, $e; 0 1 2 3 4 5 6 7)
     };
 }
+/// [`per_lane!`] where lanes are scalar.
+#[cfg(not(simd_lanes))]
+macro_rules! per_lane {
+    (|$l:ident| $e:expr) => {
+        $crate::filter::lanes::lanes_of!($l, $e; 0 1 2 3)
+    };
+}
+/// `V([{ let l = 0; e }, { let l = 1; e }, ...])` for the lane indexes
+/// given (exactly `L` of them, or `V`'s array does not type-check).
+macro_rules! lanes_of {
+    ($l:ident, $e:expr; $($i:literal)*) => {
+        $crate::filter::lanes::V([$({
+            let $l = $i;
+            $e
+        },)*])
+    };
+}
+pub(crate) use lanes_of;
 pub(crate) use per_lane;
-// `per_lane!` writes out exactly L lanes.
-const _: () = assert!(L == 4);
 
 /// One value per lane. Every operation has one arithmetic operation per
 /// lane (`per_lane!`), which the compiler packs into a single SIMD
@@ -86,14 +131,13 @@ impl<T: Real> Mask<T> {
     /// Whether any lane is set.
     #[inline(always)]
     pub fn any(&self) -> bool {
-        let v = &self.0 .0;
-        (v[0] != T::zero()) | (v[1] != T::zero()) | (v[2] != T::zero()) | (v[3] != T::zero())
+        // (Every lane read without a branch: `|`, not `||`.)
+        self.0 .0.iter().fold(false, |a, x| a | (*x != T::zero()))
     }
     /// Whether every lane is set.
     #[inline(always)]
     pub fn all(&self) -> bool {
-        let v = &self.0 .0;
-        (v[0] != T::zero()) & (v[1] != T::zero()) & (v[2] != T::zero()) & (v[3] != T::zero())
+        self.0 .0.iter().fold(true, |a, x| a & (*x != T::zero()))
     }
     /// Per lane `self && o`.
     #[inline(always)]
@@ -323,30 +367,28 @@ pub fn max_of<T: Real>(x: &[T], plus: Option<(&[T], T)>) -> T {
 /// The running sums of [`exp_sums`].
 struct ExpSums<T> {
     shift: T,
-    s: V<T>,
-    s2: V<T>,
+    s: Group<T>,
+    s2: Group<T>,
 }
 
 impl<T: Real> Chunks<T> for ExpSums<T> {
     #[inline(always)]
     fn add(&mut self, v: V<T>, used: Mask<T>) {
         let w = V::select(used, (v - self.shift).exp(), splat(T::zero()));
-        self.s += w;
-        self.s2 += w * w;
+        add_to_group(&mut self.s, &w);
+        add_to_group(&mut self.s2, &(w * w));
     }
 }
 
 /// `(sum_i w_i, sum_i w_i^2)` with `w_i = e^(x_i + a y_i - shift)` (see
-/// `for_lanes`). Lane `l` sums indexes `l, l + L, ...`, and the lanes are
-/// added in order at the end: vectorised, and the same bits on every target
-/// (`L` is one constant) and for any thread count (this runs on the calling
-/// thread).
+/// `for_lanes`), summed in [`GROUP`]s: vectorised, and the same bits on
+/// every target (whatever its `L`) and for any thread count (this runs on
+/// the calling thread).
 #[inline]
 pub fn exp_sums<T: Real>(x: &[T], plus: Option<(&[T], T)>, shift: T) -> (T, T) {
-    let z = splat(T::zero());
+    let z = [T::zero(); GROUP];
     let sums = fastest(OverLanes { x, plus, fold: ExpSums { shift, s: z, s2: z } });
-    let add = |v: V<T>| v.0.iter().fold(T::zero(), |a, b| a + *b);
-    (add(sums.s), add(sums.s2))
+    (group_total(&sums.s), group_total(&sums.s2))
 }
 
 /// `e^(x_i - shift)` for `i` in `at..at + L` of `x` (0 beyond its end).

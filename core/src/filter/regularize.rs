@@ -24,7 +24,7 @@
 //! afresh every frame) is left as it is.
 
 use super::config::SMALL_DIM;
-use super::lanes::{fastest, quat_mul, quat_rotate, read_lane, splat, write_lane, Mask, Pass, Points, L, V};
+use super::lanes::{add_by_groups, add_to_group, fastest, group_total, quat_mul, quat_rotate, read_lane, splat, write_lane, Mask, Pass, Points, GROUP, L, V};
 use super::motion::normal_pairs;
 use super::storage::Particle;
 use crate::rng::Stream;
@@ -123,11 +123,11 @@ impl<T: Real, const S: usize, const D: usize> Pass for Moments<'_, T, S, D> {
     fn run(self) -> Self::Out {
         let d = (6 + self.errors).min(D);
         let zero = splat(T::zero());
-        let mut mean = [zero; D];
-        // Scalars, each block's lanes added in lane order: lane sums here
-        // would be 4.8 KiB of stack at f32, more than a firmware can spare.
+        let mut mean = [[T::zero(); GROUP]; D];
+        // Scalars, each block's lanes added in lane order (by groups, the
+        // same bits for any `L`): lane sums here would be 4.8 KiB of stack
+        // at f32, more than a firmware can spare.
         let mut cov = [T::zero(); TRIANGLE];
-        let add = |v: &V<T>| v.0.iter().fold(T::zero(), |a, b| a + *b);
         for chunk in self.states.chunks(L) {
             let used = lanes_below::<T>(chunk.len());
             let mut x = coordinates::<T, S, D>(chunk, &self.to_chart, &self.m, self.errors);
@@ -138,10 +138,10 @@ impl<T: Real, const S: usize, const D: usize> Pass for Moments<'_, T, S, D> {
             // that no index can go out of bounds.)
             let mut k = 0;
             for (i, (m, xi)) in mean.iter_mut().zip(x.iter()).enumerate().take(d) {
-                *m += *xi;
+                add_to_group(m, xi);
                 for xj in x.iter().take(i + 1) {
                     if let Some(c) = cov.get_mut(k) {
-                        *c += add(&(*xi * *xj));
+                        add_by_groups(c, &(*xi * *xj));
                     }
                     k += 1;
                 }
@@ -149,7 +149,7 @@ impl<T: Real, const S: usize, const D: usize> Pass for Moments<'_, T, S, D> {
         }
         let mut sums = [T::zero(); MAX_DIM];
         for (o, v) in sums.iter_mut().zip(&mean) {
-            *o = add(v);
+            *o = group_total(v);
         }
         (sums, cov)
     }
