@@ -878,12 +878,56 @@ impl<T: Real, const S: usize> Block<T, S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fastmath::FastMath;
     use crate::se3::pose_from_vector;
     use nalgebra::Point3;
 
     fn close(a: &Poses<f64>, l: usize, p: &Pose<f64>) -> bool {
         let m = Rigid::of(p);
         (0..9).all(|k| (a.r[k].0[l] - m.r[k]).abs() < 1e-12) && (0..3).all(|k| (a.t[k].0[l] - m.t[k]).abs() < 1e-12)
+    }
+
+    /// `any` and `all` see every lane (they once read lanes 0-3 only, which
+    /// at 8 lanes dropped pairs only lanes 4-7 had under the gate).
+    #[test]
+    fn masks_read_every_lane() {
+        for l in 0..L {
+            let mut one = Mask::<f64>::splat(false);
+            one.set(l, true);
+            assert!(one.any() && !one.all(), "lane {l} alone");
+            let mut all_but = Mask::<f64>::splat(true);
+            all_but.set(l, false);
+            assert!(all_but.any() && !all_but.all(), "every lane but {l}");
+        }
+        assert!(Mask::<f32>::splat(true).all() && !Mask::<f32>::splat(false).any());
+    }
+
+    /// `exp_sums` adds in the order of 4-lane blocks whatever `L` is: four
+    /// running sums over the indexes `j, j + 4, ...`, then added in order,
+    /// bit for bit, for lengths that fill no block, some and a tail.
+    #[test]
+    fn exp_sums_keep_the_four_lane_order() {
+        let mut u = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            u ^= u << 13;
+            u ^= u >> 7;
+            u ^= u << 17;
+            (u >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for n in 0..3 * L + 3 {
+            let x: heapless::Vec<f64, 64> = (0..n).map(|_| -20.0 * next()).collect();
+            let y: heapless::Vec<f64, 64> = (0..n).map(|_| -5.0 * next()).collect();
+            let (shift, a) = (-1.5, 0.37);
+            let mut want = [[0.0f64; 4]; 2];
+            for i in 0..n {
+                let w = (x[i] + y[i] * a - shift).fast_exp();
+                want[0][i % 4] += w;
+                want[1][i % 4] += w * w;
+            }
+            let total = |s: &[f64; 4]| ((s[0] + s[1]) + s[2]) + s[3];
+            let (s, s2) = exp_sums(&x, Some((&y, a)), shift);
+            assert_eq!((s.to_bits(), s2.to_bits()), (total(&want[0]).to_bits(), total(&want[1]).to_bits()), "n = {n}");
+        }
     }
 
     #[test]
