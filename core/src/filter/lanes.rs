@@ -48,19 +48,19 @@ pub fn add_to_group<T: Real>(acc: &mut Group<T>, v: &V<T>) {
     }
 }
 
-/// A group's sums added in lane order.
+/// A group's sums (or lanes) added in lane order, from zero.
 #[inline(always)]
-pub fn group_total<T: Real>(acc: &Group<T>) -> T {
+pub fn group_total<T: Real>(acc: &[T]) -> T {
     acc.iter().fold(T::zero(), |a, b| a + *b)
 }
 
 /// Adds a block's lanes onto `o`, one group after another, each group's
-/// lanes first summed in order from zero: with `L = GROUP`, `o += ((l0 +
+/// lanes first totalled ([`group_total`]): with `L = GROUP`, `o += ((l0 +
 /// l1) + l2) + l3` per block, the order wider blocks keep.
 #[inline(always)]
 pub fn add_by_groups<T: Real>(o: &mut T, v: &V<T>) {
     for c in v.0.chunks_exact(GROUP) {
-        *o += c.iter().fold(T::zero(), |a, b| a + *b);
+        *o += group_total(c);
     }
 }
 
