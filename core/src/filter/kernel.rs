@@ -228,11 +228,18 @@ impl<T: Real> Placed<'_, T> {
     /// this frame has them) in frame `x` (camera from base), every lane.
     #[inline(always)]
     fn placed(&self, x: &Poses<T>, i: usize, shared: impl Fn(&SharedFeatures<T>) -> &[[T; 3]], own: impl Fn(&Moved<T>) -> &[Points<T>]) -> Points<T> {
-        let z3 = [splat(T::zero()); 3];
+        // Matches, not `Option::map_or`: that was not inlined into the AVX2
+        // pass (5% of a host step's instructions as SSE2 calls).
         match (self.shared, self.own) {
-            (Some(s), _) => shared(s).get(i).map_or(z3, |p| x.apply(p)),
-            (_, Some(f)) => own(f).get(i).map_or(z3, |p| x.apply_each(p)),
-            _ => z3,
+            (Some(s), _) => match shared(s).get(i) {
+                Some(p) => x.apply(p),
+                None => [splat(T::zero()); 3],
+            },
+            (_, Some(f)) => match own(f).get(i) {
+                Some(p) => x.apply_each(p),
+                None => [splat(T::zero()); 3],
+            },
+            _ => [splat(T::zero()); 3],
         }
     }
     /// Point `i` in frame `x`.
@@ -250,8 +257,14 @@ impl<T: Real> Placed<'_, T> {
     fn cylinder(&self, x: &Poses<T>, i: usize) -> (Points<T>, Points<T>) {
         let z3 = [splat(T::zero()); 3];
         match (self.shared, self.own) {
-            (Some(s), _) => s.cylinders.get(i).map_or((z3, z3), |(p, dir)| (x.apply(p), x.rotate(dir))),
-            (_, Some(f)) => f.cylinders.get(i).map_or((z3, z3), |(p, dir)| (x.apply_each(p), x.rotate_each(dir))),
+            (Some(s), _) => match s.cylinders.get(i) {
+                Some((p, dir)) => (x.apply(p), x.rotate(dir)),
+                None => (z3, z3),
+            },
+            (_, Some(f)) => match f.cylinders.get(i) {
+                Some((p, dir)) => (x.apply_each(p), x.rotate_each(dir)),
+                None => (z3, z3),
+            },
             _ => (z3, z3),
         }
     }
@@ -270,7 +283,7 @@ fn project<T: Real>(k: &Intrinsics<T>, p: &Points<T>) -> (V<T>, V<T>, Mask<T>) {
 /// which this computes lane by lane), with `phi` folded into `[0, pi)`.
 #[inline(always)]
 fn cylinder_edges<T: Real>(k: &Intrinsics<T>, p: &Points<T>, d: &Points<T>, r: T) -> [(V<T>, V<T>, Mask<T>); 2] {
-    let (zero, one, pi) = (splat(T::zero()), splat(T::one()), splat(T::pi()));
+    let (zero, one) = (splat(T::zero()), splat(T::one()));
     let [px, py, pz] = *p;
     let [dx, dy, dz] = *d;
     let along = dx * px + dy * py + dz * pz;
@@ -283,27 +296,36 @@ fn cylinder_edges<T: Real>(k: &Intrinsics<T>, p: &Points<T>, d: &Points<T>, r: T
     let (u2x, u2y, u2z) = (dy * u1z - dz * u1y, dz * u1x - dx * u1z, dx * u1y - dy * u1x);
     let c = ih * r;
     let s = (one - c * c).max(zero).sqrt();
-    let eps = T::EPSILON;
-    core::array::from_fn(|j| {
-        let ss = if j == 0 { s } else { -s };
-        let (nx, ny, nz) = (u1x * c + u2x * ss, u1y * c + u2y * ss, u1z * c + u2z * ss);
-        // n_x (u - cx)/fx + n_y (v - cy)/fy + n_z = 0  =>  a u + b v = rhs.
-        let a = nx / k.fx;
-        let b = ny / k.fy;
-        let rhs = a * k.cx + b * k.cy - nz;
-        let norm = (a * a + b * b).sqrt();
-        let ok = and(front, ((a.abs() + b.abs() + rhs.abs()) * eps).lt(norm));
-        let rho = rhs / V::select(ok, norm, one);
-        let phi = b.atan2(a);
-        // (rho, phi) and (-rho, phi + pi) name one line: fold phi into [0, pi).
-        let below = phi.lt(zero);
-        let above = pi.le(phi);
-        let phi = V::select(below, phi + pi, V::select(above, phi - pi, phi));
-        let flip = or(below, above);
-        let rho = V::select(flip, -rho, rho);
-        let bad = or(phi.lt(zero), pi.le(phi));
-        (rho, V::select(bad, zero, phi), ok)
-    })
+    // The two edges written out, not `array::from_fn`: that was not inlined
+    // into the AVX2 pass and ran as baseline SSE2 code of its own (11% of a
+    // host step's instructions).
+    let u1 = [u1x, u1y, u1z];
+    let u2 = [u2x, u2y, u2z];
+    [edge_line(k, front, &u1, &u2, c, s), edge_line(k, front, &u1, &u2, c, -s)]
+}
+
+/// The image line `(rho, phi, valid)` of the edge whose plane through the
+/// camera has normal `n = u1 c + u2 s` ([`cylinder_edges`]).
+#[inline(always)]
+fn edge_line<T: Real>(k: &Intrinsics<T>, front: Mask<T>, u1: &Points<T>, u2: &Points<T>, c: V<T>, s: V<T>) -> (V<T>, V<T>, Mask<T>) {
+    let (zero, one, pi) = (splat(T::zero()), splat(T::one()), splat(T::pi()));
+    let (nx, ny, nz) = (u1[0] * c + u2[0] * s, u1[1] * c + u2[1] * s, u1[2] * c + u2[2] * s);
+    // n_x (u - cx)/fx + n_y (v - cy)/fy + n_z = 0  =>  a u + b v = rhs.
+    let a = nx / k.fx;
+    let b = ny / k.fy;
+    let rhs = a * k.cx + b * k.cy - nz;
+    let norm = (a * a + b * b).sqrt();
+    let ok = and(front, ((a.abs() + b.abs() + rhs.abs()) * splat(T::EPSILON)).lt(norm));
+    let rho = rhs / V::select(ok, norm, one);
+    let phi = b.atan2(a);
+    // (rho, phi) and (-rho, phi + pi) name one line: fold phi into [0, pi).
+    let below = phi.lt(zero);
+    let above = pi.le(phi);
+    let phi = V::select(below, phi + pi, V::select(above, phi - pi, phi));
+    let flip = or(below, above);
+    let rho = V::select(flip, -rho, rho);
+    let bad = or(phi.lt(zero), pi.le(phi));
+    (rho, V::select(bad, zero, phi), ok)
 }
 
 /// Rig from tool base, times each lane's Lumped Error
