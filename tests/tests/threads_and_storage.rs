@@ -22,13 +22,16 @@ fn estimates(stem: &str, mode: Mode, particles: usize, threads: usize) -> Vec<Li
 
 #[test]
 fn estimates_do_not_depend_on_the_thread_count() {
-    // 2000 particles: above the 256 per thread below which a pass stays on
+    // 4500 particles: above the 256 per thread below which a pass stays on
     // one thread, so 2 and 3 threads really split the particles (3 gives
-    // ranges that are not a multiple of anything in particular).
+    // ranges that are not a multiple of anything in particular), and five
+    // chunks of the sums over particles (1024 each), so a thread sums
+    // several and a sum that depended on where the threads' ranges end
+    // would show.
     for (stem, mode) in [("psm_stationary_seed1", Mode::LumpedJoints), ("psm_eye_in_hand_seed1", Mode::AllUnknowns)] {
-        let one = estimates(stem, mode, 2000, 1);
+        let one = estimates(stem, mode, 4500, 1);
         for threads in [2, 3] {
-            let many = estimates(stem, mode, 2000, threads);
+            let many = estimates(stem, mode, 4500, threads);
             assert_eq!(one.len(), many.len());
             for (i, (a, b)) in one.iter().zip(&many).enumerate() {
                 assert!(a == b, "{stem} {mode:?}: frame {i} differs with {threads} threads: {a:?} vs {b:?}");

@@ -65,75 +65,47 @@ pub(super) fn reported_errors<T: Real, K: Kinematics<T>, const S: usize>(m: &Mod
 
 /// The weighted estimate of `states` with log-weights `log_w`; `arm` is the
 /// camera arm at the last frame's readings (for the reported Lumped Error).
-/// Compiled for AVX2 where the processor has it ([`fastest`]; with the
-/// camera on an arm each block's reported Lumped Error runs the arm's
-/// kinematics, and as baseline SSE2 code the estimate took 5% of a step).
-pub(super) fn compute<T: Real, K: Kinematics<T>, const S: usize>(
+/// The weighted sums run in chunks on up to `threads` threads (`threads`:
+/// the same bits for any count), each chunk compiled for AVX2 where the
+/// processor has it ([`fastest`]; with the camera on an arm each block's
+/// reported Lumped Error runs the arm's kinematics, and as baseline SSE2
+/// code the estimate took 5% of a step).
+pub(super) fn compute<T: Real, K: Kinematics<T> + Sync, const S: usize>(
     m: &Model<'_, T, K>,
     arm: Option<&ArmFrame<T>>,
     states: &[Particle<T, S>],
     log_w: &[T],
-) -> Estimate<T, S> {
-    fastest(Compute { m, arm, states, log_w })
-}
-
-/// [`compute`]'s arguments, as a [`Pass`].
-struct Compute<'a, 'm, T: Real, K, const S: usize> {
-    m: &'a Model<'m, T, K>,
-    arm: Option<&'a ArmFrame<T>>,
-    states: &'a [Particle<T, S>],
-    log_w: &'a [T],
-}
-
-impl<T: Real, K: Kinematics<T>, const S: usize> Pass for Compute<'_, '_, T, K, S> {
-    type Out = Estimate<T, S>;
-    #[inline(always)]
-    fn run(self) -> Self::Out {
-        compute_in(self.m, self.arm, self.states, self.log_w)
-    }
-}
-
-/// [`compute`]'s work.
-#[inline(always)]
-fn compute_in<T: Real, K: Kinematics<T>, const S: usize>(
-    m: &Model<'_, T, K>,
-    arm: Option<&ArmFrame<T>>,
-    states: &[Particle<T, S>],
-    log_w: &[T],
+    threads: usize,
 ) -> Estimate<T, S> {
     let n = states.len().min(log_w.len());
     let (states, log_w) = (&states[..n], &log_w[..n]);
-    let max = log_w.iter().copied().fold(log_w.first().copied().unwrap_or_else(T::zero), |a, b| if b > a { b } else { a });
+    let max = if log_w.is_empty() { T::zero() } else { super::lanes::max_of(log_w, None) };
     let best = log_w.iter().position(|&w| w == max).unwrap_or(0);
     let total = super::lanes::exp_sums(log_w, None, max).0;
     let k = (m.layout.tool_count + m.layout.camera_count).min(S);
-    let mut rot = [T::zero(); 9];
-    let mut trans = [T::zero(); 3];
-    let mut errors = [T::zero(); S];
-    let mut best_pose = Pose::identity();
-    let mut start = 0;
-    for chunk in states.chunks(L) {
-        let p = reported_lumped(m, arm, &Block::load(chunk));
-        let ws = super::lanes::exp_chunk(log_w, start, max);
-        for (l, s) in chunk.iter().enumerate() {
-            let i = start + l;
-            let w = ws.at(l) / total;
-            for (o, r) in rot.iter_mut().zip(&p.r) {
-                *o += w * r.at(l);
+    let mut sums: Option<Sums<T, S>> = None;
+    let chunk = |first: usize, states: &[Particle<T, S>]| {
+        let log_w = log_w.get(first..).unwrap_or(&[]);
+        fastest(Compute { m, arm, states, log_w, max, total, best: best.checked_sub(first), k })
+    };
+    // Chunks' sums added in chunk order, each from zero.
+    super::threads::fold_chunks(threads, states, chunk, |c| match sums.as_mut() {
+        None => sums = Some(c),
+        Some(t) => {
+            for (a, b) in t.rot.iter_mut().zip(&c.rot) {
+                *a += *b;
             }
-            for (o, t) in trans.iter_mut().zip(&p.t) {
-                *o += w * t.at(l);
+            for (a, b) in t.trans.iter_mut().zip(&c.trans) {
+                *a += *b;
             }
-            let e = reported_errors(m, s);
-            for (o, x) in errors.iter_mut().zip(&e).take(k) {
-                *o += w * *x;
+            for (a, b) in t.errors.iter_mut().zip(&c.errors) {
+                *a += *b;
             }
-            if i == best {
-                best_pose = lane_pose(&p, l);
-            }
+            t.best_pose = t.best_pose.or(c.best_pose);
         }
-        start += chunk.len();
-    }
+    });
+    let Sums { rot, trans, errors, best_pose } = sums.unwrap_or(Sums { rot: [T::zero(); 9], trans: [T::zero(); 3], errors: [T::zero(); S], best_pose: None });
+    let best_pose = best_pose.unwrap_or_else(Pose::identity);
     let mean = Matrix3::from_fn(|i, j| rot[3 * i + j]);
     let r = UnitQuaternion::from_matrix_eps(&mean, T::EPSILON, 64, best_pose.rotation);
     let w = so3_log(&r);
@@ -144,6 +116,61 @@ fn compute_in<T: Real, K: Kinematics<T>, const S: usize>(
         error_count: k,
         best_lumped: vector_from_pose(&best_pose),
         best_errors,
+    }
+}
+
+/// One chunk's weighted sums ([`compute`]).
+struct Sums<T: Real, const S: usize> {
+    rot: [T; 9],
+    trans: [T; 3],
+    errors: [T; S],
+    /// The best particle's reported Lumped Error, if in this chunk.
+    best_pose: Option<Pose<T>>,
+}
+
+/// One chunk of [`compute`], as a [`Pass`]: `log_w` from the chunk's first
+/// particle, weights `e^(log_w - max) / total`, `best` the best particle's
+/// index in the chunk (if there), `k` the reported joint errors.
+struct Compute<'a, 'm, T: Real, K, const S: usize> {
+    m: &'a Model<'m, T, K>,
+    arm: Option<&'a ArmFrame<T>>,
+    states: &'a [Particle<T, S>],
+    log_w: &'a [T],
+    max: T,
+    total: T,
+    best: Option<usize>,
+    k: usize,
+}
+
+impl<T: Real, K: Kinematics<T>, const S: usize> Pass for Compute<'_, '_, T, K, S> {
+    type Out = Sums<T, S>;
+    #[inline(always)]
+    fn run(self) -> Self::Out {
+        let (m, arm, log_w, max, total) = (self.m, self.arm, self.log_w, self.max, self.total);
+        let mut out = Sums { rot: [T::zero(); 9], trans: [T::zero(); 3], errors: [T::zero(); S], best_pose: None };
+        let mut start = 0;
+        for chunk in self.states.chunks(L) {
+            let p = reported_lumped(m, arm, &Block::load(chunk));
+            let ws = super::lanes::exp_chunk(log_w, start, max);
+            for (l, s) in chunk.iter().enumerate() {
+                let w = ws.at(l) / total;
+                for (o, r) in out.rot.iter_mut().zip(&p.r) {
+                    *o += w * r.at(l);
+                }
+                for (o, t) in out.trans.iter_mut().zip(&p.t) {
+                    *o += w * t.at(l);
+                }
+                let e = reported_errors(m, s);
+                for (o, x) in out.errors.iter_mut().zip(&e).take(self.k) {
+                    *o += w * *x;
+                }
+                if Some(start + l) == self.best {
+                    out.best_pose = Some(lane_pose(&p, l));
+                }
+            }
+            start += chunk.len();
+        }
+        out
     }
 }
 

@@ -62,6 +62,7 @@ pub mod resample;
 mod setup;
 mod shake;
 mod step;
+mod threads;
 pub mod storage;
 pub mod types;
 mod update;

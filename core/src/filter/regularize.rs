@@ -24,7 +24,8 @@
 //! afresh every frame) is left as it is.
 
 use super::config::SMALL_DIM;
-use super::lanes::{add_by_groups, add_to_group, fastest, group_total, quat_mul, quat_rotate, read_lane, splat, write_lane, Mask, Pass, Points, GROUP, L, V};
+use super::lanes::{add_by_groups, add_to_group, fastest, group_total, quat_mul, quat_rotate, read_lane, splat, write_lane, Group, Mask, Pass, Points, GROUP, L, V};
+use super::threads::{each_mut, fold_chunks};
 use super::motion::normal_pairs;
 use super::storage::Particle;
 use crate::rng::Stream;
@@ -118,7 +119,9 @@ struct Moments<'a, T, const S: usize, const D: usize> {
 }
 
 impl<T: Real, const S: usize, const D: usize> Pass for Moments<'_, T, S, D> {
-    type Out = ([T; MAX_DIM], [T; TRIANGLE]);
+    /// Per coordinate the [`GROUP`]'s lane sums, and the packed second
+    /// moments.
+    type Out = ([Group<T>; D], [T; TRIANGLE]);
     #[inline(always)]
     fn run(self) -> Self::Out {
         let d = (6 + self.errors).min(D);
@@ -147,11 +150,7 @@ impl<T: Real, const S: usize, const D: usize> Pass for Moments<'_, T, S, D> {
                 }
             }
         }
-        let mut sums = [T::zero(); MAX_DIM];
-        for (o, v) in sums.iter_mut().zip(&mean) {
-            *o = group_total(v);
-        }
-        (sums, cov)
+        (mean, cov)
     }
 }
 
@@ -169,6 +168,8 @@ struct Move<'a, T, const S: usize, const D: usize> {
     a: T,
     h: T,
     stream: Stream,
+    /// The index of `states[0]` among all particles (its stream's).
+    first: usize,
 }
 
 impl<T: Real, const S: usize, const D: usize> Pass for Move<'_, T, S, D> {
@@ -177,7 +178,7 @@ impl<T: Real, const S: usize, const D: usize> Pass for Move<'_, T, S, D> {
     fn run(self) {
         let d = (6 + self.errors).min(D);
         let (zero, one, half) = (splat(T::zero()), splat(T::one()), T::of(0.5));
-        let mut first = 0;
+        let mut first = self.first;
         for chunk in self.states.chunks_mut(L) {
             let x = coordinates::<T, S, D>(chunk, &self.to_chart, &self.m, self.errors);
             // Box-Muller from each particle's own stream.
@@ -215,12 +216,41 @@ impl<T: Real, const S: usize, const D: usize> Pass for Move<'_, T, S, D> {
     }
 }
 
+/// The sums of [`Moments`] over `states` on up to `threads` threads: each
+/// chunk's from zero, the chunks' added in chunk order ([`fold_chunks`]);
+/// `None` for no states.
+fn moments<T: Real, const S: usize, const D: usize>(threads: usize, states: &[Particle<T, S>], to_chart: Fixed<T>, m: Fixed<T>, errors: usize) -> Option<([T; MAX_DIM], [T; TRIANGLE])> {
+    let mut total: Option<([Group<T>; D], [T; TRIANGLE])> = None;
+    let chunk = |_, states: &[Particle<T, S>]| fastest(Moments::<T, S, D> { states, to_chart, m, errors });
+    fold_chunks(threads, states, chunk, |(mean, cov)| match total.as_mut() {
+        None => total = Some((mean, cov)),
+        Some((tm, tc)) => {
+            for (t, g) in tm.iter_mut().zip(&mean) {
+                for (a, b) in t.iter_mut().zip(g) {
+                    *a += *b;
+                }
+            }
+            for (a, b) in tc.iter_mut().zip(&cov) {
+                *a += *b;
+            }
+        }
+    });
+    let (groups, cov) = total?;
+    let mut sums = [T::zero(); MAX_DIM];
+    for (o, g) in sums.iter_mut().zip(&groups) {
+        *o = group_total(g);
+    }
+    Some((sums, cov))
+}
+
 /// Moves `states` (equally weighted: just re-sampled) by the kernel with
 /// bandwidth `h` in (0, 1]. `errors` is the number of tracked joint errors
 /// (the first entries of each error list), `m` the walk's chart
 /// `FK_{n_b}(q~)`. Returns false (and moves nothing) when the state is
 /// larger than [`MAX_DIM`] or the cloud's covariance is degenerate.
-pub(super) fn regularize<T: Real, const S: usize>(states: &mut [Particle<T, S>], errors: usize, m: &Pose<T>, h: T, st: Stream) -> bool {
+/// Both passes spread over up to `threads` threads, with the same bits for
+/// any count (`threads`).
+pub(super) fn regularize<T: Real, const S: usize>(states: &mut [Particle<T, S>], errors: usize, m: &Pose<T>, h: T, st: Stream, threads: usize) -> bool {
     let Some(first) = states.first() else { return false };
     if 6 + errors > MAX_DIM || errors > S || !(h > T::zero()) {
         return false;
@@ -235,11 +265,8 @@ pub(super) fn regularize<T: Real, const S: usize>(states: &mut [Particle<T, S>],
     let (m_inv, m) = (Fixed::of(&m.inverse()), Fixed::of(m));
     // The per-block arrays sized for the state (`SMALL_DIM`).
     let small = d <= SMALL_DIM;
-    let (sum, mut cov) = if small {
-        fastest(Moments::<T, S, SMALL_DIM> { states, to_chart, m, errors })
-    } else {
-        fastest(Moments::<T, S, MAX_DIM> { states, to_chart, m, errors })
-    };
+    let moments = if small { moments::<T, S, SMALL_DIM>(threads, states, to_chart, m, errors) } else { moments::<T, S, MAX_DIM>(threads, states, to_chart, m, errors) };
+    let Some((sum, mut cov)) = moments else { return false };
     let n = T::of(states.len() as f64);
     let mean = sum.map(|x| x / n);
     // Row i of the packed triangle starts at i (i + 1) / 2.
@@ -281,10 +308,12 @@ pub(super) fn regularize<T: Real, const S: usize>(states: &mut [Particle<T, S>],
     }
     let a = (T::one() - h * h).sqrt();
     let stream = st.fork(TAG);
-    if small {
-        fastest(Move::<T, S, SMALL_DIM> { states, to_chart, from_chart, m, m_inv, errors, mean, factor: cov, a, h, stream });
-    } else {
-        fastest(Move::<T, S, MAX_DIM> { states, to_chart, from_chart, m, m_inv, errors, mean, factor: cov, a, h, stream });
-    }
+    each_mut(threads, states, L, |first, states| {
+        if small {
+            fastest(Move::<T, S, SMALL_DIM> { states, to_chart, from_chart, m, m_inv, errors, mean, factor: cov, a, h, stream, first });
+        } else {
+            fastest(Move::<T, S, MAX_DIM> { states, to_chart, from_chart, m, m_inv, errors, mean, factor: cov, a, h, stream, first });
+        }
+    });
     true
 }

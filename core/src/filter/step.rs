@@ -375,7 +375,7 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let live = self.live();
         let errors = self.layout.tool_count + self.layout.camera_count;
         let st = Stream::new(rng);
-        regularize::regularize(&mut self.particles.parts().states[..live], errors, chart, self.config.stage_jitter, st)
+        regularize::regularize(&mut self.particles.parts().states[..live], errors, chart, self.config.stage_jitter, st, self.config.threads)
     }
 
     fn resample<R: Rng + ?Sized>(&mut self, sum: T, rng: &mut R) {
@@ -399,14 +399,16 @@ impl<T: Real, K: Kinematics<T> + Sync, P: Particles<T, S>, const S: usize> Track
         let m = self.model();
         let arm = if self.layout.noise_count > 0 { ArmFrame::new(&self.scene.mount, &self.last_camera_joints) } else { None };
         let arm = arm.filter(|_| self.last_camera_joints.len() == self.layout.noise_count);
-        let e = estimate::compute(&m, arm.as_ref(), &self.particles.states()[..live], &self.particles.log_w()[..live]);
+        let e = estimate::compute(&m, arm.as_ref(), &self.particles.states()[..live], &self.particles.log_w()[..live], self.config.threads);
         self.estimate = e;
     }
 }
 
 /// `ln sum exp(x)` without overflow.
 fn log_sum_exp<T: Real>(x: &[T]) -> T {
-    let max = x.iter().copied().fold(-T::of(f64::INFINITY), |a, b| if b > a { b } else { a });
+    // (Vectorised: as a scalar fold outside the AVX2 passes this was 2% of
+    // a step.)
+    let max = lanes::max_of(x, None);
     if !max.is_finite() {
         // Empty (-inf) or NaN / +inf: nothing to add.
         return max;

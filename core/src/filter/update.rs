@@ -79,7 +79,6 @@ pub(super) struct Best<T> {
     pub keypoints: u16,
 }
 
-#[cfg(feature = "std")]
 impl<T: Real> Best<T> {
     /// The better of two: the higher weight, the lower index on a tie (as one
     /// pass in index order would find).
@@ -305,10 +304,6 @@ fn weigh_range_fastest<T: Real, K: Kinematics<T>, const S: usize>(
     fastest(WeighRange { m, d, job, first, states, log_w, log_l })
 }
 
-/// Particles per thread below which a pass stays on the calling thread
-/// (a thread's start costs about as much as this many evaluations).
-const MIN_PER_THREAD: usize = 256;
-
 /// Weighs the particles `states` (see [`weigh_range`]) on `threads`
 /// threads (std builds; one otherwise); returns the particle with the
 /// highest weight `log_w + log_l`.
@@ -321,46 +316,12 @@ pub(super) fn weigh<T: Real, K: Kinematics<T> + Sync, const S: usize>(
     log_w: &[T],
     log_l: &mut [T],
 ) -> Option<Best<T>> {
-    let n = states.len();
-    let threads = threads.clamp(1, (n / MIN_PER_THREAD).max(1));
-    #[cfg(feature = "std")]
-    if threads > 1 {
-        // Contiguous ranges, whole blocks each.
-        let per = n.div_ceil(threads).div_ceil(L) * L;
-        return std::thread::scope(|scope| {
-            let mut handles = heapless::Vec::<_, 64>::new();
-            let (mut states, mut log_l) = (states, log_l);
-            let mut first = 0;
-            let mut mine = None;
-            while !states.is_empty() {
-                let take = per.min(states.len());
-                let (s, rest) = states.split_at_mut(take);
-                let (ll, rest_l) = log_l.split_at_mut(take.min(log_l.len()));
-                let w = log_w.get(first..).unwrap_or(&[]);
-                if mine.is_none() {
-                    mine = Some((first, s, ll, w));
-                } else {
-                    let h = scope.spawn(move || weigh_range_fastest(m, d, job, first, s, w, ll));
-                    if let Err(h) = handles.push(h) {
-                        // More ranges than handles cannot happen (threads <= 64).
-                        let _ = h.join();
-                    }
-                }
-                first += take;
-                states = rest;
-                log_l = rest_l;
-            }
-            let mut best = mine.and_then(|(first, s, ll, w)| weigh_range_fastest(m, d, job, first, s, w, ll));
-            for h in handles {
-                if let Ok(Some(b)) = h.join() {
-                    best = Some(b.or(best));
-                }
-            }
-            best
-        });
-    }
-    let _ = threads;
-    weigh_range_fastest(m, d, job, 0, states, log_w, log_l)
+    // Contiguous ranges of whole blocks; the best of the ranges' bests.
+    let bests = super::threads::each_mut(threads, (states, log_l), L, |first, (s, ll)| {
+        let w = log_w.get(first..).unwrap_or(&[]);
+        weigh_range_fastest(m, d, job, first, s, w, ll)
+    });
+    bests.into_iter().flatten().reduce(|best, b| b.or(Some(best)))
 }
 
 /// The motion step alone, for a frame with nothing to weigh by: every

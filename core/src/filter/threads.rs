@@ -1,0 +1,181 @@
+//! Spreading one pass's particles over threads ([`Config::threads`]).
+//!
+//! A pass that works on each particle alone (the weighing, the
+//! regularisation's move) gives each thread one contiguous range of whole
+//! blocks. A pass that sums over the particles (the regularisation's
+//! moments, the estimate) sums each chunk of [`CHUNK`] particles from zero
+//! and adds the chunks' sums in chunk order, whatever thread computed them,
+//! so the sums, and every estimate, are the same bits for any thread count
+//! (and, for at most `CHUNK` particles, the bits of one running sum). The
+//! threads are scoped and start per pass (std builds; a build without `std`
+//! runs every pass on the calling thread).
+//!
+//! [`Config::threads`]: super::config::Config::threads
+
+use super::lanes::{GROUP, L};
+
+/// Particles per thread below which a pass stays on the calling thread
+/// (a thread's start costs about as much as this many evaluations).
+pub(super) const MIN_PER_THREAD: usize = 256;
+
+/// Particles per chunk of a sum over particles: small enough that 10,000
+/// particles split evenly over two threads, large enough that the default
+/// 1000 are one chunk (the bits of a single running sum).
+pub(super) const CHUNK: usize = 1024;
+const _: () = assert!(CHUNK % L == 0 && CHUNK % GROUP == 0);
+
+/// The threads a pass over `n` particles uses: at most `threads`, each with
+/// at least [`MIN_PER_THREAD`] particles.
+fn used(threads: usize, n: usize) -> usize {
+    threads.clamp(1, (n / MIN_PER_THREAD).max(1))
+}
+
+/// What [`each_mut`] splits into ranges: a mutable slice, or several
+/// split alike (the particles with their log-likelihoods).
+pub(super) trait Split: Sized + Send {
+    /// Items (the first slice's, for several).
+    fn len(&self) -> usize;
+    /// The first `k` items and the rest (`k` clamped to each slice).
+    #[cfg_attr(not(feature = "std"), allow(dead_code))]
+    fn split(self, k: usize) -> (Self, Self);
+}
+
+impl<X: Send> Split for &mut [X] {
+    fn len(&self) -> usize {
+        <[X]>::len(self)
+    }
+    fn split(self, k: usize) -> (Self, Self) {
+        self.split_at_mut(k.min(<[X]>::len(self)))
+    }
+}
+
+impl<A: Split, B: Split> Split for (A, B) {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    fn split(self, k: usize) -> (Self, Self) {
+        let ((a0, a1), (b0, b1)) = (self.0.split(k), self.1.split(k));
+        ((a0, b0), (a1, b1))
+    }
+}
+
+/// Runs `f(first, range)` on contiguous ranges of `items` (each a multiple
+/// of `align` items but the last, `first` its first index) spread over up to
+/// `threads` threads, the first range on the calling thread; returns the
+/// results in range order.
+pub(super) fn each_mut<S: Split, R: Send>(threads: usize, items: S, align: usize, f: impl Fn(usize, S) -> R + Sync) -> heapless::Vec<R, { super::config::MAX_THREADS }> {
+    let mut out = heapless::Vec::new();
+    let threads = used(threads, items.len());
+    #[cfg(feature = "std")]
+    if threads > 1 {
+        let align = align.max(1);
+        let per = items.len().div_ceil(threads).div_ceil(align) * align;
+        std::thread::scope(|scope| {
+            let f = &f;
+            let (mine, mut rest) = items.split(per);
+            let mut handles = heapless::Vec::<_, { super::config::MAX_THREADS }>::new();
+            let mut first = mine.len();
+            while rest.len() > 0 {
+                let (range, tail) = rest.split(per);
+                let at = first;
+                first += range.len();
+                rest = tail;
+                // At most `threads - 1 < MAX_THREADS` ranges here.
+                let _ = handles.push(scope.spawn(move || f(at, range)));
+            }
+            let _ = out.push(f(0, mine));
+            for h in handles {
+                match h.join() {
+                    Ok(r) => {
+                        let _ = out.push(r);
+                    }
+                    // A panic in a pass (none is expected: the filter's
+                    // code is panic-free) is the caller's, as on one thread.
+                    Err(e) => std::panic::resume_unwind(e),
+                }
+            }
+        });
+        return out;
+    }
+    let _ = (threads, align);
+    let _ = out.push(f(0, items));
+    out
+}
+
+/// Runs `f(first, chunk)` on every chunk of [`CHUNK`] items of `items` (the
+/// last one shorter), spread over up to `threads` threads in contiguous
+/// runs of whole chunks, and hands the results to `fold` in chunk order.
+pub(super) fn fold_chunks<X: Sync, R: Send>(threads: usize, items: &[X], f: impl Fn(usize, &[X]) -> R + Sync, mut fold: impl FnMut(R)) {
+    let threads = used(threads, items.len()).min(items.len().div_ceil(CHUNK));
+    #[cfg(feature = "std")]
+    if threads > 1 {
+        let chunks = items.len().div_ceil(CHUNK);
+        let per = chunks.div_ceil(threads) * CHUNK;
+        let run = |first: usize, range: &[X]| -> std::vec::Vec<R> { range.chunks(CHUNK).enumerate().map(|(k, c)| f(first + k * CHUNK, c)).collect() };
+        let results = std::thread::scope(|scope| {
+            let run = &run;
+            let (mine, mut rest) = items.split_at(per.min(items.len()));
+            let mut handles = heapless::Vec::<_, { super::config::MAX_THREADS }>::new();
+            let mut first = mine.len();
+            while !rest.is_empty() {
+                let (range, tail) = rest.split_at(per.min(rest.len()));
+                let at = first;
+                first += range.len();
+                rest = tail;
+                let _ = handles.push(scope.spawn(move || run(at, range)));
+            }
+            let mut all = run(0, mine);
+            for h in handles {
+                match h.join() {
+                    Ok(r) => all.extend(r),
+                    Err(e) => std::panic::resume_unwind(e),
+                }
+            }
+            all
+        });
+        results.into_iter().for_each(fold);
+        return;
+    }
+    let _ = threads;
+    for (k, c) in items.chunks(CHUNK).enumerate() {
+        fold(f(k * CHUNK, c));
+    }
+}
+
+#[cfg(all(test, feature = "std"))]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chunks_arrive_in_order_for_any_thread_count() {
+        let items: std::vec::Vec<u32> = (0..10_000).collect();
+        for threads in [1, 2, 3, 7] {
+            let mut seen = std::vec::Vec::new();
+            fold_chunks(threads, &items, |first, c| (first, c.len(), c.first().copied()), |r| seen.push(r));
+            // Chunks of CHUNK items from 0, whatever ran them.
+            let expect: std::vec::Vec<_> = (0..10_000usize).step_by(CHUNK).map(|f| (f, CHUNK.min(10_000 - f), Some(f as u32))).collect();
+            assert_eq!(seen, expect, "threads {threads}");
+        }
+    }
+
+    #[test]
+    fn ranges_cover_every_item_once() {
+        for threads in [1, 2, 5] {
+            let mut items = std::vec![0u32; 3001];
+            let firsts = each_mut(threads, &mut items[..], L, |first, r: &mut [u32]| {
+                for (i, x) in r.iter_mut().enumerate() {
+                    *x += (first + i) as u32 + 1;
+                }
+                (first, r.len())
+            });
+            assert!(items.iter().enumerate().all(|(i, x)| *x == i as u32 + 1), "threads {threads}");
+            let mut next = 0;
+            for (first, len) in firsts {
+                assert_eq!(first, next);
+                assert!(first % L == 0);
+                next += len;
+            }
+            assert_eq!(next, items.len());
+        }
+    }
+}
