@@ -249,9 +249,11 @@ pub struct Config<T> {
     pub guided_walk: bool,
     /// Threads one step spreads its particles over, 1 to [`MAX_THREADS`]
     /// (default 1, so a real-time caller is never surprised). Needs the
-    /// `std` feature (a build without it uses one); a step starts its
-    /// threads per pass, and gives each at least 256 particles. The
-    /// estimates are the same for every thread count.
+    /// `std` feature (a build without it uses one). The first step with
+    /// `threads` > 1 makes a pool of `threads - 1` worker threads, kept for
+    /// the process and shared by every tracker with that count (idle
+    /// between steps); each pass gives a thread at least 256 particles.
+    /// The estimates are the same for every thread count.
     pub threads: usize,
     /// The largest change of a reading between consecutive frames taken as
     /// motion: `[revolute and branch readings (rad), prismatic (m)]`. A frame

@@ -6,9 +6,15 @@
 //! moments, the estimate) sums each chunk of [`CHUNK`] particles from zero
 //! and adds the chunks' sums in chunk order, whatever thread computed them,
 //! so the sums, and every estimate, are the same bits for any thread count
-//! (and, for at most `CHUNK` particles, the bits of one running sum). The
-//! threads are scoped and start per pass (std builds; a build without `std`
-//! runs every pass on the calling thread).
+//! (and, for at most `CHUNK` particles, the bits of one running sum).
+//!
+//! The threads are a pool per thread count (rayon's, `threads - 1`
+//! workers beside the calling thread), made at the first pass that needs it
+//! and kept for the process: a thread started per pass cost more than the
+//! pass saved (a start and exit with its fresh stack's page faults and the
+//! exit's TLB shootdown is about 250 us of CPU in this VM, against 10-20
+//! us per pass at 10,000 particles). A build without `std` runs every pass
+//! on the calling thread.
 //!
 //! [`Config::threads`]: super::config::Config::threads
 
@@ -28,6 +34,26 @@ const _: () = assert!(CHUNK % L == 0 && CHUNK % GROUP == 0);
 /// at least [`MIN_PER_THREAD`] particles.
 fn used(threads: usize, n: usize) -> usize {
     threads.clamp(1, (n / MIN_PER_THREAD).max(1))
+}
+
+/// The pool for `threads` threads (`threads - 1` workers; the calling
+/// thread takes the first range; a pass with fewer particles uses fewer
+/// of them), or `None` for one thread or when no pool can be made (the
+/// pass then runs on the calling thread alone).
+#[cfg(feature = "std")]
+fn pool(threads: usize) -> Option<std::sync::Arc<rayon_core::ThreadPool>> {
+    use std::sync::{Arc, Mutex};
+    static POOLS: Mutex<std::vec::Vec<(usize, Arc<rayon_core::ThreadPool>)>> = Mutex::new(std::vec::Vec::new());
+    if threads < 2 {
+        return None;
+    }
+    let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, p)) = pools.iter().find(|(n, _)| *n == threads) {
+        return Some(p.clone());
+    }
+    let p = Arc::new(rayon_core::ThreadPoolBuilder::new().num_threads(threads - 1).thread_name(|i| std::format!("lumped-{i}")).build().ok()?);
+    pools.push((threads, p.clone()));
+    Some(p)
 }
 
 /// What [`each_mut`] splits into ranges: a mutable slice, or several
@@ -65,39 +91,38 @@ impl<A: Split, B: Split> Split for (A, B) {
 /// results in range order.
 pub(super) fn each_mut<S: Split, R: Send>(threads: usize, items: S, align: usize, f: impl Fn(usize, S) -> R + Sync) -> heapless::Vec<R, { super::config::MAX_THREADS }> {
     let mut out = heapless::Vec::new();
-    let threads = used(threads, items.len());
+    let (want, threads) = (threads, used(threads, items.len()));
     #[cfg(feature = "std")]
-    if threads > 1 {
+    if let Some(pool) = pool(want).filter(|_| threads > 1) {
         let align = align.max(1);
         let per = items.len().div_ceil(threads).div_ceil(align) * align;
-        std::thread::scope(|scope| {
-            let f = &f;
-            let (mine, mut rest) = items.split(per);
-            let mut handles = heapless::Vec::<_, { super::config::MAX_THREADS }>::new();
+        let mut slots: std::vec::Vec<Option<R>> = (0..threads).map(|_| None).collect();
+        let (mine, mut rest) = items.split(per);
+        let f = &f;
+        pool.in_place_scope(|scope| {
+            let (own, others) = slots.split_at_mut(1);
             let mut first = mine.len();
-            while rest.len() > 0 {
+            for slot in others.iter_mut() {
+                if rest.len() == 0 {
+                    break;
+                }
                 let (range, tail) = rest.split(per);
                 let at = first;
                 first += range.len();
                 rest = tail;
-                // At most `threads - 1 < MAX_THREADS` ranges here.
-                let _ = handles.push(scope.spawn(move || f(at, range)));
+                scope.spawn(move |_| *slot = Some(f(at, range)));
             }
-            let _ = out.push(f(0, mine));
-            for h in handles {
-                match h.join() {
-                    Ok(r) => {
-                        let _ = out.push(r);
-                    }
-                    // A panic in a pass (none is expected: the filter's
-                    // code is panic-free) is the caller's, as on one thread.
-                    Err(e) => std::panic::resume_unwind(e),
-                }
+            if let Some(slot) = own.first_mut() {
+                *slot = Some(f(0, mine));
             }
         });
+        for r in slots.into_iter().flatten() {
+            // (At most `threads <= MAX_THREADS` results.)
+            let _ = out.push(r);
+        }
         return out;
     }
-    let _ = (threads, align);
+    let _ = (want, threads, align);
     let _ = out.push(f(0, items));
     out
 }
@@ -106,37 +131,29 @@ pub(super) fn each_mut<S: Split, R: Send>(threads: usize, items: S, align: usize
 /// last one shorter), spread over up to `threads` threads in contiguous
 /// runs of whole chunks, and hands the results to `fold` in chunk order.
 pub(super) fn fold_chunks<X: Sync, R: Send>(threads: usize, items: &[X], f: impl Fn(usize, &[X]) -> R + Sync, mut fold: impl FnMut(R)) {
-    let threads = used(threads, items.len()).min(items.len().div_ceil(CHUNK));
+    let (want, threads) = (threads, used(threads, items.len()).min(items.len().div_ceil(CHUNK)));
     #[cfg(feature = "std")]
-    if threads > 1 {
+    if let Some(pool) = pool(want).filter(|_| threads > 1) {
         let chunks = items.len().div_ceil(CHUNK);
         let per = chunks.div_ceil(threads) * CHUNK;
+        let f = &f;
         let run = |first: usize, range: &[X]| -> std::vec::Vec<R> { range.chunks(CHUNK).enumerate().map(|(k, c)| f(first + k * CHUNK, c)).collect() };
-        let results = std::thread::scope(|scope| {
-            let run = &run;
-            let (mine, mut rest) = items.split_at(per.min(items.len()));
-            let mut handles = heapless::Vec::<_, { super::config::MAX_THREADS }>::new();
-            let mut first = mine.len();
-            while !rest.is_empty() {
-                let (range, tail) = rest.split_at(per.min(rest.len()));
-                let at = first;
-                first += range.len();
-                rest = tail;
-                let _ = handles.push(scope.spawn(move || run(at, range)));
+        let run = &run;
+        let mut slots: std::vec::Vec<std::vec::Vec<R>> = (0..threads).map(|_| std::vec::Vec::new()).collect();
+        pool.in_place_scope(|scope| {
+            let mut ranges = items.chunks(per).enumerate().zip(slots.iter_mut());
+            let mine = ranges.next();
+            for ((k, range), slot) in ranges {
+                scope.spawn(move |_| *slot = run(k * per, range));
             }
-            let mut all = run(0, mine);
-            for h in handles {
-                match h.join() {
-                    Ok(r) => all.extend(r),
-                    Err(e) => std::panic::resume_unwind(e),
-                }
+            if let Some(((_, range), slot)) = mine {
+                *slot = run(0, range);
             }
-            all
         });
-        results.into_iter().for_each(fold);
+        slots.into_iter().flatten().for_each(fold);
         return;
     }
-    let _ = threads;
+    let _ = (want, threads);
     for (k, c) in items.chunks(CHUNK).enumerate() {
         fold(f(k * CHUNK, c));
     }
