@@ -10,11 +10,11 @@
 //!
 //! The threads are a pool per thread count (rayon's, `threads - 1`
 //! workers beside the calling thread), made at the first pass that needs it
-//! and kept for the process: a thread started per pass cost more than the
-//! pass saved (a start and exit with its fresh stack's page faults and the
-//! exit's TLB shootdown is about 250 us of CPU in this VM, against 10-20
-//! us per pass at 10,000 particles). A build without `std` runs every pass
-//! on the calling thread.
+//! and kept for the process: threads started per pass cost about 250 us of
+//! CPU each (a fresh stack's page faults, the start, the exit's TLB
+//! shootdown; measured in a 2-vCPU VM, 6-8 starts a frame), a quarter of
+//! what two threads saved at 10,000 particles (docs/speed.md). A build
+//! without `std` runs every pass on the calling thread.
 //!
 //! [`Config::threads`]: super::config::Config::threads
 
