@@ -1,5 +1,6 @@
 """The binding as a host program uses it: the GIL is released during a
-step, memory stays flat over 10,000 steps, help() has the docs."""
+step, a forked child steps with threads, memory stays flat over 10,000
+steps, help() has the docs."""
 
 import threading
 import time
@@ -54,6 +55,38 @@ def test_a_tracker_used_from_two_threads_raises_instead_of_racing(stationary):
     assert refused > 0
     tracker.step(**stationary.frame(3))
     assert tracker.camera_from_end_effector is not None
+
+
+def test_a_forked_child_steps_with_threads(stationary):
+    """With threads > 1 the steps run on a pool of worker threads kept for
+    the process; a child of fork (multiprocessing's default on Linux) has
+    none of them and must make its own instead of waiting for ever."""
+    import os
+    tracker = lumped.Tracker(stationary.header, mode="lumped-joints", particles=2000, seed=1, threads=2)
+    tracker.step(**stationary.frame(0))  # the parent's pool exists now
+    pid = os.fork()
+    if pid == 0:
+        code = 1
+        try:
+            tracker.step(**stationary.frame(1))
+            twin = lumped.Tracker(stationary.header, mode="lumped-joints", particles=2000, seed=1, threads=2)
+            twin.step(**stationary.frame(0))
+            code = 0 if tracker.camera_from_end_effector is not None else 1
+        finally:
+            os._exit(code)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        time.sleep(0.05)
+    else:
+        os.kill(pid, 9)
+        os.waitpid(pid, 0)
+        raise AssertionError("the forked child's step did not finish in 60 s")
+    assert os.waitstatus_to_exitcode(status) == 0
+    # The parent's pool still works.
+    tracker.step(**stationary.frame(1))
 
 
 def rss_kib():

@@ -21,7 +21,7 @@
 use super::lanes::{GROUP, L};
 
 /// Particles per thread below which a pass stays on the calling thread
-/// (a thread's start costs about as much as this many evaluations).
+/// (a few evaluations' worth, against handing a range to another thread).
 pub(super) const MIN_PER_THREAD: usize = 256;
 
 /// Particles per chunk of a sum over particles: small enough that 10,000
@@ -40,19 +40,33 @@ fn used(threads: usize, n: usize) -> usize {
 /// thread takes the first range; a pass with fewer particles uses fewer
 /// of them), or `None` for one thread or when no pool can be made (the
 /// pass then runs on the calling thread alone).
+///
+/// A pool belongs to the process that made it: a child of `fork` (Python's
+/// `multiprocessing` on Linux) has none of its threads, and waiting on them
+/// would never end, so the child makes its own.
 #[cfg(feature = "std")]
 fn pool(threads: usize) -> Option<std::sync::Arc<rayon_core::ThreadPool>> {
     use std::sync::{Arc, Mutex};
-    static POOLS: Mutex<std::vec::Vec<(usize, Arc<rayon_core::ThreadPool>)>> = Mutex::new(std::vec::Vec::new());
+    type Pools = std::vec::Vec<(usize, u32, Arc<rayon_core::ThreadPool>)>;
+    static POOLS: Mutex<Pools> = Mutex::new(std::vec::Vec::new());
     if threads < 2 {
         return None;
     }
+    let process = std::process::id();
     let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some((_, p)) = pools.iter().find(|(n, _)| *n == threads) {
+    // A parent's pools are forgotten, not dropped: their threads are not
+    // in this process, and dropping one would signal them under locks the
+    // parent's threads may have held at the fork.
+    if pools.iter().any(|(_, pid, _)| *pid != process) {
+        let (mine, parents): (Pools, Pools) = core::mem::take(&mut *pools).into_iter().partition(|(_, pid, _)| *pid == process);
+        core::mem::forget(parents);
+        *pools = mine;
+    }
+    if let Some((_, _, p)) = pools.iter().find(|(n, _, _)| *n == threads) {
         return Some(p.clone());
     }
     let p = Arc::new(rayon_core::ThreadPoolBuilder::new().num_threads(threads - 1).thread_name(|i| std::format!("lumped-{i}")).build().ok()?);
-    pools.push((threads, p.clone()));
+    pools.push((threads, process, p.clone()));
     Some(p)
 }
 
