@@ -17,6 +17,7 @@ use super::frame::{ArmFrame, Model};
 use super::kernel::arm_fk_inverse;
 use super::lanes::{fastest, Block, Pass, Poses, L};
 use super::storage::Particle;
+use super::threads::add_each;
 use super::types::Estimate;
 use crate::kinematics::Kinematics;
 use crate::se3::{so3_log, vector_from_pose, Pose};
@@ -83,26 +84,16 @@ pub(super) fn compute<T: Real, K: Kinematics<T> + Sync, const S: usize>(
     let best = log_w.iter().position(|&w| w == max).unwrap_or(0);
     let total = super::lanes::exp_sums(log_w, None, max).0;
     let k = (m.layout.tool_count + m.layout.camera_count).min(S);
-    let mut sums: Option<Sums<T, S>> = None;
     let chunk = |first: usize, states: &[Particle<T, S>]| {
         let log_w = log_w.get(first..).unwrap_or(&[]);
         fastest(Compute { m, arm, states, log_w, max, total, best: best.checked_sub(first), k })
     };
     // Chunks' sums added in chunk order, each from zero.
-    super::threads::fold_chunks(threads, states, chunk, |c| match sums.as_mut() {
-        None => sums = Some(c),
-        Some(t) => {
-            for (a, b) in t.rot.iter_mut().zip(&c.rot) {
-                *a += *b;
-            }
-            for (a, b) in t.trans.iter_mut().zip(&c.trans) {
-                *a += *b;
-            }
-            for (a, b) in t.errors.iter_mut().zip(&c.errors) {
-                *a += *b;
-            }
-            t.best_pose = t.best_pose.or(c.best_pose);
-        }
+    let sums = super::threads::sum_chunks(threads, states, chunk, |t, c| {
+        add_each(&mut t.rot, &c.rot);
+        add_each(&mut t.trans, &c.trans);
+        add_each(&mut t.errors, &c.errors);
+        t.best_pose = t.best_pose.or(c.best_pose);
     });
     let Sums { rot, trans, errors, best_pose } = sums.unwrap_or(Sums { rot: [T::zero(); 9], trans: [T::zero(); 3], errors: [T::zero(); S], best_pose: None });
     let best_pose = best_pose.unwrap_or_else(Pose::identity);

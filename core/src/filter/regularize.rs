@@ -25,7 +25,7 @@
 
 use super::config::SMALL_DIM;
 use super::lanes::{add_by_groups, add_to_group, fastest, group_total, quat_mul, quat_rotate, read_lane, splat, write_lane, Group, Mask, Pass, Points, GROUP, L, V};
-use super::threads::{each_mut, fold_chunks};
+use super::threads::{add_each, each_mut, sum_chunks};
 use super::motion::normal_pairs;
 use super::storage::Particle;
 use crate::rng::Stream;
@@ -217,25 +217,16 @@ impl<T: Real, const S: usize, const D: usize> Pass for Move<'_, T, S, D> {
 }
 
 /// The sums of [`Moments`] over `states` on up to `threads` threads: each
-/// chunk's from zero, the chunks' added in chunk order ([`fold_chunks`]);
+/// chunk's from zero, the chunks' added in chunk order ([`sum_chunks`]);
 /// `None` for no states.
 fn moments<T: Real, const S: usize, const D: usize>(threads: usize, states: &[Particle<T, S>], to_chart: Fixed<T>, m: Fixed<T>, errors: usize) -> Option<([T; MAX_DIM], [T; TRIANGLE])> {
-    let mut total: Option<([Group<T>; D], [T; TRIANGLE])> = None;
     let chunk = |_, states: &[Particle<T, S>]| fastest(Moments::<T, S, D> { states, to_chart, m, errors });
-    fold_chunks(threads, states, chunk, |(mean, cov)| match total.as_mut() {
-        None => total = Some((mean, cov)),
-        Some((tm, tc)) => {
-            for (t, g) in tm.iter_mut().zip(&mean) {
-                for (a, b) in t.iter_mut().zip(g) {
-                    *a += *b;
-                }
-            }
-            for (a, b) in tc.iter_mut().zip(&cov) {
-                *a += *b;
-            }
+    let (groups, cov) = sum_chunks(threads, states, chunk, |(tm, tc), (mean, cov)| {
+        for (t, g) in tm.iter_mut().zip(&mean) {
+            add_each(t, g);
         }
-    });
-    let (groups, cov) = total?;
+        add_each(tc, &cov);
+    })?;
     let mut sums = [T::zero(); MAX_DIM];
     for (o, g) in sums.iter_mut().zip(&groups) {
         *o = group_total(g);

@@ -89,6 +89,15 @@ impl<X: Send> Split for &mut [X] {
     }
 }
 
+impl<X: Sync> Split for &[X] {
+    fn len(&self) -> usize {
+        <[X]>::len(self)
+    }
+    fn split(self, k: usize) -> (Self, Self) {
+        self.split_at(k.min(<[X]>::len(self)))
+    }
+}
+
 impl<A: Split, B: Split> Split for (A, B) {
     fn len(&self) -> usize {
         self.0.len()
@@ -143,33 +152,32 @@ pub(super) fn each_mut<S: Split, R: Send>(threads: usize, items: S, align: usize
 
 /// Runs `f(first, chunk)` on every chunk of [`CHUNK`] items of `items` (the
 /// last one shorter), spread over up to `threads` threads in contiguous
-/// runs of whole chunks, and hands the results to `fold` in chunk order.
-pub(super) fn fold_chunks<X: Sync, R: Send>(threads: usize, items: &[X], f: impl Fn(usize, &[X]) -> R + Sync, mut fold: impl FnMut(R)) {
-    let (want, threads) = (threads, used(threads, items.len()).min(items.len().div_ceil(CHUNK)));
+/// runs of whole chunks ([`each_mut`]), and adds the results up in chunk
+/// order: the first chunk's result as it is, each later one onto it by
+/// `add`. `None` for no items.
+pub(super) fn sum_chunks<X: Sync, R: Send>(threads: usize, items: &[X], f: impl Fn(usize, &[X]) -> R + Sync, mut add: impl FnMut(&mut R, R)) -> Option<R> {
+    let mut total: Option<R> = None;
+    let mut add_on = |r: R| match total.as_mut() {
+        None => total = Some(r),
+        Some(t) => add(t, r),
+    };
     #[cfg(feature = "std")]
-    if let Some(pool) = pool(want).filter(|_| threads > 1) {
-        let chunks = items.len().div_ceil(CHUNK);
-        let per = chunks.div_ceil(threads) * CHUNK;
-        let f = &f;
+    if used(threads, items.len()).min(items.len().div_ceil(CHUNK)) > 1 {
         let run = |first: usize, range: &[X]| -> std::vec::Vec<R> { range.chunks(CHUNK).enumerate().map(|(k, c)| f(first + k * CHUNK, c)).collect() };
-        let run = &run;
-        let mut slots: std::vec::Vec<std::vec::Vec<R>> = (0..threads).map(|_| std::vec::Vec::new()).collect();
-        pool.in_place_scope(|scope| {
-            let mut ranges = items.chunks(per).enumerate().zip(slots.iter_mut());
-            let mine = ranges.next();
-            for ((k, range), slot) in ranges {
-                scope.spawn(move |_| *slot = run(k * per, range));
-            }
-            if let Some(((_, range), slot)) = mine {
-                *slot = run(0, range);
-            }
-        });
-        slots.into_iter().flatten().for_each(fold);
-        return;
+        each_mut(threads, items, CHUNK, run).into_iter().flatten().for_each(add_on);
+        return total;
     }
-    let _ = (want, threads);
+    let _ = threads;
     for (k, c) in items.chunks(CHUNK).enumerate() {
-        fold(f(k * CHUNK, c));
+        add_on(f(k * CHUNK, c));
+    }
+    total
+}
+
+/// Adds a chunk's sums onto the running ones, entry by entry.
+pub(super) fn add_each<T: crate::Real>(total: &mut [T], chunk: &[T]) {
+    for (a, b) in total.iter_mut().zip(chunk) {
+        *a += *b;
     }
 }
 
@@ -178,11 +186,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn chunks_arrive_in_order_for_any_thread_count() {
+    fn chunks_are_added_in_order_for_any_thread_count() {
         let items: std::vec::Vec<u32> = (0..10_000).collect();
         for threads in [1, 2, 3, 7] {
-            let mut seen = std::vec::Vec::new();
-            fold_chunks(threads, &items, |first, c| (first, c.len(), c.first().copied()), |r| seen.push(r));
+            let seen = sum_chunks(threads, &items, |first, c| std::vec![(first, c.len(), c.first().copied())], |t, r| t.extend(r)).unwrap_or_default();
             // Chunks of CHUNK items from 0, whatever ran them.
             let expect: std::vec::Vec<_> = (0..10_000usize).step_by(CHUNK).map(|f| (f, CHUNK.min(10_000 - f), Some(f as u32))).collect();
             assert_eq!(seen, expect, "threads {threads}");
