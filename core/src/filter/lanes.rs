@@ -1,8 +1,8 @@
 //! Rigid-transform arithmetic on a block of [`L`] particles at once, in
 //! structure-of-arrays form: every quantity is an array of `L` values, one
 //! per particle, and every operation a loop over the lanes, which the
-//! compiler turns into SIMD instructions (SSE2 everywhere; AVX2 / AVX-512
-//! where the host build dispatches to them, see `kernel`).
+//! compiler turns into SIMD instructions (SSE2 everywhere; AVX2 where the
+//! host build dispatches to it, see [`fastest`]).
 //!
 //! Rotations are 3x3 matrices here, not quaternions: a matrix applies to a
 //! point in 15 flops (a quaternion in about 30), and the many points and
