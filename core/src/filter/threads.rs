@@ -115,8 +115,9 @@ impl<A: Split, B: Split> Split for (A, B) {
 pub(super) fn each_mut<S: Split, R: Send>(threads: usize, items: S, align: usize, f: impl Fn(usize, S) -> R + Sync) -> heapless::Vec<R, { super::config::MAX_THREADS }> {
     let mut out = heapless::Vec::new();
     let (want, threads) = (threads, used(threads, items.len()));
+    // (The pool is looked up only for a pass that uses it.)
     #[cfg(feature = "std")]
-    if let Some(pool) = pool(want).filter(|_| threads > 1) {
+    if let Some(pool) = (threads > 1).then(|| pool(want)).flatten() {
         let align = align.max(1);
         let per = items.len().div_ceil(threads).div_ceil(align) * align;
         let mut slots: std::vec::Vec<Option<R>> = (0..threads).map(|_| None).collect();
